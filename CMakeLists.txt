@@ -1,0 +1,96 @@
+cmake_minimum_required(VERSION 3.20)
+project(gameplan VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(GAMEPLAN_BUILD_TESTS "Build the test suite" ON)
+option(GAMEPLAN_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+
+set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
+
+# ---- library -------------------------------------------------------------
+add_library(gameplan
+  src/model/dynamics.cpp
+  src/model/costs.cpp
+  src/model/constraints.cpp
+  src/ocp/ocp.cpp
+  src/solvers/status.cpp
+  src/solvers/ilqr.cpp
+  src/solvers/altro.cpp
+  src/game/game.cpp
+  src/game/weights.cpp
+  src/game/potential.cpp
+  src/game/lemma1.cpp
+  src/games/lq_nash.cpp
+  src/verify/lq_check.cpp
+  src/verify/certificate.cpp
+  src/equilibrium.cpp
+  src/io/scenario.cpp
+  src/io/result.cpp
+)
+add_library(gameplan::gameplan ALIAS gameplan)
+target_include_directories(gameplan PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(gameplan PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
+set_target_properties(gameplan PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# ---- command-line tool ---------------------------------------------------
+add_executable(gameplan_cli
+  apps/main.cpp
+  apps/cmd_lq_check.cpp
+  apps/cmd_solve.cpp
+  apps/cmd_analyze.cpp
+  apps/cmd_plot.cpp
+  apps/cli_common.cpp)
+set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
+target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+target_compile_options(gameplan_cli PRIVATE ${GAMEPLAN_WARNINGS})
+# The plot script is found next to the sources in a build tree and under share/ once installed.
+target_compile_definitions(gameplan_cli PRIVATE
+  GAMEPLAN_SOURCE_PYTHON_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python"
+  GAMEPLAN_INSTALL_PYTHON_DIR="${CMAKE_INSTALL_PREFIX}/share/gameplan/python")
+
+# ---- install / find_package(gameplan) -----------------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS gameplan EXPORT gameplanTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS gameplan_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/gameplan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES python/gameplan_plot.py DESTINATION share/gameplan/python)
+install(EXPORT gameplanTargets NAMESPACE gameplan:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gameplan)
+configure_package_config_file(cmake/gameplanConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gameplan)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gameplanConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gameplan)
+
+# ---- tests and benchmarks ------------------------------------------------
+if(GAMEPLAN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GAMEPLAN_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(gameplan_bench bench/bench_main.cpp)
+  target_link_libraries(gameplan_bench PRIVATE gameplan benchmark::benchmark)
+  target_compile_definitions(gameplan_bench PRIVATE GAMEPLAN_EXAMPLES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/examples")
+endif()

@@ -1,0 +1,121 @@
+#include "cli_common.hpp"
+
+#include <fmt/format.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace gameplan::cli {
+
+namespace fs = std::filesystem;
+
+void write_file_atomically(const std::string& path, const std::string& content) {
+  const fs::path target(path);
+  if (target.has_parent_path() && !fs::exists(target.parent_path()))
+    throw UsageError("cannot write " + path + ": the folder " + target.parent_path().string() +
+                     " does not exist");
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw UsageError("cannot write " + path + ": permission denied or bad path");
+    out << content;
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      throw UsageError("cannot write " + path + ": write failed (disk full?)");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    throw UsageError("cannot write " + path + ": " + ec.message());
+  }
+}
+
+std::string temporary_path(const std::string& suffix) {
+  const fs::path dir = fs::temp_directory_path();
+  static int counter = 0;
+  return (dir / ("gameplan-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + suffix))
+      .string();
+}
+
+namespace {
+std::string find_plot_script() {
+  if (const char* env = std::getenv("GAMEPLAN_PLOT_SCRIPT")) return env;
+  for (const char* dir : {GAMEPLAN_SOURCE_PYTHON_DIR, GAMEPLAN_INSTALL_PYTHON_DIR}) {
+    const fs::path p = fs::path(dir) / "gameplan_plot.py";
+    if (fs::exists(p)) return p.string();
+  }
+  throw UsageError("cannot find gameplan_plot.py (set GAMEPLAN_PLOT_SCRIPT to its path)");
+}
+}  // namespace
+
+void run_plot_script(const std::vector<std::string>& args) {
+  // Debian's interpreter has python3-matplotlib; the first python3 on PATH may not.
+  const char* python = std::getenv("GAMEPLAN_PYTHON");
+  std::vector<std::string> argv{python ? python : "/usr/bin/python3", find_plot_script()};
+  argv.insert(argv.end(), args.begin(), args.end());
+  std::vector<char*> cargv;
+  for (auto& a : argv) cargv.push_back(a.data());
+  cargv.push_back(nullptr);
+  std::fflush(stdout);
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error("plot: cannot start python");
+  if (pid == 0) {
+    ::execv(cargv[0], cargv.data());
+    std::fprintf(stderr, "error: cannot run %s (install python3-matplotlib)\n", cargv[0]);
+    std::_Exit(127);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error("plot: the plotting script failed (exit " +
+                             std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")");
+}
+
+nlohmann::json matrix_json(const Mat& M) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < M.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int c = 0; c < M.cols(); ++c) row.push_back(M(r, c));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+nlohmann::json weights_json(const Game& g, const PotentialAnalysis& a) {
+  nlohmann::json w = nlohmann::json::object();
+  if (!a.is_potential) return w;
+  for (int i = 0; i < g.num_agents(); ++i) {
+    if (a.weights_time_invariant) {
+      w[g.agents[static_cast<size_t>(i)].name] = a.weights(i, 0);
+    } else {
+      nlohmann::json arr = nlohmann::json::array();
+      for (int k = 0; k < a.weights.cols(); ++k) arr.push_back(a.weights(i, k));
+      w[g.agents[static_cast<size_t>(i)].name] = arr;
+    }
+  }
+  return w;
+}
+
+std::string weights_text(const Game& g, const PotentialAnalysis& a) {
+  if (!a.is_potential) return "-";
+  std::string s;
+  for (int i = 0; i < g.num_agents(); ++i) {
+    s += (i ? ", " : "") + g.agents[static_cast<size_t>(i)].name + " ";
+    if (a.weights_time_invariant) {
+      s += fmt::format("{:.4g}", a.weights(i, 0));
+    } else {
+      s += fmt::format("{:.4g}..{:.4g} (time-varying)", a.weights.row(i).minCoeff(),
+                       a.weights.row(i).maxCoeff());
+    }
+  }
+  return s;
+}
+
+}  // namespace gameplan::cli

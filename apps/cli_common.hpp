@@ -1,0 +1,41 @@
+#pragma once
+// Shared pieces of the gameplan command-line tool.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "gameplan/game/potential.hpp"
+
+namespace gameplan::cli {
+
+/// Exit codes: 0 success; 1 the run worked but the asked-for result did not hold (not a
+/// potential game, not certified, did not converge); 2 bad input or usage.
+enum Exit { kOk = 0, kResultFailed = 1, kBadInput = 2 };
+
+/// An error in what the user gave us; printed as "error: ..." with exit code 2.
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// Writes the whole file or nothing: a temporary next to it, renamed into place.
+void write_file_atomically(const std::string& path, const std::string& content);
+
+/// Runs the plotting script (Debian's /usr/bin/python3 with matplotlib) with the arguments.
+void run_plot_script(const std::vector<std::string>& args);
+
+/// A temporary file name in the system temp directory (removed by the caller).
+std::string temporary_path(const std::string& suffix);
+
+nlohmann::json weights_json(const Game& g, const PotentialAnalysis& a);
+std::string weights_text(const Game& g, const PotentialAnalysis& a);
+nlohmann::json matrix_json(const Mat& M);
+
+/// Registers each command; the callback stores the command's exit code in `exit_code`.
+void register_lq_check(CLI::App& app, int& exit_code);
+void register_analyze(CLI::App& app, int& exit_code);
+void register_solve(CLI::App& app, int& exit_code);
+void register_plot(CLI::App& app, int& exit_code);
+
+}  // namespace gameplan::cli

@@ -1,0 +1,221 @@
+// gameplan solve / gameplan verify: the equilibrium of a scenario, and its Nash certificate.
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/io/result.hpp"
+
+namespace gameplan::cli {
+
+namespace {
+
+struct SolveArgs {
+  std::string scenario, out, csv, plot;
+  bool json = false, no_certify = false;
+  int max_iterations = -1;
+  double certificate_tolerance = 1e-6;
+  std::optional<unsigned> seed;
+  std::optional<double> perturbation;
+};
+
+EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
+  EquilibriumOptions o;
+  if (sc.solve.max_iterations > 0) o.solver.max_outer_iterations = sc.solve.max_iterations;
+  if (a.max_iterations > 0) o.solver.max_outer_iterations = a.max_iterations;
+  if (sc.solve.constraint_tolerance > 0) o.solver.constraint_tolerance = sc.solve.constraint_tolerance;
+  o.seed = a.seed.value_or(sc.solve.seed);
+  o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
+  o.certify = !a.no_certify;
+  o.certificate.relative_tolerance = a.certificate_tolerance;
+  o.certificate.solver = o.solver;
+  return o;
+}
+
+nlohmann::json certificate_summary(const Certificate& c) {
+  return nlohmann::json::parse(certificate_json(c));
+}
+
+std::string certificate_line(const Certificate& c, double tol) {
+  if (c.certified)
+    return fmt::format("CERTIFIED: no agent gains more than {:.0e} alone (max relative "
+                       "improvement {:.1e}, max KKT residual {:.1e}; took {:.0f} ms)",
+                       tol, c.max_relative_improvement, c.max_kkt_residual, c.time_ms);
+  return fmt::format("NOT CERTIFIED: {} (max relative improvement {:.1e}, max KKT residual {:.1e})",
+                     c.reason, c.max_relative_improvement, c.max_kkt_residual);
+}
+
+void print_certificate_table(const Certificate& c) {
+  fmt::print("  {:<14}{:>14}{:>14}{:>12}{:>12}{:>10}\n", "agent", "J^i", "best response",
+             "rel. gain", "KKT", "feasible");
+  for (const auto& a : c.agents)
+    fmt::print("  {:<14}{:>14.6g}{:>14.6g}{:>12.1e}{:>12.1e}{:>7}/{}\n", a.agent, a.cost,
+               a.best_response_cost, a.relative_improvement, a.kkt_residual, a.feasible_starts,
+               a.starts);
+}
+
+int run_solve(const SolveArgs& a) {
+  const Scenario sc = load_scenario(a.scenario);
+  const Game& g = sc.game;
+  const EquilibriumOptions opt = options_from(sc, a);
+  const EquilibriumResult r = solve_equilibrium(g, opt);
+  if (!r.analysis.is_potential) {
+    if (a.json) {
+      nlohmann::json j = {{"command", "solve"}, {"scenario", a.scenario},
+                          {"structure", to_string(r.analysis.structure)}, {"status", "not_potential"},
+                          {"diagnosis", r.analysis.diagnosis}, {"certificate", nullptr}};
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      fmt::print("gameplan solve: {} ({})\n  {:<20}{}\n\n{}\n\nNothing was solved and no result "
+                 "was written: minimising a potential would not give an equilibrium of this game.\n",
+                 g.name, a.scenario, "structure", to_string(r.analysis.structure), r.analysis.diagnosis);
+    }
+    return kResultFailed;
+  }
+  if (!a.out.empty()) write_file_atomically(a.out, result_json(sc, r));
+  if (!a.csv.empty()) write_file_atomically(a.csv, trajectories_csv(g, r.trajectory));
+  if (!a.plot.empty()) {
+    std::string data = a.out;
+    if (data.empty()) {
+      data = temporary_path(".json");
+      write_file_atomically(data, result_json(sc, r));
+    }
+    try {
+      run_plot_script({"trajectories", data, "-o", a.plot});
+    } catch (...) {
+      if (a.out.empty()) std::remove(data.c_str());
+      throw;
+    }
+    if (a.out.empty()) std::remove(data.c_str());
+  }
+  if (a.json) {
+    nlohmann::json costs = nlohmann::json::object();
+    for (int i = 0; i < g.num_agents(); ++i) costs[g.agents[static_cast<size_t>(i)].name] = r.agent_costs[static_cast<size_t>(i)];
+    nlohmann::json j = {{"command", "solve"},
+                        {"scenario", a.scenario},
+                        {"structure", to_string(r.analysis.structure)},
+                        {"weights", weights_json(g, r.analysis)},
+                        {"solver", r.solver},
+                        {"status", to_string(r.status)},
+                        {"iterations", r.iterations},
+                        {"inner_iterations", r.inner_iterations},
+                        {"solve_time_ms", r.solve_time_ms},
+                        {"potential_value", r.potential_value},
+                        {"agent_costs", costs},
+                        {"max_violation", r.max_violation},
+                        {"min_distance", std::isfinite(r.min_distance) ? nlohmann::json(r.min_distance) : nlohmann::json(nullptr)},
+                        {"initial_guess", r.initial_guess},
+                        {"certificate", r.certificate ? certificate_summary(*r.certificate) : nlohmann::json(nullptr)}};
+    if (!a.out.empty()) j["result_file"] = a.out;
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    fmt::print("gameplan solve: {} ({})\n", g.name, a.scenario);
+    fmt::print("  {:<20}{}\n", "structure", to_string(r.analysis.structure));
+    fmt::print("  {:<20}{}\n", "weights w^i", weights_text(g, r.analysis));
+    fmt::print("  {:<20}{}: {} after {} iterations ({} inner)\n", "solver", r.solver,
+               to_string(r.status), r.iterations, r.inner_iterations);
+    fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
+    fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);
+    std::string costs;
+    for (int i = 0; i < g.num_agents(); ++i)
+      costs += fmt::format("{}{} {:.6g}", i ? ", " : "", g.agents[static_cast<size_t>(i)].name,
+                           r.agent_costs[static_cast<size_t>(i)]);
+    fmt::print("  {:<20}{}\n", "cost J^i", costs);
+    fmt::print("  {:<20}{:.2e}\n", "max violation", r.max_violation);
+    if (std::isfinite(r.min_distance)) fmt::print("  {:<20}{:.4f} m\n", "min distance", r.min_distance);
+    if (r.certificate) {
+      fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.certificate_tolerance));
+      print_certificate_table(*r.certificate);
+    } else {
+      fmt::print("  {:<20}not computed (--no-certify): the answer is not proven an equilibrium\n",
+                 "certificate");
+    }
+    if (!a.out.empty()) fmt::print("  {:<20}{}\n", "result", a.out);
+    if (!a.csv.empty()) fmt::print("  {:<20}{}\n", "csv", a.csv);
+    if (!a.plot.empty()) fmt::print("  {:<20}{}\n", "figure", a.plot);
+    if (r.status != SolveStatus::Converged)
+      fmt::print("\nThe solver did not converge ({}): the trajectory is not an equilibrium.\n",
+                 to_string(r.status));
+  }
+  return r.ok() ? kOk : kResultFailed;
+}
+
+struct VerifyArgs {
+  std::string scenario, result;
+  double tolerance = 1e-6;
+  bool json = false;
+};
+
+int run_verify(const VerifyArgs& a) {
+  const Scenario sc = load_scenario(a.scenario);
+  std::ifstream in(a.result);
+  if (!in) throw UsageError("cannot open " + a.result);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const Trajectory t = read_result_trajectory(ss.str(), a.result, sc.game);
+  CertificateOptions co;
+  co.relative_tolerance = a.tolerance;
+  if (sc.solve.constraint_tolerance > 0) co.solver.constraint_tolerance = sc.solve.constraint_tolerance;
+  // The trajectory must be what the controls produce from the initial states.
+  Ocp check = make_agent_cost_ocp(sc.game, 0);
+  Mat X;
+  check.rollout(t.U, X);
+  const double dynamics_gap = (X - t.X).cwiseAbs().maxCoeff();
+  Certificate c = certify(sc.game, t, co);
+  if (!(dynamics_gap <= 1e-6 * (1.0 + t.X.cwiseAbs().maxCoeff()))) {
+    c.certified = false;
+    c.reason = fmt::format("the states do not follow from the controls and initial states (gap {:.2e})",
+                           dynamics_gap);
+  }
+  if (a.json) {
+    nlohmann::json j = {{"command", "verify"}, {"scenario", a.scenario}, {"result", a.result},
+                        {"dynamics_gap", dynamics_gap}, {"certificate", certificate_summary(c)}};
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    fmt::print("gameplan verify: {} against {}\n", a.result, a.scenario);
+    fmt::print("  {:<20}{}\n", "certificate", certificate_line(c, a.tolerance));
+    print_certificate_table(c);
+  }
+  return c.certified ? kOk : kResultFailed;
+}
+
+}  // namespace
+
+void register_solve(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<SolveArgs>();
+  CLI::App* c = app.add_subcommand(
+      "solve", "Find an equilibrium of a scenario by potential minimisation and certify it.");
+  c->add_option("scenario", args->scenario, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
+  c->add_option("--out,-o", args->out, "write the result (JSON)");
+  c->add_option("--csv", args->csv, "write the trajectories (CSV)");
+  c->add_option("--plot", args->plot, "write a figure of the trajectories (PNG)");
+  c->add_flag("--json", args->json, "print the summary as one JSON object");
+  c->add_flag("--no-certify", args->no_certify, "skip the Nash certificate");
+  c->add_option("--max-iterations", args->max_iterations, "outer iterations of the solver")
+      ->check(CLI::PositiveNumber);
+  c->add_option("--certificate-tolerance", args->certificate_tolerance,
+                "largest relative improvement that certifies")->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  c->add_option("--seed", args->seed, "seed of the tie-breaking perturbation");
+  c->add_option("--perturbation", args->perturbation, "size of the tie-breaking perturbation")
+      ->check(CLI::NonNegativeNumber);
+  c->callback([args, &exit_code] { exit_code = run_solve(*args); });
+
+  auto vargs = std::make_shared<VerifyArgs>();
+  CLI::App* v = app.add_subcommand(
+      "verify", "Check that a result file is a Nash equilibrium of its scenario (best responses "
+                "of every agent with the others fixed).");
+  v->add_option("scenario", vargs->scenario, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
+  v->add_option("result", vargs->result, "result file (JSON) from gameplan solve")->required()
+      ->check(CLI::ExistingFile);
+  v->add_option("--tolerance", vargs->tolerance, "largest relative improvement that certifies")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  v->add_flag("--json", vargs->json, "print the summary as one JSON object");
+  v->callback([vargs, &exit_code] { exit_code = run_verify(*vargs); });
+}
+
+}  // namespace gameplan::cli

@@ -1,0 +1,48 @@
+#pragma once
+// The whole pipeline in one call: analyse the game, build the potential OCP, solve it (iLQR when
+// unconstrained, the ALTRO-style solver otherwise), and certify the answer.
+#include <optional>
+#include <string>
+
+#include "gameplan/game/potential.hpp"
+#include "gameplan/solvers/altro.hpp"
+#include "gameplan/verify/certificate.hpp"
+
+namespace gameplan {
+
+struct EquilibriumOptions {
+  AltroOptions solver;
+  /// The crossing games are symmetric; a tiny seeded perturbation of the zero initial guess
+  /// breaks the tie deterministically (0 disables it).
+  double perturbation = 1e-3;
+  unsigned seed = 1;
+  bool certify = true;
+  CertificateOptions certificate;
+};
+
+struct EquilibriumResult {
+  PotentialAnalysis analysis;
+  std::string solver;          // "ilqr" or "altro"; empty when nothing was solved
+  SolveStatus status = SolveStatus::MaxIterations;
+  int iterations = 0;          // outer iterations (iLQR: its iterations)
+  int inner_iterations = 0;
+  double solve_time_ms = 0.0;  // the equilibrium solve alone
+  double potential_value = 0.0;
+  double max_violation = 0.0;
+  double min_distance = 0.0;
+  std::vector<double> agent_costs;  // J^i of each agent
+  Trajectory trajectory;
+  std::string initial_guess;   // how the solve was started
+  std::optional<Certificate> certificate;
+  /// Converged and (when asked) certified.
+  bool ok() const;
+};
+
+/// Throws std::invalid_argument when the initial states already violate a shared constraint.
+/// When the game is not a WCPDG nothing is solved: analysis.is_potential is false.
+EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& options = {});
+
+/// Names the shared constraints that the initial states violate; empty when none.
+std::string initial_state_violations(const Game& game);
+
+}  // namespace gameplan

@@ -1,0 +1,25 @@
+#pragma once
+// Results out (JSON, CSV) and back in (for `gameplan verify`).
+#include <string>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/io/scenario.hpp"
+
+namespace gameplan {
+
+/// The result file: dt, per agent name/states (T+1 rows)/controls (T rows)/cost, solver, status,
+/// timings, structure, weights and the certificate, plus what a plot needs (goals, radii).
+std::string result_json(const Scenario& scenario, const EquilibriumResult& result);
+
+/// One row per agent and time step: agent, k, t, state entries, control entries.
+std::string trajectories_csv(const Game& game, const Trajectory& joint);
+
+/// Reads the joint trajectory from a result file written by result_json; throws ScenarioError
+/// naming the key when it does not fit the game.
+Trajectory read_result_trajectory(const std::string& json_text, const std::string& source,
+                                  const Game& game);
+
+/// The certificate as JSON text (one object), shared by solve and verify.
+std::string certificate_json(const Certificate& c);
+
+}  // namespace gameplan

@@ -1,0 +1,73 @@
+#pragma once
+// One optimal-control problem over a joint state: block-diagonal dynamics, a sum of cost terms
+// and a list of constraints. It knows nothing of games; solvers only ever see an Ocp.
+#include <memory>
+#include <vector>
+
+#include "gameplan/model/constraints.hpp"
+#include "gameplan/model/costs.hpp"
+#include "gameplan/model/dynamics.hpp"
+
+namespace gameplan {
+
+/// One agent's dynamics inside the joint problem. When `control_offset` is -1 the block's
+/// controls are not decision variables: they are replayed from `fixed_controls` (m x T). That is
+/// how a best-response problem holds the other agents to their trajectories.
+struct DynamicsBlock {
+  DynamicsPtr dynamics;
+  int state_offset = 0;
+  int control_offset = -1;
+  Mat fixed_controls;
+};
+
+class Ocp {
+ public:
+  Ocp(int horizon, double dt);
+
+  /// Appends a block whose controls are decision variables; returns its index.
+  int add_free_block(DynamicsPtr dynamics);
+  /// Appends a block driven by the given controls (m x T).
+  int add_fixed_block(DynamicsPtr dynamics, Mat controls);
+  void add_cost(CostPtr cost) { costs_.push_back(std::move(cost)); }
+  void add_constraint(ConstraintPtr c) { constraints_.push_back(std::move(c)); }
+  void set_initial_state(Vec x0);
+
+  int horizon() const { return horizon_; }
+  double dt() const { return dt_; }
+  int state_dim() const { return nx_; }
+  int control_dim() const { return nu_; }
+  const Vec& initial_state() const { return x0_; }
+  const std::vector<DynamicsBlock>& blocks() const { return blocks_; }
+  const std::vector<CostPtr>& costs() const { return costs_; }
+  const std::vector<ConstraintPtr>& constraints() const { return constraints_; }
+  bool has_constraints() const { return !constraints_.empty(); }
+
+  void step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const;
+  /// Block-diagonal Jacobians; A is nx x nx, B is nx x nu (overwritten).
+  void linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const;
+  /// X(:,0) = x0, X(:,k+1) = f(X(:,k), U(:,k)).
+  void rollout(const Mat& U, Mat& X) const;
+
+  double stage_cost(int k, const CVecRef& x, const CVecRef& u) const;
+  double terminal_cost(const CVecRef& x) const;
+  /// d is overwritten with the stage (k < T) or terminal (k == T) model.
+  void cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
+                        StageDerivatives& d) const;
+  double total_cost(const Trajectory& t) const;
+  /// Largest violation of any constraint along the trajectory (0 when there are none).
+  double max_violation(const Trajectory& t) const;
+
+  /// A zero vector of control size, used as the (ignored) control at the terminal step.
+  const Vec& no_control() const { return zero_u_; }
+
+ private:
+  int horizon_;
+  double dt_;
+  int nx_ = 0, nu_ = 0;
+  Vec x0_, zero_u_;
+  std::vector<DynamicsBlock> blocks_;
+  std::vector<CostPtr> costs_;
+  std::vector<ConstraintPtr> constraints_;
+};
+
+}  // namespace gameplan

@@ -1,0 +1,71 @@
+#pragma once
+// Constrained trajectory optimisation in the manner of ALTRO (Howell, Jackson, Manchester 2019):
+// an augmented Lagrangian around iLQR for inequality and equality constraints, with multiplier
+// and penalty updates, followed by an active-set projection that polishes the solution onto the
+// active constraints. Workspace is sized once in the constructor.
+#include <vector>
+
+#include "gameplan/solvers/ilqr.hpp"
+
+namespace gameplan {
+
+struct AltroOptions {
+  IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
+  int max_outer_iterations = 30;
+  double constraint_tolerance = 1e-6;      // max violation for convergence
+  double penalty_initial = 10.0;
+  double penalty_scaling = 10.0;
+  double penalty_max = 1e9;
+  double inner_tolerance_initial = 1e-2;   // inner gradient tolerance of the first outer iteration
+  bool projection = true;                  // active-set projection at the end
+  int max_projection_iterations = 10;
+  double projection_tolerance = 1e-10;     // violation the projection aims for
+  double active_tolerance = 1e-4;          // an inequality with c > -this (or lambda > 0) is active
+  void validate() const;
+};
+
+struct AltroResult {
+  SolveStatus status = SolveStatus::MaxIterations;
+  int outer_iterations = 0;
+  int inner_iterations = 0;
+  int projection_iterations = 0;
+  double cost = 0.0;                       // the problem's own cost (no penalty terms)
+  double max_violation = 0.0;
+  double gradient_norm = 0.0;              // of the augmented Lagrangian in u, last inner solve
+  double max_penalty = 0.0;
+  double solve_time_ms = 0.0;
+};
+
+class AltroSolver {
+ public:
+  explicit AltroSolver(const Ocp& ocp, AltroOptions options = {});
+  ~AltroSolver();
+  /// Solves from traj.U; traj holds the result on return.
+  AltroResult solve(Trajectory& traj);
+  /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive).
+  const Mat& multipliers(size_t term) const { return lambda_.at(term); }
+  const AltroOptions& options() const { return options_; }
+
+ private:
+  class AugmentedObjective;
+  double violation(const Trajectory& t);
+  void update_multipliers(const Trajectory& t, bool increase_penalty);
+  int project(Trajectory& t);
+
+  const Ocp& ocp_;
+  AltroOptions options_;
+  IlqrSolver ilqr_;
+  int nx_, nu_, T_, max_dim_;
+  std::vector<Mat> lambda_, penalty_;     // per constraint term: dim x (T+1)
+  std::unique_ptr<AugmentedObjective> objective_;
+  // scratch
+  Vec c_;
+  Mat cx_, cu_;
+  // projection workspace
+  Mat S_;          // d x_k / d U, stacked: nx (T+1) x nu T
+  Mat Ja_;         // active constraint Jacobian in U
+  Vec ca_, dU_;
+  Mat A_, B_;
+};
+
+}  // namespace gameplan

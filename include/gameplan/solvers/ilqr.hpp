@@ -1,0 +1,93 @@
+#pragma once
+// Iterative LQR (Li & Todorov 2004) with Armijo line search and adaptive regularisation.
+// The workspace is sized once in the constructor; iterations allocate nothing.
+#include <vector>
+
+#include "gameplan/ocp/ocp.hpp"
+#include "gameplan/solvers/status.hpp"
+
+#include <Eigen/Cholesky>
+
+namespace gameplan {
+
+/// What iLQR minimises: sum_{k<T} l_k(x_k, u_k) + l_T(x_T) along the problem's dynamics.
+class StageObjective {
+ public:
+  virtual ~StageObjective() = default;
+  virtual double value(int k, const CVecRef& x, const CVecRef& u) const = 0;
+  virtual void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& d) const = 0;
+};
+
+/// The problem's own cost as an objective.
+class OcpCostObjective final : public StageObjective {
+ public:
+  OcpCostObjective(const Ocp& ocp, HessianMode mode) : ocp_(ocp), mode_(mode) {}
+  double value(int k, const CVecRef& x, const CVecRef& u) const override;
+  void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& d) const override;
+
+ private:
+  const Ocp& ocp_;
+  HessianMode mode_;
+};
+
+struct IlqrOptions {
+  int max_iterations = 500;
+  /// Converged when max_k |dJ/du_k|_inf falls below this.
+  double gradient_tolerance = 1e-6;
+  /// ...or when the Newton step's predicted decrease is below this fraction of (1 + |J|).
+  double decrease_tolerance = 1e-12;
+  double regularization_initial = 0.0;
+  double regularization_min = 1e-8;
+  double regularization_max = 1e10;
+  double regularization_factor = 10.0;
+  double armijo = 1e-4;
+  double step_shrink = 0.5;
+  int max_line_search = 20;
+  HessianMode hessian = HessianMode::Exact;
+  /// Throws std::invalid_argument naming the first bad option.
+  void validate() const;
+};
+
+struct IlqrResult {
+  SolveStatus status = SolveStatus::MaxIterations;
+  int iterations = 0;
+  double cost = 0.0;
+  double gradient_norm = 0.0;  // max_k |dJ/du_k|_inf at the returned trajectory
+  double regularization = 0.0;
+  double solve_time_ms = 0.0;
+};
+
+class IlqrSolver {
+ public:
+  explicit IlqrSolver(const Ocp& ocp, IlqrOptions options = {});
+  /// Minimises the problem's cost starting from traj.U; traj.X is recomputed by rollout and
+  /// traj holds the result on return.
+  IlqrResult solve(Trajectory& traj);
+  /// Same, for another objective over the same dynamics (used by the augmented Lagrangian).
+  IlqrResult solve(const StageObjective& objective, Trajectory& traj);
+  const IlqrOptions& options() const { return options_; }
+  IlqrOptions& mutable_options() { return options_; }
+  /// Adjoint gradient dJ/du_k of the objective at the given trajectory (nu x T).
+  const Mat& last_gradient() const { return grad_; }
+
+ private:
+  double evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const;
+  void linearize_all(const StageObjective& obj, const Trajectory& t);
+  double adjoint_gradient();
+  bool backward_pass(double reg, double& dV1, double& dV2);
+  void forward_pass(double alpha, const Trajectory& t);
+
+  const Ocp& ocp_;
+  IlqrOptions options_;
+  int nx_, nu_, T_;
+  // workspace
+  std::vector<Mat> A_, B_, K_;
+  std::vector<Vec> d_;
+  std::vector<StageDerivatives> l_;
+  Vec Vx_, Qx_, Qu_, tmp_u_, lam_, lam_next_, dx_;
+  Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_, tmp_ux_;
+  Eigen::LLT<Mat> llt_;
+  Mat X_new_, U_new_, grad_;
+};
+
+}  // namespace gameplan

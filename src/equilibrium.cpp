@@ -1,0 +1,93 @@
+#include "gameplan/equilibrium.hpp"
+
+#include <cmath>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+namespace gameplan {
+
+bool EquilibriumResult::ok() const {
+  return analysis.is_potential && status == SolveStatus::Converged &&
+         (!certificate || certificate->certified);
+}
+
+std::string initial_state_violations(const Game& g) {
+  using K = SharedConstraint::Kind;
+  std::ostringstream os;
+  const auto off = g.state_offsets();
+  auto position = [&](int a) {
+    const auto& ag = g.agents[static_cast<size_t>(a)];
+    Vec p(static_cast<int>(ag.dynamics->position_indices().size()));
+    for (int r = 0; r < p.size(); ++r) p(r) = ag.initial_state(ag.dynamics->position_indices()[static_cast<size_t>(r)]);
+    return p;
+  };
+  for (const auto& c : g.constraints) {
+    if (c.kind == K::MinDistance || c.kind == K::DistanceEquality) {
+      const double d = (position(c.agents[0]) - position(c.agents[1])).norm();
+      const bool bad = c.kind == K::MinDistance ? d < c.distance - 1e-9
+                                                 : std::abs(d - c.distance) > 1e-6 * c.distance;
+      if (bad)
+        os << (os.tellp() > 0 ? "; " : "") << c.describe(g.agents) << ": the agents start "
+           << d << " m apart, the constraint needs " << (c.kind == K::MinDistance ? ">= " : "= ")
+           << c.distance << " m";
+    } else if (c.kind == K::StateBounds) {
+      const Vec& x = g.agents[static_cast<size_t>(c.agents[0])].initial_state;
+      for (int r = 0; r < x.size(); ++r)
+        if (x(r) < c.lower(r) || x(r) > c.upper(r))
+          os << (os.tellp() > 0 ? "; " : "") << c.describe(g.agents) << ": initial state entry "
+             << r << " = " << x(r) << " is outside [" << c.lower(r) << ", " << c.upper(r) << "]";
+    }
+  }
+  return os.str();
+}
+
+EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
+  EquilibriumResult res;
+  res.analysis = analyze_potential(game);
+  if (!res.analysis.is_potential) return res;
+  const std::string bad_start = initial_state_violations(game);
+  if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
+
+  const Ocp ocp = make_potential_ocp(game, res.analysis);
+  Trajectory& t = res.trajectory;
+  t.U = Mat::Zero(ocp.control_dim(), ocp.horizon());
+  if (opt.perturbation > 0) {
+    std::mt19937 rng(opt.seed);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    for (int k = 0; k < t.U.cols(); ++k)
+      for (int r = 0; r < t.U.rows(); ++r) t.U(r, k) = opt.perturbation * n01(rng);
+    std::ostringstream os;
+    os << "zero controls plus a seeded perturbation (std " << opt.perturbation << ", seed "
+       << opt.seed << ") to break symmetric ties";
+    res.initial_guess = os.str();
+  } else {
+    res.initial_guess = "zero controls";
+  }
+  if (ocp.has_constraints()) {
+    AltroSolver solver(ocp, opt.solver);
+    const AltroResult r = solver.solve(t);
+    res.solver = "altro";
+    res.status = r.status;
+    res.iterations = r.outer_iterations;
+    res.inner_iterations = r.inner_iterations;
+    res.solve_time_ms = r.solve_time_ms;
+    res.potential_value = r.cost;
+    res.max_violation = r.max_violation;
+  } else {
+    IlqrSolver solver(ocp, opt.solver.inner);
+    const IlqrResult r = solver.solve(t);
+    res.solver = "ilqr";
+    res.status = r.status;
+    res.iterations = res.inner_iterations = r.iterations;
+    res.solve_time_ms = r.solve_time_ms;
+    res.potential_value = r.cost;
+    res.max_violation = 0.0;
+  }
+  res.agent_costs = agent_costs(game, t);
+  res.min_distance = min_pairwise_distance(game, t);
+  if (opt.certify) res.certificate = certify(game, t, opt.certificate);
+  return res;
+}
+
+}  // namespace gameplan

@@ -1,0 +1,176 @@
+#include "gameplan/io/result.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <sstream>
+
+namespace gameplan {
+
+namespace {
+
+using nlohmann::json;
+
+// Rows are time steps: states as (T+1) x n, controls as T x m.
+json rows_of(const Mat& M) {
+  json out = json::array();
+  for (int c = 0; c < M.cols(); ++c) {
+    json row = json::array();
+    for (int r = 0; r < M.rows(); ++r) row.push_back(M(r, c));
+    out.push_back(row);
+  }
+  return out;
+}
+
+json vec_json(const Vec& v) {
+  json out = json::array();
+  for (int r = 0; r < v.size(); ++r) out.push_back(v(r));
+  return out;
+}
+
+json certificate_object(const Certificate& c) {
+  json agents = json::array();
+  for (const auto& a : c.agents)
+    agents.push_back({{"agent", a.agent},
+                      {"cost", a.cost},
+                      {"best_response_cost", a.best_response_cost},
+                      {"improvement", a.improvement},
+                      {"relative_improvement", a.relative_improvement},
+                      {"kkt_residual", a.kkt_residual},
+                      {"starts", a.starts},
+                      {"feasible_starts", a.feasible_starts},
+                      {"time_ms", a.time_ms}});
+  json j = {{"certified", c.certified},
+            {"max_relative_improvement", c.max_relative_improvement},
+            {"max_kkt_residual", c.max_kkt_residual},
+            {"max_violation", c.max_violation},
+            {"time_ms", c.time_ms},
+            {"agents", agents}};
+  if (!c.certified) j["reason"] = c.reason;
+  return j;
+}
+
+}  // namespace
+
+std::string certificate_json(const Certificate& c) { return certificate_object(c).dump(); }
+
+std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
+  const Game& g = sc.game;
+  json agents = json::array();
+  const auto xo = g.state_offsets(), uo = g.control_offsets();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const Agent& a = g.agents[static_cast<size_t>(i)];
+    json ag = {{"name", a.name},
+               {"dynamics", a.dynamics->type_name()},
+               {"initial_state", vec_json(a.initial_state)},
+               {"position_indices", a.dynamics->position_indices()}};
+    if (a.cost.reference.size()) ag["goal"] = vec_json(a.cost.reference.col(a.cost.reference.cols() - 1));
+    if (r.trajectory.X.size()) {
+      const Trajectory t = agent_trajectory(g, r.trajectory, i);
+      ag["states"] = rows_of(t.X);
+      ag["controls"] = rows_of(t.U);
+    }
+    if (!r.agent_costs.empty()) ag["cost"] = r.agent_costs[static_cast<size_t>(i)];
+    agents.push_back(ag);
+  }
+  json weights = json::object();
+  if (r.analysis.is_potential)
+    for (int i = 0; i < g.num_agents(); ++i) weights[g.agents[static_cast<size_t>(i)].name] = r.analysis.weights(i, 0);
+  double safety = 0.0, proximity = 0.0;
+  for (const auto& c : g.constraints)
+    if (c.kind == SharedConstraint::Kind::MinDistance) safety = std::max(safety, c.distance);
+  for (const auto& in : g.interactions) proximity = std::max(proximity, in.d_m);
+  json j = {{"scenario", sc.source},
+            {"name", g.name},
+            {"dt", g.dt},
+            {"horizon", g.horizon},
+            {"structure", to_string(r.analysis.structure)},
+            {"is_potential", r.analysis.is_potential},
+            {"weights", weights},
+            {"weights_time_invariant", r.analysis.weights_time_invariant},
+            {"solver", r.solver},
+            {"status", to_string(r.status)},
+            {"iterations", r.iterations},
+            {"inner_iterations", r.inner_iterations},
+            {"solve_time_ms", r.solve_time_ms},
+            {"potential_value", r.potential_value},
+            {"max_violation", r.max_violation},
+            {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
+            {"initial_guess", r.initial_guess},
+            {"collision_distance", safety},
+            {"proximity_distance", proximity},
+            {"agents", agents}};
+  if (!r.analysis.is_potential) j["diagnosis"] = r.analysis.diagnosis;
+  j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
+  return j.dump(2) + "\n";
+}
+
+std::string trajectories_csv(const Game& g, const Trajectory& joint) {
+  std::ostringstream os;
+  os.precision(17);
+  int max_n = 0, max_m = 0;
+  for (const auto& a : g.agents) {
+    max_n = std::max(max_n, a.dynamics->state_dim());
+    max_m = std::max(max_m, a.dynamics->control_dim());
+  }
+  os << "agent,k,t";
+  for (int r = 0; r < max_n; ++r) os << ",x" << r;
+  for (int r = 0; r < max_m; ++r) os << ",u" << r;
+  os << "\n";
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const Trajectory t = agent_trajectory(g, joint, i);
+    for (int k = 0; k < t.X.cols(); ++k) {
+      os << g.agents[static_cast<size_t>(i)].name << "," << k << "," << k * g.dt;
+      for (int r = 0; r < max_n; ++r) os << "," << (r < t.X.rows() ? std::to_string(t.X(r, k)) : "");
+      for (int r = 0; r < max_m; ++r)
+        os << "," << (r < t.U.rows() && k < t.U.cols() ? std::to_string(t.U(r, k)) : "");
+      os << "\n";
+    }
+  }
+  return os.str();
+}
+
+Trajectory read_result_trajectory(const std::string& text, const std::string& source, const Game& g) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw ScenarioError(source + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_object() || !j.contains("agents") || !j["agents"].is_array())
+    throw ScenarioError(source + ": agents: expected a list of agents");
+  if (static_cast<int>(j["agents"].size()) != g.num_agents())
+    throw ScenarioError(source + ": agents: the result has " + std::to_string(j["agents"].size()) +
+                        " agents, the scenario " + std::to_string(g.num_agents()));
+  Trajectory t;
+  t.X = Mat::Zero(g.joint_state_dim(), g.horizon + 1);
+  t.U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  const auto xo = g.state_offsets(), uo = g.control_offsets();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const json& a = j["agents"][static_cast<size_t>(i)];
+    const auto& d = *g.agents[static_cast<size_t>(i)].dynamics;
+    const std::string key = source + ": agents[" + std::to_string(i) + "]";
+    if (!a.contains("name") || a["name"] != g.agents[static_cast<size_t>(i)].name)
+      throw ScenarioError(key + ".name: expected '" + g.agents[static_cast<size_t>(i)].name + "'");
+    auto read = [&](const char* field, int rows, int cols, Mat& out, int offset) {
+      if (!a.contains(field) || !a[field].is_array() || static_cast<int>(a[field].size()) != cols)
+        throw ScenarioError(key + "." + field + ": expected " + std::to_string(cols) + " rows");
+      for (int k = 0; k < cols; ++k) {
+        const json& row = a[field][static_cast<size_t>(k)];
+        if (!row.is_array() || static_cast<int>(row.size()) != rows)
+          throw ScenarioError(key + "." + field + "[" + std::to_string(k) + "]: expected " +
+                              std::to_string(rows) + " numbers");
+        for (int r = 0; r < rows; ++r) {
+          if (!row[static_cast<size_t>(r)].is_number())
+            throw ScenarioError(key + "." + field + "[" + std::to_string(k) + "]: not a number");
+          out(offset + r, k) = row[static_cast<size_t>(r)].get<double>();
+        }
+      }
+    };
+    read("states", d.state_dim(), g.horizon + 1, t.X, xo[static_cast<size_t>(i)]);
+    read("controls", d.control_dim(), g.horizon, t.U, uo[static_cast<size_t>(i)]);
+  }
+  return t;
+}
+
+}  // namespace gameplan

@@ -1,0 +1,99 @@
+#include "gameplan/model/constraints.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace gameplan {
+
+namespace {
+void check_positions(const std::vector<int>& a, const std::vector<int>& b, const std::string& l) {
+  if (a.size() != b.size() || a.empty())
+    throw std::invalid_argument(l + ": both agents need positions of the same dimension");
+}
+double squared_distance(const CVecRef& x, const std::vector<int>& a, const std::vector<int>& b) {
+  double d2 = 0.0;
+  for (size_t r = 0; r < a.size(); ++r) d2 += (x(a[r]) - x(b[r])) * (x(a[r]) - x(b[r]));
+  return d2;
+}
+// Jacobian of s * |p_a - p_b|^2 written into row 0 of cx.
+void squared_distance_jacobian(const CVecRef& x, const std::vector<int>& a,
+                               const std::vector<int>& b, double s, MatRef cx) {
+  for (size_t r = 0; r < a.size(); ++r) {
+    const double e = x(a[r]) - x(b[r]);
+    cx(0, a[r]) += 2.0 * s * e;
+    cx(0, b[r]) -= 2.0 * s * e;
+  }
+}
+}  // namespace
+
+double violation(ConstraintKind kind, double c) {
+  return kind == ConstraintKind::Equality ? std::abs(c) : std::max(c, 0.0);
+}
+
+MinDistanceConstraint::MinDistanceConstraint(std::vector<int> a, std::vector<int> b, double d_min,
+                                             std::string label)
+    : a_(std::move(a)), b_(std::move(b)), d_min_(d_min), label_(std::move(label)) {
+  check_positions(a_, b_, label_);
+  if (!(d_min > 0) || !std::isfinite(d_min))
+    throw std::invalid_argument(label_ + ": minimum distance must be positive");
+}
+
+void MinDistanceConstraint::evaluate(const CVecRef& x, const CVecRef&, VecRef c) const {
+  c(0) = d_min_ * d_min_ - squared_distance(x, a_, b_);
+}
+
+void MinDistanceConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx,
+                                     MatRef cu) const {
+  cx.setZero();
+  cu.setZero();
+  squared_distance_jacobian(x, a_, b_, -1.0, cx);
+}
+
+DistanceEqualityConstraint::DistanceEqualityConstraint(std::vector<int> a, std::vector<int> b,
+                                                       double length, std::string label)
+    : a_(std::move(a)), b_(std::move(b)), length_(length), label_(std::move(label)) {
+  check_positions(a_, b_, label_);
+  if (!(length > 0) || !std::isfinite(length))
+    throw std::invalid_argument(label_ + ": length must be positive");
+}
+
+void DistanceEqualityConstraint::evaluate(const CVecRef& x, const CVecRef&, VecRef c) const {
+  c(0) = squared_distance(x, a_, b_) - length_ * length_;
+}
+
+void DistanceEqualityConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx,
+                                          MatRef cu) const {
+  cx.setZero();
+  cu.setZero();
+  squared_distance_jacobian(x, a_, b_, 1.0, cx);
+}
+
+BoxConstraint::BoxConstraint(bool on_controls, std::vector<int> indices, Vec lower, Vec upper,
+                             std::string label)
+    : on_controls_(on_controls), label_(std::move(label)) {
+  if (lower.size() != static_cast<Eigen::Index>(indices.size()) || upper.size() != lower.size())
+    throw std::invalid_argument(label_ + ": bounds must have one entry per index");
+  for (size_t r = 0; r < indices.size(); ++r) {
+    const auto i = static_cast<Eigen::Index>(r);
+    if (std::isnan(lower(i)) || std::isnan(upper(i)) || lower(i) > upper(i))
+      throw std::invalid_argument(label_ + ": lower bound above upper bound (or NaN)");
+    if (std::isfinite(upper(i))) rows_.push_back({indices[r], 1.0, upper(i)});
+    if (std::isfinite(lower(i))) rows_.push_back({indices[r], -1.0, lower(i)});
+  }
+}
+
+void BoxConstraint::evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const {
+  const CVecRef& v = on_controls_ ? u : x;
+  for (size_t r = 0; r < rows_.size(); ++r)
+    c(static_cast<Eigen::Index>(r)) = rows_[r].sign * (v(rows_[r].index) - rows_[r].bound);
+}
+
+void BoxConstraint::jacobian(const CVecRef&, const CVecRef&, MatRef cx, MatRef cu) const {
+  cx.setZero();
+  cu.setZero();
+  MatRef& J = on_controls_ ? cu : cx;
+  for (size_t r = 0; r < rows_.size(); ++r)
+    J(static_cast<Eigen::Index>(r), rows_[r].index) = rows_[r].sign;
+}
+
+}  // namespace gameplan

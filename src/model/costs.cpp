@@ -1,0 +1,156 @@
+#include "gameplan/model/costs.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace gameplan {
+
+void StageDerivatives::resize(int nx, int nu) {
+  lx.resize(nx);
+  lu.resize(nu);
+  lxx.resize(nx, nx);
+  luu.resize(nu, nu);
+  lux.resize(nu, nx);
+  set_zero();
+}
+
+void StageDerivatives::set_zero() {
+  value = 0.0;
+  lx.setZero();
+  lu.setZero();
+  lxx.setZero();
+  luu.setZero();
+  lux.setZero();
+}
+
+QuadraticCost::QuadraticCost(QuadraticCostSpec spec) : CostTerm(spec.scale), spec_(std::move(spec)) {
+  const auto ns = static_cast<Eigen::Index>(spec_.state_indices.size());
+  const auto nc = static_cast<Eigen::Index>(spec_.control_indices.size());
+  auto check_square = [&](const Mat& M, Eigen::Index n, const char* what) {
+    if (M.size() != 0 && (M.rows() != n || M.cols() != n))
+      throw std::invalid_argument(std::string("quadratic cost '") + spec_.label + "': " + what +
+                                  " has the wrong size");
+  };
+  check_square(spec_.Q, ns, "Q");
+  check_square(spec_.Q_terminal, ns, "Q_terminal");
+  check_square(spec_.R, nc, "R");
+  if (spec_.reference.size() != 0 && spec_.reference.rows() != ns)
+    throw std::invalid_argument("quadratic cost '" + spec_.label + "': reference has wrong rows");
+}
+
+double QuadraticCost::ref(int row, int k) const {
+  const Mat& r = spec_.reference;
+  if (r.size() == 0) return 0.0;
+  return r.cols() == 1 ? r(row, 0) : r(row, k);
+}
+
+double QuadraticCost::value(int k, bool terminal, const CVecRef& x, const CVecRef& u) const {
+  const Mat& Q = terminal ? spec_.Q_terminal : spec_.Q;
+  const int ns = static_cast<int>(spec_.state_indices.size());
+  double v = 0.0;
+  if (Q.size() != 0) {
+    for (int r = 0; r < ns; ++r) {
+      const double er = x(spec_.state_indices[r]) - ref(r, k);
+      for (int c = 0; c < ns; ++c) v += 0.5 * er * Q(r, c) * (x(spec_.state_indices[c]) - ref(c, k));
+    }
+  }
+  if (!terminal && spec_.R.size() != 0) {
+    const int nc = static_cast<int>(spec_.control_indices.size());
+    for (int r = 0; r < nc; ++r)
+      for (int c = 0; c < nc; ++c)
+        v += 0.5 * u(spec_.control_indices[r]) * spec_.R(r, c) * u(spec_.control_indices[c]);
+  }
+  return scale(k) * v;
+}
+
+void QuadraticCost::accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u,
+                               HessianMode, StageDerivatives& d) const {
+  const double s = scale(k);
+  d.value += value(k, terminal, x, u);
+  const Mat& Q = terminal ? spec_.Q_terminal : spec_.Q;
+  const auto& S = spec_.state_indices;
+  const int ns = static_cast<int>(S.size());
+  if (Q.size() != 0) {
+    for (int r = 0; r < ns; ++r) {
+      double g = 0.0;
+      for (int c = 0; c < ns; ++c) {
+        g += Q(r, c) * (x(S[c]) - ref(c, k));
+        d.lxx(S[r], S[c]) += s * Q(r, c);
+      }
+      d.lx(S[r]) += s * g;
+    }
+  }
+  if (!terminal && spec_.R.size() != 0) {
+    const auto& C = spec_.control_indices;
+    const int nc = static_cast<int>(C.size());
+    for (int r = 0; r < nc; ++r) {
+      double g = 0.0;
+      for (int c = 0; c < nc; ++c) {
+        g += spec_.R(r, c) * u(C[c]);
+        d.luu(C[r], C[c]) += s * spec_.R(r, c);
+      }
+      d.lu(C[r]) += s * g;
+    }
+  }
+}
+
+ProximityCost::ProximityCost(std::vector<int> position_a, std::vector<int> position_b, double d_m,
+                             TimeScale scale, std::string label)
+    : CostTerm(std::move(scale)), a_(std::move(position_a)), b_(std::move(position_b)), d_m_(d_m),
+      label_(std::move(label)) {
+  if (a_.size() != b_.size() || a_.empty() || a_.size() > 3)
+    throw std::invalid_argument("proximity cost: positions must have the same dimension (1 to 3)");
+  if (!(d_m > 0) || !std::isfinite(d_m))
+    throw std::invalid_argument("proximity cost: d_m must be a positive number");
+}
+
+double position_distance(const CVecRef& x, const std::vector<int>& a, const std::vector<int>& b) {
+  double d2 = 0.0;
+  for (size_t r = 0; r < a.size(); ++r) {
+    const double e = x(a[r]) - x(b[r]);
+    d2 += e * e;
+  }
+  return std::sqrt(d2);
+}
+
+double ProximityCost::value(int k, bool, const CVecRef& x, const CVecRef&) const {
+  const double d = position_distance(x, a_, b_);
+  if (d >= d_m_) return 0.0;
+  return scale(k) * (d - d_m_) * (d - d_m_);
+}
+
+void ProximityCost::accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u,
+                               HessianMode mode, StageDerivatives& d) const {
+  const double dist = position_distance(x, a_, b_);
+  if (dist >= d_m_) return;
+  const double s = scale(k);
+  d.value += value(k, terminal, x, u);
+  // sqrt has no derivative at 0: below a small floor the direction is taken as the first axis,
+  // so the gradient stays finite and still pushes the agents apart.
+  const double floor = 1e-9 * d_m_;
+  const int dim = static_cast<int>(a_.size());
+  double n[3] = {0.0, 0.0, 0.0};
+  if (dist > floor) {
+    for (int r = 0; r < dim; ++r) n[r] = (x(a_[r]) - x(b_[r])) / dist;
+  } else {
+    n[0] = 1.0;
+  }
+  const double gscale = 2.0 * s * (dist - d_m_);
+  // Hessian in p_a of (d - d_m)^2 is 2 n n' + 2 (d - d_m) (I - n n') / d; the second part is
+  // negative semidefinite inside d_m and is dropped in Gauss-Newton mode.
+  const double curv =
+      (mode == HessianMode::Exact && dist > floor) ? 2.0 * s * (dist - d_m_) / dist : 0.0;
+  for (int r = 0; r < dim; ++r) {
+    d.lx(a_[r]) += gscale * n[r];
+    d.lx(b_[r]) -= gscale * n[r];
+    for (int c = 0; c < dim; ++c) {
+      const double h = 2.0 * s * n[r] * n[c] + curv * ((r == c ? 1.0 : 0.0) - n[r] * n[c]);
+      d.lxx(a_[r], a_[c]) += h;
+      d.lxx(b_[r], b_[c]) += h;
+      d.lxx(a_[r], b_[c]) -= h;
+      d.lxx(b_[r], a_[c]) -= h;
+    }
+  }
+}
+
+}  // namespace gameplan

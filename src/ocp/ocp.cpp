@@ -1,0 +1,131 @@
+#include "gameplan/ocp/ocp.hpp"
+
+#include <stdexcept>
+
+namespace gameplan {
+
+Ocp::Ocp(int horizon, double dt) : horizon_(horizon), dt_(dt) {
+  if (horizon < 1) throw std::invalid_argument("ocp: horizon must be >= 1");
+}
+
+int Ocp::add_free_block(DynamicsPtr dynamics) {
+  DynamicsBlock b;
+  b.state_offset = nx_;
+  b.control_offset = nu_;
+  nx_ += dynamics->state_dim();
+  nu_ += dynamics->control_dim();
+  b.dynamics = std::move(dynamics);
+  blocks_.push_back(std::move(b));
+  x0_ = Vec::Zero(nx_);
+  zero_u_ = Vec::Zero(nu_);
+  return static_cast<int>(blocks_.size()) - 1;
+}
+
+int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
+  if (controls.rows() != dynamics->control_dim() || controls.cols() != horizon_)
+    throw std::invalid_argument("ocp: fixed controls must be m x T");
+  DynamicsBlock b;
+  b.state_offset = nx_;
+  b.control_offset = -1;
+  b.fixed_controls = std::move(controls);
+  nx_ += dynamics->state_dim();
+  b.dynamics = std::move(dynamics);
+  blocks_.push_back(std::move(b));
+  x0_ = Vec::Zero(nx_);
+  zero_u_ = Vec::Zero(nu_);
+  return static_cast<int>(blocks_.size()) - 1;
+}
+
+void Ocp::set_initial_state(Vec x0) {
+  if (x0.size() != nx_) throw std::invalid_argument("ocp: initial state has the wrong size");
+  x0_ = std::move(x0);
+}
+
+void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
+  for (const auto& b : blocks_) {
+    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
+    if (b.control_offset >= 0)
+      b.dynamics->step(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
+                       x_next.segment(b.state_offset, n));
+    else
+      b.dynamics->step(x.segment(b.state_offset, n), b.fixed_controls.col(k),
+                       x_next.segment(b.state_offset, n));
+  }
+}
+
+void Ocp::linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const {
+  A.setZero();
+  B.setZero();
+  for (const auto& b : blocks_) {
+    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
+    const int so = b.state_offset;
+    if (b.control_offset >= 0) {
+      b.dynamics->linearize(x.segment(so, n), u.segment(b.control_offset, m), A.block(so, so, n, n),
+                            B.block(so, b.control_offset, n, m));
+    } else {
+      // The fixed block's B is not a column of this problem: it is computed into scratch on
+      // the stack (no allocation inside solver iterations) and dropped.
+      constexpr int kScratch = 1024;
+      double scratch[kScratch];
+      if (n * m <= kScratch) {
+        Eigen::Map<Mat> B_unused(scratch, n, m);
+        b.dynamics->linearize(x.segment(so, n), b.fixed_controls.col(k), A.block(so, so, n, n),
+                              B_unused);
+      } else {
+        Mat B_unused(n, m);
+        b.dynamics->linearize(x.segment(so, n), b.fixed_controls.col(k), A.block(so, so, n, n),
+                              B_unused);
+      }
+    }
+  }
+}
+
+void Ocp::rollout(const Mat& U, Mat& X) const {
+  X.resize(nx_, horizon_ + 1);
+  X.col(0) = x0_;
+  for (int k = 0; k < horizon_; ++k) step(k, X.col(k), U.col(k), X.col(k + 1));
+}
+
+double Ocp::stage_cost(int k, const CVecRef& x, const CVecRef& u) const {
+  double v = 0.0;
+  for (const auto& c : costs_) v += c->value(k, false, x, u);
+  return v;
+}
+
+double Ocp::terminal_cost(const CVecRef& x) const {
+  double v = 0.0;
+  for (const auto& c : costs_) v += c->value(horizon_, true, x, zero_u_);
+  return v;
+}
+
+void Ocp::cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
+                           StageDerivatives& d) const {
+  d.set_zero();
+  const bool terminal = k == horizon_;
+  for (const auto& c : costs_) {
+    if (terminal) c->accumulate(k, true, x, zero_u_, mode, d);
+    else c->accumulate(k, false, x, u, mode, d);
+  }
+}
+
+double Ocp::total_cost(const Trajectory& t) const {
+  double v = 0.0;
+  for (int k = 0; k < horizon_; ++k) v += stage_cost(k, t.X.col(k), t.U.col(k));
+  return v + terminal_cost(t.X.col(horizon_));
+}
+
+double Ocp::max_violation(const Trajectory& t) const {
+  double worst = 0.0;
+  Vec c;
+  for (const auto& con : constraints_) {
+    c.resize(con->dim());
+    for (int k = 0; k <= horizon_; ++k) {
+      if (!con->active_at(k, horizon_)) continue;
+      con->evaluate(t.X.col(k), k < horizon_ ? Vec(t.U.col(k)) : zero_u_, c);
+      for (int r = 0; r < c.size(); ++r) worst = std::max(worst, violation(con->kind(), c(r)));
+    }
+  }
+  return worst;
+}
+
+}  // namespace gameplan

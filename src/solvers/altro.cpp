@@ -1,0 +1,286 @@
+#include "gameplan/solvers/altro.hpp"
+
+#include <Eigen/Cholesky>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+namespace gameplan {
+
+void AltroOptions::validate() const {
+  auto bad = [](const std::string& w) { throw std::invalid_argument("altro options: " + w); };
+  inner.validate();
+  if (max_outer_iterations < 1) bad("max_outer_iterations must be >= 1");
+  if (!(constraint_tolerance > 0)) bad("constraint_tolerance must be > 0");
+  if (!(penalty_initial > 0)) bad("penalty_initial must be > 0");
+  if (!(penalty_scaling > 1)) bad("penalty_scaling must be > 1");
+  if (!(penalty_max >= penalty_initial)) bad("penalty_max must be >= penalty_initial");
+  if (!(inner_tolerance_initial >= inner.gradient_tolerance))
+    bad("inner_tolerance_initial must be >= inner.gradient_tolerance");
+  if (max_projection_iterations < 0) bad("max_projection_iterations must be >= 0");
+  if (!(projection_tolerance > 0)) bad("projection_tolerance must be > 0");
+  if (!(active_tolerance >= 0)) bad("active_tolerance must be >= 0");
+}
+
+// The augmented Lagrangian (Powell-Hestenes-Rockafellar form, continuously differentiable):
+//   equality   c = 0:  lambda c + mu/2 c^2
+//   inequality c <= 0: (max(0, lambda + mu c)^2 - lambda^2) / (2 mu)
+// with Gauss-Newton Hessians mu c' c on the active rows, as ALTRO does.
+class AltroSolver::AugmentedObjective final : public StageObjective {
+ public:
+  AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
+                     int max_dim, HessianMode mode)
+      : ocp_(ocp), lambda_(lambda), mu_(mu), base_(ocp, mode) {
+    c_.resize(max_dim);
+    cx_.resize(max_dim, ocp.state_dim());
+    cu_.resize(max_dim, ocp.control_dim());
+  }
+
+  double value(int k, const CVecRef& x, const CVecRef& u) const override {
+    double v = base_.value(k, x, u);
+    const auto& cons = ocp_.constraints();
+    for (size_t t = 0; t < cons.size(); ++t) {
+      if (!cons[t]->active_at(k, ocp_.horizon())) continue;
+      const int d = cons[t]->dim();
+      auto c = c_.head(d);
+      cons[t]->evaluate(x, u, c);
+      for (int r = 0; r < d; ++r) {
+        const double lam = lambda_[t](r, k), mu = mu_[t](r, k);
+        if (cons[t]->kind() == ConstraintKind::Equality) {
+          v += lam * c(r) + 0.5 * mu * c(r) * c(r);
+        } else {
+          const double s = std::max(0.0, lam + mu * c(r));
+          v += (s * s - lam * lam) / (2.0 * mu);
+        }
+      }
+    }
+    return v;
+  }
+
+  void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override {
+    base_.derivatives(k, x, u, dv);
+    const auto& cons = ocp_.constraints();
+    const bool terminal = k == ocp_.horizon();
+    for (size_t t = 0; t < cons.size(); ++t) {
+      if (!cons[t]->active_at(k, ocp_.horizon())) continue;
+      const int d = cons[t]->dim();
+      auto c = c_.head(d);
+      auto cx = cx_.topRows(d);
+      auto cu = cu_.topRows(d);
+      cons[t]->evaluate(x, u, c);
+      cons[t]->jacobian(x, u, cx, cu);
+      for (int r = 0; r < d; ++r) {
+        const double lam = lambda_[t](r, k), mu = mu_[t](r, k);
+        double g = 0.0, h = 0.0;
+        if (cons[t]->kind() == ConstraintKind::Equality) {
+          g = lam + mu * c(r);
+          h = mu;
+          dv.value += lam * c(r) + 0.5 * mu * c(r) * c(r);
+        } else {
+          const double s = lam + mu * c(r);
+          if (s > 0) {
+            g = s;
+            h = mu;
+          }
+          dv.value += (std::max(0.0, s) * std::max(0.0, s) - lam * lam) / (2.0 * mu);
+        }
+        if (g == 0.0 && h == 0.0) continue;
+        dv.lx.noalias() += g * cx.row(r).transpose();
+        dv.lxx.noalias() += h * cx.row(r).transpose() * cx.row(r);
+        if (!terminal) {
+          dv.lu.noalias() += g * cu.row(r).transpose();
+          dv.luu.noalias() += h * cu.row(r).transpose() * cu.row(r);
+          dv.lux.noalias() += h * cu.row(r).transpose() * cx.row(r);
+        }
+      }
+    }
+  }
+
+ private:
+  const Ocp& ocp_;
+  const std::vector<Mat>& lambda_;
+  const std::vector<Mat>& mu_;
+  OcpCostObjective base_;
+  // Scratch owned by the solver's objective (the solver is not shared between threads).
+  mutable Vec c_;
+  mutable Mat cx_, cu_;
+};
+
+AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
+    : ocp_(ocp), options_(options), ilqr_(ocp, options.inner), nx_(ocp.state_dim()),
+      nu_(ocp.control_dim()), T_(ocp.horizon()), max_dim_(1) {
+  options_.validate();
+  int rows = 0;
+  for (const auto& c : ocp.constraints()) {
+    max_dim_ = std::max(max_dim_, c->dim());
+    lambda_.push_back(Mat::Zero(c->dim(), T_ + 1));
+    penalty_.push_back(Mat::Constant(c->dim(), T_ + 1, options_.penalty_initial));
+    for (int k = 0; k <= T_; ++k)
+      if (c->active_at(k, T_)) rows += c->dim();
+  }
+  objective_ =
+      std::make_unique<AugmentedObjective>(ocp, lambda_, penalty_, max_dim_, options_.inner.hessian);
+  c_.resize(max_dim_);
+  cx_.resize(max_dim_, nx_);
+  cu_.resize(max_dim_, nu_);
+  if (options_.projection && rows > 0) {
+    S_ = Mat::Zero(nx_ * (T_ + 1), nu_ * T_);
+    Ja_ = Mat::Zero(rows, nu_ * T_);
+    ca_ = Vec::Zero(rows);
+    dU_ = Vec::Zero(nu_ * T_);
+  }
+  A_ = Mat::Zero(nx_, nx_);
+  B_ = Mat::Zero(nx_, nu_);
+}
+
+AltroSolver::~AltroSolver() = default;
+
+double AltroSolver::violation(const Trajectory& t) {
+  double worst = 0.0;
+  const auto& cons = ocp_.constraints();
+  for (const auto& con : cons) {
+    auto c = c_.head(con->dim());
+    for (int k = 0; k <= T_; ++k) {
+      if (!con->active_at(k, T_)) continue;
+      if (k < T_) con->evaluate(t.X.col(k), t.U.col(k), c);
+      else con->evaluate(t.X.col(k), ocp_.no_control(), c);
+      for (int r = 0; r < c.size(); ++r) worst = std::max(worst, gameplan::violation(con->kind(), c(r)));
+    }
+  }
+  return worst;
+}
+
+void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty) {
+  const auto& cons = ocp_.constraints();
+  for (size_t i = 0; i < cons.size(); ++i) {
+    auto c = c_.head(cons[i]->dim());
+    for (int k = 0; k <= T_; ++k) {
+      if (!cons[i]->active_at(k, T_)) continue;
+      if (k < T_) cons[i]->evaluate(t.X.col(k), t.U.col(k), c);
+      else cons[i]->evaluate(t.X.col(k), ocp_.no_control(), c);
+      for (int r = 0; r < c.size(); ++r) {
+        double& lam = lambda_[i](r, k);
+        double& mu = penalty_[i](r, k);
+        lam += mu * c(r);
+        if (cons[i]->kind() == ConstraintKind::Inequality) lam = std::max(0.0, lam);
+        if (increase_penalty) mu = std::min(mu * options_.penalty_scaling, options_.penalty_max);
+      }
+    }
+  }
+}
+
+// Active-set projection: treat the equalities and the active inequalities as equalities and take
+// minimum-norm Newton steps in the controls (states follow by rollout, so the dynamics stay
+// exact) until the violation is below the projection tolerance.
+int AltroSolver::project(Trajectory& t) {
+  if (Ja_.size() == 0) return 0;
+  const auto& cons = ocp_.constraints();
+  int it = 0;
+  double v = violation(t);
+  for (; it < options_.max_projection_iterations && v > options_.projection_tolerance; ++it) {
+    // Sensitivities S_k = dx_k/dU by forward propagation.
+    S_.topRows(nx_).setZero();
+    for (int k = 0; k < T_; ++k) {
+      ocp_.linearize(k, t.X.col(k), t.U.col(k), A_, B_);
+      auto Sk = S_.middleRows(nx_ * k, nx_);
+      auto Sn = S_.middleRows(nx_ * (k + 1), nx_);
+      Sn.leftCols(nu_ * k).noalias() = A_ * Sk.leftCols(nu_ * k);
+      Sn.middleCols(nu_ * k, nu_) = B_;
+      Sn.rightCols(nu_ * (T_ - k - 1)).setZero();
+    }
+    int na = 0;
+    for (size_t i = 0; i < cons.size(); ++i) {
+      const int d = cons[i]->dim();
+      auto c = c_.head(d);
+      auto cx = cx_.topRows(d);
+      auto cu = cu_.topRows(d);
+      for (int k = 0; k <= T_; ++k) {
+        if (!cons[i]->active_at(k, T_)) continue;
+        const CVecRef u = k < T_ ? CVecRef(t.U.col(k)) : CVecRef(ocp_.no_control());
+        cons[i]->evaluate(t.X.col(k), u, c);
+        bool any = false;
+        for (int r = 0; r < d; ++r)
+          any = any || cons[i]->kind() == ConstraintKind::Equality ||
+                c(r) > -options_.active_tolerance || lambda_[i](r, k) > 0;
+        if (!any) continue;
+        cons[i]->jacobian(t.X.col(k), u, cx, cu);
+        for (int r = 0; r < d; ++r) {
+          const bool active = cons[i]->kind() == ConstraintKind::Equality ||
+                              c(r) > -options_.active_tolerance || lambda_[i](r, k) > 0;
+          if (!active) continue;
+          Ja_.row(na).noalias() = cx.row(r) * S_.middleRows(nx_ * k, nx_);
+          if (k < T_) Ja_.row(na).segment(nu_ * k, nu_) += cu.row(r);
+          ca_(na) = c(r);
+          ++na;
+        }
+      }
+    }
+    if (na == 0) break;
+    const auto J = Ja_.topRows(na);
+    Mat JJt = J * J.transpose();
+    JJt.diagonal().array() += 1e-12 * (1.0 + JJt.diagonal().maxCoeff());
+    const Eigen::LDLT<Mat> ldlt(JJt);
+    dU_.noalias() = -J.transpose() * ldlt.solve(ca_.head(na));
+    // Backtrack on the violation; states follow from the rollout.
+    Trajectory trial;
+    bool improved = false;
+    for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
+      trial.U = t.U + alpha * Eigen::Map<const Mat>(dU_.data(), nu_, T_);
+      ocp_.rollout(trial.U, trial.X);
+      const double vn = violation(trial);
+      if (std::isfinite(vn) && vn < v) {
+        t.U.swap(trial.U);
+        t.X.swap(trial.X);
+        v = vn;
+        improved = true;
+        break;
+      }
+    }
+    if (!improved) break;
+  }
+  return it;
+}
+
+AltroResult AltroSolver::solve(Trajectory& traj) {
+  const auto t0 = std::chrono::steady_clock::now();
+  AltroResult res;
+  for (auto& l : lambda_) l.setZero();
+  for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
+  IlqrOptions& inner = ilqr_.mutable_options();
+  const double final_tol = options_.inner.gradient_tolerance;
+  double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;
+  double v_prev = INFINITY;
+  IlqrResult ir;
+  for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
+    inner.gradient_tolerance = tol;
+    ir = ilqr_.solve(*objective_, traj);
+    res.outer_iterations = outer + 1;
+    res.inner_iterations += ir.iterations;
+    if (ir.status == SolveStatus::NonFinite) break;
+    const double v = violation(traj);
+    res.max_violation = v;
+    const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
+    if (v <= options_.constraint_tolerance && inner_done) break;
+    if (!ocp_.has_constraints()) break;
+    if (v > options_.constraint_tolerance) update_multipliers(traj, v > 0.25 * v_prev);
+    else update_multipliers(traj, false);
+    v_prev = v;
+    tol = std::max(final_tol, tol * 0.1);
+  }
+  inner.gradient_tolerance = final_tol;
+  if (options_.projection && ocp_.has_constraints() && ir.status != SolveStatus::NonFinite)
+    res.projection_iterations = project(traj);
+  res.max_violation = violation(traj);
+  res.cost = ocp_.total_cost(traj);
+  res.gradient_norm = ir.gradient_norm;
+  for (const auto& p : penalty_) res.max_penalty = std::max(res.max_penalty, p.maxCoeff());
+  if (!traj.X.allFinite() || !std::isfinite(res.cost)) res.status = SolveStatus::NonFinite;
+  else if (res.max_violation > options_.constraint_tolerance) res.status = SolveStatus::ConstraintsNotSatisfied;
+  else if (ir.status == SolveStatus::Converged && ir.gradient_norm <= final_tol) res.status = SolveStatus::Converged;
+  else res.status = ir.status == SolveStatus::Converged ? SolveStatus::MaxIterations : ir.status;
+  res.solve_time_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+}  // namespace gameplan

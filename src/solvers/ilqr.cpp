@@ -1,0 +1,219 @@
+#include "gameplan/solvers/ilqr.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace gameplan {
+
+double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
+  return k == ocp_.horizon() ? ocp_.terminal_cost(x) : ocp_.stage_cost(k, x, u);
+}
+
+void OcpCostObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
+                                   StageDerivatives& d) const {
+  ocp_.cost_derivatives(k, x, u, mode_, d);
+}
+
+void IlqrOptions::validate() const {
+  auto bad = [](const std::string& what) { throw std::invalid_argument("ilqr options: " + what); };
+  if (max_iterations < 1) bad("max_iterations must be >= 1");
+  if (!(gradient_tolerance > 0)) bad("gradient_tolerance must be > 0");
+  if (!(decrease_tolerance >= 0)) bad("decrease_tolerance must be >= 0");
+  if (!(regularization_initial >= 0)) bad("regularization_initial must be >= 0");
+  if (!(regularization_min > 0) || !(regularization_max > regularization_min))
+    bad("need 0 < regularization_min < regularization_max");
+  if (!(regularization_factor > 1)) bad("regularization_factor must be > 1");
+  if (!(armijo > 0 && armijo < 0.5)) bad("armijo must be in (0, 0.5)");
+  if (!(step_shrink > 0 && step_shrink < 1)) bad("step_shrink must be in (0, 1)");
+  if (max_line_search < 1) bad("max_line_search must be >= 1");
+}
+
+IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
+    : ocp_(ocp), options_(options), nx_(ocp.state_dim()), nu_(ocp.control_dim()),
+      T_(ocp.horizon()) {
+  options_.validate();
+  if (nu_ == 0) throw std::invalid_argument("ilqr: the problem has no decision variables");
+  A_.assign(T_, Mat::Zero(nx_, nx_));
+  B_.assign(T_, Mat::Zero(nx_, nu_));
+  K_.assign(T_, Mat::Zero(nu_, nx_));
+  d_.assign(T_, Vec::Zero(nu_));
+  l_.resize(T_ + 1);
+  for (auto& l : l_) l.resize(nx_, nu_);
+  Vx_ = Qx_ = lam_ = lam_next_ = dx_ = Vec::Zero(nx_);
+  Qu_ = tmp_u_ = Vec::Zero(nu_);
+  Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nx_, nx_);
+  Quu_ = Mat::Zero(nu_, nu_);
+  Qux_ = tmp_ux_ = Mat::Zero(nu_, nx_);
+  VxxB_ = Mat::Zero(nx_, nu_);
+  llt_ = Eigen::LLT<Mat>(nu_);
+  X_new_ = Mat::Zero(nx_, T_ + 1);
+  U_new_ = Mat::Zero(nu_, T_);
+  grad_ = Mat::Zero(nu_, T_);
+}
+
+double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
+  double J = 0.0;
+  for (int k = 0; k < T_; ++k) J += obj.value(k, X.col(k), U.col(k));
+  return J + obj.value(T_, X.col(T_), ocp_.no_control());
+}
+
+void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
+  for (int k = 0; k < T_; ++k) {
+    ocp_.linearize(k, t.X.col(k), t.U.col(k), A_[k], B_[k]);
+    obj.derivatives(k, t.X.col(k), t.U.col(k), l_[k]);
+  }
+  obj.derivatives(T_, t.X.col(T_), ocp_.no_control(), l_[T_]);
+}
+
+// lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
+double IlqrSolver::adjoint_gradient() {
+  lam_next_ = l_[T_].lx;
+  double gmax = 0.0;
+  for (int k = T_ - 1; k >= 0; --k) {
+    grad_.col(k) = l_[k].lu;
+    grad_.col(k).noalias() += B_[k].transpose() * lam_next_;
+    gmax = std::max(gmax, grad_.col(k).cwiseAbs().maxCoeff());
+    lam_ = l_[k].lx;
+    lam_.noalias() += A_[k].transpose() * lam_next_;
+    lam_next_.swap(lam_);
+  }
+  return gmax;
+}
+
+bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
+  Vx_ = l_[T_].lx;
+  Vxx_ = l_[T_].lxx;
+  dV1 = dV2 = 0.0;
+  for (int k = T_ - 1; k >= 0; --k) {
+    const Mat& A = A_[k];
+    const Mat& B = B_[k];
+    const StageDerivatives& l = l_[k];
+    Qx_ = l.lx;
+    Qx_.noalias() += A.transpose() * Vx_;
+    Qu_ = l.lu;
+    Qu_.noalias() += B.transpose() * Vx_;
+    VxxA_.noalias() = Vxx_ * A;
+    VxxB_.noalias() = Vxx_ * B;
+    Qxx_ = l.lxx;
+    Qxx_.noalias() += A.transpose() * VxxA_;
+    Quu_ = l.luu;
+    Quu_.noalias() += B.transpose() * VxxB_;
+    Qux_ = l.lux;
+    Qux_.noalias() += B.transpose() * VxxA_;
+    Quu_.diagonal().array() += reg;
+    llt_.compute(Quu_);
+    if (llt_.info() != Eigen::Success) return false;
+    K_[k] = llt_.solve(Qux_);
+    K_[k] *= -1.0;
+    d_[k] = llt_.solve(Qu_);
+    d_[k] *= -1.0;
+    if (!K_[k].allFinite() || !d_[k].allFinite()) return false;
+    dV1 += d_[k].dot(Qu_);
+    tmp_u_.noalias() = Quu_ * d_[k];
+    dV2 += 0.5 * d_[k].dot(tmp_u_);
+    // V = Q + K'Quu K + K'Qux + Qux'K (and the linear terms likewise), with Quu regularised.
+    tmp_ux_.noalias() = Quu_ * K_[k];
+    tmp_ux_ += Qux_;  // Quu K + Qux
+    Vx_ = Qx_;
+    Vx_.noalias() += K_[k].transpose() * Qu_;
+    Vx_.noalias() += tmp_ux_.transpose() * d_[k];
+    Vxx_ = Qxx_;
+    Vxx_.noalias() += K_[k].transpose() * tmp_ux_;
+    Vxx_.noalias() += Qux_.transpose() * K_[k];
+    for (int r = 0; r < nx_; ++r)
+      for (int c = r + 1; c < nx_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
+  }
+  return true;
+}
+
+void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
+  X_new_.col(0) = ocp_.initial_state();
+  for (int k = 0; k < T_; ++k) {
+    dx_ = X_new_.col(k) - t.X.col(k);
+    U_new_.col(k) = t.U.col(k) + alpha * d_[k];
+    U_new_.col(k).noalias() += K_[k] * dx_;
+    ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
+  }
+}
+
+IlqrResult IlqrSolver::solve(Trajectory& traj) {
+  OcpCostObjective obj(ocp_, options_.hessian);
+  return solve(obj, traj);
+}
+
+IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) {
+  const auto t0 = std::chrono::steady_clock::now();
+  IlqrResult res;
+  if (traj.U.rows() != nu_ || traj.U.cols() != T_)
+    throw std::invalid_argument("ilqr: initial controls must be " + std::to_string(nu_) + " x " +
+                                std::to_string(T_));
+  ocp_.rollout(traj.U, traj.X);
+  double J = evaluate(objective, traj.X, traj.U);
+  double reg = options_.regularization_initial;
+  auto finish = [&](SolveStatus s) {
+    res.status = s;
+    res.cost = J;
+    res.regularization = reg;
+    res.solve_time_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return res;
+  };
+  if (!std::isfinite(J) || !traj.X.allFinite()) return finish(SolveStatus::NonFinite);
+
+  bool need_linearization = true;
+  for (int it = 0; it < options_.max_iterations; ++it) {
+    res.iterations = it + 1;
+    if (need_linearization) {
+      linearize_all(objective, traj);
+      res.gradient_norm = adjoint_gradient();
+      if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
+      if (res.gradient_norm <= options_.gradient_tolerance) {
+        res.iterations = it;
+        return finish(SolveStatus::Converged);
+      }
+      need_linearization = false;
+    }
+    double dV1 = 0, dV2 = 0;
+    if (!backward_pass(reg, dV1, dV2)) {
+      reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
+      if (reg > options_.regularization_max) return finish(SolveStatus::RegularizationLimit);
+      continue;
+    }
+    const double predicted = -(dV1 + dV2);
+    if (predicted >= 0 && predicted <= options_.decrease_tolerance * (1.0 + std::abs(J)) &&
+        reg <= options_.regularization_min) {
+      return finish(SolveStatus::Converged);
+    }
+    bool accepted = false;
+    double alpha = 1.0;
+    for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= options_.step_shrink) {
+      forward_pass(alpha, traj);
+      const double J_new = evaluate(objective, X_new_, U_new_);
+      if (!std::isfinite(J_new)) continue;
+      const double expected = -(alpha * dV1 + alpha * alpha * dV2);
+      if (J_new < J && (J - J_new) >= options_.armijo * std::max(expected, 0.0)) {
+        traj.X.swap(X_new_);
+        traj.U.swap(U_new_);
+        J = J_new;
+        accepted = true;
+        break;
+      }
+    }
+    if (accepted) {
+      need_linearization = true;
+      reg /= options_.regularization_factor;
+      if (reg < options_.regularization_min) reg = 0.0;
+    } else {
+      reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
+      if (reg > options_.regularization_max) return finish(SolveStatus::Stalled);
+    }
+  }
+  linearize_all(objective, traj);
+  res.gradient_norm = adjoint_gradient();
+  return finish(res.gradient_norm <= options_.gradient_tolerance ? SolveStatus::Converged
+                                                                   : SolveStatus::MaxIterations);
+}
+
+}  // namespace gameplan

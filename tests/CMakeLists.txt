@@ -1,0 +1,31 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test binary, built once; each file is its own translation unit.
+add_executable(gameplan_tests
+  test_dynamics.cpp
+  test_costs_constraints.cpp
+  test_weights_potential.cpp
+  test_ilqr.cpp
+  test_lq.cpp
+  test_altro.cpp
+  test_certificate.cpp
+  test_scenario.cpp)
+target_link_libraries(gameplan_tests PRIVATE gameplan GTest::gtest_main)
+target_compile_options(gameplan_tests PRIVATE ${GAMEPLAN_WARNINGS})
+target_compile_definitions(gameplan_tests PRIVATE
+  GAMEPLAN_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+gtest_discover_tests(gameplan_tests DISCOVERY_TIMEOUT 60)
+
+# The command-line tool on the shipped example files.
+add_test(NAME cli COMMAND ${CMAKE_COMMAND}
+  -DGAMEPLAN=$<TARGET_FILE:gameplan_cli> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
+  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_work -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
+set_tests_properties(cli PROPERTIES TIMEOUT 600)
+
+# find_package(gameplan) from a user's project: install into a staging prefix, build the
+# consumer example against it and run it.
+add_test(NAME consumer_find_package COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer_test.cmake)
+set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
