@@ -128,4 +128,20 @@ double Ocp::max_violation(const Trajectory& t) const {
   return worst;
 }
 
+void rollout_sensitivities(const Ocp& ocp, const Trajectory& t, Mat& S, Mat& A, Mat& B) {
+  const int nx = ocp.state_dim(), nu = ocp.control_dim(), T = ocp.horizon();
+  S.resize(nx * (T + 1), nu * T);
+  A.resize(nx, nx);
+  B.resize(nx, nu);
+  S.topRows(nx).setZero();
+  for (int k = 0; k < T; ++k) {
+    ocp.linearize(k, t.X.col(k), t.U.col(k), A, B);
+    auto Sk = S.middleRows(nx * k, nx);
+    auto Sn = S.middleRows(nx * (k + 1), nx);
+    Sn.leftCols(nu * k).noalias() = A * Sk.leftCols(nu * k);
+    Sn.middleCols(nu * k, nu) = B;
+    Sn.rightCols(nu * (T - k - 1)).setZero();
+  }
+}
+
 }  // namespace gameplan

@@ -178,16 +178,7 @@ int AltroSolver::project(Trajectory& t) {
   int it = 0;
   double v = violation(t);
   for (; it < options_.max_projection_iterations && v > options_.projection_tolerance; ++it) {
-    // Sensitivities S_k = dx_k/dU by forward propagation.
-    S_.topRows(nx_).setZero();
-    for (int k = 0; k < T_; ++k) {
-      ocp_.linearize(k, t.X.col(k), t.U.col(k), A_, B_);
-      auto Sk = S_.middleRows(nx_ * k, nx_);
-      auto Sn = S_.middleRows(nx_ * (k + 1), nx_);
-      Sn.leftCols(nu_ * k).noalias() = A_ * Sk.leftCols(nu_ * k);
-      Sn.middleCols(nu_ * k, nu_) = B_;
-      Sn.rightCols(nu_ * (T_ - k - 1)).setZero();
-    }
+    rollout_sensitivities(ocp_, t, S_, A_, B_);
     int na = 0;
     for (size_t i = 0; i < cons.size(); ++i) {
       const int d = cons[i]->dim();
@@ -250,6 +241,7 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   const double final_tol = options_.inner.gradient_tolerance;
   double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;
   double v_prev = INFINITY;
+  bool converged_at_final = false;
   IlqrResult ir;
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
     inner.gradient_tolerance = tol;
@@ -260,6 +252,7 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
     const double v = violation(traj);
     res.max_violation = v;
     const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
+    converged_at_final = inner_done;
     if (v <= options_.constraint_tolerance && inner_done) break;
     if (!ocp_.has_constraints()) break;
     if (v > options_.constraint_tolerance) update_multipliers(traj, v > 0.25 * v_prev);
@@ -268,6 +261,9 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
     tol = std::max(final_tol, tol * 0.1);
   }
   inner.gradient_tolerance = final_tol;
+  // First-order multiplier estimate at the final point, lambda <- max(0, lambda + mu c), so that
+  // multipliers() are those of the KKT conditions the solution satisfies.
+  if (ocp_.has_constraints() && ir.status != SolveStatus::NonFinite) update_multipliers(traj, false);
   if (options_.projection && ocp_.has_constraints() && ir.status != SolveStatus::NonFinite)
     res.projection_iterations = project(traj);
   res.max_violation = violation(traj);
@@ -276,7 +272,8 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   for (const auto& p : penalty_) res.max_penalty = std::max(res.max_penalty, p.maxCoeff());
   if (!traj.X.allFinite() || !std::isfinite(res.cost)) res.status = SolveStatus::NonFinite;
   else if (res.max_violation > options_.constraint_tolerance) res.status = SolveStatus::ConstraintsNotSatisfied;
-  else if (ir.status == SolveStatus::Converged && ir.gradient_norm <= final_tol) res.status = SolveStatus::Converged;
+  else if (converged_at_final)
+    res.status = SolveStatus::Converged;
   else res.status = ir.status == SolveStatus::Converged ? SolveStatus::MaxIterations : ir.status;
   res.solve_time_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

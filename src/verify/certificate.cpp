@@ -1,5 +1,6 @@
 #include "gameplan/verify/certificate.hpp"
 
+#include <Eigen/QR>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -14,46 +15,69 @@ void CertificateOptions::validate() const {
   solver.validate();
 }
 
-double kkt_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& multipliers) {
+double kkt_residual(const Ocp& ocp, const Trajectory& t, double active_tolerance) {
   const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
-  const auto& cons = ocp.constraints();
-  Mat A(nx, nx), B(nx, nu);
+  Mat S, A, B;
+  rollout_sensitivities(ocp, t, S, A, B);
+  // Reduced gradient g = dJ/dU = sum_k S_k' l_x(k) + l_u(k).
   StageDerivatives d;
   d.resize(nx, nu);
-  Vec lam_next(nx), lam(nx), c;
-  Mat cx, cu;
-  double complementarity = 0.0;
-  // Adds sum_terms lambda' c_x (and c_u) of step k to d.lx (d.lu).
-  auto add_constraints = [&](int k, const CVecRef& x, const CVecRef& u) {
-    for (size_t i = 0; i < cons.size() && i < multipliers.size(); ++i) {
-      if (!cons[i]->active_at(k, T)) continue;
-      const int m = cons[i]->dim();
-      c.resize(m);
-      cx.resize(m, nx);
-      cu.resize(m, nu);
-      cons[i]->evaluate(x, u, c);
-      cons[i]->jacobian(x, u, cx, cu);
-      const Vec l = multipliers[i].col(k);
-      d.lx.noalias() += cx.transpose() * l;
-      if (k < T) d.lu.noalias() += cu.transpose() * l;
-      if (cons[i]->kind() == ConstraintKind::Inequality)
-        complementarity = std::max(complementarity, (l.array() * c.array()).abs().maxCoeff());
-    }
-  };
-  ocp.cost_derivatives(T, t.X.col(T), ocp.no_control(), HessianMode::Exact, d);
-  add_constraints(T, t.X.col(T), ocp.no_control());
-  lam_next = d.lx;
-  double worst = 0.0;
-  for (int k = T - 1; k >= 0; --k) {
-    ocp.linearize(k, t.X.col(k), t.U.col(k), A, B);
-    ocp.cost_derivatives(k, t.X.col(k), t.U.col(k), HessianMode::Exact, d);
-    add_constraints(k, t.X.col(k), t.U.col(k));
-    const Vec g = d.lu + B.transpose() * lam_next;
-    worst = std::max(worst, g.cwiseAbs().maxCoeff());
-    lam = d.lx + A.transpose() * lam_next;
-    lam_next.swap(lam);
+  Vec g = Vec::Zero(nu * T);
+  for (int k = 0; k <= T; ++k) {
+    const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
+    ocp.cost_derivatives(k, t.X.col(k), u, HessianMode::Exact, d);
+    g.noalias() += S.middleRows(nx * k, nx).transpose() * d.lx;
+    if (k < T) g.segment(nu * k, nu) += d.lu;
   }
-  return std::max(worst, complementarity);
+  // Rows of the active constraints (equalities, and inequalities within the tolerance).
+  std::vector<Vec> rows;
+  std::vector<char> is_inequality;
+  Vec c;
+  Mat cx, cu;
+  for (const auto& con : ocp.constraints()) {
+    c.resize(con->dim());
+    cx.resize(con->dim(), nx);
+    cu.resize(con->dim(), nu);
+    for (int k = 0; k <= T; ++k) {
+      if (!con->active_at(k, T)) continue;
+      const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
+      con->evaluate(t.X.col(k), u, c);
+      con->jacobian(t.X.col(k), u, cx, cu);
+      for (int r = 0; r < c.size(); ++r) {
+        const bool ineq = con->kind() == ConstraintKind::Inequality;
+        if (ineq && c(r) < -active_tolerance) continue;
+        Vec row = S.middleRows(nx * k, nx).transpose() * cx.row(r).transpose();
+        if (k < T) row.segment(nu * k, nu) += cu.row(r).transpose();
+        rows.push_back(row);
+        is_inequality.push_back(ineq);
+      }
+    }
+  }
+  // Least-squares multipliers min |g + J' lambda|; inequalities that come out negative are
+  // dropped (lambda = 0) and the rest solved again.
+  std::vector<char> keep(rows.size(), 1);
+  Vec residual = g;
+  for (int pass = 0; pass < 3 && !rows.empty(); ++pass) {
+    std::vector<int> idx;
+    for (size_t r = 0; r < rows.size(); ++r)
+      if (keep[r]) idx.push_back(static_cast<int>(r));
+    if (idx.empty()) {
+      residual = g;
+      break;
+    }
+    Mat J(static_cast<int>(idx.size()), nu * T);
+    for (size_t r = 0; r < idx.size(); ++r) J.row(static_cast<int>(r)) = rows[static_cast<size_t>(idx[r])].transpose();
+    const Vec lambda = J.transpose().colPivHouseholderQr().solve(-g);
+    residual = g + J.transpose() * lambda;
+    bool changed = false;
+    for (size_t r = 0; r < idx.size(); ++r)
+      if (is_inequality[static_cast<size_t>(idx[r])] && lambda(static_cast<int>(r)) < 0) {
+        keep[static_cast<size_t>(idx[r])] = 0;
+        changed = true;
+      }
+    if (!changed) break;
+  }
+  return residual.cwiseAbs().maxCoeff();
 }
 
 Certificate certify(const Game& game, const Trajectory& candidate, const CertificateOptions& opt) {
@@ -87,6 +111,7 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     br.rollout(own.U, own.X);
     ac.cost = br.total_cost(own);
     cert.max_violation = std::max(cert.max_violation, br.max_violation(own));
+    ac.kkt_residual = kkt_residual(br, own, opt.active_tolerance);
     AltroSolver solver(br, opt.solver);
     ac.best_response_cost = ac.cost;
     for (int s = 0; s <= opt.perturbed_starts; ++s) {
@@ -97,12 +122,6 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
             start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
       const AltroResult res = solver.solve(start);
       ++ac.starts;
-      if (s == 0) {
-        // The multipliers of the solve that starts at the candidate certify its stationarity.
-        std::vector<Mat> lambdas;
-        for (size_t c = 0; c < br.constraints().size(); ++c) lambdas.push_back(solver.multipliers(c));
-        ac.kkt_residual = kkt_residual(br, own, lambdas);
-      }
       if (res.status == SolveStatus::NonFinite) continue;
       if (res.max_violation > opt.solver.constraint_tolerance) continue;
       ++ac.feasible_starts;

@@ -70,4 +70,8 @@ class Ocp {
   std::vector<ConstraintPtr> constraints_;
 };
 
+/// Control sensitivities of the rollout, S = d(x_0..x_T)/d(u_0..u_{T-1}), stacked as
+/// nx (T+1) x nu T (block row k is dx_k/dU). S, A and B are resized only when their sizes differ.
+void rollout_sensitivities(const Ocp& ocp, const Trajectory& t, Mat& S, Mat& A, Mat& B);
+
 }  // namespace gameplan

@@ -16,6 +16,7 @@ struct CertificateOptions {
   int perturbed_starts = 3;
   double perturbation = 0.05;        // std. deviation of the perturbed starts, times (1 + |u|)
   unsigned seed = 7;
+  double active_tolerance = 1e-5;    // inequalities this close to 0 count as active (KKT)
   AltroOptions solver;               // for the best responses
   void validate() const;
 };
@@ -45,8 +46,9 @@ struct Certificate {
 Certificate certify(const Game& game, const Trajectory& candidate,
                     const CertificateOptions& options = {});
 
-/// Max over k of |d/du_k (J + sum lambda' c)|_inf, with the multipliers per constraint term
-/// (dim x (T+1)), plus complementarity |lambda c| of the inequalities.
-double kkt_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& multipliers);
+/// Stationarity of an OCP at a trajectory, |dJ/dU + J_a' lambda|_inf over the controls, with
+/// least-squares multipliers (non-negative for inequalities) of the active constraints
+/// (equalities, and inequalities with c > -active_tolerance).
+double kkt_residual(const Ocp& ocp, const Trajectory& t, double active_tolerance = 1e-6);
 
 }  // namespace gameplan
