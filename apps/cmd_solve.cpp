@@ -19,6 +19,7 @@ struct SolveArgs {
   bool json = false, no_certify = false;
   int max_iterations = -1;
   double certificate_tolerance = 1e-6;
+  double goal_tolerance = 0.1;
   std::optional<unsigned> seed;
   std::optional<double> perturbation;
 };
@@ -38,6 +39,15 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
 
 nlohmann::json certificate_summary(const Certificate& c) {
   return nlohmann::json::parse(certificate_json(c));
+}
+
+nlohmann::json goal_distances_json(const Game& g, const EquilibriumResult& r) {
+  nlohmann::json j = nlohmann::json::object();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const double d = r.goal_distances[static_cast<size_t>(i)];
+    j[g.agents[static_cast<size_t>(i)].name] = std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr);
+  }
+  return j;
 }
 
 std::string certificate_line(const Certificate& c, double tol) {
@@ -109,6 +119,7 @@ int run_solve(const SolveArgs& a) {
                         {"max_violation", r.max_violation},
                         {"min_distance", std::isfinite(r.min_distance) ? nlohmann::json(r.min_distance) : nlohmann::json(nullptr)},
                         {"initial_guess", r.initial_guess},
+                        {"goal_distances", goal_distances_json(g, r)},
                         {"certificate", r.certificate ? certificate_summary(*r.certificate) : nlohmann::json(nullptr)}};
     if (!a.out.empty()) j["result_file"] = a.out;
     std::printf("%s\n", j.dump(2).c_str());
@@ -127,6 +138,15 @@ int run_solve(const SolveArgs& a) {
     fmt::print("  {:<20}{}\n", "cost J^i", costs);
     fmt::print("  {:<20}{:.2e}\n", "max violation", r.max_violation);
     if (std::isfinite(r.min_distance)) fmt::print("  {:<20}{:.4f} m\n", "min distance", r.min_distance);
+    std::string missed;
+    for (int i = 0; i < g.num_agents(); ++i) {
+      const double d = r.goal_distances[static_cast<size_t>(i)];
+      if (std::isfinite(d) && d > a.goal_tolerance)
+        missed += fmt::format("{}{} ends {:.3g} m from its goal", missed.empty() ? "" : "; ",
+                              g.agents[static_cast<size_t>(i)].name, d);
+    }
+    fmt::print("  {:<20}{}\n", "goals", missed.empty() ? fmt::format("all reached (within {} m)", a.goal_tolerance)
+                                                     : "NOT ALL REACHED: " + missed);
     if (r.certificate) {
       fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.certificate_tolerance));
       print_certificate_table(*r.certificate);
@@ -200,6 +220,8 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--certificate-tolerance", args->certificate_tolerance,
                 "largest relative improvement that certifies")->capture_default_str()
       ->check(CLI::PositiveNumber);
+  c->add_option("--goal-tolerance", args->goal_tolerance, "distance (m) within which a goal counts as reached")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   c->add_option("--seed", args->seed, "seed of the tie-breaking perturbation");
   c->add_option("--perturbation", args->perturbation, "size of the tie-breaking perturbation")
       ->check(CLI::NonNegativeNumber);

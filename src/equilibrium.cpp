@@ -86,6 +86,19 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   }
   res.agent_costs = agent_costs(game, t);
   res.min_distance = min_pairwise_distance(game, t);
+  for (int i = 0; i < game.num_agents(); ++i) {
+    const Agent& a = game.agents[static_cast<size_t>(i)];
+    const auto& pos = a.dynamics->position_indices();
+    double d = std::nan("");
+    if (!pos.empty() && a.cost.reference.size()) {
+      const Trajectory own = agent_trajectory(game, t, i);
+      const Vec goal = a.cost.reference.col(a.cost.reference.cols() - 1);
+      double s = 0.0;
+      for (int p : pos) s += std::pow(own.X(p, own.X.cols() - 1) - goal(p), 2);
+      d = std::sqrt(s);
+    }
+    res.goal_distances.push_back(d);
+  }
   if (opt.certify) res.certificate = certify(game, t, opt.certificate);
   return res;
 }

@@ -1,1 +1,118 @@
+// The constrained solver against problems with known solutions.
 #include <gtest/gtest.h>
+
+#include "gameplan/solvers/altro.hpp"
+#include "gameplan/verify/certificate.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+// One scalar integrator x_{k+1} = x_k + u_k pulled towards a far goal.
+Ocp scalar_problem(int T, double goal) {
+  Ocp ocp(T, 1.0);
+  ocp.add_free_block(std::make_shared<SingleIntegratorDynamics>(1, 1.0, 1));
+  QuadraticCostSpec s;
+  s.state_indices = {0};
+  s.Q = Mat::Zero(1, 1);
+  s.Q_terminal = Mat::Constant(1, 1, 100.0);
+  s.reference = Mat::Constant(1, 1, goal);
+  s.control_indices = {0};
+  s.R = Mat::Constant(1, 1, 1.0);
+  ocp.add_cost(std::make_shared<QuadraticCost>(s));
+  return ocp;
+}
+
+}  // namespace
+
+TEST(Altro, SaturatedControlBoundIsExact) {
+  // Unconstrained, u_k = 100 g / (1 + 100 T) ~ 1.0 per step; with |u| <= 0.5 every control
+  // saturates at the bound.
+  Ocp ocp = scalar_problem(10, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.5),
+                                                     Vec::Constant(1, 0.5), "bound"));
+  AltroSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 10);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LT((t.U.array() - 0.5).abs().maxCoeff(), 1e-6);
+  EXPECT_LT(r.max_violation, 1e-6);
+  // Multipliers: the bound's multiplier equals -dJ/du = 100 (g - x_T) - u at the solution.
+  const double xT = t.X(0, 10), expected = 100.0 * (10.0 - xT) - 0.5;
+  EXPECT_NEAR(s.multipliers(0)(0, 3), expected, 1e-3 * expected);
+}
+
+TEST(Altro, StateBoundHoldsAlongTheTrajectory) {
+  Ocp ocp = scalar_problem(12, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                     Vec::Constant(1, 4.0), "wall"));
+  AltroSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 12);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LE(t.X.maxCoeff(), 4.0 + 1e-6);
+  EXPECT_NEAR(t.X(0, 12), 4.0, 1e-6);  // pressed against the wall at the end
+  EXPECT_LT(kkt_residual(ocp, t), 1e-4);
+}
+
+TEST(Altro, RodEqualityBetweenTwoAgents) {
+  // Two planar integrators holding a rod of length 0.5 move their midpoint to (2, 1).
+  const int T = 20;
+  Ocp ocp(T, 0.1);
+  ocp.add_free_block(std::make_shared<SingleIntegratorDynamics>(2, 0.1, 2));
+  ocp.add_free_block(std::make_shared<SingleIntegratorDynamics>(2, 0.1, 2));
+  Vec x0(4);
+  x0 << 0, 0, 0.5, 0;
+  ocp.set_initial_state(x0);
+  for (int a = 0; a < 2; ++a) {
+    QuadraticCostSpec s;
+    s.state_indices = {2 * a, 2 * a + 1};
+    s.Q = Mat::Zero(2, 2);
+    s.Q_terminal = 50 * Mat::Identity(2, 2);
+    s.reference = (Vec(2) << 2.0 + 0.5 * a, 1.0 + 0.3 * a).finished();  // asks for 0.58 apart
+    s.control_indices = {2 * a, 2 * a + 1};
+    s.R = Mat::Identity(2, 2);
+    ocp.add_cost(std::make_shared<QuadraticCost>(s));
+  }
+  ocp.add_constraint(std::make_shared<DistanceEqualityConstraint>(std::vector<int>{0, 1},
+                                                                  std::vector<int>{2, 3}, 0.5, "rod"));
+  AltroSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(4, T);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  for (int k = 1; k <= T; ++k)
+    EXPECT_NEAR((t.X.col(k).head(2) - t.X.col(k).tail(2)).norm(), 0.5, 1e-7) << "k = " << k;
+  EXPECT_LT(kkt_residual(ocp, t), 1e-4);
+}
+
+TEST(Altro, ReportsAnUnreachableConstraint) {
+  // x <= -1 at every step from x_0 = 0 with |u| <= 0.1: impossible at k = 1.
+  Ocp ocp = scalar_problem(5, 0.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                     Vec::Constant(1, -1.0), "wall"));
+  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.1),
+                                                     Vec::Constant(1, 0.1), "bound"));
+  AltroOptions o;
+  o.max_outer_iterations = 8;
+  AltroSolver s(ocp, o);
+  Trajectory t;
+  t.U = Mat::Zero(1, 5);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::ConstraintsNotSatisfied);
+  EXPECT_GT(r.max_violation, 0.5);
+}
+
+TEST(Altro, UnconstrainedProblemIsPlainIlqr) {
+  const Ocp ocp = scalar_problem(10, 3.0);
+  AltroSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 10);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_EQ(r.outer_iterations, 1);
+  // u_k = 100 g / (1 + 100 T) for this problem.
+  EXPECT_LT((t.U.array() - 300.0 / 1001.0).abs().maxCoeff(), 1e-9);
+}

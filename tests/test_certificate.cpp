@@ -1,1 +1,124 @@
+// The Nash certificate, and the paper's unicycle scenarios end to end.
 #include <gtest/gtest.h>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "test_games.hpp"
+
+using namespace gameplan;
+using namespace gameplan::test;
+
+namespace {
+
+Scenario example(const std::string& name) {
+  return load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + name);
+}
+
+// Largest distance of an agent's path from the straight segment start -> goal.
+double deviation_from_nominal(const Game& g, const Trajectory& t, int agent) {
+  const Trajectory a = agent_trajectory(g, t, agent);
+  const Vec p0 = a.X.col(0).head(2);
+  const Vec p1 = g.agents[static_cast<size_t>(agent)].cost.reference.col(0).head(2);
+  double worst = 0.0;
+  for (int k = 0; k < a.X.cols(); ++k) {
+    const Vec p = a.X.col(k).head(2);
+    const double s = std::clamp((p - p0).dot(p1 - p0) / (p1 - p0).squaredNorm(), 0.0, 1.0);
+    worst = std::max(worst, (p - (p0 + s * (p1 - p0))).norm());
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Scenarios, ThreeUnicyclesCautiousAgentYields) {
+  const Scenario sc = example("three_unicycles.yaml");
+  const EquilibriumResult r = solve_equilibrium(sc.game);
+  EXPECT_EQ(r.analysis.structure, PotentialStructure::TreatsOthersAlike);
+  ASSERT_EQ(r.status, SolveStatus::Converged);
+  ASSERT_TRUE(r.certificate && r.certificate->certified) << r.certificate->reason;
+  const double d1 = deviation_from_nominal(sc.game, r.trajectory, 0);
+  const double d2 = deviation_from_nominal(sc.game, r.trajectory, 1);
+  const double d3 = deviation_from_nominal(sc.game, r.trajectory, 2);
+  EXPECT_GT(d1, d2);
+  EXPECT_GT(d1, d3);
+}
+
+TEST(Scenarios, FourUnicyclesReachGoalsWithoutCollision) {
+  const Scenario sc = example("four_unicycles.yaml");
+  const EquilibriumResult r = solve_equilibrium(sc.game);
+  ASSERT_EQ(r.status, SolveStatus::Converged) << to_string(r.status);
+  ASSERT_TRUE(r.certificate && r.certificate->certified) << r.certificate->reason;
+  EXPECT_GE(r.min_distance, 0.3 - 1e-6);
+  EXPECT_LE(r.max_violation, 1e-6);
+  for (int i = 0; i < 4; ++i) {
+    const Trajectory a = agent_trajectory(sc.game, r.trajectory, i);
+    const Vec goal = sc.game.agents[static_cast<size_t>(i)].cost.reference.col(0).head(2);
+    EXPECT_LT((a.X.col(a.X.cols() - 1).head(2) - goal).norm(), 0.1) << "agent " << i;
+    EXPECT_LE(a.U.cwiseAbs().maxCoeff(), 3.0 + 1e-6);
+  }
+}
+
+TEST(Certificate, RejectsATrajectoryThatIsNotAnEquilibrium) {
+  const Scenario sc = example("three_unicycles.yaml");
+  Trajectory t;
+  t.U = Mat::Zero(sc.game.joint_control_dim(), sc.game.horizon);
+  make_agent_cost_ocp(sc.game, 0).rollout(t.U, t.X);  // everyone stands still
+  const Certificate c = certify(sc.game, t);
+  EXPECT_FALSE(c.certified);
+  EXPECT_GT(c.max_relative_improvement, 0.1);
+  EXPECT_FALSE(c.reason.empty());
+}
+
+TEST(Certificate, RejectsNonFiniteTrajectories) {
+  const Scenario sc = example("three_unicycles.yaml");
+  Trajectory t;
+  t.U = Mat::Zero(sc.game.joint_control_dim(), sc.game.horizon);
+  make_agent_cost_ocp(sc.game, 0).rollout(t.U, t.X);
+  t.X(2, 7) = std::nan("");
+  const Certificate c = certify(sc.game, t);
+  EXPECT_FALSE(c.certified);
+  EXPECT_NE(c.reason.find("non-finite"), std::string::npos);
+}
+
+TEST(Certificate, RejectsInfeasibleCandidates) {
+  // The unconstrained optimum of the four-unicycle costs drives straight through the centre.
+  Scenario sc = example("four_unicycles.yaml");
+  Game free = sc.game;
+  free.constraints.clear();
+  const EquilibriumResult r = solve_equilibrium(free);
+  ASSERT_EQ(r.status, SolveStatus::Converged);
+  ASSERT_LT(r.min_distance, 0.3);
+  const Certificate c = certify(sc.game, r.trajectory);
+  EXPECT_FALSE(c.certified);
+  EXPECT_GT(c.max_violation, 1e-3);
+}
+
+TEST(Equilibrium, InfeasibleStartIsAnError) {
+  Scenario sc = example("four_unicycles.yaml");
+  sc.game.agents[1].initial_state.head(2) = sc.game.agents[0].initial_state.head(2);
+  sc.game.agents[1].initial_state(0) += 0.1;
+  try {
+    solve_equilibrium(sc.game);
+    FAIL() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("agent1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("0.3"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Equilibrium, NotPotentialMeansNothingIsSolved) {
+  Mat C(3, 3);
+  C << 0, 2, 1, 1, 0, 3, 1, 1, 0;
+  const EquilibriumResult r = solve_equilibrium(integrator_game(C));
+  EXPECT_FALSE(r.analysis.is_potential);
+  EXPECT_TRUE(r.solver.empty());
+  EXPECT_FALSE(r.ok());
+}
+
+TEST(Equilibrium, SameSeedSameNumbers) {
+  const Scenario sc = example("four_unicycles.yaml");
+  EquilibriumOptions o;
+  o.certify = false;
+  const EquilibriumResult a = solve_equilibrium(sc.game, o), b = solve_equilibrium(sc.game, o);
+  EXPECT_EQ((a.trajectory.U - b.trajectory.U).cwiseAbs().maxCoeff(), 0.0);
+}

@@ -1,1 +1,165 @@
+// Cost and constraint derivatives against finite differences.
 #include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <random>
+
+#include "gameplan/model/constraints.hpp"
+#include "gameplan/model/costs.hpp"
+#include "test_helpers.hpp"
+
+using namespace gameplan;
+using namespace gameplan::test;
+
+namespace {
+
+constexpr int kNx = 6, kNu = 3;
+
+// Gradient and Hessian of a cost term in z = (x, u) against finite differences.
+void check_cost(const CostTerm& c, const Vec& x, const Vec& u, bool terminal, HessianMode mode,
+                double tol = 1e-6) {
+  StageDerivatives d;
+  d.resize(kNx, kNu);
+  c.accumulate(3, terminal, x, u, mode, d);
+  EXPECT_NEAR(d.value, c.value(3, terminal, x, u), 1e-12);
+  auto f = [&](const Vec& z) { return c.value(3, terminal, z.head(kNx), z.tail(kNu)); };
+  Vec z(kNx + kNu);
+  z << x, u;
+  const Vec g = fd_gradient(f, z);
+  EXPECT_LT((d.lx - g.head(kNx)).cwiseAbs().maxCoeff(), tol) << c.describe();
+  if (!terminal) {
+    EXPECT_LT((d.lu - g.tail(kNu)).cwiseAbs().maxCoeff(), tol) << c.describe();
+  }
+  if (mode != HessianMode::Exact) return;
+  auto grad = [&](const Vec& zz) {
+    StageDerivatives dd;
+    dd.resize(kNx, kNu);
+    c.accumulate(3, terminal, zz.head(kNx), zz.tail(kNu), mode, dd);
+    Vec out(kNx + kNu);
+    out << dd.lx, dd.lu;
+    return out;
+  };
+  const Mat H = fd_jacobian(grad, z);
+  EXPECT_LT((d.lxx - H.topLeftCorner(kNx, kNx)).cwiseAbs().maxCoeff(), 1e-5) << c.describe();
+  if (!terminal) {
+    EXPECT_LT((d.luu - H.bottomRightCorner(kNu, kNu)).cwiseAbs().maxCoeff(), 1e-5);
+    EXPECT_LT((d.lux - H.bottomLeftCorner(kNu, kNx)).cwiseAbs().maxCoeff(), 1e-5);
+  }
+}
+
+void check_constraint(const ConstraintTerm& c, const Vec& x, const Vec& u) {
+  Vec v(c.dim());
+  Mat cx(c.dim(), kNx), cu(c.dim(), kNu);
+  c.jacobian(x, u, cx, cu);
+  auto fx = [&](const Vec& y) { Vec o(c.dim()); c.evaluate(y, u, o); return o; };
+  auto fu = [&](const Vec& w) { Vec o(c.dim()); c.evaluate(x, w, o); return o; };
+  EXPECT_LT((cx - fd_jacobian(fx, x)).cwiseAbs().maxCoeff(), 1e-7) << c.describe();
+  EXPECT_LT((cu - fd_jacobian(fu, u)).cwiseAbs().maxCoeff(), 1e-7) << c.describe();
+}
+
+Vec random_vec(std::mt19937& rng, int n) {
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Vec v(n);
+  for (int r = 0; r < n; ++r) v(r) = n01(rng);
+  return v;
+}
+
+}  // namespace
+
+TEST(Costs, QuadraticCostDerivatives) {
+  std::mt19937 rng(1);
+  QuadraticCostSpec s;
+  s.state_indices = {1, 2, 4};
+  Mat M = Mat::Random(3, 3);
+  s.Q = M * M.transpose();
+  s.Q_terminal = 2 * s.Q + Mat::Identity(3, 3);
+  s.reference = Mat::Random(3, 11);
+  s.control_indices = {0, 2};
+  s.R = (Mat(2, 2) << 2, 0.5, 0.5, 1).finished();
+  s.scale.assign(11, 0.7);
+  QuadraticCost c(s);
+  for (int t = 0; t < 3; ++t) {
+    const Vec x = random_vec(rng, kNx), u = random_vec(rng, kNu);
+    check_cost(c, x, u, false, HessianMode::Exact);
+    check_cost(c, x, u, true, HessianMode::Exact);
+  }
+}
+
+TEST(Costs, ProximityCostDerivativesInsideAndOutside) {
+  std::mt19937 rng(2);
+  ProximityCost c({0, 1}, {3, 4}, 2.0, TimeScale(11, 1.7));
+  int inside = 0;
+  for (int t = 0; t < 20; ++t) {
+    Vec x = random_vec(rng, kNx);
+    const Vec u = random_vec(rng, kNu);
+    const double d = position_distance(x, {0, 1}, {3, 4});
+    if (std::abs(d - 2.0) < 1e-3) continue;  // the kink at d_m
+    inside += d < 2.0;
+    check_cost(c, x, u, false, HessianMode::Exact);
+    check_cost(c, x, u, true, HessianMode::Exact);
+    if (d >= 2.0) {
+      EXPECT_EQ(c.value(3, false, x, u), 0.0);
+    }
+  }
+  EXPECT_GT(inside, 3);
+}
+
+TEST(Costs, ProximityGaussNewtonHessianIsPositiveSemidefinite) {
+  ProximityCost c({0, 1}, {3, 4}, 2.0, {});
+  Vec x = Vec::Zero(kNx), u = Vec::Zero(kNu);
+  x << 0.3, 0.1, 0, 0.5, -0.2, 0;
+  StageDerivatives exact, gn;
+  exact.resize(kNx, kNu);
+  gn.resize(kNx, kNu);
+  c.accumulate(0, false, x, u, HessianMode::Exact, exact);
+  c.accumulate(0, false, x, u, HessianMode::GaussNewton, gn);
+  EXPECT_LT((exact.lx - gn.lx).norm(), 1e-14);  // same gradient
+  Eigen::SelfAdjointEigenSolver<Mat> es_exact(exact.lxx), es_gn(gn.lxx);
+  EXPECT_LT(es_exact.eigenvalues().minCoeff(), -1e-3);  // the exact one is indefinite inside d_m
+  EXPECT_GT(es_gn.eigenvalues().minCoeff(), -1e-12);
+}
+
+TEST(Costs, ProximityGradientIsFiniteAtZeroDistance) {
+  ProximityCost c({0, 1}, {3, 4}, 2.0, {});
+  Vec x = Vec::Zero(kNx), u = Vec::Zero(kNu);
+  StageDerivatives d;
+  d.resize(kNx, kNu);
+  c.accumulate(0, false, x, u, HessianMode::Exact, d);
+  EXPECT_TRUE(d.lx.allFinite());
+  EXPECT_TRUE(d.lxx.allFinite());
+  EXPECT_GT(d.lx.norm(), 0.0);  // still pushes the agents apart
+  EXPECT_DOUBLE_EQ(d.value, 4.0);
+}
+
+TEST(Constraints, JacobiansMatchFiniteDifferences) {
+  std::mt19937 rng(3);
+  MinDistanceConstraint md({0, 1}, {3, 4}, 0.3, "md");
+  DistanceEqualityConstraint de({0, 1, 2}, {3, 4, 5}, 0.5, "rod");
+  BoxConstraint ub(true, {0, 2}, Vec::Constant(2, -3.0), Vec::Constant(2, 3.0), "ub");
+  BoxConstraint sb(false, {1, 5}, (Vec(2) << -1.0, -INFINITY).finished(),
+                   (Vec(2) << 1.0, 2.0).finished(), "sb");
+  EXPECT_EQ(ub.dim(), 4);
+  EXPECT_EQ(sb.dim(), 3);  // the infinite bound is skipped
+  for (int t = 0; t < 5; ++t) {
+    const Vec x = random_vec(rng, kNx), u = random_vec(rng, kNu);
+    check_constraint(md, x, u);
+    check_constraint(de, x, u);
+    check_constraint(ub, x, u);
+    check_constraint(sb, x, u);
+  }
+}
+
+TEST(Constraints, ValuesHaveTheDocumentedSign) {
+  MinDistanceConstraint md({0, 1}, {3, 4}, 1.0, "md");
+  Vec x = Vec::Zero(kNx), u = Vec::Zero(kNu), c(1);
+  x(0) = 0.5;  // 0.5 m apart: violated
+  md.evaluate(x, u, c);
+  EXPECT_NEAR(c(0), 0.75, 1e-15);
+  x(0) = 2.0;
+  md.evaluate(x, u, c);
+  EXPECT_LT(c(0), 0.0);
+  EXPECT_EQ(violation(ConstraintKind::Inequality, -1.0), 0.0);
+  EXPECT_EQ(violation(ConstraintKind::Equality, -1.0), 1.0);
+  EXPECT_THROW(BoxConstraint(true, {0}, Vec::Constant(1, 2.0), Vec::Constant(1, 1.0), "b"),
+               std::invalid_argument);
+}

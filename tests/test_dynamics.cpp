@@ -1,1 +1,88 @@
+// Analytic dynamics derivatives against finite differences.
 #include <gtest/gtest.h>
+
+#include <random>
+
+#include "gameplan/model/dynamics.hpp"
+#include "test_helpers.hpp"
+
+using namespace gameplan;
+using namespace gameplan::test;
+
+namespace {
+
+void check_dynamics(const Dynamics& d, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const int n = d.state_dim(), m = d.control_dim();
+  for (int trial = 0; trial < 5; ++trial) {
+    Vec x(n), u(m), lam(n);
+    for (int r = 0; r < n; ++r) x(r) = n01(rng);
+    for (int r = 0; r < m; ++r) u(r) = n01(rng);
+    for (int r = 0; r < n; ++r) lam(r) = n01(rng);
+    Mat A(n, n), B(n, m);
+    d.linearize(x, u, A, B);
+    auto f_of_x = [&](const Vec& y) {
+      Vec out(n);
+      d.step(y, u, out);
+      return out;
+    };
+    auto f_of_u = [&](const Vec& v) {
+      Vec out(n);
+      d.step(x, v, out);
+      return out;
+    };
+    EXPECT_LT((A - fd_jacobian(f_of_x, x)).cwiseAbs().maxCoeff(), 1e-7) << d.type_name();
+    EXPECT_LT((B - fd_jacobian(f_of_u, u)).cwiseAbs().maxCoeff(), 1e-7) << d.type_name();
+    // Second order: H = d^2 (lambda' f) / d(x,u)^2, by differencing the analytic Jacobian.
+    Mat H(n + m, n + m);
+    d.second_order(x, u, lam, H);
+    Vec z(n + m);
+    z << x, u;
+    auto grad_lf = [&](const Vec& zz) {
+      Mat Az(n, n), Bz(n, m);
+      d.linearize(zz.head(n), zz.tail(m), Az, Bz);
+      Vec g(n + m);
+      g << Az.transpose() * lam, Bz.transpose() * lam;
+      return g;
+    };
+    EXPECT_LT((H - fd_jacobian(grad_lf, z)).cwiseAbs().maxCoeff(), 1e-6) << d.type_name();
+    EXPECT_LT((H - H.transpose()).cwiseAbs().maxCoeff(), 1e-14);
+  }
+}
+
+}  // namespace
+
+TEST(Dynamics, UnicycleDerivativesMatchFiniteDifferences) { check_dynamics(UnicycleDynamics(0.1), 1); }
+
+TEST(Dynamics, SingleIntegratorDerivativesMatchFiniteDifferences) {
+  check_dynamics(SingleIntegratorDynamics(6, 0.1, 3), 2);
+  check_dynamics(SingleIntegratorDynamics(1, 0.5, 1), 3);
+}
+
+TEST(Dynamics, LinearDerivativesMatchFiniteDifferences) {
+  Mat A(3, 3), B(3, 2);
+  A << 1, 0.1, 0, 0, 1, 0.1, 0.2, 0, 0.9;
+  B << 0, 0, 1, 0, 0, 1;
+  check_dynamics(LinearDynamics(A, B), 4);
+}
+
+TEST(Dynamics, UnicycleStepFollowsThePaper) {
+  UnicycleDynamics d(0.5);
+  Vec x(4), u(2), xn(4);
+  x << 1, 2, M_PI / 2, 2;
+  u << 0.2, -1;
+  d.step(x, u, xn);
+  EXPECT_NEAR(xn(0), 1.0, 1e-12);
+  EXPECT_NEAR(xn(1), 3.0, 1e-12);
+  EXPECT_NEAR(xn(2), M_PI / 2 + 0.1, 1e-12);
+  EXPECT_NEAR(xn(3), 1.5, 1e-12);
+  EXPECT_EQ(d.position_indices(), (std::vector<int>{0, 1}));
+}
+
+TEST(Dynamics, RejectsBadConstruction) {
+  EXPECT_THROW(UnicycleDynamics(0.0), std::invalid_argument);
+  EXPECT_THROW(SingleIntegratorDynamics(2, 0.1, 3), std::invalid_argument);
+  EXPECT_THROW(LinearDynamics(Mat::Identity(2, 3), Mat::Identity(2, 1)), std::invalid_argument);
+  EXPECT_THROW(LinearDynamics(Mat::Identity(2, 2), Mat::Identity(3, 1)), std::invalid_argument);
+}

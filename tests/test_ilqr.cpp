@@ -1,1 +1,117 @@
+// iLQR against problems with known solutions.
 #include <gtest/gtest.h>
+
+#include "gameplan/games/lq_nash.hpp"
+#include "gameplan/solvers/ilqr.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+// A single-player LQ problem: its open-loop Nash equilibrium is the optimal control, so the
+// stacked KKT solve is an exact reference for iLQR.
+Game single_lq(int T) {
+  Game g;
+  g.horizon = T;
+  g.dt = 0.1;
+  Mat A(2, 2), B(2, 1);
+  A << 1, 0.1, -0.2, 1.05;
+  B << 0, 0.1;
+  Agent a;
+  a.name = "solo";
+  a.dynamics = std::make_shared<LinearDynamics>(A, B);
+  a.initial_state = (Vec(2) << 1.0, -0.5).finished();
+  a.cost.Q = (Mat(2, 2) << 2, 0.3, 0.3, 1).finished();
+  a.cost.Q_terminal = 10 * Mat::Identity(2, 2);
+  a.cost.R = Mat::Constant(1, 1, 0.5);
+  a.cost.reference = (Vec(2) << 0.5, 0.2).finished();
+  g.agents.push_back(a);
+  return g;
+}
+
+}  // namespace
+
+TEST(Ilqr, SolvesLqrExactly) {
+  const Game g = single_lq(40);
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  IlqrSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 40);
+  const IlqrResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LE(r.iterations, 2);  // one Newton step is exact for an LQ problem
+  const Trajectory ref = LqNashSolver(lq_game_from(g)).solve(g.joint_initial_state());
+  EXPECT_LT((t.U - ref.U).cwiseAbs().maxCoeff(), 1e-10);
+  EXPECT_LT((t.X - ref.X).cwiseAbs().maxCoeff(), 1e-10);
+  EXPECT_LT(r.gradient_norm, 1e-8);
+}
+
+TEST(Ilqr, DrivesAUnicycleToItsGoal) {
+  Game g;
+  g.horizon = 50;
+  g.dt = 0.1;
+  Agent a;
+  a.name = "car";
+  a.dynamics = std::make_shared<UnicycleDynamics>(0.1);
+  a.initial_state = (Vec(4) << 0, 0, 0, 0).finished();
+  a.cost.reference = (Vec(4) << 2, 1, 0, 0).finished();
+  a.cost.Q = Vec((Vec(4) << 0.1, 0.1, 0, 0).finished()).asDiagonal();
+  a.cost.Q_terminal = Vec((Vec(4) << 100, 100, 0, 10).finished()).asDiagonal();
+  a.cost.R = Mat::Identity(2, 2);
+  g.agents.push_back(a);
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  IlqrSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Constant(2, 50, 0.01);
+  const IlqrResult r = s.solve(t);
+  ASSERT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LT((t.X.col(50).head(2) - Vec((Vec(2) << 2, 1).finished())).norm(), 0.05);
+  // The adjoint gradient is a real gradient: compare with finite differences of the cost.
+  const double J0 = ocp.total_cost(t);
+  Trajectory p = t;
+  p.U(0, 10) += 1e-6;
+  ocp.rollout(p.U, p.X);
+  EXPECT_NEAR((ocp.total_cost(p) - J0) / 1e-6, s.last_gradient()(0, 10), 1e-4);
+}
+
+TEST(Ilqr, ReportsNonFiniteStarts) {
+  const Game g = single_lq(10);
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  IlqrSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 10);
+  t.U(0, 3) = std::nan("");
+  EXPECT_EQ(s.solve(t).status, SolveStatus::NonFinite);
+}
+
+TEST(Ilqr, StopsAtTheIterationLimitAndSaysSo) {
+  Game g;
+  g.horizon = 50;
+  g.dt = 0.1;
+  Agent a;
+  a.name = "car";
+  a.dynamics = std::make_shared<UnicycleDynamics>(0.1);
+  a.initial_state = Vec::Zero(4);
+  a.cost.reference = (Vec(4) << -3, 2, 0, 0).finished();
+  a.cost.Q_terminal = 100 * Mat::Identity(4, 4);
+  a.cost.R = Mat::Identity(2, 2);
+  g.agents.push_back(a);
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  IlqrOptions o;
+  o.max_iterations = 2;
+  IlqrSolver s(ocp, o);
+  Trajectory t;
+  t.U = Mat::Constant(2, 50, 0.01);
+  const IlqrResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::MaxIterations);
+  EXPECT_GT(r.gradient_norm, o.gradient_tolerance);
+}
+
+TEST(Ilqr, OptionsAreValidated) {
+  IlqrOptions o;
+  o.armijo = 0.7;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+  o = IlqrOptions{};
+  o.max_iterations = 0;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+}

@@ -31,6 +31,8 @@ struct EquilibriumResult {
   double max_violation = 0.0;
   double min_distance = 0.0;
   std::vector<double> agent_costs;  // J^i of each agent
+  /// Distance of each agent's final position from its goal position (NaN without either).
+  std::vector<double> goal_distances;
   Trajectory trajectory;
   std::string initial_guess;   // how the solve was started
   std::optional<Certificate> certificate;

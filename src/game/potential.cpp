@@ -1,5 +1,7 @@
 #include "gameplan/game/potential.hpp"
 
+#include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -12,7 +14,9 @@ namespace gameplan {
 
 std::string to_string(PotentialStructure s) {
   switch (s) {
-    case PotentialStructure::Decoupled: return "decoupled (no coupling costs)";
+    case PotentialStructure::Decoupled:
+      return "no coupling costs: exact potential with unit weights (coupled only through shared "
+             "constraints)";
     case PotentialStructure::Dyadic: return "Lemma 3 (dyadic interaction)";
     case PotentialStructure::TreatsOthersAlike: return "Lemma 4 (each agent treats all others alike)";
     case PotentialStructure::TreatedAlikeByOthers:
@@ -102,8 +106,7 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
     std::vector<RatioEdge> edges;
     for (const auto& in : g.interactions) {
       RatioEdge e{in.i, in.j, in.c_ij[static_cast<size_t>(k)], in.c_ji[static_cast<size_t>(k)],
-                  "proximity coefficients c[" + name(in.i) + "][" + name(in.j) + "] / c[" +
-                      name(in.j) + "][" + name(in.i) + "]"};
+                  "proximity"};
       edges.push_back(e);
     }
     if (has_joint) {
@@ -116,23 +119,37 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
           const std::string which = std::string(k == T ? "terminal " : "") + "cross block (" +
                                     name(i) + " rows, " + name(j) + " columns)";
           if (br.kind == BlockRatio::Inconsistent) {
-            out.diagnosis = "not a WCPDG: the " + which + " of the state cost " + br.reason +
-                            ", so no positive weights make the block-rows Q^i[i,:]/w^i one "
-                            "symmetric matrix (Lemma 1). Agents: " + name(i) + ", " + name(j) + ".";
+            std::ostringstream os;
+            const Eigen::IOFormat f(6, 0, ", ", "; ", "", "", "[", "]");
+            os << "not a WCPDG: the " << which << " of the state cost " << br.reason
+               << ", so no positive weights make the block-rows Q^i[i,:]/w^i one symmetric "
+                  "matrix (Lemma 1).\n  in " << name(i) << "'s cost: " << a.format(f) << "\n  in "
+               << name(j) << "'s cost: " << b.format(f)
+               << "\nThe two blocks must be positive multiples of each other (w^" << name(i)
+               << "/w^" << name(j) << ").";
+            out.diagnosis = os.str();
             out.conflict_step = k;
             out.structure = PotentialStructure::NotPotential;
             return out;
           }
           if (br.kind == BlockRatio::Ratio) {
             coupled = true;
-            edges.push_back(RatioEdge{i, j, br.ratio, 1.0,
-                                      "state-cost " + which + " of " + name(i) + " / of " + name(j)});
+            edges.push_back(RatioEdge{i, j, br.ratio, 1.0, std::string(k == T ? "terminal " : "") + "state cost"});
           }
         }
     }
     const WeightSolution ws = solve_weight_ratios(N, edges, tol);
     if (!ws.consistent) {
-      const RatioConflict& c = *ws.conflict;
+      RatioConflict c = *ws.conflict;
+      if (c.product < 1.0) {  // walk the cycle the other way so the product reads >= 1
+        std::reverse(c.cycle.begin(), c.cycle.end());
+        std::reverse(c.edges.begin(), c.edges.end());
+        for (auto& e : c.edges) {
+          std::swap(e.i, e.j);
+          std::swap(e.numerator, e.denominator);
+        }
+        c.product = 1.0 / c.product;
+      }
       std::ostringstream os;
       os << "not a WCPDG";
       if (T > 0) os << " (time step " << k << ")";
@@ -140,9 +157,17 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
       for (size_t s = 0; s < c.cycle.size(); ++s) os << (s ? " -> " : "") << name(c.cycle[s]);
       os << " the ratios w^i/w^j required by Lemma 1 multiply to " << num(c.product)
          << " instead of 1:";
-      for (const auto& e : c.edges)
-        os << "\n  " << name(e.i) << " -> " << name(e.j) << ": " << num(e.numerator) << " / "
-           << num(e.denominator) << " = " << num(e.ratio()) << "  (" << e.source << ")";
+      for (const auto& e : c.edges) {
+        os << "\n  " << name(e.i) << " -> " << name(e.j) << ": ";
+        if (e.source == "proximity")
+          os << "c[" << name(e.i) << "][" << name(e.j) << "] / c[" << name(e.j) << "][" << name(e.i)
+             << "] = " << num(e.numerator) << " / " << num(e.denominator);
+        else
+          os << e.source << " block ratio Q^" << name(e.i) << " / Q^" << name(e.j) << " = "
+             << num(e.ratio());
+      }
+      os << "\nChange one of these coefficients so that the product is 1, or make every agent "
+            "treat all others alike (Lemma 4) or be treated alike by all others (Lemma 5).";
       out.diagnosis = os.str();
       out.conflict_step = k;
       out.conflict = c;

@@ -66,6 +66,7 @@ struct LqNashSolver::Impl {
   std::vector<Mat> B;
   Vec rhs_const;  // terms of the right-hand side that do not depend on x0
   Eigen::SparseMatrix<double> K;
+  double K_norm = 0.0;  // Frobenius norm, for the backward error
   Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
   // Unknown layout: x_1..x_T, then u_0..u_{T-1} (all players), then lambda^i_1..lambda^i_T.
   int xi(int k) const { return (k - 1) * n; }
@@ -128,6 +129,7 @@ LqNashSolver::LqNashSolver(const LqGame& g) : impl_(std::make_unique<Impl>()) {
   s.K.resize(dim, dim);
   s.K.setFromTriplets(t.begin(), t.end());
   s.K.makeCompressed();
+  s.K_norm = s.K.norm();
   s.lu.analyzePattern(s.K);
   s.lu.factorize(s.K);
   if (s.lu.info() != Eigen::Success)
@@ -145,8 +147,16 @@ Trajectory LqNashSolver::solve(const Vec& x0) const {
   if (x0.size() != s.n) throw std::invalid_argument("lq nash: x0 has the wrong size");
   Vec rhs = s.rhs_const;
   rhs.segment(0, s.n) += s.A * x0;  // first dynamics row: x_1 - B u_0 = A x_0
+  // Partial pivoting in the sparse LU can lose digits when A is unstable; a few steps of
+  // iterative refinement recover full precision at the cost of extra triangular solves.
   Vec z = s.lu.solve(rhs);
-  residual_ = (s.K * z - rhs).norm() / std::max(1.0, rhs.norm());
+  Vec r = rhs - s.K * z;
+  auto backward_error = [&] { return r.norm() / (s.K_norm * z.norm() + rhs.norm() + 1e-300); };
+  for (int it = 0; it < 3 && backward_error() > 1e-15; ++it) {
+    z += s.lu.solve(r);
+    r = rhs - s.K * z;
+  }
+  residual_ = backward_error();
   Trajectory t;
   t.X.resize(s.n, s.T + 1);
   t.U.resize(s.m, s.T);

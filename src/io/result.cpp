@@ -71,6 +71,8 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
       ag["controls"] = rows_of(t.U);
     }
     if (!r.agent_costs.empty()) ag["cost"] = r.agent_costs[static_cast<size_t>(i)];
+    if (i < static_cast<int>(r.goal_distances.size()) && std::isfinite(r.goal_distances[static_cast<size_t>(i)]))
+      ag["goal_distance"] = r.goal_distances[static_cast<size_t>(i)];
     agents.push_back(ag);
   }
   json weights = json::object();

@@ -36,7 +36,7 @@ class LqNashSolver {
   LqNashSolver& operator=(LqNashSolver&&) noexcept;
   /// The equilibrium trajectory from x0 (joint state; controls stacked by player).
   Trajectory solve(const Vec& x0) const;
-  /// Residual of the last solve's linear system, relative to its right-hand side.
+  /// Normwise backward error |K z - b| / (|K| |z| + |b|) of the last solve's linear system.
   double last_relative_residual() const { return residual_; }
 
  private:
