@@ -124,10 +124,11 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
   cx_.resize(max_dim_, nx_);
   cu_.resize(max_dim_, nu_);
   if (options_.projection && rows > 0) {
-    S_ = Mat::Zero(nx_ * (T_ + 1), nu_ * T_);
-    Ja_ = Mat::Zero(rows, nu_ * T_);
-    ca_ = Vec::Zero(rows);
-    dU_ = Vec::Zero(nu_ * T_);
+    // Sized once; every entry is written before it is read, so no zero-fill.
+    S_.resize(nx_ * (T_ + 1), nu_ * T_);
+    Ja_.resize(rows, nu_ * T_);
+    ca_.resize(rows);
+    dU_.resize(nu_ * T_);
   }
   A_ = Mat::Zero(nx_, nx_);
   B_ = Mat::Zero(nx_, nu_);

@@ -45,12 +45,15 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   Qu_ = tmp_u_ = Vec::Zero(nu_);
   Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nx_, nx_);
   Quu_ = Mat::Zero(nu_, nu_);
-  Qux_ = tmp_ux_ = Mat::Zero(nu_, nx_);
+  Qux_ = Mat::Zero(nu_, nx_);
   VxxB_ = Mat::Zero(nx_, nu_);
   llt_ = Eigen::LLT<Mat>(nu_);
   X_new_ = Mat::Zero(nx_, T_ + 1);
   U_new_ = Mat::Zero(nu_, T_);
   grad_ = Mat::Zero(nu_, T_);
+  for (const auto& b : ocp.blocks())
+    blocks_.push_back({b.state_offset, b.dynamics->state_dim(), b.control_offset,
+                       b.dynamics->control_dim()});
 }
 
 double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
@@ -90,18 +93,33 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     const Mat& A = A_[k];
     const Mat& B = B_[k];
     const StageDerivatives& l = l_[k];
+    // A and B are block diagonal (separable dynamics, one block per agent): multiply block by
+    // block, which is N times cheaper than the dense products for N agents.
     Qx_ = l.lx;
-    Qx_.noalias() += A.transpose() * Vx_;
     Qu_ = l.lu;
-    Qu_.noalias() += B.transpose() * Vx_;
-    VxxA_.noalias() = Vxx_ * A;
-    VxxB_.noalias() = Vxx_ * B;
     Qxx_ = l.lxx;
-    Qxx_.noalias() += A.transpose() * VxxA_;
     Quu_ = l.luu;
-    Quu_.noalias() += B.transpose() * VxxB_;
     Qux_ = l.lux;
-    Qux_.noalias() += B.transpose() * VxxA_;
+    // Per-agent blocks are small: coefficient-based (lazy) products avoid GEMM packing.
+    for (const auto& b : blocks_) {
+      const auto Ab = A.block(b.x, b.x, b.n, b.n);
+      Qx_.segment(b.x, b.n).noalias() += Ab.transpose() * Vx_.segment(b.x, b.n);
+      VxxA_.middleCols(b.x, b.n).noalias() = Vxx_.middleCols(b.x, b.n).lazyProduct(Ab);
+      if (b.u >= 0) {
+        const auto Bb = B.block(b.x, b.u, b.n, b.m);
+        Qu_.segment(b.u, b.m).noalias() += Bb.transpose() * Vx_.segment(b.x, b.n);
+        VxxB_.middleCols(b.u, b.m).noalias() = Vxx_.middleCols(b.x, b.n).lazyProduct(Bb);
+      }
+    }
+    for (const auto& b : blocks_) {
+      const auto Ab = A.block(b.x, b.x, b.n, b.n);
+      Qxx_.middleRows(b.x, b.n).noalias() += Ab.transpose().lazyProduct(VxxA_.middleRows(b.x, b.n));
+      if (b.u >= 0) {
+        const auto Bb = B.block(b.x, b.u, b.n, b.m);
+        Quu_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxB_.middleRows(b.x, b.n));
+        Qux_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxA_.middleRows(b.x, b.n));
+      }
+    }
     Quu_.diagonal().array() += reg;
     llt_.compute(Quu_);
     if (llt_.info() != Eigen::Success) return false;
@@ -110,17 +128,15 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     d_[k] = llt_.solve(Qu_);
     d_[k] *= -1.0;
     if (!K_[k].allFinite() || !d_[k].allFinite()) return false;
+    // Value update with the regularised Quu (which damps V as well as the step): since
+    // (Quu + reg I) K = -Qux, V = Q + K'Quu K + K'Qux + Qux'K reduces to Vxx = Qxx + Qux'K and
+    // Vx = Qx + K'Qu.
     dV1 += d_[k].dot(Qu_);
     tmp_u_.noalias() = Quu_ * d_[k];
     dV2 += 0.5 * d_[k].dot(tmp_u_);
-    // V = Q + K'Quu K + K'Qux + Qux'K (and the linear terms likewise), with Quu regularised.
-    tmp_ux_.noalias() = Quu_ * K_[k];
-    tmp_ux_ += Qux_;  // Quu K + Qux
     Vx_ = Qx_;
     Vx_.noalias() += K_[k].transpose() * Qu_;
-    Vx_.noalias() += tmp_ux_.transpose() * d_[k];
     Vxx_ = Qxx_;
-    Vxx_.noalias() += K_[k].transpose() * tmp_ux_;
     Vxx_.noalias() += Qux_.transpose() * K_[k];
     for (int r = 0; r < nx_; ++r)
       for (int c = r + 1; c < nx_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));

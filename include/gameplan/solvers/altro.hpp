@@ -13,7 +13,7 @@ struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
   int max_outer_iterations = 30;
   double constraint_tolerance = 1e-6;      // max violation for convergence
-  double penalty_initial = 10.0;
+  double penalty_initial = 1e3;
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
   double inner_tolerance_initial = 1e-2;   // inner gradient tolerance of the first outer iteration

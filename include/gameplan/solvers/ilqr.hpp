@@ -80,12 +80,16 @@ class IlqrSolver {
   const Ocp& ocp_;
   IlqrOptions options_;
   int nx_, nu_, T_;
+  struct Block {
+    int x, n, u, m;  // state offset and size, control offset (-1: fixed) and size
+  };
+  std::vector<Block> blocks_;
   // workspace
   std::vector<Mat> A_, B_, K_;
   std::vector<Vec> d_;
   std::vector<StageDerivatives> l_;
   Vec Vx_, Qx_, Qu_, tmp_u_, lam_, lam_next_, dx_;
-  Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_, tmp_ux_;
+  Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_;
   Eigen::LLT<Mat> llt_;
   Mat X_new_, U_new_, grad_;
 };
