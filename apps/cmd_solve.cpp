@@ -113,6 +113,7 @@ int run_solve(const SolveArgs& a) {
                         {"status", to_string(r.status)},
                         {"iterations", r.iterations},
                         {"inner_iterations", r.inner_iterations},
+                        {"restarts", r.restarts},
                         {"solve_time_ms", r.solve_time_ms},
                         {"potential_value", r.potential_value},
                         {"agent_costs", costs},
@@ -127,8 +128,9 @@ int run_solve(const SolveArgs& a) {
     fmt::print("gameplan solve: {} ({})\n", g.name, a.scenario);
     fmt::print("  {:<20}{}\n", "structure", to_string(r.analysis.structure));
     fmt::print("  {:<20}{}\n", "weights w^i", weights_text(g, r.analysis));
-    fmt::print("  {:<20}{}: {} after {} iterations ({} inner)\n", "solver", r.solver,
-               to_string(r.status), r.iterations, r.inner_iterations);
+    fmt::print("  {:<20}{}: {} after {} iterations ({} inner){}\n", "solver", r.solver,
+               to_string(r.status), r.iterations, r.inner_iterations,
+               r.restarts ? fmt::format(", {} best-response restart(s)", r.restarts) : "");
     fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
     fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);
     std::string costs;

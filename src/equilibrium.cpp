@@ -1,6 +1,7 @@
 #include "gameplan/equilibrium.hpp"
 
 #include <cmath>
+#include <memory>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -64,26 +65,51 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   } else {
     res.initial_guess = "zero controls";
   }
-  if (ocp.has_constraints()) {
-    AltroSolver solver(ocp, opt.solver);
-    const AltroResult r = solver.solve(t);
-    res.solver = "altro";
-    res.status = r.status;
-    res.iterations = r.outer_iterations;
-    res.inner_iterations = r.inner_iterations;
-    res.solve_time_ms = r.solve_time_ms;
-    res.potential_value = r.cost;
-    res.max_violation = r.max_violation;
-  } else {
-    IlqrSolver solver(ocp, opt.solver.inner);
-    const IlqrResult r = solver.solve(t);
-    res.solver = "ilqr";
-    res.status = r.status;
-    res.iterations = res.inner_iterations = r.iterations;
-    res.solve_time_ms = r.solve_time_ms;
-    res.potential_value = r.cost;
-    res.max_violation = 0.0;
+  // One solver object for every attempt: the workspace is sized once.
+  std::unique_ptr<AltroSolver> altro;
+  std::unique_ptr<IlqrSolver> ilqr;
+  if (ocp.has_constraints()) altro = std::make_unique<AltroSolver>(ocp, opt.solver);
+  else ilqr = std::make_unique<IlqrSolver>(ocp, opt.solver.inner);
+  res.solver = altro ? "altro" : "ilqr";
+  for (int attempt = 0;; ++attempt) {
+    if (altro) {
+      const AltroResult r = altro->solve(t);
+      res.status = r.status;
+      res.iterations += r.outer_iterations;
+      res.inner_iterations += r.inner_iterations;
+      res.solve_time_ms += r.solve_time_ms;
+      res.potential_value = r.cost;
+      res.max_violation = r.max_violation;
+    } else {
+      const IlqrResult r = ilqr->solve(t);
+      res.status = r.status;
+      res.iterations += r.iterations;
+      res.inner_iterations += r.iterations;
+      res.solve_time_ms += r.solve_time_ms;
+      res.potential_value = r.cost;
+      res.max_violation = 0.0;
+    }
+    if (!opt.certify) break;
+    res.certificate = certify(game, t, opt.certificate);
+    if (res.certificate->certified || res.status != SolveStatus::Converged ||
+        attempt >= opt.max_restarts)
+      break;
+    // Restart from the best response of the agent that gains most (it lowers the potential).
+    const AgentCertificate* best = nullptr;
+    for (const auto& ac : res.certificate->agents)
+      if (ac.best_response_controls.size() && (!best || ac.relative_improvement > best->relative_improvement))
+        best = &ac;
+    if (!best) break;
+    const auto uoff = game.control_offsets();
+    for (int i = 0; i < game.num_agents(); ++i)
+      if (game.agents[static_cast<size_t>(i)].name == best->agent)
+        t.U.middleRows(uoff[static_cast<size_t>(i)], best->best_response_controls.rows()) =
+            best->best_response_controls;
+    ++res.restarts;
   }
+  if (res.restarts > 0)
+    res.initial_guess += "; restarted " + std::to_string(res.restarts) +
+                         " time(s) from an agent's best response after the certificate found a gain";
   res.agent_costs = agent_costs(game, t);
   res.min_distance = min_pairwise_distance(game, t);
   for (int i = 0; i < game.num_agents(); ++i) {
@@ -99,7 +125,6 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     }
     res.goal_distances.push_back(d);
   }
-  if (opt.certify) res.certificate = certify(game, t, opt.certificate);
   return res;
 }
 

@@ -11,6 +11,13 @@ add_executable(gameplan_tests
   test_altro.cpp
   test_certificate.cpp
   test_scenario.cpp)
+
+# Counts heap allocations through its own operator new, so it is a binary of its own.
+add_executable(gameplan_alloc_tests test_allocations.cpp)
+target_link_libraries(gameplan_alloc_tests PRIVATE gameplan GTest::gtest_main)
+target_compile_options(gameplan_alloc_tests PRIVATE ${GAMEPLAN_WARNINGS})
+target_compile_definitions(gameplan_alloc_tests PRIVATE GAMEPLAN_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+gtest_discover_tests(gameplan_alloc_tests DISCOVERY_TIMEOUT 60)
 target_link_libraries(gameplan_tests PRIVATE gameplan GTest::gtest_main)
 target_compile_options(gameplan_tests PRIVATE ${GAMEPLAN_WARNINGS})
 target_compile_definitions(gameplan_tests PRIVATE

@@ -122,3 +122,37 @@ TEST(Equilibrium, SameSeedSameNumbers) {
   const EquilibriumResult a = solve_equilibrium(sc.game, o), b = solve_equilibrium(sc.game, o);
   EXPECT_EQ((a.trajectory.U - b.trajectory.U).cwiseAbs().maxCoeff(), 0.0);
 }
+
+namespace {
+// Two integrators swapping places almost head-on; the robot is ten times more cautious.
+Game head_on_game() {
+  Mat C(2, 2);
+  C << 0, 10, 1, 0;
+  Game g = integrator_game(C, 40, 1.0);
+  g.agents[0].initial_state << 0.0, 0.0;
+  g.agents[1].initial_state << 3.0, 0.05;
+  g.agents[0].cost.reference = g.agents[1].initial_state;
+  g.agents[1].cost.reference = g.agents[0].initial_state;
+  for (auto& a : g.agents) a.cost.Q_terminal = 50 * Mat::Identity(2, 2);
+  return g;
+}
+}  // namespace
+
+TEST(Equilibrium, SaddleOfThePotentialIsCaughtAndEscaped) {
+  // Gauss-Newton iLQR stops on a saddle of the potential where the agents push through each
+  // other; the certificate sees that the robot can gain, and a restart from its best response
+  // reaches a certified equilibrium with a lower potential.
+  const Game g = head_on_game();
+  EquilibriumOptions no_restart;
+  no_restart.max_restarts = 0;
+  const EquilibriumResult stuck = solve_equilibrium(g, no_restart);
+  ASSERT_EQ(stuck.status, SolveStatus::Converged);
+  ASSERT_TRUE(stuck.certificate);
+  EXPECT_FALSE(stuck.certificate->certified);
+  EXPECT_GT(stuck.certificate->max_relative_improvement, 1e-2);
+  const EquilibriumResult r = solve_equilibrium(g);
+  ASSERT_TRUE(r.certificate);
+  EXPECT_TRUE(r.certificate->certified) << r.certificate->reason;
+  EXPECT_GE(r.restarts, 1);
+  EXPECT_LT(r.potential_value, stuck.potential_value - 1.0);
+}

@@ -18,6 +18,11 @@ struct EquilibriumOptions {
   unsigned seed = 1;
   bool certify = true;
   CertificateOptions certificate;
+  /// A local solver can stop on a saddle of the potential where an agent could still gain.
+  /// When the certificate finds such a gain, the agent's best response lowers the potential too
+  /// (it is a potential game), so the solve restarts from the candidate with that agent's best
+  /// response in place, at most this many times.
+  int max_restarts = 3;
 };
 
 struct EquilibriumResult {
@@ -26,7 +31,8 @@ struct EquilibriumResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;          // outer iterations (iLQR: its iterations)
   int inner_iterations = 0;
-  double solve_time_ms = 0.0;  // the equilibrium solve alone
+  int restarts = 0;            // best-response restarts after a failed certificate
+  double solve_time_ms = 0.0;  // the equilibrium solves alone (all restarts, no certificate)
   double potential_value = 0.0;
   double max_violation = 0.0;
   double min_distance = 0.0;

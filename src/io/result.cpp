@@ -94,6 +94,7 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
             {"status", to_string(r.status)},
             {"iterations", r.iterations},
             {"inner_iterations", r.inner_iterations},
+            {"restarts", r.restarts},
             {"solve_time_ms", r.solve_time_ms},
             {"potential_value", r.potential_value},
             {"max_violation", r.max_violation},

@@ -125,7 +125,10 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
       if (res.status == SolveStatus::NonFinite) continue;
       if (res.max_violation > opt.solver.constraint_tolerance) continue;
       ++ac.feasible_starts;
-      ac.best_response_cost = std::min(ac.best_response_cost, res.cost);
+      if (res.cost < ac.best_response_cost) {
+        ac.best_response_cost = res.cost;
+        ac.best_response_controls = start.U;
+      }
     }
     ac.improvement = ac.cost - ac.best_response_cost;
     ac.relative_improvement = ac.improvement / std::max(std::abs(ac.cost), 1e-12);

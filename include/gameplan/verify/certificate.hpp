@@ -30,6 +30,7 @@ struct AgentCertificate {
   double kkt_residual = 0.0;         // stationarity of the agent's Lagrangian at the candidate
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
+  Mat best_response_controls;        // the agent's best controls found (empty if none beat the candidate)
   double time_ms = 0.0;
 };
 

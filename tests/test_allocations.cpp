@@ -1,0 +1,58 @@
+// The solvers allocate their workspace once: a second solve on the same solver object makes no
+// heap allocation at all (counted through the global operator new of this test binary).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "gameplan/game/potential.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/solvers/altro.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace gameplan;
+
+TEST(Allocations, IlqrSolveAllocatesNothing) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/three_unicycles.yaml");
+  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  IlqrSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
+  const Trajectory start = t;
+  s.solve(t);  // sizes everything
+  t = start;
+  const long before = g_allocations.load();
+  const IlqrResult r = s.solve(t);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_GT(r.iterations, 3);
+}
+
+TEST(Allocations, AugmentedLagrangianIterationsAllocateNothing) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  AltroOptions o;
+  o.projection = false;  // the projection's dense solve is sized by the active set (see altro.hpp)
+  AltroSolver s(ocp, o);
+  Trajectory t;
+  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
+  const Trajectory start = t;
+  s.solve(t);
+  t = start;
+  const long before = g_allocations.load();
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+}
