@@ -41,15 +41,6 @@ nlohmann::json certificate_summary(const Certificate& c) {
   return nlohmann::json::parse(certificate_json(c));
 }
 
-nlohmann::json goal_distances_json(const Game& g, const EquilibriumResult& r) {
-  nlohmann::json j = nlohmann::json::object();
-  for (int i = 0; i < g.num_agents(); ++i) {
-    const double d = r.goal_distances[static_cast<size_t>(i)];
-    j[g.agents[static_cast<size_t>(i)].name] = std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr);
-  }
-  return j;
-}
-
 std::string certificate_line(const Certificate& c, double tol) {
   if (c.certified)
     return fmt::format("CERTIFIED: no agent gains more than {:.0e} alone (max relative "
@@ -75,9 +66,8 @@ int run_solve(const SolveArgs& a) {
   const EquilibriumResult r = solve_equilibrium(g, opt);
   if (!r.analysis.is_potential) {
     if (a.json) {
-      nlohmann::json j = {{"command", "solve"}, {"scenario", a.scenario},
-                          {"structure", to_string(r.analysis.structure)}, {"status", "not_potential"},
-                          {"diagnosis", r.analysis.diagnosis}, {"certificate", nullptr}};
+      nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
+      j["command"] = "solve";
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       fmt::print("gameplan solve: {} ({})\n  {:<20}{}\n\n{}\n\nNothing was solved and no result "
@@ -103,25 +93,8 @@ int run_solve(const SolveArgs& a) {
     if (a.out.empty()) std::remove(data.c_str());
   }
   if (a.json) {
-    nlohmann::json costs = nlohmann::json::object();
-    for (int i = 0; i < g.num_agents(); ++i) costs[g.agents[static_cast<size_t>(i)].name] = r.agent_costs[static_cast<size_t>(i)];
-    nlohmann::json j = {{"command", "solve"},
-                        {"scenario", a.scenario},
-                        {"structure", to_string(r.analysis.structure)},
-                        {"weights", weights_json(g, r.analysis)},
-                        {"solver", r.solver},
-                        {"status", to_string(r.status)},
-                        {"iterations", r.iterations},
-                        {"inner_iterations", r.inner_iterations},
-                        {"restarts", r.restarts},
-                        {"solve_time_ms", r.solve_time_ms},
-                        {"potential_value", r.potential_value},
-                        {"agent_costs", costs},
-                        {"max_violation", r.max_violation},
-                        {"min_distance", std::isfinite(r.min_distance) ? nlohmann::json(r.min_distance) : nlohmann::json(nullptr)},
-                        {"initial_guess", r.initial_guess},
-                        {"goal_distances", goal_distances_json(g, r)},
-                        {"certificate", r.certificate ? certificate_summary(*r.certificate) : nlohmann::json(nullptr)}};
+    nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
+    j["command"] = "solve";
     if (!a.out.empty()) j["result_file"] = a.out;
     std::printf("%s\n", j.dump(2).c_str());
   } else {

@@ -96,7 +96,7 @@ def agent_arrays(result):
     return out
 
 
-def draw_frame(ax, result, agents, k, radius, show_history=True):
+def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, P, G) in enumerate(agents):
         c = colors[i % len(colors)]
@@ -108,6 +108,8 @@ def draw_frame(ax, result, agents, k, radius, show_history=True):
         ax.plot(P[k, 0], P[k, 1], "o", color=c, ms=5)
         if radius > 0:
             ax.add_patch(Circle((P[k, 0], P[k, 1]), radius / 2, color=c, alpha=0.25))
+        elif proximity > 0:  # no hard constraint: the proximity cost acts inside d_m
+            ax.add_patch(Circle((P[k, 0], P[k, 1]), proximity / 2, fill=False, ls=":", color=c, alpha=0.7))
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.set_title(f"t = {k * result.get('dt', 1.0):.2f} s")
@@ -118,13 +120,15 @@ def plot_trajectories(args):
     agents = agent_arrays(result)
     steps = len(agents[0][1])
     radius = float(result.get("collision_distance") or 0.0)
+    proximity = float(result.get("proximity_distance") or 0.0)
     n = max(1, min(args.snapshots, steps))
     frames = sorted(set(int(round(x)) for x in np.linspace(0, steps - 1, n)))
     allp = np.concatenate([np.vstack([P, G[None, :]]) for _, P, G in agents])
-    lo, hi = allp.min(0) - 0.5 - radius, allp.max(0) + 0.5 + radius
+    margin = 0.5 + max(radius, proximity) / 2
+    lo, hi = allp.min(0) - margin, allp.max(0) + margin
     fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.8), squeeze=False)
     for ax, k in zip(axes[0], frames):
-        draw_frame(ax, result, agents, k, radius)
+        draw_frame(ax, result, agents, k, radius, proximity=proximity)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
     handles = [plt.Line2D([], [], color=plt.rcParams["axes.prop_cycle"].by_key()["color"][i % 10], lw=2,
@@ -134,7 +138,8 @@ def plot_trajectories(args):
     status = result.get("status", "?")
     tag = "certified equilibrium" if cert.get("certified") else "NOT certified"
     fig.suptitle(f"{result.get('name', '')} — {status}, {tag}"
-                 + (f"; safety radius drawn as d_c/2 = {radius / 2:.2f} m" if radius > 0 else ""))
+                 + (f"; safety radius drawn as d_c/2 = {radius / 2:.2f} m" if radius > 0 else "")
+                 + (f"; dotted: d_m/2 = {proximity / 2:.2f} m" if radius <= 0 < proximity else ""))
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)
     if args.gif:
@@ -144,7 +149,7 @@ def plot_trajectories(args):
 
         def update(k):
             ax2.clear()
-            draw_frame(ax2, result, agents, k, radius)
+            draw_frame(ax2, result, agents, k, radius, proximity=proximity)
             ax2.set_xlim(lo[0], hi[0])
             ax2.set_ylim(lo[1], hi[1])
 

@@ -13,26 +13,18 @@ namespace {
 Vec own_gradient(const StageFunction& f, const Lemma1Sample& s, const AgentBlock& b, double h) {
   Vec g(b.state_dim + b.control_dim);
   Vec x = s.x, u = s.u;
-  for (int r = 0; r < b.state_dim; ++r) {
-    const int i = b.state_offset + r;
-    const double x0 = x(i), step = h * (1.0 + std::abs(x0));
-    x(i) = x0 + step;
+  // Central difference in entry i of v (x or u), restoring it afterwards.
+  auto partial = [&](Vec& v, int i) {
+    const double v0 = v(i), step = h * (1.0 + std::abs(v0));
+    v(i) = v0 + step;
     const double fp = f(s.k, x, u);
-    x(i) = x0 - step;
+    v(i) = v0 - step;
     const double fm = f(s.k, x, u);
-    x(i) = x0;
-    g(r) = (fp - fm) / (2 * step);
-  }
-  for (int r = 0; r < b.control_dim; ++r) {
-    const int i = b.control_offset + r;
-    const double u0 = u(i), step = h * (1.0 + std::abs(u0));
-    u(i) = u0 + step;
-    const double fp = f(s.k, x, u);
-    u(i) = u0 - step;
-    const double fm = f(s.k, x, u);
-    u(i) = u0;
-    g(b.state_dim + r) = (fp - fm) / (2 * step);
-  }
+    v(i) = v0;
+    return (fp - fm) / (2 * step);
+  };
+  for (int r = 0; r < b.state_dim; ++r) g(r) = partial(x, b.state_offset + r);
+  for (int r = 0; r < b.control_dim; ++r) g(b.state_dim + r) = partial(u, b.control_offset + r);
   return g;
 }
 

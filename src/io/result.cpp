@@ -50,14 +50,60 @@ json certificate_object(const Certificate& c) {
   return j;
 }
 
+json summary_object(const Scenario& sc, const EquilibriumResult& r) {
+  const Game& g = sc.game;
+  json weights = json::object(), costs = json::object(), goals = json::object();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const std::string& name = g.agents[static_cast<size_t>(i)].name;
+    if (r.analysis.is_potential) {
+      if (r.analysis.weights_time_invariant) {
+        weights[name] = r.analysis.weights(i, 0);
+      } else {
+        json per_step = json::array();
+        for (int k = 0; k < r.analysis.weights.cols(); ++k) per_step.push_back(r.analysis.weights(i, k));
+        weights[name] = per_step;
+      }
+    }
+    if (i < static_cast<int>(r.agent_costs.size())) costs[name] = r.agent_costs[static_cast<size_t>(i)];
+    if (i < static_cast<int>(r.goal_distances.size())) {
+      const double d = r.goal_distances[static_cast<size_t>(i)];
+      goals[name] = std::isfinite(d) ? json(d) : json(nullptr);
+    }
+  }
+  json j = {{"scenario", sc.source},
+            {"name", g.name},
+            {"structure", to_string(r.analysis.structure)},
+            {"is_potential", r.analysis.is_potential},
+            {"weights", weights},
+            {"weights_time_invariant", r.analysis.weights_time_invariant},
+            {"solver", r.solver},
+            {"status", r.analysis.is_potential ? to_string(r.status) : "not_potential"},
+            {"iterations", r.iterations},
+            {"inner_iterations", r.inner_iterations},
+            {"restarts", r.restarts},
+            {"solve_time_ms", r.solve_time_ms},
+            {"potential_value", r.potential_value},
+            {"agent_costs", costs},
+            {"max_violation", r.max_violation},
+            {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
+            {"goal_distances", goals},
+            {"initial_guess", r.initial_guess}};
+  if (!r.analysis.is_potential) j["diagnosis"] = r.analysis.diagnosis;
+  j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
+  return j;
+}
+
 }  // namespace
 
 std::string certificate_json(const Certificate& c) { return certificate_object(c).dump(); }
 
+std::string solve_summary_json(const Scenario& sc, const EquilibriumResult& r) {
+  return summary_object(sc, r).dump();
+}
+
 std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
   const Game& g = sc.game;
   json agents = json::array();
-  const auto xo = g.state_offsets(), uo = g.control_offsets();
   for (int i = 0; i < g.num_agents(); ++i) {
     const Agent& a = g.agents[static_cast<size_t>(i)];
     json ag = {{"name", a.name},
@@ -70,41 +116,19 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
       ag["states"] = rows_of(t.X);
       ag["controls"] = rows_of(t.U);
     }
-    if (!r.agent_costs.empty()) ag["cost"] = r.agent_costs[static_cast<size_t>(i)];
-    if (i < static_cast<int>(r.goal_distances.size()) && std::isfinite(r.goal_distances[static_cast<size_t>(i)]))
-      ag["goal_distance"] = r.goal_distances[static_cast<size_t>(i)];
+    if (i < static_cast<int>(r.agent_costs.size())) ag["cost"] = r.agent_costs[static_cast<size_t>(i)];
     agents.push_back(ag);
   }
-  json weights = json::object();
-  if (r.analysis.is_potential)
-    for (int i = 0; i < g.num_agents(); ++i) weights[g.agents[static_cast<size_t>(i)].name] = r.analysis.weights(i, 0);
   double safety = 0.0, proximity = 0.0;
   for (const auto& c : g.constraints)
     if (c.kind == SharedConstraint::Kind::MinDistance) safety = std::max(safety, c.distance);
   for (const auto& in : g.interactions) proximity = std::max(proximity, in.d_m);
-  json j = {{"scenario", sc.source},
-            {"name", g.name},
-            {"dt", g.dt},
-            {"horizon", g.horizon},
-            {"structure", to_string(r.analysis.structure)},
-            {"is_potential", r.analysis.is_potential},
-            {"weights", weights},
-            {"weights_time_invariant", r.analysis.weights_time_invariant},
-            {"solver", r.solver},
-            {"status", to_string(r.status)},
-            {"iterations", r.iterations},
-            {"inner_iterations", r.inner_iterations},
-            {"restarts", r.restarts},
-            {"solve_time_ms", r.solve_time_ms},
-            {"potential_value", r.potential_value},
-            {"max_violation", r.max_violation},
-            {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
-            {"initial_guess", r.initial_guess},
-            {"collision_distance", safety},
-            {"proximity_distance", proximity},
-            {"agents", agents}};
-  if (!r.analysis.is_potential) j["diagnosis"] = r.analysis.diagnosis;
-  j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
+  json j = summary_object(sc, r);
+  j["dt"] = g.dt;
+  j["horizon"] = g.horizon;
+  j["collision_distance"] = safety;
+  j["proximity_distance"] = proximity;
+  j["agents"] = agents;
   return j.dump(2) + "\n";
 }
 

@@ -11,6 +11,11 @@ namespace gameplan {
 /// timings, structure, weights and the certificate, plus what a plot needs (goals, radii).
 std::string result_json(const Scenario& scenario, const EquilibriumResult& result);
 
+/// The summary of a solve (no trajectories) as one JSON object: structure, weights, solver,
+/// status, iterations, timings, costs, violation, distances and the certificate. It is the
+/// head of the result file and what `gameplan solve --json` prints.
+std::string solve_summary_json(const Scenario& scenario, const EquilibriumResult& result);
+
 /// One row per agent and time step: agent, k, t, state entries, control entries.
 std::string trajectories_csv(const Game& game, const Trajectory& joint);
 
