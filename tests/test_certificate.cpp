@@ -156,3 +156,23 @@ TEST(Equilibrium, SaddleOfThePotentialIsCaughtAndEscaped) {
   EXPECT_GE(r.restarts, 1);
   EXPECT_LT(r.potential_value, stuck.potential_value - 1.0);
 }
+
+TEST(Scenarios, FourUnicyclesFromRandomStartsAreCertified) {
+  // The paper's Monte Carlo setting in small: perturbed corners, default options, every run
+  // must converge and be certified.
+  const Scenario sc = example("four_unicycles.yaml");
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01(0.0, 0.15);
+  for (int s = 0; s < 12; ++s) {
+    Game g = sc.game;
+    for (auto& a : g.agents) {
+      a.initial_state(0) += n01(rng);
+      a.initial_state(1) += n01(rng);
+    }
+    const EquilibriumResult r = solve_equilibrium(g);
+    EXPECT_EQ(r.status, SolveStatus::Converged) << "start " << s;
+    ASSERT_TRUE(r.certificate);
+    EXPECT_TRUE(r.certificate->certified) << "start " << s << ": " << r.certificate->reason;
+    EXPECT_GE(r.min_distance, 0.3 - 1e-6) << "start " << s;
+  }
+}

@@ -1,9 +1,9 @@
 #include "gameplan/io/result.hpp"
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
-#include <sstream>
 
 namespace gameplan {
 
@@ -133,28 +133,28 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
 }
 
 std::string trajectories_csv(const Game& g, const Trajectory& joint) {
-  std::ostringstream os;
-  os.precision(17);
+  // Shortest round-trip formatting: the CSV holds the same numbers as the JSON.
+  std::string out;
   int max_n = 0, max_m = 0;
   for (const auto& a : g.agents) {
     max_n = std::max(max_n, a.dynamics->state_dim());
     max_m = std::max(max_m, a.dynamics->control_dim());
   }
-  os << "agent,k,t";
-  for (int r = 0; r < max_n; ++r) os << ",x" << r;
-  for (int r = 0; r < max_m; ++r) os << ",u" << r;
-  os << "\n";
+  out += "agent,k,t";
+  for (int r = 0; r < max_n; ++r) out += fmt::format(",x{}", r);
+  for (int r = 0; r < max_m; ++r) out += fmt::format(",u{}", r);
+  out += "\n";
   for (int i = 0; i < g.num_agents(); ++i) {
     const Trajectory t = agent_trajectory(g, joint, i);
     for (int k = 0; k < t.X.cols(); ++k) {
-      os << g.agents[static_cast<size_t>(i)].name << "," << k << "," << k * g.dt;
-      for (int r = 0; r < max_n; ++r) os << "," << (r < t.X.rows() ? std::to_string(t.X(r, k)) : "");
+      out += fmt::format("{},{},{:.6g}", g.agents[static_cast<size_t>(i)].name, k, k * g.dt);
+      for (int r = 0; r < max_n; ++r) out += r < t.X.rows() ? fmt::format(",{}", t.X(r, k)) : ",";
       for (int r = 0; r < max_m; ++r)
-        os << "," << (r < t.U.rows() && k < t.U.cols() ? std::to_string(t.U(r, k)) : "");
-      os << "\n";
+        out += r < t.U.rows() && k < t.U.cols() ? fmt::format(",{}", t.U(r, k)) : ",";
+      out += "\n";
     }
   }
-  return os.str();
+  return out;
 }
 
 Trajectory read_result_trajectory(const std::string& text, const std::string& source, const Game& g) {

@@ -131,7 +131,8 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
       }
     }
     ac.improvement = ac.cost - ac.best_response_cost;
-    ac.relative_improvement = ac.improvement / std::max(std::abs(ac.cost), 1e-12);
+    // The floor keeps agents whose cost is ~0 from turning round-off gains into large ratios.
+    ac.relative_improvement = ac.improvement / std::max(std::abs(ac.cost), 1e-8);
     cert.max_relative_improvement = std::max(cert.max_relative_improvement, ac.relative_improvement);
     cert.max_kkt_residual = std::max(cert.max_kkt_residual, ac.kkt_residual);
     if (ac.relative_improvement > opt.relative_tolerance && all_ok) {

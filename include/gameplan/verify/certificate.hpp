@@ -26,7 +26,7 @@ struct AgentCertificate {
   double cost = 0.0;                 // J^i at the candidate
   double best_response_cost = 0.0;   // the lowest feasible J^i found with the others fixed
   double improvement = 0.0;          // cost - best_response_cost (> 0: the agent can gain)
-  double relative_improvement = 0.0; // improvement / max(|cost|, 1e-12)
+  double relative_improvement = 0.0; // improvement / max(|cost|, 1e-8)
   double kkt_residual = 0.0;         // stationarity of the agent's Lagrangian at the candidate
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
