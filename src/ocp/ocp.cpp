@@ -56,6 +56,10 @@ void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
 void Ocp::linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const {
   A.setZero();
   B.setZero();
+  linearize_blocks(k, x, u, A, B);
+}
+
+void Ocp::linearize_blocks(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const {
   for (const auto& b : blocks_) {
     const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
     const int so = b.state_offset;

@@ -68,6 +68,11 @@ class AltroSolver::AugmentedObjective final : public StageObjective {
       auto cx = cx_.topRows(d);
       auto cu = cu_.topRows(d);
       cons[t]->evaluate(x, u, c);
+      // Inactive inequalities (lambda + mu c <= 0 on every row) contribute nothing: skip their
+      // Jacobian, which for far-apart pairs is most of them.
+      bool active = cons[t]->kind() == ConstraintKind::Equality;
+      for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
+      if (!active) continue;
       cons[t]->jacobian(x, u, cx, cu);
       for (int r = 0; r < d; ++r) {
         const double lam = lambda_[t](r, k), mu = mu_[t](r, k);

@@ -64,7 +64,7 @@ double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& 
 
 void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
   for (int k = 0; k < T_; ++k) {
-    ocp_.linearize(k, t.X.col(k), t.U.col(k), A_[k], B_[k]);
+    ocp_.linearize_blocks(k, t.X.col(k), t.U.col(k), A_[k], B_[k]);  // zeroed once in the constructor
     obj.derivatives(k, t.X.col(k), t.U.col(k), l_[k]);
   }
   obj.derivatives(T_, t.X.col(T_), ocp_.no_control(), l_[T_]);

@@ -45,6 +45,9 @@ class Ocp {
   void step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const;
   /// Block-diagonal Jacobians; A is nx x nx, B is nx x nu (overwritten).
   void linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const;
+  /// The same, writing only the agents' diagonal blocks: for callers that keep A and B per
+  /// stage and zeroed them once (the off-block entries never change).
+  void linearize_blocks(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const;
   /// X(:,0) = x0, X(:,k+1) = f(X(:,k), U(:,k)).
   void rollout(const Mat& U, Mat& X) const;
 
