@@ -28,10 +28,12 @@ void solve_example(benchmark::State& state, const char* file) {
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
 void BM_ThreeUnicycles(benchmark::State& s) { solve_example(s, "three_unicycles.yaml"); }
 void BM_LqGame(benchmark::State& s) { solve_example(s, "lq_game.yaml"); }
+void BM_RodTransport(benchmark::State& s) { solve_example(s, "rod_transport.yaml"); }
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LqGame)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RodTransport)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -110,6 +110,9 @@ def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
             ax.add_patch(Circle((P[k, 0], P[k, 1]), radius / 2, color=c, alpha=0.25))
         elif proximity > 0:  # no hard constraint: the proximity cost acts inside d_m
             ax.add_patch(Circle((P[k, 0], P[k, 1]), proximity / 2, fill=False, ls=":", color=c, alpha=0.7))
+    for a, b in result.get("rods", []):  # agents joined by a distance equality
+        ax.plot([agents[a][1][k, 0], agents[b][1][k, 0]], [agents[a][1][k, 1], agents[b][1][k, 1]],
+                color="black", lw=2.5, solid_capstyle="round")
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.set_title(f"t = {k * result.get('dt', 1.0):.2f} s")

@@ -94,6 +94,9 @@ expect(0 "wrote" plot "${WORK}/four.json" -o "${WORK}/four.png" --gif "${WORK}/f
 expect_file("${WORK}/four.png")
 expect_file("${WORK}/four.gif")
 expect(0 "" solve "${EXAMPLES}/lq_game.yaml" --json)
+expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.json")
+expect(0 "wrote" plot "${WORK}/rod.json" -o "${WORK}/rod.png")
+expect_file("${WORK}/rod.png")
 
 # Bad input: clear messages, non-zero exits, nothing written.
 expect(2 "not valid YAML|cannot open|does not exist" solve "${WORK}/missing.yaml")

@@ -102,7 +102,8 @@ TEST(Altro, ReportsAnUnreachableConstraint) {
   t.U = Mat::Zero(1, 5);
   const AltroResult r = s.solve(t);
   EXPECT_EQ(r.status, SolveStatus::ConstraintsNotSatisfied);
-  EXPECT_GT(r.max_violation, 0.5);
+  // x_1 <= -1 needs u_0 <= -1 against |u_0| <= 0.1: the two violations add up to 0.9.
+  EXPECT_GT(r.max_violation, 0.4);
 }
 
 TEST(Altro, UnconstrainedProblemIsPlainIlqr) {

@@ -176,3 +176,20 @@ TEST(Scenarios, FourUnicyclesFromRandomStartsAreCertified) {
     EXPECT_GE(r.min_distance, 0.3 - 1e-6) << "start " << s;
   }
 }
+
+TEST(Scenarios, RodTransportKeepsTheRodAndAvoidsThePeople) {
+  const Scenario sc = example("rod_transport.yaml");
+  const EquilibriumResult r = solve_equilibrium(sc.game);
+  ASSERT_EQ(r.status, SolveStatus::Converged);
+  ASSERT_TRUE(r.certificate && r.certificate->certified) << r.certificate->reason;
+  const Trajectory q1 = agent_trajectory(sc.game, r.trajectory, 0), q2 = agent_trajectory(sc.game, r.trajectory, 1);
+  for (int k = 1; k <= sc.game.horizon; ++k)
+    EXPECT_NEAR((q1.X.col(k).head(3) - q2.X.col(k).head(3)).norm(), 0.5, 1e-6) << "k = " << k;
+  for (int person = 2; person < 4; ++person) {
+    const Trajectory p = agent_trajectory(sc.game, r.trajectory, person);
+    for (int k = 0; k <= sc.game.horizon; ++k) {
+      EXPECT_GE((q1.X.col(k).head(3) - p.X.col(k)).norm(), 0.63 - 1e-6);
+      EXPECT_NEAR(p.X(2, k), 1.0, 1e-12);  // people stay at their height
+    }
+  }
+}

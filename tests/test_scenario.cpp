@@ -42,7 +42,7 @@ void expect_error(const std::string& text, std::initializer_list<const char*> wo
 }  // namespace
 
 TEST(Scenario, ShippedExamplesLoad) {
-  for (const char* f : {"lq_game.yaml", "three_unicycles.yaml", "four_unicycles.yaml"}) {
+  for (const char* f : {"lq_game.yaml", "three_unicycles.yaml", "four_unicycles.yaml", "rod_transport.yaml"}) {
     const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + f);
     EXPECT_GT(sc.game.num_agents(), 1) << f;
   }

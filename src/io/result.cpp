@@ -123,7 +123,11 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
   for (const auto& c : g.constraints)
     if (c.kind == SharedConstraint::Kind::MinDistance) safety = std::max(safety, c.distance);
   for (const auto& in : g.interactions) proximity = std::max(proximity, in.d_m);
+  json rods = json::array();
+  for (const auto& c : g.constraints)
+    if (c.kind == SharedConstraint::Kind::DistanceEquality) rods.push_back(c.agents);
   json j = summary_object(sc, r);
+  j["rods"] = rods;
   j["dt"] = g.dt;
   j["horizon"] = g.horizon;
   j["collision_distance"] = safety;

@@ -1,6 +1,8 @@
 #include "gameplan/solvers/altro.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -111,30 +113,31 @@ class AltroSolver::AugmentedObjective final : public StageObjective {
   mutable Mat cx_, cu_;
 };
 
+struct AltroSolver::Projection {
+  std::vector<Eigen::Triplet<double>> triplets;
+  std::vector<double> rhs;
+  Mat dU;
+  Trajectory trial;
+};
+
 AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
     : ocp_(ocp), options_(options), ilqr_(ocp, options.inner), nx_(ocp.state_dim()),
       nu_(ocp.control_dim()), T_(ocp.horizon()), max_dim_(1) {
   options_.validate();
-  int rows = 0;
   for (const auto& c : ocp.constraints()) {
     max_dim_ = std::max(max_dim_, c->dim());
     lambda_.push_back(Mat::Zero(c->dim(), T_ + 1));
     penalty_.push_back(Mat::Constant(c->dim(), T_ + 1, options_.penalty_initial));
-    for (int k = 0; k <= T_; ++k)
-      if (c->active_at(k, T_)) rows += c->dim();
   }
   objective_ =
       std::make_unique<AugmentedObjective>(ocp, lambda_, penalty_, max_dim_, options_.inner.hessian);
   c_.resize(max_dim_);
   cx_.resize(max_dim_, nx_);
   cu_.resize(max_dim_, nu_);
-  if (options_.projection && rows > 0) {
-    // Sized once; every entry is written before it is read, so no zero-fill.
-    S_.resize(nx_ * (T_ + 1), nu_ * T_);
-    Ja_.resize(rows, nu_ * T_);
-    ca_.resize(rows);
-    dU_.resize(nu_ * T_);
-  }
+  projection_ = std::make_unique<Projection>();
+  projection_->dU = Mat::Zero(nu_, T_);
+  projection_->trial.U = Mat::Zero(nu_, T_);
+  projection_->trial.X = Mat::Zero(nx_, T_ + 1);
   A_ = Mat::Zero(nx_, nx_);
   B_ = Mat::Zero(nx_, nu_);
 }
@@ -176,16 +179,42 @@ void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty)
 }
 
 // Active-set projection: treat the equalities and the active inequalities as equalities and take
-// minimum-norm Newton steps in the controls (states follow by rollout, so the dynamics stay
-// exact) until the violation is below the projection tolerance.
+// minimum-norm Newton steps onto them and the linearised dynamics, in the stacked variables
+// z = (du_0, dx_1, du_1, ..., dx_T): dz = D' (D D')^{-1} r with D sparse and banded, so a step
+// costs O(T). The controls take the step and the states follow by rollout, so the dynamics stay
+// exact; a backtracking search on the violation accepts the step.
 int AltroSolver::project(Trajectory& t) {
-  if (Ja_.size() == 0) return 0;
+  if (!options_.projection || !ocp_.has_constraints()) return 0;
   const auto& cons = ocp_.constraints();
+  const int stride = nu_ + nx_;
+  auto uvar = [&](int k) { return k * stride; };
+  auto xvar = [&](int k) { return (k - 1) * stride + nu_; };  // k >= 1
+  const int nz = T_ * stride;
+  auto& triplets_ = projection_->triplets;
+  auto& rhs_ = projection_->rhs;
+  Mat& dU_ = projection_->dU;
+  Trajectory& trial_ = projection_->trial;
   int it = 0;
   double v = violation(t);
   for (; it < options_.max_projection_iterations && v > options_.projection_tolerance; ++it) {
-    rollout_sensitivities(ocp_, t, S_, A_, B_);
-    int na = 0;
+    triplets_.clear();
+    rhs_.clear();
+    int row = 0;
+    auto add = [&](int r, int c, double val) {
+      if (val != 0.0) triplets_.emplace_back(r, c, val);
+    };
+    // Linearised dynamics: dx_{k+1} - A_k dx_k - B_k du_k = 0 (dx_0 = 0).
+    for (int k = 0; k < T_; ++k) {
+      ocp_.linearize(k, t.X.col(k), t.U.col(k), A_, B_);
+      for (int r = 0; r < nx_; ++r) {
+        add(row + r, xvar(k + 1) + r, 1.0);
+        for (int c = 0; c < nx_ && k > 0; ++c) add(row + r, xvar(k) + c, -A_(r, c));
+        for (int c = 0; c < nu_; ++c) add(row + r, uvar(k) + c, -B_(r, c));
+        rhs_.push_back(0.0);
+      }
+      row += nx_;
+    }
+    // Active constraints: c + C_x dx_k + C_u du_k = 0.
     for (size_t i = 0; i < cons.size(); ++i) {
       const int d = cons[i]->dim();
       auto c = c_.head(d);
@@ -195,39 +224,41 @@ int AltroSolver::project(Trajectory& t) {
         if (!cons[i]->active_at(k, T_)) continue;
         const CVecRef u = k < T_ ? CVecRef(t.U.col(k)) : CVecRef(ocp_.no_control());
         cons[i]->evaluate(t.X.col(k), u, c);
+        auto active = [&](int r) {
+          return cons[i]->kind() == ConstraintKind::Equality || c(r) > -options_.active_tolerance ||
+                 lambda_[i](r, k) > 0;
+        };
         bool any = false;
-        for (int r = 0; r < d; ++r)
-          any = any || cons[i]->kind() == ConstraintKind::Equality ||
-                c(r) > -options_.active_tolerance || lambda_[i](r, k) > 0;
+        for (int r = 0; r < d; ++r) any = any || active(r);
         if (!any) continue;
         cons[i]->jacobian(t.X.col(k), u, cx, cu);
         for (int r = 0; r < d; ++r) {
-          const bool active = cons[i]->kind() == ConstraintKind::Equality ||
-                              c(r) > -options_.active_tolerance || lambda_[i](r, k) > 0;
-          if (!active) continue;
-          Ja_.row(na).noalias() = cx.row(r) * S_.middleRows(nx_ * k, nx_);
-          if (k < T_) Ja_.row(na).segment(nu_ * k, nu_) += cu.row(r);
-          ca_(na) = c(r);
-          ++na;
+          if (!active(r)) continue;
+          for (int col = 0; col < nx_ && k > 0; ++col) add(row, xvar(k) + col, cx(r, col));
+          for (int col = 0; col < nu_ && k < T_; ++col) add(row, uvar(k) + col, cu(r, col));
+          rhs_.push_back(-c(r));
+          ++row;
         }
       }
     }
-    if (na == 0) break;
-    const auto J = Ja_.topRows(na);
-    Mat JJt = J * J.transpose();
-    JJt.diagonal().array() += 1e-12 * (1.0 + JJt.diagonal().maxCoeff());
-    const Eigen::LDLT<Mat> ldlt(JJt);
-    dU_.noalias() = -J.transpose() * ldlt.solve(ca_.head(na));
-    // Backtrack on the violation; states follow from the rollout.
-    Trajectory trial;
+    Eigen::SparseMatrix<double> D(row, nz);
+    D.setFromTriplets(triplets_.begin(), triplets_.end());
+    Eigen::SparseMatrix<double> DDt = D * D.transpose();
+    // A tiny shift keeps redundant active rows (e.g. a bound met from both sides) solvable.
+    for (int r = 0; r < row; ++r) DDt.coeffRef(r, r) += 1e-12;
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(DDt);
+    if (ldlt.info() != Eigen::Success) break;
+    const Vec y = ldlt.solve(Eigen::Map<const Vec>(rhs_.data(), row));
+    const Vec dz = D.transpose() * y;
+    for (int k = 0; k < T_; ++k) dU_.col(k) = dz.segment(uvar(k), nu_);
     bool improved = false;
     for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
-      trial.U = t.U + alpha * Eigen::Map<const Mat>(dU_.data(), nu_, T_);
-      ocp_.rollout(trial.U, trial.X);
-      const double vn = violation(trial);
+      trial_.U = t.U + alpha * dU_;
+      ocp_.rollout(trial_.U, trial_.X);
+      const double vn = violation(trial_);
       if (std::isfinite(vn) && vn < v) {
-        t.U.swap(trial.U);
-        t.X.swap(trial.X);
+        t.U.swap(trial_.U);
+        t.X.swap(trial_.X);
         v = vn;
         improved = true;
         break;
@@ -270,8 +301,7 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   // First-order multiplier estimate at the final point, lambda <- max(0, lambda + mu c), so that
   // multipliers() are those of the KKT conditions the solution satisfies.
   if (ocp_.has_constraints() && ir.status != SolveStatus::NonFinite) update_multipliers(traj, false);
-  if (options_.projection && ocp_.has_constraints() && ir.status != SolveStatus::NonFinite)
-    res.projection_iterations = project(traj);
+  if (ir.status != SolveStatus::NonFinite) res.projection_iterations = project(traj);
   res.max_violation = violation(traj);
   res.cost = ocp_.total_cost(traj);
   res.gradient_norm = ir.gradient_norm;

@@ -5,6 +5,8 @@
 // active constraints. Workspace is sized once in the constructor.
 #include <vector>
 
+#include <memory>
+
 #include "gameplan/solvers/ilqr.hpp"
 
 namespace gameplan {
@@ -61,10 +63,10 @@ class AltroSolver {
   // scratch
   Vec c_;
   Mat cx_, cu_;
-  // projection workspace
-  Mat S_;          // d x_k / d U, stacked: nx (T+1) x nu T
-  Mat Ja_;         // active constraint Jacobian in U
-  Vec ca_, dU_;
+  // Projection workspace; its sparse factorisation is sized by the active set, so the
+  // projection (a final polish, not part of the iterations) allocates.
+  struct Projection;
+  std::unique_ptr<Projection> projection_;
   Mat A_, B_;
 };
 
