@@ -119,13 +119,20 @@ double Ocp::total_cost(const Trajectory& t) const {
 }
 
 double Ocp::max_violation(const Trajectory& t) const {
+  int dim = 1;
+  for (const auto& con : constraints_) dim = std::max(dim, con->dim());
+  Vec scratch(dim);
+  return max_violation(t, scratch);
+}
+
+double Ocp::max_violation(const Trajectory& t, Vec& scratch) const {
   double worst = 0.0;
-  Vec c;
   for (const auto& con : constraints_) {
-    c.resize(con->dim());
+    auto c = scratch.head(con->dim());
     for (int k = 0; k <= horizon_; ++k) {
       if (!con->active_at(k, horizon_)) continue;
-      con->evaluate(t.X.col(k), k < horizon_ ? Vec(t.U.col(k)) : zero_u_, c);
+      if (k < horizon_) con->evaluate(t.X.col(k), t.U.col(k), c);
+      else con->evaluate(t.X.col(k), zero_u_, c);
       for (int r = 0; r < c.size(); ++r) worst = std::max(worst, violation(con->kind(), c(r)));
     }
   }

@@ -144,20 +144,7 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
 
 AltroSolver::~AltroSolver() = default;
 
-double AltroSolver::violation(const Trajectory& t) {
-  double worst = 0.0;
-  const auto& cons = ocp_.constraints();
-  for (const auto& con : cons) {
-    auto c = c_.head(con->dim());
-    for (int k = 0; k <= T_; ++k) {
-      if (!con->active_at(k, T_)) continue;
-      if (k < T_) con->evaluate(t.X.col(k), t.U.col(k), c);
-      else con->evaluate(t.X.col(k), ocp_.no_control(), c);
-      for (int r = 0; r < c.size(); ++r) worst = std::max(worst, gameplan::violation(con->kind(), c(r)));
-    }
-  }
-  return worst;
-}
+double AltroSolver::violation(const Trajectory& t) { return ocp_.max_violation(t, c_); }
 
 void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty) {
   const auto& cons = ocp_.constraints();
@@ -290,17 +277,19 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
     res.max_violation = v;
     const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
     converged_at_final = inner_done;
-    if (v <= options_.constraint_tolerance && inner_done) break;
+    if (v <= options_.constraint_tolerance && inner_done) {
+      // First-order multiplier estimate at the solution, lambda <- max(0, lambda + mu c), so
+      // that multipliers() are those of the KKT conditions it satisfies.
+      update_multipliers(traj, false);
+      break;
+    }
     if (!ocp_.has_constraints()) break;
-    if (v > options_.constraint_tolerance) update_multipliers(traj, v > 0.25 * v_prev);
-    else update_multipliers(traj, false);
+    // Raise the penalty only where the violation did not drop enough.
+    update_multipliers(traj, v > options_.constraint_tolerance && v > 0.25 * v_prev);
     v_prev = v;
     tol = std::max(final_tol, tol * 0.1);
   }
   inner.gradient_tolerance = final_tol;
-  // First-order multiplier estimate at the final point, lambda <- max(0, lambda + mu c), so that
-  // multipliers() are those of the KKT conditions the solution satisfies.
-  if (ocp_.has_constraints() && ir.status != SolveStatus::NonFinite) update_multipliers(traj, false);
   if (ir.status != SolveStatus::NonFinite) res.projection_iterations = project(traj);
   res.max_violation = violation(traj);
   res.cost = ocp_.total_cost(traj);

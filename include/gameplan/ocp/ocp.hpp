@@ -59,6 +59,8 @@ class Ocp {
   double total_cost(const Trajectory& t) const;
   /// Largest violation of any constraint along the trajectory (0 when there are none).
   double max_violation(const Trajectory& t) const;
+  /// The same with caller-owned scratch of at least the largest constraint dimension.
+  double max_violation(const Trajectory& t, Vec& scratch) const;
 
   /// A zero vector of control size, used as the (ignored) control at the terminal step.
   const Vec& no_control() const { return zero_u_; }
