@@ -42,15 +42,11 @@ int run(const LqCheckArgs& a) {
     game = sc.game;
     source = a.scenario;
     if (a.horizon > 0) {
-      // Re-parsing would be needed to stretch time-varying data; LQ files have none.
-      game.horizon = a.horizon;
-      for (auto& in : game.interactions) {
-        in.c_ij.resize(static_cast<size_t>(a.horizon + 1), in.c_ij.back());
-        in.c_ji.resize(static_cast<size_t>(a.horizon + 1), in.c_ji.back());
-      }
-      for (auto& ag : game.agents)
+      for (const auto& ag : game.agents)
         if (ag.cost.reference.cols() > 1)
-          throw UsageError("--horizon cannot stretch a time-varying reference; edit the file");
+          throw UsageError("--horizon cannot stretch the time-varying reference of agent '" +
+                           ag.name + "'; change the horizon in the file");
+      game.horizon = a.horizon;  // LQ games carry no other per-step data
     }
   }
   const LqCheckResult r = run_lq_check(game, a.options);

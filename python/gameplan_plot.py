@@ -9,12 +9,17 @@ import json
 import os
 import sys
 
-import matplotlib
+try:
+    import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.patches import Circle
+except ImportError as missing:
+    print(f"error: {missing}; run with Debian's /usr/bin/python3 and install python3-matplotlib "
+          "python3-numpy python3-pil", file=sys.stderr)
+    sys.exit(2)
 
 
 def fail(msg):

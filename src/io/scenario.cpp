@@ -288,6 +288,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
       std::vector<int> who(static_cast<size_t>(N));
       for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
       if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
+      if (who.size() < 2) rd.fail(n, key + ".agents", "an interaction needs at least two agents");
       // Coefficients: one set, or a schedule of sets each applying from a step on.
       std::vector<Mat> per_step(static_cast<size_t>(g.horizon + 1));
       if (n["schedule"].IsDefined()) {
@@ -356,6 +357,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
         if (!(d > 0)) rd.fail(n["distance"], key + ".distance", "must be > 0");
         if (type == "distance_equality" && who.size() != 2)
           rd.fail(n, key + ".agents", "a distance equality (rod) joins exactly two agents");
+        if (who.size() < 2) rd.fail(n, key + ".agents", "a distance constraint needs at least two agents");
         for (size_t a = 0; a < who.size(); ++a)
           for (size_t b = a + 1; b < who.size(); ++b) {
             SharedConstraint c;
