@@ -91,6 +91,12 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     }
     if (!opt.certify) break;
     res.certificate = certify(game, t, opt.certificate);
+    if (res.status != SolveStatus::Converged && res.certificate->certified) {
+      // Best responses can fail to improve on a trajectory the solver never finished; a
+      // non-converged answer is never passed off as an equilibrium.
+      res.certificate->certified = false;
+      res.certificate->reason = "the solver did not converge (" + to_string(res.status) + ")";
+    }
     if (res.certificate->certified || res.status != SolveStatus::Converged ||
         attempt >= opt.max_restarts)
       break;

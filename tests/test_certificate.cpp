@@ -193,3 +193,15 @@ TEST(Scenarios, RodTransportKeepsTheRodAndAvoidsThePeople) {
     }
   }
 }
+
+TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
+  const Scenario sc = example("four_unicycles.yaml");
+  EquilibriumOptions o;
+  o.solver.max_outer_iterations = 1;
+  o.max_restarts = 0;
+  const EquilibriumResult r = solve_equilibrium(sc.game, o);
+  EXPECT_NE(r.status, SolveStatus::Converged);
+  ASSERT_TRUE(r.certificate);
+  EXPECT_FALSE(r.certificate->certified);
+  EXPECT_FALSE(r.ok());
+}
