@@ -9,6 +9,7 @@ namespace {
 struct PlotArgs {
   std::string result, out, gif;
   int snapshots = 4;
+  bool json = false;
 };
 }  // namespace
 
@@ -23,6 +24,7 @@ void register_plot(CLI::App& app, int& exit_code) {
   c->add_option("--gif", args->gif, "also write an animation (GIF)");
   c->add_option("--snapshots", args->snapshots, "number of time snapshots")->capture_default_str()
       ->check(CLI::Range(1, 12));
+  c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->callback([args, &exit_code] {
     std::vector<std::string> argv{"trajectories", args->result, "-o", args->out, "--snapshots",
                                   std::to_string(args->snapshots)};
@@ -31,7 +33,13 @@ void register_plot(CLI::App& app, int& exit_code) {
       argv.push_back(args->gif);
     }
     run_plot_script(argv);
-    fmt::print("wrote {}{}\n", args->out, args->gif.empty() ? "" : " and " + args->gif);
+    if (args->json) {
+      nlohmann::json j = {{"command", "plot"}, {"result", args->result}, {"figure", args->out},
+                          {"gif", args->gif.empty() ? nlohmann::json(nullptr) : nlohmann::json(args->gif)}};
+      fmt::print("{}\n", j.dump(2));
+    } else {
+      fmt::print("wrote {}{}\n", args->out, args->gif.empty() ? "" : " and " + args->gif);
+    }
     exit_code = kOk;
   });
 }

@@ -95,7 +95,7 @@ expect_file("${WORK}/four.png")
 expect_file("${WORK}/four.gif")
 expect(0 "" solve "${EXAMPLES}/lq_game.yaml" --json)
 expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.json")
-expect(0 "wrote" plot "${WORK}/rod.json" -o "${WORK}/rod.png")
+expect(0 "\"figure\"" plot "${WORK}/rod.json" -o "${WORK}/rod.png" --json)
 expect_file("${WORK}/rod.png")
 
 # Bad input: clear messages, non-zero exits, nothing written.

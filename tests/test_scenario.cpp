@@ -156,3 +156,9 @@ TEST(Result, RoundTripsTheTrajectory) {
   EXPECT_THROW(read_result_trajectory("{\"agents\": []}", "r.json", sc.game), ScenarioError);
   EXPECT_THROW(read_result_trajectory("not json", "r.json", sc.game), ScenarioError);
 }
+
+TEST(Scenario, OddYamlShapesAreInputErrors) {
+  expect_error("? [a, b]\n: 1\nhorizon: 3\n", {});
+  expect_error(std::string(kBase) + "solve: [1, 2]\n", {"solve", "mapping"});
+  expect_error(std::string(kBase) + "interactions: {type: proximity}\n", {"interactions", "list"});
+}

@@ -207,7 +207,22 @@ Mat read_coefficients(const Reader& rd, const YAML::Node& n, const std::string& 
 
 }  // namespace
 
+namespace {
+Scenario parse_checked(const std::string& text, const std::string& source);
+}  // namespace
+
 Scenario parse_scenario(const std::string& text, const std::string& source) {
+  // yaml-cpp throws on conversions we did not anticipate (a mapping used as a key, ...):
+  // report those like every other input error.
+  try {
+    return parse_checked(text, source);
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
+}
+
+namespace {
+Scenario parse_checked(const std::string& text, const std::string& source) {
   Reader rd(source);
   YAML::Node root;
   try {
@@ -432,6 +447,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   }
   return sc;
 }
+}  // namespace
 
 Scenario load_scenario(const std::string& path) {
   std::ifstream in(path);
