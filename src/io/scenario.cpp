@@ -31,6 +31,7 @@ class Reader {
                   const std::set<std::string>& allowed) const {
     if (!map.IsMap()) fail(map, key, "expected a mapping (key: value pairs)");
     for (const auto& kv : map) {
+      if (!kv.first.IsScalar()) fail(kv.first, key.empty() ? "(top level)" : key, "keys must be plain names");
       const std::string k = kv.first.as<std::string>();
       if (!allowed.count(k)) {
         std::string list;
