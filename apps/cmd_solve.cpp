@@ -114,14 +114,18 @@ int run_solve(const SolveArgs& a) {
     fmt::print("  {:<20}{:.2e}\n", "max violation", r.max_violation);
     if (std::isfinite(r.min_distance)) fmt::print("  {:<20}{:.4f} m\n", "min distance", r.min_distance);
     std::string missed;
+    int with_goal = 0;  // agents that have both a goal and a position
     for (int i = 0; i < g.num_agents(); ++i) {
       const double d = r.goal_distances[static_cast<size_t>(i)];
+      with_goal += std::isfinite(d);
       if (std::isfinite(d) && d > a.goal_tolerance)
         missed += fmt::format("{}{} ends {:.3g} m from its goal", missed.empty() ? "" : "; ",
                               g.agents[static_cast<size_t>(i)].name, d);
     }
-    fmt::print("  {:<20}{}\n", "goals", missed.empty() ? fmt::format("all reached (within {} m)", a.goal_tolerance)
-                                                     : "NOT ALL REACHED: " + missed);
+    if (with_goal > 0)
+      fmt::print("  {:<20}{}\n", "goals",
+                 missed.empty() ? fmt::format("all reached (within {} m)", a.goal_tolerance)
+                                : "NOT ALL REACHED: " + missed);
     if (r.certificate) {
       fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.certificate_tolerance));
       print_certificate_table(*r.certificate);
