@@ -88,21 +88,6 @@ nlohmann::json matrix_json(const Mat& M) {
   return rows;
 }
 
-nlohmann::json weights_json(const Game& g, const PotentialAnalysis& a) {
-  nlohmann::json w = nlohmann::json::object();
-  if (!a.is_potential) return w;
-  for (int i = 0; i < g.num_agents(); ++i) {
-    if (a.weights_time_invariant) {
-      w[g.agents[static_cast<size_t>(i)].name] = a.weights(i, 0);
-    } else {
-      nlohmann::json arr = nlohmann::json::array();
-      for (int k = 0; k < a.weights.cols(); ++k) arr.push_back(a.weights(i, k));
-      w[g.agents[static_cast<size_t>(i)].name] = arr;
-    }
-  }
-  return w;
-}
-
 std::string weights_text(const Game& g, const PotentialAnalysis& a) {
   if (!a.is_potential) return "-";
   std::string s;

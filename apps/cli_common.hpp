@@ -28,7 +28,6 @@ void run_plot_script(const std::vector<std::string>& args);
 /// A temporary file name in the system temp directory (removed by the caller).
 std::string temporary_path(const std::string& suffix);
 
-nlohmann::json weights_json(const Game& g, const PotentialAnalysis& a);
 std::string weights_text(const Game& g, const PotentialAnalysis& a);
 nlohmann::json matrix_json(const Mat& M);
 

@@ -5,6 +5,7 @@
 
 #include "cli_common.hpp"
 #include "gameplan/game/lemma1.hpp"
+#include "gameplan/io/result.hpp"
 #include "gameplan/io/scenario.hpp"
 
 namespace gameplan::cli {
@@ -28,12 +29,8 @@ int run(const AnalyzeArgs& a) {
                         {"scenario", a.scenario},
                         {"agents", g.num_agents()},
                         {"horizon", g.horizon},
-                        {"dt", g.dt},
-                        {"is_potential", pa.is_potential},
-                        {"structure", to_string(pa.structure)},
-                        {"weights", weights_json(g, pa)},
-                        {"weights_time_invariant", pa.weights_time_invariant}};
-    if (!pa.is_potential) j["diagnosis"] = pa.diagnosis;
+                        {"dt", g.dt}};
+    j.update(nlohmann::json::parse(analysis_json(g, pa)));
     if (pa.is_potential)
       j["lemma1_check"] = {{"holds", l1.holds}, {"max_residual", l1.max_residual}, {"message", l1.message}};
     std::printf("%s\n", j.dump(2).c_str());

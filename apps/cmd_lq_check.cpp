@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "cli_common.hpp"
+#include "gameplan/io/result.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/verify/lq_check.hpp"
 
@@ -75,9 +76,6 @@ int run(const LqCheckArgs& a) {
   if (a.json) {
     nlohmann::json j = {{"command", "lq-check"},
                         {"scenario", source},
-                        {"structure", to_string(r.analysis.structure)},
-                        {"is_potential", potential},
-                        {"weights", weights_json(game, r.analysis)},
                         {"horizon", game.horizon},
                         {"samples", r.samples},
                         {"spread", a.options.spread},
@@ -90,7 +88,7 @@ int run(const LqCheckArgs& a) {
                         {"mean_potential_solve_ms", r.mean_potential_solve_ms},
                         {"mean_nash_solve_ms", r.mean_nash_solve_ms},
                         {"passed", passed}};
-    if (!potential) j["diagnosis"] = r.analysis.diagnosis;
+    j.update(nlohmann::json::parse(analysis_json(game, r.analysis)));
     if (!a.plot.empty() && potential) j["figure"] = a.plot;
     std::printf("%s\n", j.dump(2).c_str());
   } else {

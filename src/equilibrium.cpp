@@ -1,7 +1,6 @@
 #include "gameplan/equilibrium.hpp"
 
 #include <cmath>
-#include <memory>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -16,7 +15,6 @@ bool EquilibriumResult::ok() const {
 std::string initial_state_violations(const Game& g) {
   using K = SharedConstraint::Kind;
   std::ostringstream os;
-  const auto off = g.state_offsets();
   auto position = [&](int a) {
     const auto& ag = g.agents[static_cast<size_t>(a)];
     Vec p(static_cast<int>(ag.dynamics->position_indices().size()));
@@ -65,30 +63,19 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   } else {
     res.initial_guess = "zero controls";
   }
-  // One solver object for every attempt: the workspace is sized once.
-  std::unique_ptr<AltroSolver> altro;
-  std::unique_ptr<IlqrSolver> ilqr;
-  if (ocp.has_constraints()) altro = std::make_unique<AltroSolver>(ocp, opt.solver);
-  else ilqr = std::make_unique<IlqrSolver>(ocp, opt.solver.inner);
-  res.solver = altro ? "altro" : "ilqr";
+  // One solver object for every attempt: the workspace is sized once. Without constraints the
+  // ALTRO-style solver is plain iLQR (one outer iteration, no projection).
+  AltroSolver solver(ocp, opt.solver);
+  const bool constrained = ocp.has_constraints();
+  res.solver = constrained ? "altro" : "ilqr";
   for (int attempt = 0;; ++attempt) {
-    if (altro) {
-      const AltroResult r = altro->solve(t);
-      res.status = r.status;
-      res.iterations += r.outer_iterations;
-      res.inner_iterations += r.inner_iterations;
-      res.solve_time_ms += r.solve_time_ms;
-      res.potential_value = r.cost;
-      res.max_violation = r.max_violation;
-    } else {
-      const IlqrResult r = ilqr->solve(t);
-      res.status = r.status;
-      res.iterations += r.iterations;
-      res.inner_iterations += r.iterations;
-      res.solve_time_ms += r.solve_time_ms;
-      res.potential_value = r.cost;
-      res.max_violation = 0.0;
-    }
+    const AltroResult r = solver.solve(t);
+    res.status = r.status;
+    res.iterations += constrained ? r.outer_iterations : r.inner_iterations;
+    res.inner_iterations += r.inner_iterations;
+    res.solve_time_ms += r.solve_time_ms;
+    res.potential_value = r.cost;
+    res.max_violation = r.max_violation;
     if (!opt.certify) break;
     res.certificate = certify(game, t, opt.certificate);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {

@@ -29,6 +29,23 @@ Game single_lq(int T) {
   return g;
 }
 
+// One unicycle from the origin to `goal` over 5 s (T = 50).
+Game solo_unicycle(const Vec& goal, const Mat& Q, const Mat& Q_terminal) {
+  Game g;
+  g.horizon = 50;
+  g.dt = 0.1;
+  Agent a;
+  a.name = "car";
+  a.dynamics = std::make_shared<UnicycleDynamics>(0.1);
+  a.initial_state = Vec::Zero(4);
+  a.cost.reference = goal;
+  a.cost.Q = Q;
+  a.cost.Q_terminal = Q_terminal;
+  a.cost.R = Mat::Identity(2, 2);
+  g.agents.push_back(a);
+  return g;
+}
+
 }  // namespace
 
 TEST(Ilqr, SolvesLqrExactly) {
@@ -47,18 +64,9 @@ TEST(Ilqr, SolvesLqrExactly) {
 }
 
 TEST(Ilqr, DrivesAUnicycleToItsGoal) {
-  Game g;
-  g.horizon = 50;
-  g.dt = 0.1;
-  Agent a;
-  a.name = "car";
-  a.dynamics = std::make_shared<UnicycleDynamics>(0.1);
-  a.initial_state = (Vec(4) << 0, 0, 0, 0).finished();
-  a.cost.reference = (Vec(4) << 2, 1, 0, 0).finished();
-  a.cost.Q = Vec((Vec(4) << 0.1, 0.1, 0, 0).finished()).asDiagonal();
-  a.cost.Q_terminal = Vec((Vec(4) << 100, 100, 0, 10).finished()).asDiagonal();
-  a.cost.R = Mat::Identity(2, 2);
-  g.agents.push_back(a);
+  const Game g = solo_unicycle((Vec(4) << 2, 1, 0, 0).finished(),
+                               Vec((Vec(4) << 0.1, 0.1, 0, 0).finished()).asDiagonal(),
+                               Vec((Vec(4) << 100, 100, 0, 10).finished()).asDiagonal());
   const Ocp ocp = make_agent_cost_ocp(g, 0);
   IlqrSolver s(ocp);
   Trajectory t;
@@ -85,17 +93,7 @@ TEST(Ilqr, ReportsNonFiniteStarts) {
 }
 
 TEST(Ilqr, StopsAtTheIterationLimitAndSaysSo) {
-  Game g;
-  g.horizon = 50;
-  g.dt = 0.1;
-  Agent a;
-  a.name = "car";
-  a.dynamics = std::make_shared<UnicycleDynamics>(0.1);
-  a.initial_state = Vec::Zero(4);
-  a.cost.reference = (Vec(4) << -3, 2, 0, 0).finished();
-  a.cost.Q_terminal = 100 * Mat::Identity(4, 4);
-  a.cost.R = Mat::Identity(2, 2);
-  g.agents.push_back(a);
+  const Game g = solo_unicycle((Vec(4) << -3, 2, 0, 0).finished(), Mat(), 100 * Mat::Identity(4, 4));
   const Ocp ocp = make_agent_cost_ocp(g, 0);
   IlqrOptions o;
   o.max_iterations = 2;

@@ -15,7 +15,6 @@ using CMatRef = Eigen::Ref<const Mat>;
 struct Trajectory {
   Mat X;
   Mat U;
-  int horizon() const { return static_cast<int>(U.cols()); }
 };
 
 }  // namespace gameplan

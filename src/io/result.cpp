@@ -50,32 +50,41 @@ json certificate_object(const Certificate& c) {
   return j;
 }
 
+// Structure, weights (one number per agent, or one per step when they vary) and diagnosis.
+json analysis_object(const Game& g, const PotentialAnalysis& a) {
+  json weights = json::object();
+  for (int i = 0; i < g.num_agents() && a.is_potential; ++i) {
+    const std::string& name = g.agents[static_cast<size_t>(i)].name;
+    if (a.weights_time_invariant) {
+      weights[name] = a.weights(i, 0);
+    } else {
+      json per_step = json::array();
+      for (int k = 0; k < a.weights.cols(); ++k) per_step.push_back(a.weights(i, k));
+      weights[name] = per_step;
+    }
+  }
+  json j = {{"structure", to_string(a.structure)},
+            {"is_potential", a.is_potential},
+            {"weights", weights},
+            {"weights_time_invariant", a.weights_time_invariant}};
+  if (!a.is_potential) j["diagnosis"] = a.diagnosis;
+  return j;
+}
+
 json summary_object(const Scenario& sc, const EquilibriumResult& r) {
   const Game& g = sc.game;
-  json weights = json::object(), costs = json::object(), goals = json::object();
+  json costs = json::object(), goals = json::object();
   for (int i = 0; i < g.num_agents(); ++i) {
     const std::string& name = g.agents[static_cast<size_t>(i)].name;
-    if (r.analysis.is_potential) {
-      if (r.analysis.weights_time_invariant) {
-        weights[name] = r.analysis.weights(i, 0);
-      } else {
-        json per_step = json::array();
-        for (int k = 0; k < r.analysis.weights.cols(); ++k) per_step.push_back(r.analysis.weights(i, k));
-        weights[name] = per_step;
-      }
-    }
     if (i < static_cast<int>(r.agent_costs.size())) costs[name] = r.agent_costs[static_cast<size_t>(i)];
     if (i < static_cast<int>(r.goal_distances.size())) {
       const double d = r.goal_distances[static_cast<size_t>(i)];
       goals[name] = std::isfinite(d) ? json(d) : json(nullptr);
     }
   }
-  json j = {{"scenario", sc.source},
+  json j = analysis_object(g, r.analysis);
+  j.update({{"scenario", sc.source},
             {"name", g.name},
-            {"structure", to_string(r.analysis.structure)},
-            {"is_potential", r.analysis.is_potential},
-            {"weights", weights},
-            {"weights_time_invariant", r.analysis.weights_time_invariant},
             {"solver", r.solver},
             {"status", r.analysis.is_potential ? to_string(r.status) : "not_potential"},
             {"iterations", r.iterations},
@@ -87,8 +96,7 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"max_violation", r.max_violation},
             {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
             {"goal_distances", goals},
-            {"initial_guess", r.initial_guess}};
-  if (!r.analysis.is_potential) j["diagnosis"] = r.analysis.diagnosis;
+            {"initial_guess", r.initial_guess}});
   j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
   return j;
 }
@@ -96,6 +104,10 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
 }  // namespace
 
 std::string certificate_json(const Certificate& c) { return certificate_object(c).dump(); }
+
+std::string analysis_json(const Game& game, const PotentialAnalysis& analysis) {
+  return analysis_object(game, analysis).dump();
+}
 
 std::string solve_summary_json(const Scenario& sc, const EquilibriumResult& r) {
   return summary_object(sc, r).dump();

@@ -11,6 +11,10 @@ namespace gameplan {
 /// timings, structure, weights and the certificate, plus what a plot needs (goals, radii).
 std::string result_json(const Scenario& scenario, const EquilibriumResult& result);
 
+/// The potential analysis as one JSON object: structure, is_potential, weights (per agent; per
+/// step when they vary), weights_time_invariant, and the diagnosis when it is not a WCPDG.
+std::string analysis_json(const Game& game, const PotentialAnalysis& analysis);
+
 /// The summary of a solve (no trajectories) as one JSON object: structure, weights, solver,
 /// status, iterations, timings, costs, violation, distances and the certificate. It is the
 /// head of the result file and what `gameplan solve --json` prints.
