@@ -93,12 +93,7 @@ std::string weights_text(const Game& g, const PotentialAnalysis& a) {
   std::string s;
   for (int i = 0; i < g.num_agents(); ++i) {
     s += (i ? ", " : "") + g.agents[static_cast<size_t>(i)].name + " ";
-    if (a.weights_time_invariant) {
-      s += fmt::format("{:.4g}", a.weights(i, 0));
-    } else {
-      s += fmt::format("{:.4g}..{:.4g} (time-varying)", a.weights.row(i).minCoeff(),
-                       a.weights.row(i).maxCoeff());
-    }
+    s += fmt::format("{:.4g}", a.weights(i));
   }
   return s;
 }

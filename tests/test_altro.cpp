@@ -40,7 +40,7 @@ TEST(Altro, SaturatedControlBoundIsExact) {
   EXPECT_LT(r.max_violation, 1e-6);
   // Multipliers: the bound's multiplier equals -dJ/du = 100 (g - x_T) - u at the solution.
   const double xT = t.X(0, 10), expected = 100.0 * (10.0 - xT) - 0.5;
-  EXPECT_NEAR(s.multipliers(0)(0, 3), expected, 1e-3 * expected);
+  EXPECT_NEAR(s.multipliers(0)(0, 3) * s.cost_scale(), expected, 1e-3 * expected);
 }
 
 TEST(Altro, StateBoundHoldsAlongTheTrajectory) {

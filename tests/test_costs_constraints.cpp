@@ -152,9 +152,12 @@ TEST(Constraints, JacobiansMatchFiniteDifferences) {
 TEST(Constraints, ValuesHaveTheDocumentedSign) {
   MinDistanceConstraint md({0, 1}, {3, 4}, 1.0, "md");
   Vec x = Vec::Zero(kNx), u = Vec::Zero(kNu), c(1);
-  x(0) = 0.5;  // 0.5 m apart: violated
+  x(0) = 0.5;  // 0.5 m apart: violated, by (1 - 0.25) / 2 in metres (0.5 to first order)
   md.evaluate(x, u, c);
-  EXPECT_NEAR(c(0), 0.75, 1e-15);
+  EXPECT_NEAR(c(0), 0.375, 1e-15);
+  x(0) = 0.999;  // near the boundary the value is the distance missing
+  md.evaluate(x, u, c);
+  EXPECT_NEAR(c(0), 0.001, 1e-6);
   x(0) = 2.0;
   md.evaluate(x, u, c);
   EXPECT_LT(c(0), 0.0);

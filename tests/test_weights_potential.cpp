@@ -105,18 +105,68 @@ TEST(Potential, InconsistentCycleIsDiagnosedWithNumbers) {
   EXPECT_THROW(make_potential_ocp(g, p), std::logic_error);
 }
 
-TEST(Potential, TimeVaryingCoefficientsGiveTimeVaryingWeights) {
+TEST(Potential, RatiosThatChangeOverTimeAreNotAPotentialGame) {
+  // Each step alone is dyadic (Lemma 3), but w^0/w^1 would have to be 1 before step 5 and 4
+  // after: Theorem 1 needs one weight per agent for the whole horizon.
   Mat C(2, 2);
   C << 0, 1, 1, 0;
   Game g = integrator_game(C, 10);
   for (int k = 5; k <= 10; ++k) g.interactions[0].c_ij[static_cast<size_t>(k)] = 4.0;
   const PotentialAnalysis p = analyze_potential(g);
-  ASSERT_TRUE(p.is_potential);
-  EXPECT_FALSE(p.weights_time_invariant);
-  EXPECT_NEAR(p.weights(0, 0) / p.weights(1, 0), 1.0, 1e-12);
-  EXPECT_NEAR(p.weights(0, 7) / p.weights(1, 7), 4.0, 1e-12);
+  EXPECT_FALSE(p.is_potential);
+  EXPECT_NE(p.diagnosis.find("steps 0-4"), std::string::npos) << p.diagnosis;
+  EXPECT_NE(p.diagnosis.find("steps 5-10"), std::string::npos) << p.diagnosis;
+  EXPECT_NE(p.diagnosis.find("change over time"), std::string::npos) << p.diagnosis;
+  EXPECT_NE(p.diagnosis.find("multiply to 4"), std::string::npos) << p.diagnosis;
+}
+
+TEST(Potential, CoefficientsScaledTogetherOverTimeKeepConstantWeights) {
+  // Lemma 4 with every coefficient doubled from step 6 on: the ratios never change.
+  Mat C(3, 3);
+  const double c[3] = {5, 1, 2};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) C(i, j) = i == j ? 0 : c[i];
+  Game g = integrator_game(C, 12);
+  for (auto& in : g.interactions)
+    for (int k = 6; k <= 12; ++k) {
+      in.c_ij[static_cast<size_t>(k)] *= 2;
+      in.c_ji[static_cast<size_t>(k)] *= 2;
+    }
+  const PotentialAnalysis p = analyze_potential(g);
+  ASSERT_TRUE(p.is_potential) << p.diagnosis;
+  EXPECT_EQ(p.structure, PotentialStructure::TreatsOthersAlike);
+  for (int i = 1; i < 3; ++i) EXPECT_NEAR(p.weights(i) / p.weights(0), c[i] / c[0], 1e-12);
   const Lemma1Check l1 = check_lemma1(g, p, 40, 5);
   EXPECT_TRUE(l1.holds) << l1.message;
+}
+
+TEST(Potential, ACycleClosedAtOneStepOnlyIsNamedWithItsStep) {
+  // Lemma 4 at every step except step 3, where agent 0 cares twice as much about agent 2.
+  Mat C(3, 3);
+  C << 0, 1, 1, 2, 0, 2, 3, 3, 0;
+  Game g = integrator_game(C, 8);
+  for (auto& in : g.interactions)
+    if (in.i == 0 && in.j == 2) in.c_ij[3] = 2.0;
+  const PotentialAnalysis p = analyze_potential(g);
+  EXPECT_FALSE(p.is_potential);
+  EXPECT_NE(p.diagnosis.find("step 3"), std::string::npos) << p.diagnosis;
+}
+
+TEST(Potential, OneSidedCoefficientIsNotAPotentialGame) {
+  // c^01 > 0 but c^10 = 0: a well-formed game where Lemma 1 has no positive ratio.
+  Mat C(2, 2);
+  C << 0, 3, 0, 0;
+  const PotentialAnalysis p = analyze_potential(integrator_game(C));
+  EXPECT_FALSE(p.is_potential);
+  EXPECT_NE(p.diagnosis.find("c[a1][a0] = 0"), std::string::npos) << p.diagnosis;
+}
+
+TEST(Potential, NearlyConsistentCycleShowsHowFarFromOne) {
+  Mat C(3, 3);
+  C << 0, 1.000001, 1, 1, 0, 1, 1, 1, 0;
+  const PotentialAnalysis p = analyze_potential(integrator_game(C));
+  EXPECT_FALSE(p.is_potential);
+  EXPECT_NE(p.diagnosis.find("multiply to 1 + 1.000e-06"), std::string::npos) << p.diagnosis;
 }
 
 TEST(Lemma1, HoldsForConstructedPotentials) {

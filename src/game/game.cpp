@@ -141,9 +141,8 @@ void Game::validate() const {
       if (static_cast<int>(c->size()) != horizon + 1)
         fail(who + ": coefficients need T+1 = " + std::to_string(horizon + 1) + " entries");
       for (double v : *c)
-        if (!(v > 0) || !std::isfinite(v))
-          fail(who + ": coefficients must be positive finite numbers (got " + std::to_string(v) +
-               ")");
+        if (!(v >= 0) || !std::isfinite(v))
+          fail(who + ": coefficients must be finite numbers >= 0 (got " + std::to_string(v) + ")");
     }
   }
   for (const auto& sc : constraints) {

@@ -58,15 +58,15 @@ Lemma1Check check_lemma1(const std::vector<StageFunction>& agent_costs,
         fail(where.str() + ": the agent's gradient is not parallel to the potential's (residual " +
              std::to_string(residual) + ")");
     }
-    // One multiplier per agent and time step.
+    // One multiplier per agent for every step: Theorem 1 needs constant weights.
     for (size_t s = 0; s < samples.size(); ++s)
       for (size_t t = s + 1; t < samples.size(); ++t) {
-        if (samples[s].k != samples[t].k) continue;
         const double a = out.multipliers(i, static_cast<int>(s)), b = out.multipliers(i, static_cast<int>(t));
         if (std::isnan(a) || std::isnan(b)) continue;
         if (std::abs(a - b) > tol * std::max(std::abs(a), std::abs(b)))
           fail("agent " + std::to_string(i) + ": multipliers differ between samples " +
-               std::to_string(s) + " and " + std::to_string(t) + " at the same step (" +
+               std::to_string(s) + " and " + std::to_string(t) + " (steps " + std::to_string(samples[s].k) + " and " +
+               std::to_string(samples[t].k) + ": " +
                std::to_string(a) + " vs " + std::to_string(b) + ")");
       }
   }
@@ -114,7 +114,7 @@ Lemma1Check check_lemma1(const Game& game, const PotentialAnalysis& analysis, in
   for (int i = 0; i < game.num_agents() && out.holds; ++i)
     for (size_t s = 0; s < samples.size(); ++s) {
       const double w = out.multipliers(i, static_cast<int>(s));
-      const double expected = analysis.weights(i, samples[s].k);
+      const double expected = analysis.weights(i);
       if (!std::isnan(w) && std::abs(w - expected) > tol * expected) {
         out.holds = false;
         out.message = "agent " + std::to_string(i) + ": fitted multiplier " + std::to_string(w) +

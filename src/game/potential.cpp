@@ -35,7 +35,7 @@ namespace {
 
 std::string num(double v) {
   std::ostringstream os;
-  os.precision(6);
+  os.precision(10);
   os << v;
   return os.str();
 }
@@ -86,12 +86,54 @@ bool all_equal(const std::vector<double>& v, double tol) {
 
 }  // namespace
 
+namespace {
+
+// One ratio requirement w^i / w^j over a run of consecutive steps [first, last] where it is the
+// same number: a horizon of T steps with one schedule change gives two edges, not T + 1.
+struct StepEdges {
+  std::vector<RatioEdge> edges;
+  void add(int i, int j, double num, double den, const std::string& source, int k, double tol) {
+    for (auto it = edges.rbegin(); it != edges.rend(); ++it) {
+      if (it->i != i || it->j != j || it->source != source) continue;
+      if (it->last_step == k - 1 &&
+          std::abs(std::log(num / den) - std::log(it->ratio())) <= tol) {
+        it->last_step = k;
+        return;
+      }
+      break;
+    }
+    edges.push_back(RatioEdge{i, j, num, den, source, k, k});
+  }
+};
+
+std::string steps_text(const RatioEdge& e, int T) {
+  if (e.first_step < 0) return "";
+  if (e.first_step == 0 && e.last_step == T) return " (all steps)";
+  if (e.first_step == e.last_step) return " (step " + std::to_string(e.first_step) + ")";
+  return " (steps " + std::to_string(e.first_step) + "-" + std::to_string(e.last_step) + ")";
+}
+
+// The product of a cycle's ratios, as a number a reader can tell from 1.
+std::string product_text(double p) {
+  std::ostringstream os;
+  if (std::abs(p - 1.0) < 1e-3) {
+    os.precision(3);
+    os << "1 " << (p >= 1 ? "+ " : "- ") << std::scientific << std::abs(p - 1.0);
+  } else {
+    os.precision(6);
+    os << p;
+  }
+  return os.str();
+}
+
+}  // namespace
+
 PotentialAnalysis analyze_potential(const Game& g, double tol) {
   g.validate();
   const int N = g.num_agents(), T = g.horizon;
   const auto off = g.state_offsets();
   PotentialAnalysis out;
-  out.weights = Mat::Ones(N, T + 1);
+  out.weights = Vec::Ones(N);
   const bool has_joint = !g.joint_costs.empty();
   std::vector<Mat> Qs, Qf;
   for (int i = 0; i < N && has_joint; ++i) {
@@ -100,86 +142,120 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
   }
   auto dim = [&](int i) { return g.agents[static_cast<size_t>(i)].dynamics->state_dim(); };
   auto name = [&](int i) { return g.agents[static_cast<size_t>(i)].name; };
-  bool coupled = !g.interactions.empty();
+  auto not_potential = [&](std::string diagnosis, int step) {
+    out.diagnosis = std::move(diagnosis);
+    out.conflict_step = step;
+    out.structure = PotentialStructure::NotPotential;
+    return out;
+  };
 
-  for (int k = 0; k <= T; ++k) {
-    std::vector<RatioEdge> edges;
-    for (const auto& in : g.interactions) {
-      RatioEdge e{in.i, in.j, in.c_ij[static_cast<size_t>(k)], in.c_ji[static_cast<size_t>(k)],
-                  "proximity"};
-      edges.push_back(e);
+  // Every ratio requirement of every step goes into one graph: Theorem 1 needs one weight per
+  // agent for the whole horizon (DESIGN.md sec. 2), so a ratio that differs between steps is a
+  // conflict like an inconsistent cycle.
+  StepEdges all;
+  bool coupled = false;
+  for (const auto& in : g.interactions)
+    for (int k = 0; k <= T; ++k) {
+      const double cij = in.c_ij[static_cast<size_t>(k)], cji = in.c_ji[static_cast<size_t>(k)];
+      if (cij == 0.0 && cji == 0.0) continue;
+      if (cij == 0.0 || cji == 0.0) {
+        const int carer = cij == 0.0 ? in.j : in.i, other = cij == 0.0 ? in.i : in.j;
+        return not_potential(
+            "not a WCPDG (time step " + std::to_string(k) + "): c[" + name(carer) + "][" +
+                name(other) + "] = " + num(std::max(cij, cji)) + " but c[" + name(other) + "][" +
+                name(carer) + "] = 0: " + name(other) +
+                "'s cost lacks the pair term that " + name(carer) +
+                "'s contains, so no positive weight ratio w^" + name(carer) + "/w^" +
+                name(other) + " = c[" + name(carer) + "][" + name(other) + "] / c[" + name(other) +
+                "][" + name(carer) + "] exists (Lemma 1).\nGive both coefficients of the pair "
+                "positive values, or solve the game with a direct game solver.",
+            k);
+      }
+      coupled = true;
+      all.add(in.i, in.j, cij, cji, "proximity", k, tol);
     }
-    if (has_joint) {
-      const std::vector<Mat>& Q = k == T ? Qf : Qs;
+  if (has_joint) {
+    for (int phase = 0; phase < 2; ++phase) {  // stages 0..T-1, then the terminal step T
+      const bool terminal = phase == 1;
+      const std::vector<Mat>& Q = terminal ? Qf : Qs;
       for (int i = 0; i < N; ++i)
         for (int j = i + 1; j < N; ++j) {
           const Mat a = Q[static_cast<size_t>(i)].block(off[static_cast<size_t>(i)], off[static_cast<size_t>(j)], dim(i), dim(j));
           const Mat b = Q[static_cast<size_t>(j)].block(off[static_cast<size_t>(i)], off[static_cast<size_t>(j)], dim(i), dim(j));
           const BlockRatio br = block_ratio(a, b);
-          const std::string which = std::string(k == T ? "terminal " : "") + "cross block (" +
+          const std::string which = std::string(terminal ? "terminal " : "") + "cross block (" +
                                     name(i) + " rows, " + name(j) + " columns)";
           if (br.kind == BlockRatio::Inconsistent) {
             std::ostringstream os;
-            const Eigen::IOFormat f(6, 0, ", ", "; ", "", "", "[", "]");
+            const Eigen::IOFormat f(10, 0, ", ", "; ", "", "", "[", "]");
             os << "not a WCPDG: the " << which << " of the state cost " << br.reason
                << ", so no positive weights make the block-rows Q^i[i,:]/w^i one symmetric "
                   "matrix (Lemma 1).\n  in " << name(i) << "'s cost: " << a.format(f) << "\n  in "
                << name(j) << "'s cost: " << b.format(f)
                << "\nThe two blocks must be positive multiples of each other (w^" << name(i)
                << "/w^" << name(j) << ").";
-            out.diagnosis = os.str();
-            out.conflict_step = k;
-            out.structure = PotentialStructure::NotPotential;
-            return out;
+            return not_potential(os.str(), terminal ? T : 0);
           }
           if (br.kind == BlockRatio::Ratio) {
             coupled = true;
-            edges.push_back(RatioEdge{i, j, br.ratio, 1.0, std::string(k == T ? "terminal " : "") + "state cost"});
+            const std::string src = terminal ? "terminal state cost" : "state cost";
+            if (terminal) {
+              all.add(i, j, br.ratio, 1.0, src, T, tol);
+            } else {
+              all.edges.push_back(RatioEdge{i, j, br.ratio, 1.0, src, 0, T - 1});
+            }
           }
         }
     }
-    const WeightSolution ws = solve_weight_ratios(N, edges, tol);
-    if (!ws.consistent) {
-      RatioConflict c = *ws.conflict;
-      if (c.product < 1.0) {  // walk the cycle the other way so the product reads >= 1
-        std::reverse(c.cycle.begin(), c.cycle.end());
-        std::reverse(c.edges.begin(), c.edges.end());
-        for (auto& e : c.edges) {
-          std::swap(e.i, e.j);
-          std::swap(e.numerator, e.denominator);
-        }
-        c.product = 1.0 / c.product;
+  }
+
+  const WeightSolution ws = solve_weight_ratios(N, all.edges, tol);
+  if (!ws.consistent) {
+    RatioConflict c = *ws.conflict;
+    if (c.product < 1.0) {  // walk the cycle the other way so the product reads >= 1
+      std::reverse(c.cycle.begin(), c.cycle.end());
+      std::reverse(c.edges.begin(), c.edges.end());
+      for (auto& e : c.edges) {
+        std::swap(e.i, e.j);
+        std::swap(e.numerator, e.denominator);
       }
-      std::ostringstream os;
-      os << "not a WCPDG";
-      if (T > 0) os << " (time step " << k << ")";
-      os << ": around the cycle ";
-      for (size_t s = 0; s < c.cycle.size(); ++s) os << (s ? " -> " : "") << name(c.cycle[s]);
-      os << " the ratios w^i/w^j required by Lemma 1 multiply to " << num(c.product)
-         << " instead of 1:";
-      for (const auto& e : c.edges) {
-        os << "\n  " << name(e.i) << " -> " << name(e.j) << ": ";
-        if (e.source == "proximity")
-          os << "c[" << name(e.i) << "][" << name(e.j) << "] / c[" << name(e.j) << "][" << name(e.i)
-             << "] = " << num(e.numerator) << " / " << num(e.denominator);
-        else
-          os << e.source << " block ratio Q^" << name(e.i) << " / Q^" << name(e.j) << " = "
-             << num(e.ratio());
-      }
+      c.product = 1.0 / c.product;
+    }
+    // Edges of different steps on one cycle: each step may be consistent on its own, but the
+    // weights would have to change over time.
+    bool across_steps = false;
+    for (const auto& e : c.edges)
+      across_steps = across_steps || e.first_step != c.edges.front().first_step ||
+                     e.last_step != c.edges.front().last_step;
+    std::ostringstream os;
+    os << "not a WCPDG: around the cycle ";
+    for (size_t s = 0; s < c.cycle.size(); ++s) os << (s ? " -> " : "") << name(c.cycle[s]);
+    os << " the ratios w^i/w^j required by Lemma 1 multiply to " << product_text(c.product)
+       << " instead of 1:";
+    for (const auto& e : c.edges) {
+      os << "\n  " << name(e.i) << " -> " << name(e.j) << ": ";
+      if (e.source == "proximity")
+        os << "c[" << name(e.i) << "][" << name(e.j) << "] / c[" << name(e.j) << "][" << name(e.i)
+           << "] = " << num(e.numerator) << " / " << num(e.denominator);
+      else
+        os << e.source << " block ratio Q^" << name(e.i) << " / Q^" << name(e.j) << " = "
+           << num(e.ratio());
+      os << steps_text(e, T);
+    }
+    if (across_steps)
+      os << "\nThe ratios differ between time steps: the weights would have to change over time, "
+            "and a potential with time-varying weights does not give an equilibrium (the proof of "
+            "Theorem 1 needs one weight per agent for the whole horizon). Keep every ratio "
+            "c^ij/c^ji the same at all steps (scaling a pair's two coefficients together is "
+            "fine), or solve the game with a direct game solver.";
+    else
       os << "\nChange one of these coefficients so that the product is 1, or make every agent "
             "treat all others alike (Lemma 4) or be treated alike by all others (Lemma 5).";
-      out.diagnosis = os.str();
-      out.conflict_step = k;
-      out.conflict = c;
-      out.structure = PotentialStructure::NotPotential;
-      return out;
-    }
-    out.weights.col(k) = ws.weights;
+    out.conflict = c;
+    return not_potential(os.str(), c.edges.front().first_step);
   }
+  out.weights = ws.weights;
   out.is_potential = true;
-  for (int k = 1; k <= T; ++k)
-    if ((out.weights.col(k) - out.weights.col(0)).cwiseAbs().maxCoeff() > 1e-12 * out.weights.col(0).cwiseAbs().maxCoeff())
-      out.weights_time_invariant = false;
 
   // Name the structure after the paper's lemmas.
   if (!coupled) {
@@ -193,6 +269,7 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
     for (int k = 0; k <= T; ++k) {
       std::map<int, std::vector<double>> by_row, by_col;  // c^ij grouped by i and by j
       for (const auto& in : g.interactions) {
+        if (in.c_ij[static_cast<size_t>(k)] == 0.0) continue;  // the pair does not interact at k
         by_row[in.i].push_back(in.c_ij[static_cast<size_t>(k)]);
         by_row[in.j].push_back(in.c_ji[static_cast<size_t>(k)]);
         by_col[in.j].push_back(in.c_ij[static_cast<size_t>(k)]);
@@ -218,15 +295,13 @@ Ocp make_potential_ocp(const Game& g, const PotentialAnalysis& pa) {
   ocp.set_initial_state(g.joint_initial_state());
   const AgentLayout layout = detail::all_free_layout(g);
   auto inverse_weight = [&](int i) {
-    TimeScale s(static_cast<size_t>(T + 1));
-    for (int k = 0; k <= T; ++k) s[static_cast<size_t>(k)] = 1.0 / pa.weights(i, k);
-    return s;
+    return TimeScale(static_cast<size_t>(T + 1), 1.0 / pa.weights(i));
   };
   for (int i = 0; i < N; ++i) detail::add_own_cost(g, layout, i, inverse_weight(i), ocp);
   for (const auto& in : g.interactions) {
     TimeScale s(static_cast<size_t>(T + 1));
     for (int k = 0; k <= T; ++k)
-      s[static_cast<size_t>(k)] = in.c_ij[static_cast<size_t>(k)] / pa.weights(in.i, k);
+      s[static_cast<size_t>(k)] = in.c_ij[static_cast<size_t>(k)] / pa.weights(in.i);
     detail::add_proximity(g, layout, in, std::move(s), ocp);
   }
   if (!g.joint_costs.empty()) {

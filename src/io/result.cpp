@@ -50,23 +50,14 @@ json certificate_object(const Certificate& c) {
   return j;
 }
 
-// Structure, weights (one number per agent, or one per step when they vary) and diagnosis.
+// Structure, weights (one number per agent for the whole horizon) and diagnosis.
 json analysis_object(const Game& g, const PotentialAnalysis& a) {
   json weights = json::object();
-  for (int i = 0; i < g.num_agents() && a.is_potential; ++i) {
-    const std::string& name = g.agents[static_cast<size_t>(i)].name;
-    if (a.weights_time_invariant) {
-      weights[name] = a.weights(i, 0);
-    } else {
-      json per_step = json::array();
-      for (int k = 0; k < a.weights.cols(); ++k) per_step.push_back(a.weights(i, k));
-      weights[name] = per_step;
-    }
-  }
+  for (int i = 0; i < g.num_agents() && a.is_potential; ++i)
+    weights[g.agents[static_cast<size_t>(i)].name] = a.weights(i);
   json j = {{"structure", to_string(a.structure)},
             {"is_potential", a.is_potential},
-            {"weights", weights},
-            {"weights_time_invariant", a.weights_time_invariant}};
+            {"weights", weights}};
   if (!a.is_potential) j["diagnosis"] = a.diagnosis;
   return j;
 }

@@ -38,15 +38,18 @@ MinDistanceConstraint::MinDistanceConstraint(std::vector<int> a, std::vector<int
     throw std::invalid_argument(label_ + ": minimum distance must be positive");
 }
 
+// Written on squared distance (no sqrt singularity at d = 0) and divided by 2 d_min, so that
+// c ~ d_min - d near the boundary: a violation in metres, and a Jacobian of unit size whatever
+// the distance (a 6 m clearance is not a 36 m^2 quantity).
 void MinDistanceConstraint::evaluate(const CVecRef& x, const CVecRef&, VecRef c) const {
-  c(0) = d_min_ * d_min_ - squared_distance(x, a_, b_);
+  c(0) = (d_min_ * d_min_ - squared_distance(x, a_, b_)) / (2.0 * d_min_);
 }
 
 void MinDistanceConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx,
                                      MatRef cu) const {
   cx.setZero();
   cu.setZero();
-  squared_distance_jacobian(x, a_, b_, -1.0, cx);
+  squared_distance_jacobian(x, a_, b_, -1.0 / (2.0 * d_min_), cx);
 }
 
 DistanceEqualityConstraint::DistanceEqualityConstraint(std::vector<int> a, std::vector<int> b,
@@ -58,14 +61,14 @@ DistanceEqualityConstraint::DistanceEqualityConstraint(std::vector<int> a, std::
 }
 
 void DistanceEqualityConstraint::evaluate(const CVecRef& x, const CVecRef&, VecRef c) const {
-  c(0) = squared_distance(x, a_, b_) - length_ * length_;
+  c(0) = (squared_distance(x, a_, b_) - length_ * length_) / (2.0 * length_);  // ~ d - L, metres
 }
 
 void DistanceEqualityConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx,
                                           MatRef cu) const {
   cx.setZero();
   cu.setZero();
-  squared_distance_jacobian(x, a_, b_, 1.0, cx);
+  squared_distance_jacobian(x, a_, b_, 1.0 / (2.0 * length_), cx);
 }
 
 BoxConstraint::BoxConstraint(bool on_controls, std::vector<int> indices, Vec lower, Vec upper,

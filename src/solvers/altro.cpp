@@ -30,6 +30,9 @@ void AltroOptions::validate() const {
 // with Gauss-Newton Hessians mu c' c on the active rows, as ALTRO does.
 class AltroSolver::AugmentedObjective final : public StageObjective {
  public:
+  /// Set the cost's factor (1 / its scale) before each solve.
+  void set_cost_factor(double f) { base_.set_factor(f); }
+
   AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
                      int max_dim, HessianMode mode)
       : ocp_(ocp), lambda_(lambda), mu_(mu), base_(ocp, mode) {
@@ -138,6 +141,8 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
   projection_->dU = Mat::Zero(nu_, T_);
   projection_->trial.U = Mat::Zero(nu_, T_);
   projection_->trial.X = Mat::Zero(nx_, T_ + 1);
+  scratch_.U = Mat::Zero(nu_, T_);
+  scratch_.X = Mat::Zero(nx_, T_ + 1);
   A_ = Mat::Zero(nx_, nx_);
   B_ = Mat::Zero(nx_, nu_);
 }
@@ -259,12 +264,20 @@ int AltroSolver::project(Trajectory& t) {
 AltroResult AltroSolver::solve(Trajectory& traj) {
   const auto t0 = std::chrono::steady_clock::now();
   AltroResult res;
+  if (traj.U.rows() != nu_ || traj.U.cols() != T_)
+    throw std::invalid_argument("altro: initial controls must be " + std::to_string(nu_) + " x " +
+                                std::to_string(T_));
+  // The cost is divided by its scale: penalties and tolerances then mean the same for a game
+  // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
+  cost_scale_ = gameplan::cost_scale(ocp_, traj, scratch_);
+  objective_->set_cost_factor(1.0 / cost_scale_);
   for (auto& l : lambda_) l.setZero();
   for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;
   double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;
-  double v_prev = INFINITY;
+  double v_prev = INFINITY, v_best = INFINITY;
+  int no_progress = 0;
   bool converged_at_final = false;
   IlqrResult ir;
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
@@ -284,6 +297,10 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
       break;
     }
     if (!ocp_.has_constraints()) break;
+    // An infeasible problem: the penalties are at their cap and the violation no longer falls.
+    no_progress = v < 0.9 * v_best ? 0 : no_progress + 1;
+    v_best = std::min(v_best, v);
+    if (no_progress >= 3 && max_penalty() >= options_.penalty_max) break;
     // Raise the penalty only where the violation did not drop enough.
     update_multipliers(traj, v > options_.constraint_tolerance && v > 0.25 * v_prev);
     v_prev = v;
@@ -293,9 +310,12 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   if (ir.status != SolveStatus::NonFinite) res.projection_iterations = project(traj);
   res.max_violation = violation(traj);
   res.cost = ocp_.total_cost(traj);
+  res.cost_scale = cost_scale_;
   res.gradient_norm = ir.gradient_norm;
-  for (const auto& p : penalty_) res.max_penalty = std::max(res.max_penalty, p.maxCoeff());
-  if (!traj.X.allFinite() || !std::isfinite(res.cost)) res.status = SolveStatus::NonFinite;
+  res.max_penalty = max_penalty();
+  if (!traj.X.allFinite() || !traj.U.allFinite() || !std::isfinite(res.cost) ||
+      !std::isfinite(res.max_violation))
+    res.status = SolveStatus::NonFinite;
   else if (res.max_violation > options_.constraint_tolerance) res.status = SolveStatus::ConstraintsNotSatisfied;
   else if (converged_at_final)
     res.status = SolveStatus::Converged;
@@ -303,6 +323,13 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   res.solve_time_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return res;
+}
+
+double AltroSolver::max_penalty() const {
+  double m = 0.0;
+  for (const auto& p : penalty_)
+    if (p.size()) m = std::max(m, p.maxCoeff());
+  return m;
 }
 
 }  // namespace gameplan

@@ -2,25 +2,45 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 namespace gameplan {
 
 double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
-  return k == ocp_.horizon() ? ocp_.terminal_cost(x) : ocp_.stage_cost(k, x, u);
+  return factor_ * (k == ocp_.horizon() ? ocp_.terminal_cost(x) : ocp_.stage_cost(k, x, u));
 }
 
 void OcpCostObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
                                    StageDerivatives& d) const {
   ocp_.cost_derivatives(k, x, u, mode_, d);
+  if (factor_ != 1.0) {
+    d.value *= factor_;
+    d.lx *= factor_;
+    d.lu *= factor_;
+    d.lxx *= factor_;
+    d.luu *= factor_;
+    d.lux *= factor_;
+  }
+}
+
+double cost_scale(const Ocp& ocp, const Trajectory& guess, Trajectory& scratch) {
+  scratch.U = guess.U;
+  ocp.rollout(scratch.U, scratch.X);
+  const double at_guess = std::abs(ocp.total_cost(scratch));
+  if (std::isfinite(at_guess) && at_guess > 0) return at_guess;
+  scratch.U.setZero();
+  ocp.rollout(scratch.U, scratch.X);
+  const double at_zero = std::abs(ocp.total_cost(scratch));
+  if (std::isfinite(at_zero) && at_zero > 0) return at_zero;
+  return 1.0;
 }
 
 void IlqrOptions::validate() const {
   auto bad = [](const std::string& what) { throw std::invalid_argument("ilqr options: " + what); };
   if (max_iterations < 1) bad("max_iterations must be >= 1");
-  if (!(gradient_tolerance > 0)) bad("gradient_tolerance must be > 0");
-  if (!(decrease_tolerance >= 0)) bad("decrease_tolerance must be >= 0");
+  if (!(gradient_tolerance > 0 && gradient_tolerance < 1)) bad("gradient_tolerance must be in (0, 1)");
   if (!(regularization_initial >= 0)) bad("regularization_initial must be >= 0");
   if (!(regularization_min > 0) || !(regularization_max > regularization_min))
     bad("need 0 < regularization_min < regularization_max");
@@ -32,7 +52,7 @@ void IlqrOptions::validate() const {
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
     : ocp_(ocp), options_(options), nx_(ocp.state_dim()), nu_(ocp.control_dim()),
-      T_(ocp.horizon()) {
+      T_(ocp.horizon()), llt_(ocp.control_dim()) {
   options_.validate();
   if (nu_ == 0) throw std::invalid_argument("ilqr: the problem has no decision variables");
   A_.assign(T_, Mat::Zero(nx_, nx_));
@@ -47,10 +67,12 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   Quu_ = Mat::Zero(nu_, nu_);
   Qux_ = Mat::Zero(nu_, nx_);
   VxxB_ = Mat::Zero(nx_, nu_);
-  llt_ = Eigen::LLT<Mat>(nu_);
   X_new_ = Mat::Zero(nx_, T_ + 1);
   U_new_ = Mat::Zero(nu_, T_);
   grad_ = Mat::Zero(nu_, T_);
+  Btl_ = Vec::Zero(nu_);
+  scratch_.U = Mat::Zero(nu_, T_);
+  scratch_.X = Mat::Zero(nx_, T_ + 1);
   for (const auto& b : ocp.blocks())
     blocks_.push_back({b.state_offset, b.dynamics->state_dim(), b.control_offset,
                        b.dynamics->control_dim()});
@@ -71,18 +93,24 @@ void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
 }
 
 // lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
-double IlqrSolver::adjoint_gradient() {
+// Stationarity is measured against the size of the two terms that cancel at a minimum, so it
+// does not depend on the units of the cost.
+double IlqrSolver::adjoint_gradient(double& scale) {
   lam_next_ = l_[T_].lx;
   double gmax = 0.0;
+  scale = 0.0;
   for (int k = T_ - 1; k >= 0; --k) {
-    grad_.col(k) = l_[k].lu;
-    grad_.col(k).noalias() += B_[k].transpose() * lam_next_;
+    Btl_.noalias() = B_[k].transpose() * lam_next_;
+    grad_.col(k) = l_[k].lu + Btl_;
     gmax = std::max(gmax, grad_.col(k).cwiseAbs().maxCoeff());
+    scale = std::max({scale, l_[k].lu.cwiseAbs().maxCoeff(), Btl_.cwiseAbs().maxCoeff()});
     lam_ = l_[k].lx;
     lam_.noalias() += A_[k].transpose() * lam_next_;
     lam_next_.swap(lam_);
   }
-  return gmax;
+  if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
+  if (gmax == 0.0) return 0.0;
+  return gmax / scale;
 }
 
 bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
@@ -155,8 +183,11 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
 }
 
 IlqrResult IlqrSolver::solve(Trajectory& traj) {
-  OcpCostObjective obj(ocp_, options_.hessian);
-  return solve(obj, traj);
+  const double scale = cost_scale(ocp_, traj, scratch_);
+  OcpCostObjective obj(ocp_, options_.hessian, 1.0 / scale);
+  IlqrResult r = solve(obj, traj);
+  r.cost *= scale;
+  return r;
 }
 
 IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) {
@@ -178,17 +209,26 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   };
   if (!std::isfinite(J) || !traj.X.allFinite()) return finish(SolveStatus::NonFinite);
 
-  bool need_linearization = true;
+  // A decrease too small to see in J (below its round-off) cannot be checked by the line
+  // search; such a step is taken only while it keeps shrinking the gradient.
+  const double roundoff = 64.0 * std::numeric_limits<double>::epsilon();
+  bool need_linearization = true, roundoff_step = false;
+  double last_gradient = INFINITY;
   for (int it = 0; it < options_.max_iterations; ++it) {
     res.iterations = it + 1;
     if (need_linearization) {
       linearize_all(objective, traj);
-      res.gradient_norm = adjoint_gradient();
+      res.gradient_norm = adjoint_gradient(res.gradient_scale);
       if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
       if (res.gradient_norm <= options_.gradient_tolerance) {
         res.iterations = it;
         return finish(SolveStatus::Converged);
       }
+      if (roundoff_step && !(res.gradient_norm < 0.5 * last_gradient)) {
+        res.iterations = it;
+        return finish(SolveStatus::Stalled);
+      }
+      last_gradient = res.gradient_norm;
       need_linearization = false;
     }
     double dV1 = 0, dV2 = 0;
@@ -197,23 +237,23 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       if (reg > options_.regularization_max) return finish(SolveStatus::RegularizationLimit);
       continue;
     }
-    const double predicted = -(dV1 + dV2);
-    if (predicted >= 0 && predicted <= options_.decrease_tolerance * (1.0 + std::abs(J)) &&
-        reg <= options_.regularization_min) {
-      return finish(SolveStatus::Converged);
-    }
     bool accepted = false;
     double alpha = 1.0;
+    roundoff_step = false;
     for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= options_.step_shrink) {
       forward_pass(alpha, traj);
       const double J_new = evaluate(objective, X_new_, U_new_);
       if (!std::isfinite(J_new)) continue;
       const double expected = -(alpha * dV1 + alpha * alpha * dV2);
-      if (J_new < J && (J - J_new) >= options_.armijo * std::max(expected, 0.0)) {
+      const double noise = roundoff * std::abs(J);
+      const bool decrease = J_new < J && (J - J_new) >= options_.armijo * std::max(expected, 0.0);
+      const bool invisible = ls == 0 && expected >= 0 && expected <= noise && J_new <= J + noise;
+      if (decrease || invisible) {
         traj.X.swap(X_new_);
         traj.U.swap(U_new_);
         J = J_new;
         accepted = true;
+        roundoff_step = !decrease;
         break;
       }
     }
@@ -227,7 +267,8 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     }
   }
   linearize_all(objective, traj);
-  res.gradient_norm = adjoint_gradient();
+  res.gradient_norm = adjoint_gradient(res.gradient_scale);
+  if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
   return finish(res.gradient_norm <= options_.gradient_tolerance ? SolveStatus::Converged
                                                                    : SolveStatus::MaxIterations);
 }

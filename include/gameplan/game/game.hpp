@@ -35,7 +35,9 @@ struct JointStateCost {
 struct Interaction {
   int i = 0, j = 1;
   double d_m = 1.0;
-  std::vector<double> c_ij, c_ji;  // T+1 entries, all > 0
+  /// T+1 entries, >= 0. Zero on both sides: no interaction at that step; zero on one side
+  /// only is a well-formed game that is not a WCPDG (Lemma 1 fails).
+  std::vector<double> c_ij, c_ji;
 };
 
 struct SharedConstraint {

@@ -1,7 +1,8 @@
 #pragma once
 // Numeric check of Lemma 1 for costs given as functions: at sample points, is each agent's
-// gradient with respect to its own state and control a positive multiple w^i_k of the
-// potential's, with one multiplier per agent and time step?
+// gradient with respect to its own state and control a positive multiple w^i of the
+// potential's, with one multiplier per agent for the whole horizon (Theorem 1 needs constant
+// weights)?
 #include <functional>
 #include <string>
 #include <vector>

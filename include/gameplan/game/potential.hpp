@@ -24,9 +24,10 @@ std::string to_string(PotentialStructure s);
 struct PotentialAnalysis {
   bool is_potential = false;
   PotentialStructure structure = PotentialStructure::NotPotential;
-  /// w^i_k, N x (T+1): agent i's cost gradient is w^i_k times the potential's (Lemma 1).
-  Mat weights;
-  bool weights_time_invariant = true;
+  /// w^i, one per agent for the whole horizon: agent i's cost gradient is w^i times the
+  /// potential's (Lemma 1). Constant in time because Theorem 1's proof needs it (DESIGN.md
+  /// sec. 2); a game whose ratios c^ij/c^ji change between steps is not a WCPDG.
+  Vec weights;
   /// When not a WCPDG: the pair or cycle whose coefficients are inconsistent, with the numbers.
   std::string diagnosis;
   int conflict_step = -1;
@@ -36,7 +37,7 @@ struct PotentialAnalysis {
 PotentialAnalysis analyze_potential(const Game& game, double relative_tolerance = 1e-9);
 
 /// The potential OCP: min sum_k P_k + P_T with
-/// P_k = sum_i L^ii_k / w^i_k + sum_{i<j} (c^ij_k / w^i_k) L^ij_k  (+ LQ blocks Q^i[i,:] / w^i),
+/// P_k = sum_i L^ii_k / w^i + sum_{i<j} (c^ij_k / w^i) L^ij_k  (+ LQ blocks Q^i[i,:] / w^i),
 /// subject to the agents' dynamics and the shared constraints.
 /// Throws std::logic_error when the analysis says the game is not a WCPDG.
 Ocp make_potential_ocp(const Game& game, const PotentialAnalysis& analysis);

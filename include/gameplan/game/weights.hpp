@@ -15,6 +15,7 @@ struct RatioEdge {
   int i = 0, j = 0;
   double numerator = 1.0, denominator = 1.0;
   std::string source;
+  int first_step = -1, last_step = -1;  // the time steps the requirement comes from (-1: none)
   double ratio() const { return numerator / denominator; }
 };
 

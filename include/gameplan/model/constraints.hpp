@@ -29,7 +29,8 @@ class ConstraintTerm {
 
 using ConstraintPtr = std::shared_ptr<const ConstraintTerm>;
 
-/// Collision avoidance on squared distance (no sqrt singularity): d_min^2 - |p_a - p_b|^2 <= 0.
+/// Collision avoidance on squared distance (no sqrt singularity), in metres:
+/// (d_min^2 - |p_a - p_b|^2) / (2 d_min) <= 0, which is d_min - d to first order.
 class MinDistanceConstraint final : public ConstraintTerm {
  public:
   MinDistanceConstraint(std::vector<int> a, std::vector<int> b, double d_min, std::string label);
@@ -46,7 +47,7 @@ class MinDistanceConstraint final : public ConstraintTerm {
   std::string label_;
 };
 
-/// A rod of fixed length between two agents: |p_a - p_b|^2 - L^2 = 0.
+/// A rod of fixed length between two agents: (|p_a - p_b|^2 - L^2) / (2 L) = 0, ~ d - L.
 class DistanceEqualityConstraint final : public ConstraintTerm {
  public:
   DistanceEqualityConstraint(std::vector<int> a, std::vector<int> b, double length,

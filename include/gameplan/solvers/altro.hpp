@@ -3,9 +3,8 @@
 // an augmented Lagrangian around iLQR for inequality and equality constraints, with multiplier
 // and penalty updates, followed by an active-set projection that polishes the solution onto the
 // active constraints. Workspace is sized once in the constructor.
-#include <vector>
-
 #include <memory>
+#include <vector>
 
 #include "gameplan/solvers/ilqr.hpp"
 
@@ -15,7 +14,7 @@ struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
   int max_outer_iterations = 30;
   double constraint_tolerance = 1e-6;      // max violation for convergence
-  double penalty_initial = 1e3;
+  double penalty_initial = 10.0;            // on the cost divided by its scale (cost_scale)
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
   double inner_tolerance_initial = 1e-2;   // inner gradient tolerance of the first outer iteration
@@ -32,8 +31,9 @@ struct AltroResult {
   int inner_iterations = 0;
   int projection_iterations = 0;
   double cost = 0.0;                       // the problem's own cost (no penalty terms)
+  double cost_scale = 1.0;                 // the cost was divided by this while solving
   double max_violation = 0.0;
-  double gradient_norm = 0.0;              // of the augmented Lagrangian in u, last inner solve
+  double gradient_norm = 0.0;              // relative stationarity of the last inner solve
   double max_penalty = 0.0;
   double solve_time_ms = 0.0;
 };
@@ -44,8 +44,10 @@ class AltroSolver {
   ~AltroSolver();
   /// Solves from traj.U; traj holds the result on return.
   AltroResult solve(Trajectory& traj);
-  /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive).
+  /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive),
+  /// for the cost divided by cost_scale(): multiply by it for the problem's own cost.
   const Mat& multipliers(size_t term) const { return lambda_.at(term); }
+  double cost_scale() const { return cost_scale_; }
   const AltroOptions& options() const { return options_; }
 
  private:
@@ -53,6 +55,7 @@ class AltroSolver {
   double violation(const Trajectory& t);
   void update_multipliers(const Trajectory& t, bool increase_penalty);
   int project(Trajectory& t);
+  double max_penalty() const;
 
   const Ocp& ocp_;
   AltroOptions options_;
@@ -68,6 +71,8 @@ class AltroSolver {
   struct Projection;
   std::unique_ptr<Projection> projection_;
   Mat A_, B_;
+  Trajectory scratch_;
+  double cost_scale_ = 1.0;
 };
 
 }  // namespace gameplan

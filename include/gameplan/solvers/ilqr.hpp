@@ -18,24 +18,32 @@ class StageObjective {
   virtual void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& d) const = 0;
 };
 
-/// The problem's own cost as an objective.
+/// The problem's own cost as an objective, times a positive factor (solvers divide the cost by
+/// its scale so that penalties and step sizes do not depend on the units of the cost).
 class OcpCostObjective final : public StageObjective {
  public:
-  OcpCostObjective(const Ocp& ocp, HessianMode mode) : ocp_(ocp), mode_(mode) {}
+  OcpCostObjective(const Ocp& ocp, HessianMode mode, double factor = 1.0)
+      : ocp_(ocp), mode_(mode), factor_(factor) {}
   double value(int k, const CVecRef& x, const CVecRef& u) const override;
   void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& d) const override;
+  void set_factor(double f) { factor_ = f; }
 
  private:
   const Ocp& ocp_;
   HessianMode mode_;
+  double factor_;
 };
+
+/// A positive scale of the problem's cost, covariant with it (the cost times c has scale times
+/// c): |J| at the guess, else at zero controls, else 1. Uses `scratch` (resized once).
+double cost_scale(const Ocp& ocp, const Trajectory& guess, Trajectory& scratch);
 
 struct IlqrOptions {
   int max_iterations = 500;
-  /// Converged when max_k |dJ/du_k|_inf falls below this.
+  /// Converged when the stationarity, max_k |dJ/du_k|_inf, is at most this fraction of the
+  /// size of the terms that cancel in it, max_k max(|l_u(k)|_inf, |B_k' lambda_{k+1}|_inf).
+  /// Relative, so the same game with its costs scaled by 1e-12 converges to the same point.
   double gradient_tolerance = 1e-6;
-  /// ...or when the Newton step's predicted decrease is below this fraction of (1 + |J|).
-  double decrease_tolerance = 1e-12;
   double regularization_initial = 0.0;
   double regularization_min = 1e-8;
   double regularization_max = 1e10;
@@ -54,7 +62,10 @@ struct IlqrResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;
   double cost = 0.0;
-  double gradient_norm = 0.0;  // max_k |dJ/du_k|_inf at the returned trajectory
+  /// Relative stationarity at the returned trajectory (see gradient_tolerance): the absolute
+  /// max_k |dJ/du_k|_inf divided by gradient_scale.
+  double gradient_norm = 0.0;
+  double gradient_scale = 0.0;
   double regularization = 0.0;
   double solve_time_ms = 0.0;
 };
@@ -69,13 +80,14 @@ class IlqrSolver {
   IlqrResult solve(const StageObjective& objective, Trajectory& traj);
   const IlqrOptions& options() const { return options_; }
   IlqrOptions& mutable_options() { return options_; }
-  /// Adjoint gradient dJ/du_k of the objective at the given trajectory (nu x T).
+  /// Adjoint gradient dJ/du_k of the objective at the last linearisation (nu x T).
   const Mat& last_gradient() const { return grad_; }
 
  private:
   double evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const;
   void linearize_all(const StageObjective& obj, const Trajectory& t);
-  double adjoint_gradient();
+  /// Fills grad_ and returns the relative stationarity; `scale` gets the term size.
+  double adjoint_gradient(double& scale);
   bool backward_pass(double reg, double& dV1, double& dV2);
   void forward_pass(double alpha, const Trajectory& t);
 
@@ -94,6 +106,8 @@ class IlqrSolver {
   Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_;
   Eigen::LLT<Mat> llt_;
   Mat X_new_, U_new_, grad_;
+  Vec Btl_;
+  Trajectory scratch_;  // for the cost scale
 };
 
 }  // namespace gameplan
