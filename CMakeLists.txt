@@ -35,6 +35,7 @@ add_library(gameplan
   src/game/lemma1.cpp
   src/games/lq_nash.cpp
   src/verify/lq_check.cpp
+  src/verify/stationarity.cpp
   src/verify/certificate.cpp
   src/equilibrium.cpp
   src/io/scenario.cpp

@@ -43,19 +43,20 @@ nlohmann::json certificate_summary(const Certificate& c) {
 
 std::string certificate_line(const Certificate& c, double tol) {
   if (c.certified)
-    return fmt::format("CERTIFIED: no agent gains more than {:.0e} alone (max relative "
-                       "improvement {:.1e}, max KKT residual {:.1e}; took {:.0f} ms)",
-                       tol, c.max_relative_improvement, c.max_kkt_residual, c.time_ms);
-  return fmt::format("NOT CERTIFIED: {} (max relative improvement {:.1e}, max KKT residual {:.1e})",
-                     c.reason, c.max_relative_improvement, c.max_kkt_residual);
+    return fmt::format("CERTIFIED local equilibrium: no agent gains more than {:.0e} alone from "
+                       "the starts tried (max relative gain {:.1e}, max relative KKT residual "
+                       "{:.1e}; took {:.0f} ms)",
+                       tol, c.max_relative_improvement, c.max_stationarity, c.time_ms);
+  return fmt::format("NOT CERTIFIED: {} (max relative gain {:.1e}, max relative KKT residual {:.1e})",
+                     c.reason, c.max_relative_improvement, c.max_stationarity);
 }
 
 void print_certificate_table(const Certificate& c) {
   fmt::print("  {:<14}{:>14}{:>14}{:>12}{:>12}{:>10}\n", "agent", "J^i", "best response",
-             "rel. gain", "KKT", "feasible");
+             "rel. gain", "rel. KKT", "feasible");
   for (const auto& a : c.agents)
     fmt::print("  {:<14}{:>14.6g}{:>14.6g}{:>12.1e}{:>12.1e}{:>7}/{}\n", a.agent, a.cost,
-               a.best_response_cost, a.relative_improvement, a.kkt_residual, a.feasible_starts,
+               a.best_response_cost, a.relative_improvement, a.stationarity, a.feasible_starts,
                a.starts);
 }
 

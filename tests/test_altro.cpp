@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "gameplan/solvers/altro.hpp"
+#include "gameplan/verify/stationarity.hpp"
 #include "gameplan/verify/certificate.hpp"
 
 using namespace gameplan;
@@ -54,7 +55,7 @@ TEST(Altro, StateBoundHoldsAlongTheTrajectory) {
   EXPECT_EQ(r.status, SolveStatus::Converged);
   EXPECT_LE(t.X.maxCoeff(), 4.0 + 1e-6);
   EXPECT_NEAR(t.X(0, 12), 4.0, 1e-6);  // pressed against the wall at the end
-  EXPECT_LT(kkt_residual(ocp, t), 1e-4);
+  EXPECT_LT(stationarity(ocp, t).relative, 1e-6);
 }
 
 TEST(Altro, RodEqualityBetweenTwoAgents) {
@@ -85,7 +86,7 @@ TEST(Altro, RodEqualityBetweenTwoAgents) {
   EXPECT_EQ(r.status, SolveStatus::Converged);
   for (int k = 1; k <= T; ++k)
     EXPECT_NEAR((t.X.col(k).head(2) - t.X.col(k).tail(2)).norm(), 0.5, 1e-7) << "k = " << k;
-  EXPECT_LT(kkt_residual(ocp, t), 1e-4);
+  EXPECT_LT(stationarity(ocp, t).relative, 1e-6);
 }
 
 TEST(Altro, ReportsAnUnreachableConstraint) {

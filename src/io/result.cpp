@@ -22,6 +22,15 @@ json rows_of(const Mat& M) {
   return out;
 }
 
+// JSON has no NaN or infinity (nlohmann writes them as null, which reads as "no value"): a
+// non-finite number is written as the string "NaN", "Infinity" or "-Infinity" so that it is
+// never lost from a summary.
+json number(double v) {
+  if (std::isfinite(v)) return v;
+  if (std::isnan(v)) return "NaN";
+  return v > 0 ? "Infinity" : "-Infinity";
+}
+
 json vec_json(const Vec& v) {
   json out = json::array();
   for (int r = 0; r < v.size(); ++r) out.push_back(v(r));
@@ -32,18 +41,21 @@ json certificate_object(const Certificate& c) {
   json agents = json::array();
   for (const auto& a : c.agents)
     agents.push_back({{"agent", a.agent},
-                      {"cost", a.cost},
-                      {"best_response_cost", a.best_response_cost},
-                      {"improvement", a.improvement},
-                      {"relative_improvement", a.relative_improvement},
-                      {"kkt_residual", a.kkt_residual},
+                      {"cost", number(a.cost)},
+                      {"best_response_cost", number(a.best_response_cost)},
+                      {"improvement", number(a.improvement)},
+                      {"relative_improvement", number(a.relative_improvement)},
+                      {"kkt_residual", number(a.kkt_residual)},
+                      {"stationarity", number(a.stationarity)},
                       {"starts", a.starts},
                       {"feasible_starts", a.feasible_starts},
+                      {"best_start", a.best_start},
                       {"time_ms", a.time_ms}});
   json j = {{"certified", c.certified},
-            {"max_relative_improvement", c.max_relative_improvement},
-            {"max_kkt_residual", c.max_kkt_residual},
-            {"max_violation", c.max_violation},
+            {"max_relative_improvement", number(c.max_relative_improvement)},
+            {"max_stationarity", number(c.max_stationarity)},
+            {"max_kkt_residual", number(c.max_kkt_residual)},
+            {"max_violation", number(c.max_violation)},
             {"time_ms", c.time_ms},
             {"agents", agents}};
   if (!c.certified) j["reason"] = c.reason;
@@ -67,7 +79,7 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
   json costs = json::object(), goals = json::object();
   for (int i = 0; i < g.num_agents(); ++i) {
     const std::string& name = g.agents[static_cast<size_t>(i)].name;
-    if (i < static_cast<int>(r.agent_costs.size())) costs[name] = r.agent_costs[static_cast<size_t>(i)];
+    if (i < static_cast<int>(r.agent_costs.size())) costs[name] = number(r.agent_costs[static_cast<size_t>(i)]);
     if (i < static_cast<int>(r.goal_distances.size())) {
       const double d = r.goal_distances[static_cast<size_t>(i)];
       goals[name] = std::isfinite(d) ? json(d) : json(nullptr);
@@ -82,9 +94,9 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"inner_iterations", r.inner_iterations},
             {"restarts", r.restarts},
             {"solve_time_ms", r.solve_time_ms},
-            {"potential_value", r.potential_value},
+            {"potential_value", number(r.potential_value)},
             {"agent_costs", costs},
-            {"max_violation", r.max_violation},
+            {"max_violation", number(r.max_violation)},
             {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
             {"goal_distances", goals},
             {"initial_guess", r.initial_guess}});

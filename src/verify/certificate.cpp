@@ -1,83 +1,81 @@
 #include "gameplan/verify/certificate.hpp"
 
-#include <Eigen/QR>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <sstream>
 #include <stdexcept>
+
+#include "../game/game_terms.hpp"
+#include "gameplan/verify/stationarity.hpp"
 
 namespace gameplan {
 
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// A maximum that a NaN poisons (std::max drops it when it comes second).
+double nan_max(double a, double b) { return std::isnan(a) || std::isnan(b) ? kNaN : std::max(a, b); }
+
+std::string percent(double v) {
+  std::ostringstream os;
+  os.precision(3);
+  os << v * 100.0 << "%";
+  return os.str();
+}
+
+std::string sci(double v) {
+  std::ostringstream os;
+  os.precision(2);
+  os << std::scientific << v;
+  return os.str();
+}
+
+// The agent's solo optimum: its own cost L^ii alone, its dynamics, and the constraints that
+// involve only itself (bounds); the other agents do not exist for it.
+Mat solo_optimum(const Game& g, int agent, const AltroOptions& options) {
+  const Agent& a = g.agents[static_cast<size_t>(agent)];
+  Ocp ocp(g.horizon, g.dt);
+  ocp.add_free_block(a.dynamics);
+  ocp.set_initial_state(a.initial_state);
+  // Laid out alone: its state at 0, its controls at 0, nobody else's variables exist.
+  AgentLayout layout{std::vector<int>(g.agents.size(), 0), std::vector<int>(g.agents.size(), -1)};
+  layout.control_offset[static_cast<size_t>(agent)] = 0;
+  detail::add_own_cost(g, layout, agent, {}, ocp);
+  Game own_bounds = g;
+  own_bounds.constraints.clear();
+  for (const auto& sc : g.constraints)
+    if (sc.agents.size() == 1 && sc.agents[0] == agent) own_bounds.constraints.push_back(sc);
+  add_shared_constraints(own_bounds, layout, agent, ocp);
+  Trajectory t;
+  t.U = Mat::Zero(a.dynamics->control_dim(), g.horizon);
+  AltroSolver solver(ocp, options);
+  solver.solve(t);
+  return t.U;
+}
+
+}  // namespace
+
 void CertificateOptions::validate() const {
   if (!(relative_tolerance > 0)) throw std::invalid_argument("certificate: tolerance must be > 0");
+  if (!(stationarity_tolerance > 0))
+    throw std::invalid_argument("certificate: stationarity_tolerance must be > 0");
   if (perturbed_starts < 0) throw std::invalid_argument("certificate: perturbed_starts must be >= 0");
   if (!(perturbation >= 0)) throw std::invalid_argument("certificate: perturbation must be >= 0");
+  if (!(active_tolerance >= 0)) throw std::invalid_argument("certificate: active_tolerance must be >= 0");
   solver.validate();
 }
 
-double kkt_residual(const Ocp& ocp, const Trajectory& t, double active_tolerance) {
-  const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
-  Mat S, A, B;
-  rollout_sensitivities(ocp, t, S, A, B);
-  // Reduced gradient g = dJ/dU = sum_k S_k' l_x(k) + l_u(k).
-  StageDerivatives d;
-  d.resize(nx, nu);
-  Vec g = Vec::Zero(nu * T);
-  for (int k = 0; k <= T; ++k) {
-    const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
-    ocp.cost_derivatives(k, t.X.col(k), u, HessianMode::Exact, d);
-    g.noalias() += S.middleRows(nx * k, nx).transpose() * d.lx;
-    if (k < T) g.segment(nu * k, nu) += d.lu;
-  }
-  // Rows of the active constraints (equalities, and inequalities within the tolerance).
-  std::vector<Vec> rows;
-  std::vector<char> is_inequality;
-  Vec c;
-  Mat cx, cu;
-  for (const auto& con : ocp.constraints()) {
-    c.resize(con->dim());
-    cx.resize(con->dim(), nx);
-    cu.resize(con->dim(), nu);
-    for (int k = 0; k <= T; ++k) {
-      if (!con->active_at(k, T)) continue;
-      const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
-      con->evaluate(t.X.col(k), u, c);
-      con->jacobian(t.X.col(k), u, cx, cu);
-      for (int r = 0; r < c.size(); ++r) {
-        const bool ineq = con->kind() == ConstraintKind::Inequality;
-        if (ineq && c(r) < -active_tolerance) continue;
-        Vec row = S.middleRows(nx * k, nx).transpose() * cx.row(r).transpose();
-        if (k < T) row.segment(nu * k, nu) += cu.row(r).transpose();
-        rows.push_back(row);
-        is_inequality.push_back(ineq);
-      }
-    }
-  }
-  // Least-squares multipliers min |g + J' lambda|; inequalities that come out negative are
-  // dropped (lambda = 0) and the rest solved again.
-  std::vector<char> keep(rows.size(), 1);
-  Vec residual = g;
-  for (int pass = 0; pass < 3 && !rows.empty(); ++pass) {
-    std::vector<int> idx;
-    for (size_t r = 0; r < rows.size(); ++r)
-      if (keep[r]) idx.push_back(static_cast<int>(r));
-    if (idx.empty()) {
-      residual = g;
-      break;
-    }
-    Mat J(static_cast<int>(idx.size()), nu * T);
-    for (size_t r = 0; r < idx.size(); ++r) J.row(static_cast<int>(r)) = rows[static_cast<size_t>(idx[r])].transpose();
-    const Vec lambda = J.transpose().colPivHouseholderQr().solve(-g);
-    residual = g + J.transpose() * lambda;
-    bool changed = false;
-    for (size_t r = 0; r < idx.size(); ++r)
-      if (is_inequality[static_cast<size_t>(idx[r])] && lambda(static_cast<int>(r)) < 0) {
-        keep[static_cast<size_t>(idx[r])] = 0;
-        changed = true;
-      }
-    if (!changed) break;
-  }
-  return residual.cwiseAbs().maxCoeff();
+std::string certificate_starts(const CertificateOptions& o) {
+  std::ostringstream os;
+  os << "the candidate";
+  if (o.perturbed_starts > 0)
+    os << ", " << o.perturbed_starts << " perturbed copies of it (std " << o.perturbation
+       << " x (1 + |u|), seed " << o.seed << ")";
+  if (o.solo_start) os << " and the agent's solo optimum (its own cost alone)";
+  return os.str();
 }
 
 Certificate certify(const Game& game, const Trajectory& candidate, const CertificateOptions& opt) {
@@ -94,61 +92,95 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     throw std::invalid_argument("certificate: the trajectory does not match the game's dimensions");
   if (!candidate.X.allFinite() || !candidate.U.allFinite()) {
     cert.reason = "the trajectory has non-finite entries";
+    cert.max_relative_improvement = cert.max_stationarity = cert.max_kkt_residual = kNaN;
     return finish();
   }
   std::mt19937 rng(opt.seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   const auto uoff = game.control_offsets();
-  bool all_ok = true;
+  std::vector<std::string> failures;
   for (int i = 0; i < game.num_agents(); ++i) {
     const auto ta = std::chrono::steady_clock::now();
     AgentCertificate ac;
     ac.agent = game.agents[static_cast<size_t>(i)].name;
+    const std::string who = "agent '" + ac.agent + "'";
     const Ocp br = make_best_response_ocp(game, i, candidate);
     const int m = game.agents[static_cast<size_t>(i)].dynamics->control_dim();
     Trajectory own;
     own.U = candidate.U.middleRows(uoff[static_cast<size_t>(i)], m);
     br.rollout(own.U, own.X);
     ac.cost = br.total_cost(own);
-    cert.max_violation = std::max(cert.max_violation, br.max_violation(own));
-    ac.kkt_residual = kkt_residual(br, own, opt.active_tolerance);
-    AltroSolver solver(br, opt.solver);
+    const double violation = br.max_violation(own);
+    cert.max_violation = nan_max(cert.max_violation, std::isfinite(violation) ? violation : kNaN);
+
+    // First order: the agent's own KKT conditions at the candidate.
+    const Stationarity st = stationarity(br, own, opt.active_tolerance);
+    ac.kkt_residual = st.residual;
+    ac.stationarity = st.relative;
+
+    // Best responses from several starts; a start counts only when it ends feasible.
     ac.best_response_cost = ac.cost;
-    for (int s = 0; s <= opt.perturbed_starts; ++s) {
-      Trajectory start = own;
-      if (s > 0)
-        for (int r = 0; r < start.U.rows(); ++r)
-          for (int k = 0; k < start.U.cols(); ++k)
-            start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
-      const AltroResult res = solver.solve(start);
-      ++ac.starts;
-      if (res.status == SolveStatus::NonFinite) continue;
-      if (res.max_violation > opt.solver.constraint_tolerance) continue;
-      ++ac.feasible_starts;
-      if (res.cost < ac.best_response_cost) {
-        ac.best_response_cost = res.cost;
-        ac.best_response_controls = start.U;
+    ac.best_start = "candidate";
+    if (std::isfinite(ac.cost)) {
+      AltroSolver solver(br, opt.solver);
+      const int solo = opt.solo_start ? 1 : 0;
+      for (int s = 0; s <= opt.perturbed_starts + solo; ++s) {
+        Trajectory start = own;
+        std::string name = "candidate";
+        if (s > 0 && s <= opt.perturbed_starts) {
+          name = "perturbed start " + std::to_string(s);
+          for (int r = 0; r < start.U.rows(); ++r)
+            for (int k = 0; k < start.U.cols(); ++k)
+              start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
+        } else if (s > opt.perturbed_starts) {
+          name = "solo optimum";
+          start.U = solo_optimum(game, i, opt.solver);
+        }
+        const AltroResult res = solver.solve(start);
+        ++ac.starts;
+        if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
+        if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
+        ++ac.feasible_starts;
+        if (res.cost < ac.best_response_cost) {
+          ac.best_response_cost = res.cost;
+          ac.best_response_controls = start.U;
+          ac.best_start = name;
+        }
       }
     }
     ac.improvement = ac.cost - ac.best_response_cost;
-    // The floor keeps agents whose cost is ~0 from turning round-off gains into large ratios.
-    ac.relative_improvement = ac.improvement / std::max(std::abs(ac.cost), 1e-8);
-    cert.max_relative_improvement = std::max(cert.max_relative_improvement, ac.relative_improvement);
-    cert.max_kkt_residual = std::max(cert.max_kkt_residual, ac.kkt_residual);
-    if (ac.relative_improvement > opt.relative_tolerance && all_ok) {
-      all_ok = false;
-      cert.reason = "agent '" + ac.agent + "' can lower its cost by " +
-                    std::to_string(ac.relative_improvement * 100.0) + "% alone";
-    }
+    // No absolute floor: the same game with every cost times 1e-12 gets the same verdict.
+    const double denominator = std::abs(ac.cost);
+    ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
+                              : ac.improvement == 0.0       ? 0.0
+                              : denominator > 0             ? ac.improvement / denominator
+                                                            : std::numeric_limits<double>::infinity();
+    cert.max_relative_improvement = nan_max(cert.max_relative_improvement, ac.relative_improvement);
+    cert.max_stationarity = nan_max(cert.max_stationarity, ac.stationarity);
+    cert.max_kkt_residual = nan_max(cert.max_kkt_residual, ac.kkt_residual);
+
+    if (!std::isfinite(ac.cost))
+      failures.push_back(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");
+    else if (!std::isfinite(ac.stationarity))
+      failures.push_back(who + ": its KKT residual is not finite");
+    else if (ac.feasible_starts == 0)
+      failures.push_back(who + ": none of its " + std::to_string(ac.starts) +
+                         " best-response solves ended feasible, so its gain is not bounded");
+    else if (!(ac.relative_improvement <= opt.relative_tolerance))
+      failures.push_back(who + " can lower its cost by " + percent(ac.relative_improvement) +
+                         " alone (best response from the " + ac.best_start + ")");
+    else if (!(ac.stationarity <= opt.stationarity_tolerance))
+      failures.push_back(who + ": its first-order (KKT) residual is " + sci(ac.stationarity) +
+                         " of its gradient terms, above " + sci(opt.stationarity_tolerance) +
+                         ": the trajectory is not stationary for it");
     ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
     cert.agents.push_back(ac);
   }
-  if (cert.max_violation > opt.solver.constraint_tolerance) {
-    cert.reason = "the trajectory violates the shared constraints by " +
-                  std::to_string(cert.max_violation);
-    all_ok = false;
-  }
-  cert.certified = all_ok;
+  if (!(cert.max_violation <= opt.solver.constraint_tolerance))
+    failures.insert(failures.begin(), "the trajectory violates the shared constraints by " +
+                                          sci(cert.max_violation));
+  cert.certified = failures.empty();
+  for (size_t f = 0; f < failures.size(); ++f) cert.reason += (f ? "; " : "") + failures[f];
   return finish();
 }
 

@@ -43,7 +43,7 @@ struct IlqrOptions {
   /// Converged when the stationarity, max_k |dJ/du_k|_inf, is at most this fraction of the
   /// size of the terms that cancel in it, max_k max(|l_u(k)|_inf, |B_k' lambda_{k+1}|_inf).
   /// Relative, so the same game with its costs scaled by 1e-12 converges to the same point.
-  double gradient_tolerance = 1e-6;
+  double gradient_tolerance = 1e-7;
   double regularization_initial = 0.0;
   double regularization_min = 1e-8;
   double regularization_max = 1e10;

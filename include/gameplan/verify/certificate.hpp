@@ -1,8 +1,16 @@
 #pragma once
-// The Nash certificate: hold every other agent to its trajectory, solve the agent's own
-// constrained problem from the candidate and from perturbed starts, and measure how much the
-// agent could gain. A candidate is certified only when it is finite, feasible, and no agent
-// gains more than the tolerance.
+// The Nash certificate. For every agent, with the other agents held to their trajectories:
+//  - first order: the agent's own KKT stationarity (its cost gradient plus its active shared
+//    constraints with fitted multipliers) relative to the size of the terms that cancel in it.
+//    This sees a trajectory a distance eps from an equilibrium as eps, where a cost gain sees
+//    only eps^2;
+//  - best response: the agent's own constrained problem solved from the candidate, from
+//    perturbed starts and from its solo optimum (its own cost alone, ignoring the others), and
+//    the largest relative gain found.
+// A candidate is certified only when it is finite and feasible, every agent's cost and residual
+// are finite, every agent has at least one feasible best-response start, and both tests pass
+// for every agent. What that proves: a local open-loop generalized Nash equilibrium, as far as
+// the starts that were tried can tell; a better response far from all of them is not excluded.
 #include <string>
 #include <vector>
 
@@ -12,12 +20,14 @@
 namespace gameplan {
 
 struct CertificateOptions {
-  double relative_tolerance = 1e-6;  // largest relative improvement that still certifies
+  double relative_tolerance = 1e-6;    // largest relative cost improvement that still certifies
+  double stationarity_tolerance = 1e-5;  // largest relative KKT residual that still certifies
   int perturbed_starts = 3;
-  double perturbation = 0.05;        // std. deviation of the perturbed starts, times (1 + |u|)
+  double perturbation = 0.05;          // std. deviation of the perturbed starts, times (1 + |u|)
+  bool solo_start = true;              // also start from the agent's solo optimum
   unsigned seed = 7;
-  double active_tolerance = 1e-5;    // inequalities this close to 0 count as active (KKT)
-  AltroOptions solver;               // for the best responses
+  double active_tolerance = 1e-5;      // inequalities this close to 0 count as active (KKT)
+  AltroOptions solver;                 // for the best responses
   void validate() const;
 };
 
@@ -26,10 +36,12 @@ struct AgentCertificate {
   double cost = 0.0;                 // J^i at the candidate
   double best_response_cost = 0.0;   // the lowest feasible J^i found with the others fixed
   double improvement = 0.0;          // cost - best_response_cost (> 0: the agent can gain)
-  double relative_improvement = 0.0; // improvement / max(|cost|, 1e-8)
-  double kkt_residual = 0.0;         // stationarity of the agent's Lagrangian at the candidate
+  double relative_improvement = 0.0; // improvement / |cost| (no floor: scale-free)
+  double kkt_residual = 0.0;         // absolute stationarity of the agent's Lagrangian
+  double stationarity = 0.0;         // kkt_residual relative to the size of its terms
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
+  std::string best_start;            // which start found best_response_cost ("candidate", ...)
   Mat best_response_controls;        // the agent's best controls found (empty if none beat the candidate)
   double time_ms = 0.0;
 };
@@ -37,7 +49,8 @@ struct AgentCertificate {
 struct Certificate {
   bool certified = false;
   std::string reason;                // why not, when not
-  double max_relative_improvement = 0.0;
+  double max_relative_improvement = 0.0;  // NaN if any agent's is
+  double max_stationarity = 0.0;          // relative; NaN if any agent's is
   double max_kkt_residual = 0.0;
   double max_violation = 0.0;        // of the candidate
   std::vector<AgentCertificate> agents;
@@ -47,9 +60,7 @@ struct Certificate {
 Certificate certify(const Game& game, const Trajectory& candidate,
                     const CertificateOptions& options = {});
 
-/// Stationarity of an OCP at a trajectory, |dJ/dU + J_a' lambda|_inf over the controls, with
-/// least-squares multipliers (non-negative for inequalities) of the active constraints
-/// (equalities, and inequalities with c > -active_tolerance).
-double kkt_residual(const Ocp& ocp, const Trajectory& t, double active_tolerance = 1e-6);
+/// The starts the certificate tries, in words (for reports).
+std::string certificate_starts(const CertificateOptions& options);
 
 }  // namespace gameplan
