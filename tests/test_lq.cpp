@@ -1,6 +1,8 @@
 // The paper's LQ result: potential minimisation equals the exact open-loop Nash equilibrium.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include "gameplan/games/lq_nash.hpp"
 #include "gameplan/verify/certificate.hpp"
 #include "gameplan/verify/lq_check.hpp"
@@ -77,13 +79,45 @@ TEST(LqNash, StackedSystemIsAccurateForUnstableDynamics) {
   LqCheckOptions o;
   o.samples = 5;
   const LqCheckResult r = run_lq_check(g, o);
-  // Both solutions sit at the conditioning limit of the problem: a control at k = 0 moves x_T by
-  // 1.7^30 ~ 8e6, so agreement to ~1e-8 is what double precision allows here.
-  EXPECT_LT(r.max_state_difference, 1e-7 * (1.0 + r.nash_mean_X.cwiseAbs().maxCoeff()));
+  // A control at k = 0 moves x_T by 1.7^30 ~ 8e6; iLQR converged on stationarity (not on a
+  // tiny predicted decrease) still agrees with the stacked solve to 1e-9.
+  EXPECT_LT(r.max_state_difference, 1e-9 * (1.0 + r.nash_mean_X.cwiseAbs().maxCoeff()));
 }
 
 TEST(LqNash, RejectsGamesThatAreNotLinearQuadratic) {
   Mat C(2, 2);
   C << 0, 1, 1, 0;
   EXPECT_THROW(lq_game_from(integrator_game(C)), std::invalid_argument);
+}
+
+namespace {
+// The random potential game with every agent's A rescaled to spectral radius rho.
+Game unstable_game(int N, unsigned seed, double rho) {
+  Vec w(N);
+  for (int i = 0; i < N; ++i) w(i) = 0.5 + 0.7 * i;
+  Game g = random_potential_lq_game(N, w, seed, 30);
+  for (auto& a : g.agents) {
+    const auto& lin = dynamic_cast<const LinearDynamics&>(*a.dynamics);
+    const double r = lin.A().eigenvalues().cwiseAbs().maxCoeff();
+    a.dynamics = std::make_shared<LinearDynamics>(lin.A() * (rho / r), lin.B());
+  }
+  return g;
+}
+}  // namespace
+
+TEST(LqCheck, UnstableGamesWithSpectralRadiusUpToTwoMatch) {
+  // Spectral radius 1.7 to 2 and T = 30: a decrease test used to stop one Newton step short
+  // (converged with the gradient at 4e-2, 1e-8 away from the equilibrium).
+  for (int N = 3; N <= 5; ++N)
+    for (double rho : {1.7, 2.0})
+      for (unsigned seed = 0; seed < 4; ++seed) {
+        const Game g = unstable_game(N, 1000 + 10 * seed + static_cast<unsigned>(N), rho);
+        LqCheckOptions o;
+        o.samples = 5;
+        const LqCheckResult r = run_lq_check(g, o);
+        ASSERT_TRUE(r.analysis.is_potential) << r.analysis.diagnosis;
+        EXPECT_EQ(r.potential_not_converged, 0) << N << " players, rho " << rho << ", seed " << seed;
+        EXPECT_LT(r.max_state_difference, 1e-9) << N << " players, rho " << rho << ", seed " << seed;
+        EXPECT_LT(r.max_control_difference, 1e-9) << N << " players, rho " << rho << ", seed " << seed;
+      }
 }
