@@ -189,7 +189,7 @@ TEST(Scenarios, RodTransportKeepsTheRodAndAvoidsThePeople) {
     const Trajectory p = agent_trajectory(sc.game, r.trajectory, person);
     for (int k = 0; k <= sc.game.horizon; ++k) {
       EXPECT_GE((q1.X.col(k).head(3) - p.X.col(k)).norm(), 0.63 - 1e-6);
-      EXPECT_NEAR(p.X(2, k), 1.0, 1e-12);  // people stay at their height
+      EXPECT_NEAR(p.X(2, k), 1.0, 1e-9);  // people stay at their height (a velocity bound of 0)
     }
   }
 }

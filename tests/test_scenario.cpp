@@ -92,7 +92,7 @@ TEST(Scenario, ErrorsNameTheKey) {
   expect_error("horizon: [1", {"not valid YAML"});
   expect_error(std::string(kBase) + "speed: 3\n", {"speed", "unknown key"});
   expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, coefficients: [[0, 1], [-1, 0]]}\n",
-               {"coefficients", "must be > 0"});
+               {"coefficients", "c[b][a]", "must be >= 0"});
   expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, coefficients: [[0, 1, 1], [1, 0, 1]]}\n",
                {"coefficients", "2x2"});
   expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: .nan}\n",
@@ -155,10 +155,125 @@ TEST(Result, RoundTripsTheTrajectory) {
   EXPECT_LT((t.U - r.trajectory.U).cwiseAbs().maxCoeff(), 1e-12);
   EXPECT_THROW(read_result_trajectory("{\"agents\": []}", "r.json", sc.game), ScenarioError);
   EXPECT_THROW(read_result_trajectory("not json", "r.json", sc.game), ScenarioError);
+  // A number out of double range is bad input naming the file, not a library message.
+  std::string huge = text;
+  const size_t at = huge.find("\"controls\": [");
+  ASSERT_NE(at, std::string::npos);
+  const size_t num = huge.find_first_of("-0123456789", huge.find('[', huge.find('[', at) + 1));
+  huge.replace(num, huge.find_first_of(",]", num) - num, "1e999");
+  try {
+    read_result_trajectory(huge, "r.json", sc.game);
+    ADD_FAILURE() << "1e999 was accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.json"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Scenario, OddYamlShapesAreInputErrors) {
   expect_error("? [a, b]\n: 1\nhorizon: 3\n", {});
   expect_error(std::string(kBase) + "solve: [1, 2]\n", {"solve", "mapping"});
   expect_error(std::string(kBase) + "interactions: {type: proximity}\n", {"interactions", "list"});
+}
+
+TEST(Scenario, KeysThatDoNotApplyAreRejected) {
+  // distance on control_bounds used to be ignored: the robots then passed 0.05 m apart.
+  expect_error(std::string(kBase) + "constraints:\n  - {type: control_bounds, distance: 0.3, lower: -1, upper: 1}\n",
+               {"constraints[0].distance", "unknown key"});
+  expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: 0.3, lower: -1}\n",
+               {"constraints[0].lower", "unknown key"});
+  expect_error(std::string(kBase) + R"(interactions:
+  - type: proximity
+    d_m: 2
+    form: treated_alike
+    schedule:
+      - {from_step: 0, coefficients: [[0, 1], [1, 0]]}
+)", {"interactions[0].form", "schedule"});
+}
+
+TEST(Scenario, DuplicateKeysAreRejected) {
+  expect_error(std::string(kBase) + "horizon: 20\n", {"horizon", "duplicate key", "test.yaml:"});
+  expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, d_m: 3, coefficients: [[0, 1], [1, 0]]}\n",
+               {"interactions[0].d_m", "duplicate"});
+  expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, form: treated_alike, coefficients: {a: 1, a: 2, b: 1}}\n",
+               {"duplicate"});
+}
+
+TEST(Scenario, CoefficientsAreCheckedNotRepaired) {
+  // A non-zero diagonal used to be zeroed silently.
+  expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, coefficients: [[1, 1], [1, 0]]}\n",
+               {"c[a][a]", "diagonal"});
+  // One-sided caring is a well-formed game (that is not a WCPDG): it loads.
+  const Scenario one_sided = parse_scenario(
+      std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, coefficients: [[0, 2], [0, 0]]}\n", "t.yaml");
+  ASSERT_EQ(one_sided.game.interactions.size(), 1u);
+  EXPECT_FALSE(analyze_potential(one_sided.game).is_potential);
+  // A per-agent map on a two-agent interaction of a three-agent game names only those two.
+  const std::string three = R"(
+horizon: 10
+dt: 0.1
+agents:
+  - {name: a, dynamics: {type: single_integrator, dimension: 2}, initial_state: [0, 0], cost: {goal: [1, 0], R: 1, Q_terminal: 1}}
+  - {name: b, dynamics: {type: single_integrator, dimension: 2}, initial_state: [0, 2], cost: {goal: [1, 2], R: 1, Q_terminal: 1}}
+  - {name: c, dynamics: {type: single_integrator, dimension: 2}, initial_state: [0, 4], cost: {goal: [1, 4], R: 1, Q_terminal: 1}}
+interactions:
+)";
+  const Scenario pair = parse_scenario(
+      three + "  - {type: proximity, d_m: 1, agents: [a, b], form: treats_others_alike, coefficients: {a: 2, b: 1}}\n",
+      "t.yaml");
+  ASSERT_EQ(pair.game.interactions.size(), 1u);
+  EXPECT_EQ(pair.game.interactions[0].c_ij[0], 2.0);
+  expect_error(three + "  - {type: proximity, d_m: 1, agents: [a, b], form: treats_others_alike, coefficients: {a: 2, b: 1, c: -5}}\n",
+               {"'c' is not one of this interaction's agents"});
+  expect_error(three + "  - {type: proximity, d_m: 1, agents: [a, b], form: treats_others_alike, coefficients: {a: 2, b: -1}}\n",
+               {"coefficients.b", "must be > 0"});
+  // A matrix is indexed like the interaction's agents.
+  const Scenario matrix = parse_scenario(
+      three + "  - {type: proximity, d_m: 1, agents: [c, a], coefficients: [[0, 3], [1, 0]]}\n", "t.yaml");
+  ASSERT_EQ(matrix.game.interactions.size(), 1u);
+  EXPECT_EQ(matrix.game.interactions[0].i, 0);      // a
+  EXPECT_EQ(matrix.game.interactions[0].c_ij[0], 1.0);  // c^ac
+  EXPECT_EQ(matrix.game.interactions[0].c_ji[0], 3.0);  // c^ca
+}
+
+TEST(Scenario, NamesSeedsGoalsAndLimits) {
+  const std::string one = R"(
+horizon: 10
+dt: 0.1
+agents:
+  - name: NAME
+    dynamics: DYN
+    initial_state: [0, 0]
+    cost: COST
+)";
+  auto make = [&](const std::string& name, const std::string& dyn, const std::string& cost) {
+    std::string t = one;
+    t.replace(t.find("NAME"), 4, name);
+    t.replace(t.find("DYN"), 3, dyn);
+    t.replace(t.find("COST"), 4, cost);
+    return t;
+  };
+  const std::string si = "{type: single_integrator, dimension: 2}";
+  expect_error(make("\"\"", si, "{goal: [1, 1], R: 1, Q_terminal: 1}"), {"agents[0].name", "empty"});
+  expect_error(make("\"a\\nb\"", si, "{goal: [1, 1], R: 1, Q_terminal: 1}"), {"agents[0].name", "control characters"});
+  expect_error(make("a", si, "{R: 1, Q_terminal: 1}"), {"agents[0].cost.goal", "required"});
+  expect_error(make("a", "{type: linear, A: [[1, 0], [0, 1]], B: [[1], [1]], position: [0, 0]}", "{R: 1}"),
+               {"agents[0].dynamics.position", "twice"});
+  expect_error(make("a", si, "{goal: [1, 1], R: 1, Q_terminal: [[1, 0], [0, -1]]}"),
+               {"agents[0].cost.Q_terminal", "semidefinite", "test.yaml:"});
+  expect_error(make("a", "{type: linear, A: [[1, 0], [0, 1]], B: [[1], []]}", "{R: 1}"),
+               {"agents[0].dynamics.B[1]", "1 entries, got 0"});
+  expect_error(make("a", si, "{R: 1, joint_Q: [[1, 0], [0, -1]]}"), {"agents[0].cost.joint_Q", "semidefinite"});
+  const std::string good = make("a", si, "{goal: [1, 1], R: 1, Q_terminal: 1}");
+  expect_error(good + "solve: {seed: -1}\n", {"solve.seed", "0..4294967295"});
+  expect_error(good + "solve: {max_iterations: 1000000000}\n", {"solve.max_iterations", "1..1000"});
+  std::string long_horizon = good;
+  long_horizon.replace(long_horizon.find("horizon: 10"), 11, "horizon: 1000000000");
+  expect_error(long_horizon, {"horizon", "at most"});
+  expect_error(good + "constraints:\n  - {type: control_bounds, lower: [none, none], upper: [none, none]}\n",
+               {"constraints[0]", "bounds nothing"});
+}
+
+TEST(Scenario, InfeasibleStartNamesTheFile) {
+  expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: 2}\n",
+               {"test.yaml", "infeasible start", "min_distance(a, b)"});
 }

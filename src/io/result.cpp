@@ -180,7 +180,7 @@ Trajectory read_result_trajectory(const std::string& text, const std::string& so
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax errors, and numbers like 1e999 out of range
     throw ScenarioError(source + ": not valid JSON: " + e.what());
   }
   if (!j.is_object() || !j.contains("agents") || !j["agents"].is_array())
@@ -207,9 +207,11 @@ Trajectory read_result_trajectory(const std::string& text, const std::string& so
           throw ScenarioError(key + "." + field + "[" + std::to_string(k) + "]: expected " +
                               std::to_string(rows) + " numbers");
         for (int r = 0; r < rows; ++r) {
-          if (!row[static_cast<size_t>(r)].is_number())
-            throw ScenarioError(key + "." + field + "[" + std::to_string(k) + "]: not a number");
-          out(offset + r, k) = row[static_cast<size_t>(r)].get<double>();
+          const std::string where = key + "." + field + "[" + std::to_string(k) + "][" + std::to_string(r) + "]";
+          if (!row[static_cast<size_t>(r)].is_number()) throw ScenarioError(where + ": not a number");
+          const double v = row[static_cast<size_t>(r)].get<double>();
+          if (!std::isfinite(v)) throw ScenarioError(where + ": not a finite number");
+          out(offset + r, k) = v;
         }
       }
     };

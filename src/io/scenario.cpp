@@ -2,17 +2,32 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
 
+#include <Eigen/Eigenvalues>
+
+#include "gameplan/equilibrium.hpp"
 #include "gameplan/model/dynamics.hpp"
 
 namespace gameplan {
 
 namespace {
+
+constexpr int kMaxHorizon = 100000;
+constexpr int kMaxOuterIterations = 1000;
+constexpr double kMaxWorkspaceBytes = 8e9;
+
+// The dense per-step blocks the solvers keep (A, B, K, cost Hessians): about
+// (nx^2 + 3 nx nu + 2 nu^2) doubles per step, a few copies of each.
+double estimated_workspace_bytes(const Game& g) {
+  const double nx = g.joint_state_dim(), nu = g.joint_control_dim();
+  return 8.0 * 4.0 * (g.horizon + 1.0) * (nx * nx + 3.0 * nx * nu + 2.0 * nu * nu);
+}
 
 class Reader {
  public:
@@ -27,11 +42,23 @@ class Reader {
     throw ScenarioError(os.str());
   }
 
-  void check_keys(const YAML::Node& map, const std::string& key,
-                  const std::set<std::string>& allowed) const {
+  /// A mapping with plain, distinct keys (yaml-cpp keeps the first of two equal keys silently).
+  void check_unique_keys(const YAML::Node& map, const std::string& key) const {
     if (!map.IsMap()) fail(map, key, "expected a mapping (key: value pairs)");
+    std::set<std::string> seen;
     for (const auto& kv : map) {
       if (!kv.first.IsScalar()) fail(kv.first, key.empty() ? "(top level)" : key, "keys must be plain names");
+      const std::string k = kv.first.as<std::string>();
+      if (!seen.insert(k).second)
+        fail(kv.first, key.empty() ? k : key + "." + k,
+             "duplicate key (YAML would silently keep the first value)");
+    }
+  }
+
+  void check_keys(const YAML::Node& map, const std::string& key,
+                  const std::set<std::string>& allowed) const {
+    check_unique_keys(map, key);
+    for (const auto& kv : map) {
       const std::string k = kv.first.as<std::string>();
       if (!allowed.count(k)) {
         std::string list;
@@ -103,6 +130,32 @@ class Reader {
     return M;
   }
 
+  /// A name as a label: not empty, no control characters (newlines), no surrounding spaces.
+  std::string name(const YAML::Node& n, const std::string& key) const {
+    const std::string v = string(n, key);
+    if (v.empty()) fail(n, key, "must not be empty");
+    for (unsigned char ch : v)
+      if (ch < 0x20 || ch == 0x7f) fail(n, key, "must not contain control characters such as newlines");
+    if (v.front() == ' ' || v.back() == ' ') fail(n, key, "must not begin or end with a space");
+    return v;
+  }
+
+  /// A symmetric weight matrix that is positive semidefinite (or definite).
+  void check_weight(const YAML::Node& n, const std::string& key, const Mat& M, bool definite) const {
+    if ((M - M.transpose()).cwiseAbs().maxCoeff() > 1e-12 * (1.0 + M.cwiseAbs().maxCoeff()))
+      fail(n, key, "must be symmetric");
+    const Mat S = 0.5 * (M + M.transpose());
+    const double scale = S.cwiseAbs().maxCoeff();
+    Eigen::SelfAdjointEigenSolver<Mat> es(S, Eigen::EigenvaluesOnly);
+    if (es.info() != Eigen::Success || !es.eigenvalues().allFinite())
+      fail(n, key, "its eigenvalues cannot be computed (entries too large?)");
+    const double lo = es.eigenvalues().minCoeff();
+    if (definite && !(lo > 1e-14 * scale))
+      fail(n, key, "must be positive definite (smallest eigenvalue " + std::to_string(lo) + ")");
+    if (!definite && lo < -1e-12 * scale)
+      fail(n, key, "must be positive semidefinite (smallest eigenvalue " + std::to_string(lo) + ")");
+  }
+
   static std::string join(const std::string& a, const std::string& b) {
     return a.empty() ? b : a + "." + b;
   }
@@ -134,6 +187,9 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
         for (int r = 0; r < p.size(); ++r) {
           if (p(r) < 0 || p(r) >= A.rows() || p(r) != std::floor(p(r)))
             rd.fail(n["position"], key + ".position", "entries must be state indices (0-based)");
+          if (std::find(pos.begin(), pos.end(), static_cast<int>(p(r))) != pos.end())
+            rd.fail(n["position"], key + ".position",
+                    "state index " + std::to_string(static_cast<int>(p(r))) + " is listed twice");
           pos.push_back(static_cast<int>(p(r)));
         }
       }
@@ -168,41 +224,59 @@ std::vector<int> read_agent_list(const Reader& rd, const YAML::Node& n, const st
     const std::string nm = rd.string(n[r], key);
     auto it = index.find(nm);
     if (it == index.end()) rd.fail(n[r], key, "no agent named '" + nm + "'");
+    if (std::find(out.begin(), out.end(), it->second) != out.end())
+      rd.fail(n[r], key, "agent '" + nm + "' is listed twice");
     out.push_back(it->second);
   }
   return out;
 }
 
-// c^ij as an N x N matrix from either a matrix or per-agent values with a named form.
+// c^ij among the interaction's agents `who` (in that order), as a |who| x |who| matrix, from
+// either a matrix or per-agent values with a named form.
 Mat read_coefficients(const Reader& rd, const YAML::Node& n, const std::string& key,
-                      const std::map<std::string, int>& index, const YAML::Node& form_node,
+                      const std::map<std::string, int>& index, const std::vector<int>& who,
+                      const std::vector<std::string>& names, const YAML::Node& form_node,
                       const std::string& form_key) {
-  const int N = static_cast<int>(index.size());
+  const int M = static_cast<int>(who.size());
+  auto label = [&](int local) { return names[static_cast<size_t>(who[static_cast<size_t>(local)])]; };
   if (n.IsSequence()) {
     if (form_node.IsDefined()) rd.fail(form_node, form_key, "only applies to per-agent coefficients");
-    Mat C = rd.matrix(n, key, N, N);
-    for (int i = 0; i < N; ++i) C(i, i) = 0.0;
+    const Mat C = rd.matrix(n, key, M, M);
+    for (int i = 0; i < M; ++i)
+      for (int j = 0; j < M; ++j) {
+        const std::string where = "c[" + label(i) + "][" + label(j) + "] = " + std::to_string(C(i, j));
+        if (i == j && C(i, j) != 0.0)
+          rd.fail(n, key, where + ": the diagonal must be 0 (an agent has no interaction with itself)");
+        if (C(i, j) < 0.0) rd.fail(n, key, where + ": coefficients must be >= 0");
+      }
     return C;
   }
-  if (!n.IsMap()) rd.fail(n, key, "expected an NxN matrix or a mapping agent: value");
+  if (!n.IsMap())
+    rd.fail(n, key, "expected a " + std::to_string(M) + "x" + std::to_string(M) +
+                        " matrix or a mapping agent: value");
   if (!form_node.IsDefined())
     rd.fail(n, form_key, "per-agent coefficients need form: treats_others_alike (c^ij = c^i, "
                          "Lemma 4) or treated_alike (c^ij = c^j, Lemma 5)");
   const std::string form = rd.string(form_node, form_key);
   if (form != "treats_others_alike" && form != "treated_alike")
     rd.fail(form_node, form_key, "expected treats_others_alike or treated_alike");
-  Vec c = Vec::Constant(N, std::nan(""));
+  rd.check_unique_keys(n, key);
+  Vec c = Vec::Constant(M, std::nan(""));
   for (const auto& kv : n) {
     const std::string nm = kv.first.as<std::string>();
     auto it = index.find(nm);
     if (it == index.end()) rd.fail(kv.first, key, "no agent named '" + nm + "'");
-    c(it->second) = rd.number(kv.second, key + "." + nm);
+    const auto pos = std::find(who.begin(), who.end(), it->second);
+    if (pos == who.end()) rd.fail(kv.first, key + "." + nm, "agent '" + nm + "' is not one of this interaction's agents");
+    const double v = rd.number(kv.second, key + "." + nm);
+    if (!(v > 0)) rd.fail(kv.second, key + "." + nm, "must be > 0");
+    c(static_cast<int>(pos - who.begin())) = v;
   }
-  for (const auto& [nm, i] : index)
-    if (std::isnan(c(i))) rd.fail(n, key, "no coefficient for agent '" + nm + "'");
-  Mat C(N, N);
-  for (int i = 0; i < N; ++i)
-    for (int j = 0; j < N; ++j) C(i, j) = i == j ? 0.0 : (form == "treats_others_alike" ? c(i) : c(j));
+  for (int i = 0; i < M; ++i)
+    if (std::isnan(c(i))) rd.fail(n, key, "no coefficient for agent '" + label(i) + "'");
+  Mat C(M, M);
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < M; ++j) C(i, j) = i == j ? 0.0 : (form == "treats_others_alike" ? c(i) : c(j));
   return C;
 }
 
@@ -237,10 +311,13 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   Scenario sc;
   sc.source = source;
   Game& g = sc.game;
-  g.name = root["name"].IsDefined() ? rd.string(root["name"], "name") : source;
+  g.name = root["name"].IsDefined() ? rd.name(root["name"], "name") : source;
   if (root["description"].IsDefined()) sc.description = rd.string(root["description"], "description");
   g.horizon = rd.integer(rd.require(root, "horizon", ""), "horizon");
   if (g.horizon < 1) rd.fail(root["horizon"], "horizon", "must be >= 1 (number of steps)");
+  if (g.horizon > kMaxHorizon)
+    rd.fail(root["horizon"], "horizon",
+            "at most " + std::to_string(kMaxHorizon) + " steps (a longer plan is a receding-horizon job)");
   g.dt = rd.number(rd.require(root, "dt", ""), "dt");
   if (!(g.dt > 0)) rd.fail(root["dt"], "dt", "must be > 0 (seconds per step)");
 
@@ -253,7 +330,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     const YAML::Node n = agents[a];
     rd.check_keys(n, key, {"name", "dynamics", "initial_state", "cost"});
     Agent ag;
-    ag.name = rd.string(rd.require(n, "name", key), key + ".name");
+    ag.name = rd.name(rd.require(n, "name", key), key + ".name");
     if (index.count(ag.name)) rd.fail(n["name"], key + ".name", "duplicate agent name '" + ag.name + "'");
     index[ag.name] = static_cast<int>(a);
     ag.dynamics = read_dynamics(rd, rd.require(n, "dynamics", key), key + ".dynamics", g.dt);
@@ -262,11 +339,22 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     const YAML::Node c = rd.require(n, "cost", key);
     const std::string ck = key + ".cost";
     rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "joint_Q", "joint_Q_terminal"});
-    if (c["Q"].IsDefined()) ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
+    if (c["Q"].IsDefined()) {
+      ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
+      rd.check_weight(c["Q"], ck + ".Q", ag.cost.Q, false);
+    }
     ag.cost.R = rd.matrix(rd.require(c, "R", ck), ck + ".R", nu, nu, true);
-    if (c["Q_terminal"].IsDefined())
+    rd.check_weight(c["R"], ck + ".R", ag.cost.R, true);
+    if (c["Q_terminal"].IsDefined()) {
       ag.cost.Q_terminal = rd.matrix(c["Q_terminal"], ck + ".Q_terminal", nx, nx, true);
-    if (c["goal"].IsDefined()) ag.cost.reference = rd.vector(c["goal"], ck + ".goal", nx);
+      rd.check_weight(c["Q_terminal"], ck + ".Q_terminal", ag.cost.Q_terminal, false);
+    }
+    if (c["goal"].IsDefined()) {
+      ag.cost.reference = rd.vector(c["goal"], ck + ".goal", nx);
+    } else if (ag.cost.Q.size() || ag.cost.Q_terminal.size()) {
+      // An implicit origin is a silent guess; say where the agent is meant to go.
+      rd.fail(c, ck + ".goal", "is required with Q or Q_terminal (write goal: [0, ...] for the origin)");
+    }
     cost_nodes.push_back(c);
     g.agents.push_back(std::move(ag));
   }
@@ -282,8 +370,9 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
       jc.Q_terminal = c["joint_Q_terminal"].IsDefined()
                           ? rd.matrix(c["joint_Q_terminal"], ck + ".joint_Q_terminal", nx, nx, true)
                           : jc.Q;
-      if ((jc.Q - jc.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12)
-        rd.fail(c["joint_Q"], ck + ".joint_Q", "must be symmetric");
+      rd.check_weight(c["joint_Q"], ck + ".joint_Q", jc.Q, false);
+      if (c["joint_Q_terminal"].IsDefined())
+        rd.check_weight(c["joint_Q_terminal"], ck + ".joint_Q_terminal", jc.Q_terminal, false);
       g.joint_costs.push_back(jc);
     } else if (c["joint_Q_terminal"].IsDefined()) {
       rd.fail(c["joint_Q_terminal"], ck + ".joint_Q_terminal", "needs joint_Q as well");
@@ -307,9 +396,13 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
       if (who.size() < 2) rd.fail(n, key + ".agents", "an interaction needs at least two agents");
       // Coefficients: one set, or a schedule of sets each applying from a step on.
       std::vector<Mat> per_step(static_cast<size_t>(g.horizon + 1));
+      std::vector<std::string> names;
+      for (const auto& ag : g.agents) names.push_back(ag.name);
       if (n["schedule"].IsDefined()) {
         if (n["coefficients"].IsDefined())
           rd.fail(n["coefficients"], key + ".coefficients", "give either coefficients or schedule");
+        if (n["form"].IsDefined())
+          rd.fail(n["form"], key + ".form", "does not apply beside schedule (give form in each schedule entry)");
         const YAML::Node s = n["schedule"];
         if (!s.IsSequence() || s.size() == 0) rd.fail(s, key + ".schedule", "expected a non-empty list");
         int prev = -1;
@@ -323,8 +416,8 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
             rd.fail(s[e], sk + ".from_step", "steps must increase and stay within 0..horizon");
           prev = from;
           entries.emplace_back(from, read_coefficients(rd, rd.require(s[e], "coefficients", sk),
-                                                       sk + ".coefficients", index, s[e]["form"],
-                                                       sk + ".form"));
+                                                       sk + ".coefficients", index, who, names,
+                                                       s[e]["form"], sk + ".form"));
         }
         for (size_t e = 0; e < entries.size(); ++e) {
           const int end = e + 1 < entries.size() ? entries[e + 1].first : g.horizon + 1;
@@ -332,25 +425,26 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
         }
       } else {
         const Mat C = read_coefficients(rd, rd.require(n, "coefficients", key), key + ".coefficients",
-                                        index, n["form"], key + ".form");
+                                        index, who, names, n["form"], key + ".form");
         for (auto& m : per_step) m = C;
       }
       for (size_t a = 0; a < who.size(); ++a)
         for (size_t b = a + 1; b < who.size(); ++b) {
+          // per_step is indexed like `who`; the Interaction stores the pair with i < j.
+          const bool swapped = who[a] > who[b];
           Interaction in;
           in.i = std::min(who[a], who[b]);
           in.j = std::max(who[a], who[b]);
           in.d_m = d_m;
+          bool any = false;
           for (const Mat& C : per_step) {
-            for (const auto& [x, y] : {std::pair{in.i, in.j}, std::pair{in.j, in.i}})
-              if (!(C(x, y) > 0))
-                rd.fail(n, key + ".coefficients",
-                        "c[" + g.agents[static_cast<size_t>(x)].name + "][" +
-                            g.agents[static_cast<size_t>(y)].name + "] = " + std::to_string(C(x, y)) +
-                            " must be > 0 for interacting agents");
-            in.c_ij.push_back(C(in.i, in.j));
-            in.c_ji.push_back(C(in.j, in.i));
+            const double ab = C(static_cast<int>(a), static_cast<int>(b));
+            const double ba = C(static_cast<int>(b), static_cast<int>(a));
+            in.c_ij.push_back(swapped ? ba : ab);
+            in.c_ji.push_back(swapped ? ab : ba);
+            any = any || ab > 0 || ba > 0;
           }
+          if (!any) continue;  // c = 0 both ways at every step: the pair does not interact
           g.interactions.push_back(std::move(in));
         }
     }
@@ -363,8 +457,12 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     for (size_t r = 0; r < list.size(); ++r) {
       const std::string key = "constraints[" + std::to_string(r) + "]";
       const YAML::Node n = list[r];
-      rd.check_keys(n, key, {"type", "agents", "distance", "lower", "upper"});
       const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
+      // Keys that do not apply to the type are errors, not silently ignored.
+      if (type == "min_distance" || type == "distance_equality")
+        rd.check_keys(n, key, {"type", "agents", "distance"});
+      else if (type == "control_bounds" || type == "state_bounds")
+        rd.check_keys(n, key, {"type", "agents", "lower", "upper"});
       std::vector<int> who(static_cast<size_t>(N));
       for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
       if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
@@ -410,6 +508,8 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
           read_bound("upper", c.upper);
           if (!n["lower"].IsDefined() && !n["upper"].IsDefined())
             rd.fail(n, key, "bounds need lower, upper or both");
+          if (!c.lower.array().isFinite().any() && !c.upper.array().isFinite().any())
+            rd.fail(n, key, "every bound is none: the constraint bounds nothing (remove it)");
           for (int e = 0; e < dim; ++e)
             if (c.lower(e) > c.upper(e)) rd.fail(n, key, "lower bound above upper bound at entry " + std::to_string(e));
           g.constraints.push_back(c);
@@ -427,14 +527,21 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation"});
     if (s["max_iterations"].IsDefined()) {
       sc.solve.max_iterations = rd.integer(s["max_iterations"], "solve.max_iterations");
-      if (sc.solve.max_iterations < 1) rd.fail(s["max_iterations"], "solve.max_iterations", "must be >= 1");
+      if (sc.solve.max_iterations < 1 || sc.solve.max_iterations > kMaxOuterIterations)
+        rd.fail(s["max_iterations"], "solve.max_iterations",
+                "must be in 1.." + std::to_string(kMaxOuterIterations) + " (outer iterations)");
     }
     if (s["constraint_tolerance"].IsDefined()) {
       sc.solve.constraint_tolerance = rd.number(s["constraint_tolerance"], "solve.constraint_tolerance");
       if (!(sc.solve.constraint_tolerance > 0))
         rd.fail(s["constraint_tolerance"], "solve.constraint_tolerance", "must be > 0");
     }
-    if (s["seed"].IsDefined()) sc.solve.seed = static_cast<unsigned>(rd.integer(s["seed"], "solve.seed"));
+    if (s["seed"].IsDefined()) {
+      const double seed = rd.number(s["seed"], "solve.seed");
+      if (seed < 0 || seed > 4294967295.0 || seed != std::floor(seed))
+        rd.fail(s["seed"], "solve.seed", "must be an integer in 0..4294967295");
+      sc.solve.seed = static_cast<unsigned>(seed);
+    }
     if (s["perturbation"].IsDefined()) {
       sc.solve.perturbation = rd.number(s["perturbation"], "solve.perturbation");
       if (sc.solve.perturbation < 0) rd.fail(s["perturbation"], "solve.perturbation", "must be >= 0");
@@ -446,6 +553,14 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   } catch (const std::invalid_argument& e) {
     throw ScenarioError(source + ": " + e.what());
   }
+  const double workspace = estimated_workspace_bytes(g);
+  if (workspace > kMaxWorkspaceBytes)
+    rd.fail(root["horizon"], "horizon",
+            "the solver would need about " + std::to_string(static_cast<long long>(workspace / 1e9)) +
+                " GB for " + std::to_string(g.joint_state_dim()) + " joint states over " +
+                std::to_string(g.horizon) + " steps; shorten the horizon or split the scene");
+  const std::string bad_start = initial_state_violations(g);
+  if (!bad_start.empty()) throw ScenarioError(source + ": infeasible start: " + bad_start);
   return sc;
 }
 }  // namespace
