@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -12,6 +13,32 @@
 namespace gameplan::cli {
 
 namespace fs = std::filesystem;
+
+void check_output_path(const std::string& path, const std::string& option,
+                       const std::vector<std::string>& extensions) {
+  const fs::path target(path);
+  auto bad = [&](const std::string& why) {
+    throw UsageError(option + " " + path + ": cannot write it: " + why);
+  };
+  if (path.empty()) bad("the file name is empty");
+  if (!extensions.empty()) {
+    std::string ext = target.extension().string();
+    for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    bool known = false;
+    std::string list;
+    for (const auto& e : extensions) {
+      known = known || e == ext;
+      list += (list.empty() ? "" : ", ") + e;
+    }
+    if (!known) bad("the file name must end in " + list);
+  }
+  std::error_code ec;
+  if (fs::is_directory(target, ec)) bad("it is a folder");
+  const fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  if (!fs::is_directory(folder, ec)) bad("the folder " + folder.string() + " does not exist");
+  if (::access(folder.c_str(), W_OK) != 0) bad("the folder " + folder.string() + " is not writable");
+  if (fs::exists(target, ec) && ::access(target.c_str(), W_OK) != 0) bad("the file is not writable");
+}
 
 void write_file_atomically(const std::string& path, const std::string& content) {
   const fs::path target(path);
@@ -73,6 +100,9 @@ void run_plot_script(const std::vector<std::string>& args) {
   }
   int status = 0;
   ::waitpid(pid, &status, 0);
+  // The script exits 2 on bad input (a malformed result, an unwritable path) after printing why.
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 2)
+    throw UsageError("plot: no figure was written (the reason is printed above)");
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
     throw std::runtime_error("plot: the plotting script failed (exit " +
                              std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")");

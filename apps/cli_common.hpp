@@ -19,6 +19,13 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Throws UsageError (exit 2) when `path` could not be written: a folder, a missing or
+/// unwritable parent folder, or (when `extensions` is not empty) a name without one of them.
+/// Called before any work, so a long solve never ends in a failed write.
+void check_output_path(const std::string& path, const std::string& option,
+                       const std::vector<std::string>& extensions = {});
+inline const std::vector<std::string> kFigureExtensions{".png", ".pdf", ".svg", ".jpg"};
+
 /// Writes the whole file or nothing: a temporary next to it, renamed into place.
 void write_file_atomically(const std::string& path, const std::string& content);
 

@@ -50,6 +50,7 @@ int run(const LqCheckArgs& a) {
       game.horizon = a.horizon;  // LQ games carry no other per-step data
     }
   }
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   const LqCheckResult r = run_lq_check(game, a.options);
   const bool potential = r.analysis.is_potential;
   const bool passed = potential && r.max_state_difference <= a.tolerance &&

@@ -26,6 +26,8 @@ void register_plot(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(1, 12));
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->callback([args, &exit_code] {
+    check_output_path(args->out, "-o", kFigureExtensions);
+    if (!args->gif.empty()) check_output_path(args->gif, "--gif", {".gif"});
     std::vector<std::string> argv{"trajectories", args->result, "-o", args->out, "--snapshots",
                                   std::to_string(args->snapshots)};
     if (!args->gif.empty()) {

@@ -61,6 +61,9 @@ void print_certificate_table(const Certificate& c) {
 }
 
 int run_solve(const SolveArgs& a) {
+  if (!a.out.empty()) check_output_path(a.out, "--out");
+  if (!a.csv.empty()) check_output_path(a.csv, "--csv");
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   const Scenario sc = load_scenario(a.scenario);
   const Game& g = sc.game;
   const EquilibriumOptions opt = options_from(sc, a);

@@ -37,11 +37,25 @@ def load(path):
         fail(f"{path}: not valid JSON: {e}")
 
 
-def save_atomically(fig, path, **kw):
-    """Write the whole figure or nothing."""
+FIGURE_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg")
+
+
+def check_output(path, extensions):
+    """Fail before drawing anything when the figure could not be written."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in extensions:
+        fail(f"cannot write {path}: the file name must end in {' or '.join(extensions)}")
+    if os.path.isdir(path):
+        fail(f"cannot write {path}: it is a folder")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         fail(f"cannot write {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        fail(f"cannot write {path}: the folder {folder} is not writable")
+
+
+def save_atomically(fig, path, **kw):
+    """Write the whole figure or nothing."""
     root, ext = os.path.splitext(path)
     tmp = f"{root}.tmp-{os.getpid()}{ext}"
     try:
@@ -53,6 +67,7 @@ def save_atomically(fig, path, **kw):
 
 
 def plot_lq_check(args):
+    check_output(args.out, FIGURE_EXTENSIONS)
     d = load(args.data)
     pot, nash = d["potential"], d["nash"]
     mean_p, std_p = np.array(pot["mean_states"]), np.array(pot["std_states"])
@@ -82,22 +97,57 @@ def plot_lq_check(args):
     save_atomically(fig, args.out, dpi=120)
 
 
+def positive_dt(result):
+    dt = result.get("dt", 0.1)
+    if not isinstance(dt, (int, float)) or isinstance(dt, bool) or not np.isfinite(dt) or dt <= 0:
+        fail(f"result: dt: expected a positive number, got {dt!r}")
+    return float(dt)
+
+
 def agent_arrays(result):
     agents = result.get("agents")
     if not isinstance(agents, list) or not agents:
         fail("result: agents: expected a non-empty list")
     out = []
+    steps = None
     for i, a in enumerate(agents):
+        if not isinstance(a, dict):
+            fail(f"result: agents[{i}]: expected an object")
         if "states" not in a:
             fail(f"result: agents[{i}] has no states (the solve wrote no trajectory)")
-        X = np.array(a["states"], dtype=float)
+        try:
+            X = np.array(a["states"], dtype=float)
+        except (TypeError, ValueError):
+            fail(f"result: agents[{i}].states: expected rows of numbers of one length")
+        if X.ndim != 2 or X.shape[0] < 1 or X.shape[1] < 1:
+            fail(f"result: agents[{i}].states: expected a non-empty list of rows")
+        if not np.isfinite(X).all():
+            fail(f"result: agents[{i}].states: contains non-finite numbers")
+        if steps is not None and len(X) != steps:
+            fail(f"result: agents[{i}].states has {len(X)} rows, agents[0] has {steps}")
+        steps = len(X)
         pos = a.get("position_indices") or [0, 1]
-        if X.ndim != 2 or X.shape[1] <= max(pos[:2]):
-            fail(f"result: agents[{i}].states has no planar position")
+        if (not isinstance(pos, list) or not all(isinstance(p, int) and not isinstance(p, bool) for p in pos)
+                or min(pos) < 0 or max(pos[:2]) >= X.shape[1]):
+            fail(f"result: agents[{i}].position_indices: expected state indices below {X.shape[1]}, got {pos!r}")
         P = X[:, pos[:2]] if len(pos) >= 2 else np.stack([X[:, pos[0]], np.zeros(len(X))], 1)
         goal = a.get("goal")
-        G = np.array(goal, dtype=float)[pos[:2]] if goal is not None else P[-1]
-        out.append((a.get("name", f"agent{i}"), P, G))
+        if goal is None:
+            G = P[-1]
+        else:
+            try:
+                g = np.array(goal, dtype=float)
+            except (TypeError, ValueError):
+                fail(f"result: agents[{i}].goal: expected a list of numbers")
+            if g.ndim != 1 or len(g) <= max(pos[:2]) or not np.isfinite(g).all():
+                fail(f"result: agents[{i}].goal: expected {X.shape[1]} finite numbers")
+            G = g[pos[:2]] if len(pos) >= 2 else np.array([g[pos[0]], 0.0])
+        out.append((str(a.get("name", f"agent{i}")), P, G))
+    rods = result.get("rods", [])
+    if not isinstance(rods, list) or not all(
+            isinstance(r, list) and len(r) == 2 and all(isinstance(x, int) and 0 <= x < len(out) for x in r)
+            for r in rods):
+        fail(f"result: rods: expected pairs of agent indices below {len(out)}")
     return out
 
 
@@ -120,15 +170,23 @@ def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
                 color="black", lw=2.5, solid_capstyle="round")
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
-    ax.set_title(f"t = {k * result.get('dt', 1.0):.2f} s")
+    ax.set_title(f"t = {k * positive_dt(result):.2f} s")
 
 
 def plot_trajectories(args):
+    check_output(args.out, FIGURE_EXTENSIONS)
+    if args.gif:
+        check_output(args.gif, (".gif",))
     result = load(args.result)
+    if not isinstance(result, dict):
+        fail(f"{args.result}: expected a JSON object (a gameplan result file)")
     agents = agent_arrays(result)
+    dt = positive_dt(result)
     steps = len(agents[0][1])
     radius = float(result.get("collision_distance") or 0.0)
     proximity = float(result.get("proximity_distance") or 0.0)
+    if not (np.isfinite(radius) and np.isfinite(proximity) and radius >= 0 and proximity >= 0):
+        fail("result: collision_distance and proximity_distance must be non-negative numbers")
     n = max(1, min(args.snapshots, steps))
     frames = sorted(set(int(round(x)) for x in np.linspace(0, steps - 1, n)))
     allp = np.concatenate([np.vstack([P, G[None, :]]) for _, P, G in agents])
@@ -161,13 +219,10 @@ def plot_trajectories(args):
             ax2.set_xlim(lo[0], hi[0])
             ax2.set_ylim(lo[1], hi[1])
 
-        anim = FuncAnimation(fig2, update, frames=range(steps), interval=1000 * result.get("dt", 0.1))
-        folder = os.path.dirname(os.path.abspath(args.gif))
-        if not os.path.isdir(folder):
-            fail(f"cannot write {args.gif}: the folder {folder} does not exist")
+        anim = FuncAnimation(fig2, update, frames=range(steps), interval=1000 * dt)
         tmp = f"{os.path.splitext(args.gif)[0]}.tmp-{os.getpid()}.gif"
         try:
-            anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / result.get("dt", 0.1))))))
+            anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
             os.replace(tmp, args.gif)
         finally:
             if os.path.exists(tmp):
@@ -191,8 +246,10 @@ def main():
             plot_lq_check(args)
         else:
             plot_trajectories(args)
-    except (KeyError, ValueError, TypeError) as e:
-        fail(f"malformed input: {e}")
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
+        fail(f"malformed input: {type(e).__name__}: {e}")
+    except OSError as e:
+        fail(f"cannot write the figure: {e}")
 
 
 if __name__ == "__main__":

@@ -62,7 +62,8 @@ inline Game random_potential_lq_game(int N, const Vec& w, unsigned seed, int hor
     for (int r = 0; r < n; ++r)
       for (int c = 0; c < m; ++c) B(r, c) = n01(rng);
     Agent ag;
-    ag.name = "p" + std::to_string(i);
+    ag.name = "p";
+    ag.name += std::to_string(i);  // (operator+ here trips a GCC 12 -Wrestrict false positive)
     ag.dynamics = std::make_shared<LinearDynamics>(A, B);
     ag.initial_state = Vec(n);
     for (int r = 0; r < n; ++r) ag.initial_state(r) = n01(rng);

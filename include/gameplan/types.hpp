@@ -1,6 +1,9 @@
 #pragma once
 // Common numeric types. Trajectories are stored column-per-time-step.
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace gameplan {
 
@@ -16,5 +19,10 @@ struct Trajectory {
   Mat X;
   Mat U;
 };
+
+/// A maximum that a NaN poisons: std::max(x, NaN) returns x and would hide it from a verdict.
+inline double max_keep_nan(double a, double b) {
+  return std::isnan(a) || std::isnan(b) ? std::numeric_limits<double>::quiet_NaN() : std::max(a, b);
+}
 
 }  // namespace gameplan

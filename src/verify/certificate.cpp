@@ -16,9 +16,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// A maximum that a NaN poisons (std::max drops it when it comes second).
-double nan_max(double a, double b) { return std::isnan(a) || std::isnan(b) ? kNaN : std::max(a, b); }
-
 std::string percent(double v) {
   std::ostringstream os;
   os.precision(3);
@@ -111,7 +108,7 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     br.rollout(own.U, own.X);
     ac.cost = br.total_cost(own);
     const double violation = br.max_violation(own);
-    cert.max_violation = nan_max(cert.max_violation, std::isfinite(violation) ? violation : kNaN);
+    cert.max_violation = max_keep_nan(cert.max_violation, std::isfinite(violation) ? violation : kNaN);
 
     // First order: the agent's own KKT conditions at the candidate.
     const Stationarity st = stationarity(br, own, opt.active_tolerance);
@@ -155,9 +152,9 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
                               : ac.improvement == 0.0       ? 0.0
                               : denominator > 0             ? ac.improvement / denominator
                                                             : std::numeric_limits<double>::infinity();
-    cert.max_relative_improvement = nan_max(cert.max_relative_improvement, ac.relative_improvement);
-    cert.max_stationarity = nan_max(cert.max_stationarity, ac.stationarity);
-    cert.max_kkt_residual = nan_max(cert.max_kkt_residual, ac.kkt_residual);
+    cert.max_relative_improvement = max_keep_nan(cert.max_relative_improvement, ac.relative_improvement);
+    cert.max_stationarity = max_keep_nan(cert.max_stationarity, ac.stationarity);
+    cert.max_kkt_residual = max_keep_nan(cert.max_kkt_residual, ac.kkt_residual);
 
     if (!std::isfinite(ac.cost))
       failures.push_back(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");

@@ -71,9 +71,12 @@ LqCheckResult run_lq_check(const Game& game, const LqCheckOptions& opt) {
     const auto t0 = std::chrono::steady_clock::now();
     const Trajectory ne = nash.solve(x0);
     t_nash += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    res.max_nash_residual = std::max(res.max_nash_residual, nash.last_relative_residual());
-    res.max_state_difference = std::max(res.max_state_difference, (pot.X - ne.X).cwiseAbs().maxCoeff());
-    res.max_control_difference = std::max(res.max_control_difference, (pot.U - ne.U).cwiseAbs().maxCoeff());
+    auto largest = [](const Mat& D) {
+      return D.allFinite() ? D.cwiseAbs().maxCoeff() : std::numeric_limits<double>::quiet_NaN();
+    };
+    res.max_nash_residual = max_keep_nan(res.max_nash_residual, nash.last_relative_residual());
+    res.max_state_difference = max_keep_nan(res.max_state_difference, largest(pot.X - ne.X));
+    res.max_control_difference = max_keep_nan(res.max_control_difference, largest(pot.U - ne.U));
     sumX_p += pot.X;
     sqX_p += pot.X.cwiseAbs2();
     sumX_n += ne.X;
