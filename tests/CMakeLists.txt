@@ -11,6 +11,7 @@ add_executable(gameplan_tests
   test_altro.cpp
   test_certificate.cpp
   test_stationarity.cpp
+  test_properties.cpp
   test_scenario.cpp)
 
 # Counts heap allocations through its own operator new, so it is a binary of its own.

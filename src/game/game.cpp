@@ -16,7 +16,7 @@ namespace {
 
 void check_symmetric(const Mat& M, const std::string& what) {
   if (!M.allFinite()) fail(what + " has non-finite entries");
-  if ((M - M.transpose()).cwiseAbs().maxCoeff() > 1e-9 * (1.0 + M.cwiseAbs().maxCoeff()))
+  if ((M - M.transpose()).cwiseAbs().maxCoeff() > 1e-9 * M.cwiseAbs().maxCoeff())
     fail(what + " must be symmetric");
 }
 
@@ -106,9 +106,11 @@ void Game::validate() const {
     check_square(c.Q_terminal, n, "Q_terminal");
     check_square(c.R, m, "R");
     if (c.R.size() == 0) fail(who + ": cost.R (control weight) is required");
+    // Relative to the matrix's own size: a game with its costs times 1e12 is the same game.
+    auto negative = [](const Mat& M) { return min_eigenvalue(M) < -1e-12 * M.cwiseAbs().maxCoeff(); };
     if (min_eigenvalue(c.R) <= 0) fail(who + ": cost.R must be positive definite");
-    if (c.Q.size() && min_eigenvalue(c.Q) < -1e-12) fail(who + ": cost.Q must be positive semidefinite");
-    if (c.Q_terminal.size() && min_eigenvalue(c.Q_terminal) < -1e-12)
+    if (c.Q.size() && negative(c.Q)) fail(who + ": cost.Q must be positive semidefinite");
+    if (c.Q_terminal.size() && negative(c.Q_terminal))
       fail(who + ": cost.Q_terminal must be positive semidefinite");
     if (c.reference.size() != 0) {
       if (c.reference.rows() != n || (c.reference.cols() != 1 && c.reference.cols() != horizon + 1))
@@ -125,6 +127,8 @@ void Game::validate() const {
         fail(who + ": the joint state cost matrices must be " + std::to_string(nx) + "x" +
              std::to_string(nx) + " (all agents' states)");
       check_symmetric(*M, who + ": joint state cost");
+      if (min_eigenvalue(*M) < -1e-12 * M->cwiseAbs().maxCoeff())
+        fail(who + ": the joint state cost must be positive semidefinite");
     }
   }
   for (const auto& in : interactions) {
@@ -262,13 +266,14 @@ void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent,
         break;
       case K::ControlBounds: {
         auto idx = detail::control_indices(g, l, sc.agents[0]);
-        if (!idx.empty())
+        if (!idx.empty() && (sc.lower.array().isFinite().any() || sc.upper.array().isFinite().any()))
           ocp.add_constraint(std::make_shared<BoxConstraint>(true, idx, sc.lower, sc.upper, label));
         break;
       }
       case K::StateBounds:
-        ocp.add_constraint(std::make_shared<BoxConstraint>(
-            false, detail::state_indices(g, l, sc.agents[0]), sc.lower, sc.upper, label));
+        if (sc.lower.array().isFinite().any() || sc.upper.array().isFinite().any())  // else no rows
+          ocp.add_constraint(std::make_shared<BoxConstraint>(
+              false, detail::state_indices(g, l, sc.agents[0]), sc.lower, sc.upper, label));
         break;
     }
   }

@@ -55,16 +55,18 @@ struct BlockRatio {
   std::string reason;
 };
 
-// Lemma 1 for LQ costs: agent i's block Q^i[i,j] must equal (w^i / w^j) Q^j[i,j].
-BlockRatio block_ratio(const Mat& a, const Mat& b) {
+// Lemma 1 for LQ costs: agent i's block Q^i[i,j] must equal (w^i / w^j) Q^j[i,j]. A block
+// counts as zero relative to the size of the agent's whole cost matrix (`scale_a`, `scale_b`),
+// never to an absolute floor: the same game with its costs times 1e-12 is the same game.
+BlockRatio block_ratio(const Mat& a, const Mat& b, double scale_a, double scale_b) {
   const double na = a.norm(), nb = b.norm();
-  const double tiny = 1e-12 * (1.0 + std::max(na, nb));
+  const double tiny_a = 1e-12 * scale_a, tiny_b = 1e-12 * scale_b;
   BlockRatio r;
-  if (na <= tiny && nb <= tiny) return r;
-  if (na <= tiny || nb <= tiny) {
+  if (na <= tiny_a && nb <= tiny_b) return r;
+  if (na <= tiny_a || nb <= tiny_b) {
     r.kind = BlockRatio::Inconsistent;
-    r.reason = na <= tiny ? "is zero in the first agent's cost but not in the second's"
-                          : "is zero in the second agent's cost but not in the first's";
+    r.reason = na <= tiny_a ? "is zero in the first agent's cost but not in the second's"
+                            : "is zero in the second agent's cost but not in the first's";
     return r;
   }
   const double rho = (a.array() * b.array()).sum() / (nb * nb);
@@ -182,7 +184,7 @@ PotentialAnalysis analyze_potential(const Game& g, double tol) {
         for (int j = i + 1; j < N; ++j) {
           const Mat a = Q[static_cast<size_t>(i)].block(off[static_cast<size_t>(i)], off[static_cast<size_t>(j)], dim(i), dim(j));
           const Mat b = Q[static_cast<size_t>(j)].block(off[static_cast<size_t>(i)], off[static_cast<size_t>(j)], dim(i), dim(j));
-          const BlockRatio br = block_ratio(a, b);
+          const BlockRatio br = block_ratio(a, b, Q[static_cast<size_t>(i)].norm(), Q[static_cast<size_t>(j)].norm());
           const std::string which = std::string(terminal ? "terminal " : "") + "cross block (" +
                                     name(i) + " rows, " + name(j) + " columns)";
           if (br.kind == BlockRatio::Inconsistent) {
