@@ -262,7 +262,7 @@ agents:
                {"agents[0].cost.Q_terminal", "semidefinite", "test.yaml:"});
   expect_error(make("a", "{type: linear, A: [[1, 0], [0, 1]], B: [[1], []]}", "{R: 1}"),
                {"agents[0].dynamics.B[1]", "1 entries, got 0"});
-  expect_error(make("a", si, "{R: 1, joint_Q: [[1, 0], [0, -1]]}"), {"agents[0].cost.joint_Q", "semidefinite"});
+  expect_error(make("a", si, "{R: 1, joint_Q: [[1, 0], [0, -1]]}"), {"agents[0].cost.joint_Q", "semidefinite on the agent's own state"});
   const std::string good = make("a", si, "{goal: [1, 1], R: 1, Q_terminal: 1}");
   expect_error(good + "solve: {seed: -1}\n", {"solve.seed", "0..4294967295"});
   expect_error(good + "solve: {max_iterations: 1000000000}\n", {"solve.max_iterations", "1..1000"});

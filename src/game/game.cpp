@@ -119,16 +119,21 @@ void Game::validate() const {
       if (!c.reference.allFinite()) fail(who + ": goal/reference has non-finite entries");
     }
   }
+  const auto xoff = state_offsets();
   for (const auto& jc : joint_costs) {
     if (jc.agent < 0 || jc.agent >= N) fail("joint state cost: agent index out of range");
     const std::string who = "agent '" + agents[static_cast<size_t>(jc.agent)].name + "'";
+    const int off = xoff[static_cast<size_t>(jc.agent)];
+    const int own = agents[static_cast<size_t>(jc.agent)].dynamics->state_dim();
     for (const Mat* M : {&jc.Q, &jc.Q_terminal}) {
       if (M->rows() != nx || M->cols() != nx)
         fail(who + ": the joint state cost matrices must be " + std::to_string(nx) + "x" +
              std::to_string(nx) + " (all agents' states)");
       check_symmetric(*M, who + ": joint state cost");
-      if (min_eigenvalue(*M) < -1e-12 * M->cwiseAbs().maxCoeff())
-        fail(who + ": the joint state cost must be positive semidefinite");
+      // Its own block bounds the agent's own problem below (the others' states are fixed).
+      const Mat B = M->block(off, off, own, own);
+      if (min_eigenvalue(B) < -1e-12 * M->cwiseAbs().maxCoeff())
+        fail(who + ": the joint state cost must be positive semidefinite on the agent's own state");
     }
   }
   for (const auto& in : interactions) {

@@ -29,6 +29,11 @@ double estimated_workspace_bytes(const Game& g) {
   return 8.0 * 4.0 * (g.horizon + 1.0) * (nx * nx + 3.0 * nx * nu + 2.0 * nu * nu);
 }
 
+/// The rows and columns [offset, offset + size) of a matrix; size -1 means all of it.
+struct Block {
+  int offset = 0, size = -1;
+};
+
 class Reader {
  public:
   explicit Reader(std::string source) : source_(std::move(source)) {}
@@ -140,20 +145,26 @@ class Reader {
     return v;
   }
 
-  /// A symmetric weight matrix that is positive semidefinite (or definite).
-  void check_weight(const YAML::Node& n, const std::string& key, const Mat& M, bool definite) const {
-    if ((M - M.transpose()).cwiseAbs().maxCoeff() > 1e-12 * (1.0 + M.cwiseAbs().maxCoeff()))
+  /// A symmetric weight matrix that is positive semidefinite (or definite), on `block`.
+  void check_weight(const YAML::Node& n, const std::string& key, const Mat& M, bool definite,
+                    Block block = {}) const {
+    if ((M - M.transpose()).cwiseAbs().maxCoeff() > 1e-12 * M.cwiseAbs().maxCoeff())
       fail(n, key, "must be symmetric");
-    const Mat S = 0.5 * (M + M.transpose());
+    const int size = block.size < 0 ? static_cast<int>(M.rows()) : block.size;
+    const Mat S = 0.5 * (M + M.transpose()).block(block.offset, block.offset, size, size);
+    const std::string where = block.size < 0 ? "" : " on the agent's own state (rows and columns " +
+                                                        std::to_string(block.offset) + ".." +
+                                                        std::to_string(block.offset + size - 1) + ")";
     const double scale = S.cwiseAbs().maxCoeff();
     Eigen::SelfAdjointEigenSolver<Mat> es(S, Eigen::EigenvaluesOnly);
     if (es.info() != Eigen::Success || !es.eigenvalues().allFinite())
       fail(n, key, "its eigenvalues cannot be computed (entries too large?)");
     const double lo = es.eigenvalues().minCoeff();
     if (definite && !(lo > 1e-14 * scale))
-      fail(n, key, "must be positive definite (smallest eigenvalue " + std::to_string(lo) + ")");
+      fail(n, key, "must be positive definite" + where + " (smallest eigenvalue " + std::to_string(lo) + ")");
     if (!definite && lo < -1e-12 * scale)
-      fail(n, key, "must be positive semidefinite (smallest eigenvalue " + std::to_string(lo) + ")");
+      fail(n, key, "must be positive semidefinite" + where + " (smallest eigenvalue " +
+                       std::to_string(lo) + "): the agent's own problem would be unbounded below");
   }
 
   static std::string join(const std::string& a, const std::string& b) {
@@ -370,9 +381,14 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
       jc.Q_terminal = c["joint_Q_terminal"].IsDefined()
                           ? rd.matrix(c["joint_Q_terminal"], ck + ".joint_Q_terminal", nx, nx, true)
                           : jc.Q;
-      rd.check_weight(c["joint_Q"], ck + ".joint_Q", jc.Q, false);
+      // Symmetric, and positive semidefinite on the agent's own state: with the others held
+      // fixed that block is what makes its own problem bounded below (the cross blocks enter
+      // linearly, the others' block is a constant).
+      const int off = g.state_offsets()[static_cast<size_t>(a)];
+      const int own = g.agents[static_cast<size_t>(a)].dynamics->state_dim();
+      rd.check_weight(c["joint_Q"], ck + ".joint_Q", jc.Q, false, {off, own});
       if (c["joint_Q_terminal"].IsDefined())
-        rd.check_weight(c["joint_Q_terminal"], ck + ".joint_Q_terminal", jc.Q_terminal, false);
+        rd.check_weight(c["joint_Q_terminal"], ck + ".joint_Q_terminal", jc.Q_terminal, false, {off, own});
       g.joint_costs.push_back(jc);
     } else if (c["joint_Q_terminal"].IsDefined()) {
       rd.fail(c["joint_Q_terminal"], ck + ".joint_Q_terminal", "needs joint_Q as well");

@@ -95,6 +95,9 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
   std::mt19937 rng(opt.seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   const auto uoff = game.control_offsets();
+  // A typical control of this trajectory (the units of the controls, not of the costs).
+  const double largest_control = candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0;
+  const double control_size = largest_control > 0 ? largest_control : 1.0;
   std::vector<std::string> failures;
   for (int i = 0; i < game.num_agents(); ++i) {
     const auto ta = std::chrono::steady_clock::now();
@@ -110,10 +113,17 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     const double violation = br.max_violation(own);
     cert.max_violation = max_keep_nan(cert.max_violation, std::isfinite(violation) ? violation : kNaN);
 
-    // First order: the agent's own KKT conditions at the candidate.
+    // First order: the agent's own KKT conditions at the candidate, relative to its gradient
+    // scale: the size of the terms that cancel in them, or of the gradient a control of the
+    // trajectory's typical size makes, whichever is larger. The second keeps an agent that
+    // rests at a zero-cost optimum (every term ~0) from reading round-off as a 100 % residual;
+    // both scale with the agent's own cost, so the verdict does not depend on its units.
     const Stationarity st = stationarity(br, own, opt.active_tolerance);
+    const double gradient_scale = std::max(st.scale, st.curvature * control_size);
     ac.kkt_residual = st.residual;
-    ac.stationarity = st.relative;
+    ac.stationarity = !std::isfinite(st.residual) ? kNaN
+                      : st.residual == 0.0         ? 0.0
+                                                   : st.residual / gradient_scale;
 
     // Best responses from several starts; a start counts only when it ends feasible.
     ac.best_response_cost = ac.cost;
@@ -146,8 +156,9 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
       }
     }
     ac.improvement = ac.cost - ac.best_response_cost;
-    // No absolute floor: the same game with every cost times 1e-12 gets the same verdict.
-    const double denominator = std::abs(ac.cost);
+    // Relative to |J^i|, or to the cost of one step of a typical control when J^i ~ 0: no
+    // absolute floor, so the same game with every cost times 1e-12 gets the same verdict.
+    const double denominator = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
     ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
                               : ac.improvement == 0.0       ? 0.0
                               : denominator > 0             ? ac.improvement / denominator

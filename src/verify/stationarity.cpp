@@ -102,6 +102,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
     for (int r = 0; r < ns; ++r) lx_S(r) = d.lx(S[static_cast<size_t>(r)]);
     s.lx = lx_S;
     s.lu = k < T ? Vec(d.lu) : Vec::Zero(nu);
+    if (k < T && nu > 0) out.curvature = std::max(out.curvature, d.luu.diagonal().maxCoeff());
     if (k < T) {
       ocp.linearize(k, t.X.col(k), t.U.col(k), A, B);
       s.A = restrict_cols(restrict_rows(A));

@@ -36,9 +36,12 @@ struct AgentCertificate {
   double cost = 0.0;                 // J^i at the candidate
   double best_response_cost = 0.0;   // the lowest feasible J^i found with the others fixed
   double improvement = 0.0;          // cost - best_response_cost (> 0: the agent can gain)
-  double relative_improvement = 0.0; // improvement / |cost| (no floor: scale-free)
+  /// improvement / max(|cost|, cost of one step of a typical control): scale-free
+  double relative_improvement = 0.0;
   double kkt_residual = 0.0;         // absolute stationarity of the agent's Lagrangian
-  double stationarity = 0.0;         // kkt_residual relative to the size of its terms
+  /// kkt_residual / the agent's gradient scale: max(size of the terms that cancel in it,
+  /// curvature x typical control); scale-free in the agent's own cost
+  double stationarity = 0.0;
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
   std::string best_start;            // which start found best_response_cost ("candidate", ...)

@@ -15,6 +15,9 @@ struct Stationarity {
   /// residual / scale: what a scale-aware decision uses (0 when both are 0; NaN if non-finite).
   double relative = 0.0;
   int active_rows = 0;  // constraint rows treated as active
+  /// max_k of the largest diagonal entry of l_uu(k): the cost's direct curvature in the
+  /// controls, so that callers can tell how large a gradient a control of a given size makes.
+  double curvature = 0.0;
 };
 
 /// Stationarity of `ocp` at `t` with respect to its decision variables (the controls of its free
