@@ -11,6 +11,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(GAMEPLAN_BUILD_TESTS "Build the test suite" ON)
 option(GAMEPLAN_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(GAMEPLAN_BUILD_FUZZERS "Build the libFuzzer targets (clang only; see scripts/fuzz.sh)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
@@ -88,6 +89,9 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfig.cmake
 if(GAMEPLAN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(GAMEPLAN_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
 if(GAMEPLAN_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -19,6 +19,7 @@ struct SolveArgs {
   bool json = false, no_certify = false;
   int max_iterations = -1;
   double certificate_tolerance = 1e-6;
+  double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
   double goal_tolerance = 0.1;
   std::optional<unsigned> seed;
   std::optional<double> perturbation;
@@ -33,6 +34,7 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
   o.certify = !a.no_certify;
   o.certificate.relative_tolerance = a.certificate_tolerance;
+  o.certificate.stationarity_tolerance = a.kkt_tolerance;
   o.certificate.solver = o.solver;
   return o;
 }
@@ -150,6 +152,7 @@ int run_solve(const SolveArgs& a) {
 struct VerifyArgs {
   std::string scenario, result;
   double tolerance = 1e-6;
+  double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
   bool json = false;
 };
 
@@ -162,6 +165,7 @@ int run_verify(const VerifyArgs& a) {
   const Trajectory t = read_result_trajectory(ss.str(), a.result, sc.game);
   CertificateOptions co;
   co.relative_tolerance = a.tolerance;
+  co.stationarity_tolerance = a.kkt_tolerance;
   if (sc.solve.constraint_tolerance > 0) co.solver.constraint_tolerance = sc.solve.constraint_tolerance;
   // The trajectory must be what the controls produce from the initial states.
   Ocp check = make_agent_cost_ocp(sc.game, 0);
@@ -198,10 +202,13 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--plot", args->plot, "write a figure of the trajectories (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->add_flag("--no-certify", args->no_certify, "skip the Nash certificate");
-  c->add_option("--max-iterations", args->max_iterations, "outer iterations of the solver")
-      ->check(CLI::PositiveNumber);
+  c->add_option("--max-iterations", args->max_iterations, "outer iterations of the solver (1..1000)")
+      ->check(CLI::Range(1, 1000));
   c->add_option("--certificate-tolerance", args->certificate_tolerance,
                 "largest relative improvement that certifies")->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  c->add_option("--kkt-tolerance", args->kkt_tolerance,
+                "largest relative first-order (KKT) residual that certifies")->capture_default_str()
       ->check(CLI::PositiveNumber);
   c->add_option("--goal-tolerance", args->goal_tolerance, "distance (m) within which a goal counts as reached")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
@@ -219,6 +226,9 @@ void register_solve(CLI::App& app, int& exit_code) {
       ->check(CLI::ExistingFile);
   v->add_option("--tolerance", vargs->tolerance, "largest relative improvement that certifies")
       ->capture_default_str()->check(CLI::PositiveNumber);
+  v->add_option("--kkt-tolerance", vargs->kkt_tolerance,
+                "largest relative first-order (KKT) residual that certifies")->capture_default_str()
+      ->check(CLI::PositiveNumber);
   v->add_flag("--json", vargs->json, "print the summary as one JSON object");
   v->callback([vargs, &exit_code] { exit_code = run_verify(*vargs); });
 }
