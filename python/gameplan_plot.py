@@ -133,7 +133,7 @@ def agent_arrays(result):
         P = X[:, pos[:2]] if len(pos) >= 2 else np.stack([X[:, pos[0]], np.zeros(len(X))], 1)
         goal = a.get("goal")
         if goal is None:
-            G = P[-1]
+            G = None
         else:
             try:
                 g = np.array(goal, dtype=float)
@@ -142,7 +142,16 @@ def agent_arrays(result):
             if g.ndim != 1 or len(g) <= max(pos[:2]) or not np.isfinite(g).all():
                 fail(f"result: agents[{i}].goal: expected {X.shape[1]} finite numbers")
             G = g[pos[:2]] if len(pos) >= 2 else np.array([g[pos[0]], 0.0])
-        out.append((str(a.get("name", f"agent{i}")), P, G))
+        lanes = []
+        for lane in a.get("lanes", []) or []:
+            try:
+                L = np.array(lane, dtype=float)
+            except (TypeError, ValueError):
+                fail(f"result: agents[{i}].lanes: expected lists of [x, y] points")
+            if L.ndim != 2 or L.shape[1] != 2 or not np.isfinite(L).all():
+                fail(f"result: agents[{i}].lanes: expected lists of [x, y] points")
+            lanes.append(L)
+        out.append((str(a.get("name", f"agent{i}")), P, G, lanes))
     rods = result.get("rods", [])
     if not isinstance(rods, list) or not all(
             isinstance(r, list) and len(r) == 2 and all(isinstance(x, int) and 0 <= x < len(out) for x in r)
@@ -153,13 +162,17 @@ def agent_arrays(result):
 
 def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (name, P, G) in enumerate(agents):
+    for i, (name, P, G, lanes) in enumerate(agents):
         c = colors[i % len(colors)]
-        ax.plot([P[0, 0], G[0]], [P[0, 1], G[1]], ls="--", color=c, lw=0.8, alpha=0.6)
+        for L in lanes:
+            ax.plot(L[:, 0], L[:, 1], color=c, lw=6, alpha=0.12, solid_capstyle="butt")
+        if G is not None:
+            ax.plot([P[0, 0], G[0]], [P[0, 1], G[1]], ls="--", color=c, lw=0.8, alpha=0.6)
         if show_history:
             ax.plot(P[: k + 1, 0], P[: k + 1, 1], color=c, lw=1.8)
         ax.plot(P[0, 0], P[0, 1], "o", color=c, ms=6, mfc="white")
-        ax.plot(G[0], G[1], "*", color=c, ms=11)
+        if G is not None:
+            ax.plot(G[0], G[1], "*", color=c, ms=11)
         ax.plot(P[k, 0], P[k, 1], "o", color=c, ms=5)
         if radius > 0:
             ax.add_patch(Circle((P[k, 0], P[k, 1]), radius / 2, color=c, alpha=0.25))
@@ -189,7 +202,7 @@ def plot_trajectories(args):
         fail("result: collision_distance and proximity_distance must be non-negative numbers")
     n = max(1, min(args.snapshots, steps))
     frames = sorted(set(int(round(x)) for x in np.linspace(0, steps - 1, n)))
-    allp = np.concatenate([np.vstack([P, G[None, :]]) for _, P, G in agents])
+    allp = np.concatenate([P if G is None else np.vstack([P, G[None, :]]) for _, P, G, _ in agents])
     margin = 0.5 + max(radius, proximity) / 2
     lo, hi = allp.min(0) - margin, allp.max(0) + margin
     fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.8), squeeze=False)
@@ -198,7 +211,7 @@ def plot_trajectories(args):
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
     handles = [plt.Line2D([], [], color=plt.rcParams["axes.prop_cycle"].by_key()["color"][i % 10], lw=2,
-                          label=name) for i, (name, _, _) in enumerate(agents)]
+                          label=name) for i, (name, _, _, _) in enumerate(agents)]
     axes[0][-1].legend(handles=handles, fontsize=7, loc="best")
     cert = result.get("certificate") or {}
     status = result.get("status", "?")

@@ -166,3 +166,26 @@ TEST(Constraints, ValuesHaveTheDocumentedSign) {
   EXPECT_THROW(BoxConstraint(true, {0}, Vec::Constant(1, 2.0), Vec::Constant(1, 1.0), "b"),
                std::invalid_argument);
 }
+
+TEST(Costs, LaneCostDerivatives) {
+  // An L-shaped lane: segment interiors and the corner vertex (the Hessian is exact in both
+  // regions; FD points are taken away from the region borders).
+  Mat pts(2, 3);
+  pts << -5, 0, 0,
+          0, 0, 5;
+  const PolylineCost c({1, 4}, pts, 25.0, {}, "lane");
+  Vec u = Vec::Zero(kNu);
+  for (const auto& p : {std::pair{-2.0, 0.7}, std::pair{-3.0, -1.5}, std::pair{0.8, 2.5},
+                        std::pair{1.0, -1.0}}) {
+    Vec x = Vec::Zero(kNx);
+    x(1) = p.first;
+    x(4) = p.second;
+    check_cost(c, x, u, false, HessianMode::Exact);
+    check_cost(c, x, u, true, HessianMode::Exact);
+  }
+  Vec x = Vec::Zero(kNx);
+  x(1) = -2.0;
+  x(4) = 1.0;  // 1 m off the first segment
+  EXPECT_NEAR(c.value(0, false, x, u), 0.5 * 25.0 * 1.0, 1e-12);
+  EXPECT_THROW(PolylineCost({1, 4}, Mat::Zero(2, 1), 1.0, {}), std::invalid_argument);
+}

@@ -11,7 +11,9 @@ using namespace gameplan::test;
 
 namespace {
 
-void check_dynamics(const Dynamics& d, unsigned seed) {
+// `steering` > 0 keeps state entry 3 (a car's steering angle) within +-steering, away from the
+// tan(phi) pole where finite differences lose their digits.
+void check_dynamics(const Dynamics& d, unsigned seed, double steering = 0.0) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   const int n = d.state_dim(), m = d.control_dim();
@@ -20,6 +22,7 @@ void check_dynamics(const Dynamics& d, unsigned seed) {
     for (int r = 0; r < n; ++r) x(r) = n01(rng);
     for (int r = 0; r < m; ++r) u(r) = n01(rng);
     for (int r = 0; r < n; ++r) lam(r) = n01(rng);
+    if (steering > 0) x(3) = steering * std::tanh(x(3));
     Mat A(n, n), B(n, m);
     d.linearize(x, u, A, B);
     auto f_of_x = [&](const Vec& y) {
@@ -85,4 +88,35 @@ TEST(Dynamics, RejectsBadConstruction) {
   EXPECT_THROW(SingleIntegratorDynamics(2, 0.1, 3), std::invalid_argument);
   EXPECT_THROW(LinearDynamics(Mat::Identity(2, 3), Mat::Identity(2, 1)), std::invalid_argument);
   EXPECT_THROW(LinearDynamics(Mat::Identity(2, 2), Mat::Identity(3, 1)), std::invalid_argument);
+}
+
+TEST(Dynamics, Rk4UnicycleDerivativesMatchFiniteDifferences) {
+  check_dynamics(UnicycleDynamics(0.1, Integrator::RK4), 5);
+}
+
+TEST(Dynamics, CarDerivativesMatchFiniteDifferencesForBothIntegrators) {
+  check_dynamics(CarDynamics(0.1, 4.0, Integrator::Euler), 6, 0.6);
+  check_dynamics(CarDynamics(0.1, 4.0, Integrator::RK4), 7, 0.6);
+  EXPECT_THROW(CarDynamics(0.1, 0.0), std::invalid_argument);
+}
+
+TEST(Dynamics, Rk4IsFourthOrderAccurate) {
+  // A car on a circle: constant speed and steering angle. The exact flow turns the heading by
+  // v tan(phi) / L t; halving dt must shrink RK4's error about 16 times (Euler's about 2).
+  const double L = 4.0, v = 5.0, phi = 0.3, t_end = 2.0;
+  const double rate = v * std::tan(phi) / L, radius = v / rate;
+  auto error = [&](Integrator in, int steps) {
+    CarDynamics d(t_end / steps, L, in);
+    Vec x(5), u = Vec::Zero(2), xn(5);
+    x << 0, 0, 0, phi, v;
+    for (int k = 0; k < steps; ++k) {
+      d.step(x, u, xn);
+      x = xn;
+    }
+    const double th = rate * t_end;
+    return std::hypot(x(0) - radius * std::sin(th), x(1) - radius * (1 - std::cos(th)));
+  };
+  EXPECT_NEAR(error(Integrator::RK4, 20) / error(Integrator::RK4, 40), 16.0, 1.5);
+  EXPECT_NEAR(error(Integrator::Euler, 200) / error(Integrator::Euler, 400), 2.0, 0.1);
+  EXPECT_LT(error(Integrator::RK4, 20), 1e-4);
 }

@@ -112,6 +112,12 @@ void Game::validate() const {
     if (c.Q.size() && negative(c.Q)) fail(who + ": cost.Q must be positive semidefinite");
     if (c.Q_terminal.size() && negative(c.Q_terminal))
       fail(who + ": cost.Q_terminal must be positive semidefinite");
+    for (const auto& lane : c.lanes) {
+      if (a.dynamics->position_indices().size() < 2) fail(who + ": a lane needs a planar position");
+      if (lane.points.rows() != 2 || lane.points.cols() < 2 || !lane.points.allFinite())
+        fail(who + ": a lane needs at least two finite points (x, y)");
+      if (!(lane.weight >= 0) || !std::isfinite(lane.weight)) fail(who + ": lane weight must be >= 0");
+    }
     if (c.reference.size() != 0) {
       if (c.reference.rows() != n || (c.reference.cols() != 1 && c.reference.cols() != horizon + 1))
         fail(who + ": the goal/reference must have " + std::to_string(n) +
@@ -213,9 +219,14 @@ void add_own_cost(const Game& g, const AgentLayout& l, int agent, TimeScale scal
   s.reference = a.cost.reference;
   s.control_indices = control_indices(g, l, agent);
   if (!s.control_indices.empty()) s.R = a.cost.R;
-  s.scale = std::move(scale);
+  s.scale = scale;
   s.label = "own cost of " + a.name;
   ocp.add_cost(std::make_shared<QuadraticCost>(std::move(s)));
+  const auto pos = position_indices(g, l, agent);
+  for (size_t ln = 0; ln < a.cost.lanes.size(); ++ln)
+    ocp.add_cost(std::make_shared<PolylineCost>(std::vector<int>{pos[0], pos[1]}, a.cost.lanes[ln].points,
+                                                a.cost.lanes[ln].weight, scale,
+                                                "lane " + std::to_string(ln) + " of " + a.name));
 }
 
 void add_proximity(const Game& g, const AgentLayout& l, const Interaction& in, TimeScale scale,

@@ -125,7 +125,13 @@ std::string result_json(const Scenario& sc, const EquilibriumResult& r) {
                {"dynamics", a.dynamics->type_name()},
                {"initial_state", vec_json(a.initial_state)},
                {"position_indices", a.dynamics->position_indices()}};
-    if (a.cost.reference.size()) ag["goal"] = vec_json(a.cost.reference.col(a.cost.reference.cols() - 1));
+    // A goal only where the cost pulls the position to it (see goal_distances).
+    if (a.cost.reference.size() && i < static_cast<int>(r.goal_distances.size()) &&
+        std::isfinite(r.goal_distances[static_cast<size_t>(i)]))
+      ag["goal"] = vec_json(a.cost.reference.col(a.cost.reference.cols() - 1));
+    json lanes = json::array();
+    for (const auto& lane : a.cost.lanes) lanes.push_back(rows_of(lane.points));
+    if (!lanes.empty()) ag["lanes"] = lanes;
     if (r.trajectory.X.size()) {
       const Trajectory t = agent_trajectory(g, r.trajectory, i);
       ag["states"] = rows_of(t.X);

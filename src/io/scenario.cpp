@@ -179,16 +179,45 @@ class Reader {
   std::string source_;
 };
 
-DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::string& key, double dt) {
-  rd.check_keys(n, key, {"type", "A", "B", "position", "dimension", "position_dims"});
+// A per-step reference: T+1 rows of the agent's state, or {from: x_a, to: x_b} for the
+// straight line between them over the horizon.
+Mat read_reference(const Reader& rd, const YAML::Node& n, const std::string& key, int nx, int T) {
+  if (n.IsMap()) {
+    rd.check_keys(n, key, {"from", "to"});
+    const Vec a = rd.vector(rd.require(n, "from", key), key + ".from", nx);
+    const Vec b = rd.vector(rd.require(n, "to", key), key + ".to", nx);
+    Mat R(nx, T + 1);
+    for (int k = 0; k <= T; ++k) R.col(k) = a + (b - a) * (static_cast<double>(k) / T);
+    return R;
+  }
+  if (!n.IsSequence() || static_cast<int>(n.size()) != T + 1)
+    rd.fail(n, key, "expected T+1 = " + std::to_string(T + 1) + " rows of " + std::to_string(nx) +
+                        " numbers, or {from: [...], to: [...]}");
+  return rd.matrix(n, key, T + 1, nx).transpose();
+}
+
+Integrator read_integrator(const Reader& rd, const YAML::Node& n, const std::string& key) {
+  const std::string v = rd.string(n, key);
+  if (v == "euler") return Integrator::Euler;
+  if (v == "rk4") return Integrator::RK4;
+  rd.fail(n, key, "expected euler or rk4");
+}
+
+DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::string& key, double dt,
+                          Integrator default_integrator) {
+  rd.check_keys(n, key, {"type", "A", "B", "position", "dimension", "position_dims", "wheelbase",
+                         "integrator"});
   const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
   auto forbid = [&](std::initializer_list<const char*> keys) {
     for (const char* k : keys)
       if (n[k].IsDefined()) rd.fail(n[k], key + "." + k, "does not apply to " + type + " dynamics");
   };
+  const Integrator integrator = n["integrator"].IsDefined()
+                                    ? read_integrator(rd, n["integrator"], key + ".integrator")
+                                    : default_integrator;
   try {
     if (type == "linear") {
-      forbid({"dimension", "position_dims"});
+      forbid({"dimension", "position_dims", "wheelbase", "integrator"});
       const Mat A = rd.matrix(rd.require(n, "A", key), key + ".A", -1, -1);
       if (A.rows() != A.cols()) rd.fail(n["A"], key + ".A", "must be square");
       const Mat B = rd.matrix(rd.require(n, "B", key), key + ".B", static_cast<int>(A.rows()), -1);
@@ -207,11 +236,17 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
       return std::make_shared<LinearDynamics>(A, B, pos);
     }
     if (type == "unicycle") {
+      forbid({"A", "B", "position", "dimension", "position_dims", "wheelbase"});
+      return std::make_shared<UnicycleDynamics>(dt, integrator);
+    }
+    if (type == "car") {
       forbid({"A", "B", "position", "dimension", "position_dims"});
-      return std::make_shared<UnicycleDynamics>(dt);
+      const double L = rd.number(rd.require(n, "wheelbase", key), key + ".wheelbase");
+      if (!(L > 0)) rd.fail(n["wheelbase"], key + ".wheelbase", "must be > 0 (metres)");
+      return std::make_shared<CarDynamics>(dt, L, integrator);
     }
     if (type == "single_integrator") {
-      forbid({"A", "B", "position"});
+      forbid({"A", "B", "position", "wheelbase", "integrator"});
       const int dim = rd.integer(rd.require(n, "dimension", key), key + ".dimension");
       if (dim < 1) rd.fail(n["dimension"], key + ".dimension", "must be >= 1");
       const int pd = n["position_dims"].IsDefined()
@@ -224,7 +259,7 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
     rd.fail(n, key, e.what());
   }
   rd.fail(n["type"], key + ".type",
-          "unknown dynamics '" + type + "' (expected linear, unicycle or single_integrator)");
+          "unknown dynamics '" + type + "' (expected linear, unicycle, car or single_integrator)");
 }
 
 std::vector<int> read_agent_list(const Reader& rd, const YAML::Node& n, const std::string& key,
@@ -317,8 +352,8 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
   }
   if (!root.IsMap()) throw ScenarioError(source + ": expected a mapping at the top level");
-  rd.check_keys(root, "", {"name", "description", "horizon", "dt", "agents", "interactions",
-                           "constraints", "solve"});
+  rd.check_keys(root, "", {"name", "description", "horizon", "dt", "integrator", "agents",
+                           "interactions", "constraints", "solve"});
   Scenario sc;
   sc.source = source;
   Game& g = sc.game;
@@ -332,6 +367,10 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   g.dt = rd.number(rd.require(root, "dt", ""), "dt");
   if (!(g.dt > 0)) rd.fail(root["dt"], "dt", "must be > 0 (seconds per step)");
 
+  // The default integrator of the continuous-time models (unicycle, car); a model may override it.
+  const Integrator integrator = root["integrator"].IsDefined()
+                                    ? read_integrator(rd, root["integrator"], "integrator")
+                                    : Integrator::Euler;
   const YAML::Node agents = rd.require(root, "agents", "");
   if (!agents.IsSequence() || agents.size() == 0) rd.fail(agents, "agents", "expected a non-empty list");
   std::map<std::string, int> index;
@@ -344,12 +383,12 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     ag.name = rd.name(rd.require(n, "name", key), key + ".name");
     if (index.count(ag.name)) rd.fail(n["name"], key + ".name", "duplicate agent name '" + ag.name + "'");
     index[ag.name] = static_cast<int>(a);
-    ag.dynamics = read_dynamics(rd, rd.require(n, "dynamics", key), key + ".dynamics", g.dt);
+    ag.dynamics = read_dynamics(rd, rd.require(n, "dynamics", key), key + ".dynamics", g.dt, integrator);
     const int nx = ag.dynamics->state_dim(), nu = ag.dynamics->control_dim();
     ag.initial_state = rd.vector(rd.require(n, "initial_state", key), key + ".initial_state", nx);
     const YAML::Node c = rd.require(n, "cost", key);
     const std::string ck = key + ".cost";
-    rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "joint_Q", "joint_Q_terminal"});
+    rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "reference", "lanes", "joint_Q", "joint_Q_terminal"});
     if (c["Q"].IsDefined()) {
       ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
       rd.check_weight(c["Q"], ck + ".Q", ag.cost.Q, false);
@@ -360,11 +399,35 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
       ag.cost.Q_terminal = rd.matrix(c["Q_terminal"], ck + ".Q_terminal", nx, nx, true);
       rd.check_weight(c["Q_terminal"], ck + ".Q_terminal", ag.cost.Q_terminal, false);
     }
+    if (c["goal"].IsDefined() && c["reference"].IsDefined())
+      rd.fail(c["reference"], ck + ".reference", "give either goal or reference");
     if (c["goal"].IsDefined()) {
       ag.cost.reference = rd.vector(c["goal"], ck + ".goal", nx);
+    } else if (c["reference"].IsDefined()) {
+      ag.cost.reference = read_reference(rd, c["reference"], ck + ".reference", nx, g.horizon);
     } else if (ag.cost.Q.size() || ag.cost.Q_terminal.size()) {
       // An implicit origin is a silent guess; say where the agent is meant to go.
       rd.fail(c, ck + ".goal", "is required with Q or Q_terminal (write goal: [0, ...] for the origin)");
+    }
+    if (c["lanes"].IsDefined()) {
+      const YAML::Node lanes = c["lanes"];
+      if (!lanes.IsSequence()) rd.fail(lanes, ck + ".lanes", "expected a list of {points, weight}");
+      if (ag.dynamics->position_indices().size() < 2)
+        rd.fail(lanes, ck + ".lanes", "a lane needs an agent with a planar position");
+      for (size_t l = 0; l < lanes.size(); ++l) {
+        const std::string lk = ck + ".lanes[" + std::to_string(l) + "]";
+        rd.check_keys(lanes[l], lk, {"points", "weight"});
+        Lane lane;
+        lane.points = rd.matrix(rd.require(lanes[l], "points", lk), lk + ".points", -1, 2).transpose();
+        if (lane.points.cols() < 2) rd.fail(lanes[l]["points"], lk + ".points", "needs at least two points");
+        for (int p = 0; p + 1 < lane.points.cols(); ++p)
+          if ((lane.points.col(p + 1) - lane.points.col(p)).norm() == 0.0)
+            rd.fail(lanes[l]["points"], lk + ".points",
+                    "points " + std::to_string(p) + " and " + std::to_string(p + 1) + " coincide");
+        lane.weight = rd.number(rd.require(lanes[l], "weight", lk), lk + ".weight");
+        if (!(lane.weight >= 0)) rd.fail(lanes[l]["weight"], lk + ".weight", "must be >= 0");
+        ag.cost.lanes.push_back(lane);
+      }
     }
     cost_nodes.push_back(c);
     g.agents.push_back(std::move(ag));

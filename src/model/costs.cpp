@@ -1,5 +1,6 @@
 #include "gameplan/model/costs.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -151,6 +152,73 @@ void ProximityCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
       d.lxx(b_[r], a_[c]) -= h;
     }
   }
+}
+
+PolylineCost::PolylineCost(std::vector<int> position, Mat points, double weight, TimeScale scale,
+                           std::string label)
+    : CostTerm(std::move(scale)), pos_(std::move(position)), pts_(std::move(points)), w_(weight),
+      label_(std::move(label)) {
+  if (pos_.size() != 2) throw std::invalid_argument(label_ + ": a lane needs a planar position");
+  if (pts_.rows() != 2 || pts_.cols() < 2)
+    throw std::invalid_argument(label_ + ": a lane needs at least two points (x, y)");
+  if (!pts_.allFinite()) throw std::invalid_argument(label_ + ": lane points must be finite");
+  for (int c = 0; c + 1 < pts_.cols(); ++c)
+    if ((pts_.col(c + 1) - pts_.col(c)).norm() == 0.0)
+      throw std::invalid_argument(label_ + ": consecutive lane points " + std::to_string(c) + " and " +
+                                  std::to_string(c + 1) + " coincide");
+  if (!(w_ >= 0) || !std::isfinite(w_)) throw std::invalid_argument(label_ + ": weight must be >= 0");
+}
+
+void PolylineCost::closest(double px, double py, double& cx, double& cy, bool& interior,
+                           double& dx, double& dy) const {
+  double best = INFINITY;
+  for (int c = 0; c + 1 < pts_.cols(); ++c) {
+    const double ax = pts_(0, c), ay = pts_(1, c);
+    const double sx = pts_(0, c + 1) - ax, sy = pts_(1, c + 1) - ay;
+    const double len2 = sx * sx + sy * sy;
+    const double t = ((px - ax) * sx + (py - ay) * sy) / len2;
+    const double tc = std::clamp(t, 0.0, 1.0);
+    const double qx = ax + tc * sx, qy = ay + tc * sy;
+    const double d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy);
+    if (d2 < best) {
+      best = d2;
+      cx = qx;
+      cy = qy;
+      interior = t > 0.0 && t < 1.0;
+      const double len = std::sqrt(len2);
+      dx = sx / len;
+      dy = sy / len;
+    }
+  }
+}
+
+double PolylineCost::value(int k, bool, const CVecRef& x, const CVecRef&) const {
+  double cx = 0, cy = 0, dx = 0, dy = 0;
+  bool interior = false;
+  const double px = x(pos_[0]), py = x(pos_[1]);
+  closest(px, py, cx, cy, interior, dx, dy);
+  return scale(k) * 0.5 * w_ * ((px - cx) * (px - cx) + (py - cy) * (py - cy));
+}
+
+void PolylineCost::accumulate(int k, bool, const CVecRef& x, const CVecRef&, HessianMode,
+                              StageDerivatives& d) const {
+  double cx = 0, cy = 0, dx = 0, dy = 0;
+  bool interior = false;
+  const double px = x(pos_[0]), py = x(pos_[1]);
+  closest(px, py, cx, cy, interior, dx, dy);
+  const double sw = scale(k) * w_;
+  const double ex = px - cx, ey = py - cy;
+  d.value += 0.5 * sw * (ex * ex + ey * ey);
+  d.lx(pos_[0]) += sw * ex;
+  d.lx(pos_[1]) += sw * ey;
+  // Inside a segment: curvature only across it (normal n = (-dy, dx)); at a vertex: all ways.
+  const double nx = -dy, ny = dx;
+  const double hxx = interior ? sw * nx * nx : sw, hyy = interior ? sw * ny * ny : sw;
+  const double hxy = interior ? sw * nx * ny : 0.0;
+  d.lxx(pos_[0], pos_[0]) += hxx;
+  d.lxx(pos_[1], pos_[1]) += hyy;
+  d.lxx(pos_[0], pos_[1]) += hxy;
+  d.lxx(pos_[1], pos_[0]) += hxy;
 }
 
 }  // namespace gameplan

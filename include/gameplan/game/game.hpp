@@ -10,10 +10,18 @@
 namespace gameplan {
 
 /// L^ii: 1/2 (x^i - r_k)' Q (x^i - r_k) + 1/2 u^i' R u^i, terminal 1/2 (x^i_T - r_T)' Q_T (..)
-/// (the paper's eq. (cost)). The reference is one goal column or T+1 columns; empty = origin.
+/// (the paper's eq. (cost)), plus lane-centre terms. The reference is one goal column or T+1
+/// columns (per-step references); empty = origin.
+/// A lane centre the agent tracks: w/2 dist(p, polyline)^2 on its planar position.
+struct Lane {
+  Mat points;  // 2 x K vertices
+  double weight = 0.0;
+};
+
 struct OwnCost {
   Mat Q, R, Q_terminal;
   Mat reference;
+  std::vector<Lane> lanes;
 };
 
 struct Agent {

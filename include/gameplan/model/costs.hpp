@@ -88,6 +88,30 @@ class ProximityCost final : public CostTerm {
   std::string label_;
 };
 
+/// A lane-centre cost (ilqgames' QuadraticPolyline2Cost): s_k * w/2 * dist(p, polyline)^2 with
+/// p = (x_i, x_j) a planar position, at every stage and at T. The Hessian is w n n' on a
+/// segment's interior (moving along the lane costs nothing) and w I at a vertex.
+class PolylineCost final : public CostTerm {
+ public:
+  /// points: 2 x K vertices (K >= 2, consecutive vertices distinct).
+  PolylineCost(std::vector<int> position, Mat points, double weight, TimeScale scale,
+               std::string label = "lane");
+  double value(int k, bool terminal, const CVecRef& x, const CVecRef& u) const override;
+  void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u, HessianMode mode,
+                  StageDerivatives& d) const override;
+  std::string describe() const override { return label_; }
+
+ private:
+  /// Closest point of the polyline to p; `interior` tells whether it lies inside a segment
+  /// (then `direction` is that segment's unit direction).
+  void closest(double px, double py, double& cx, double& cy, bool& interior, double& dx,
+               double& dy) const;
+  std::vector<int> pos_;
+  Mat pts_;
+  double w_;
+  std::string label_;
+};
+
 /// Distance between two index lists of x (for reporting).
 double position_distance(const CVecRef& x, const std::vector<int>& a, const std::vector<int>& b);
 

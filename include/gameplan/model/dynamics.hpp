@@ -51,21 +51,78 @@ class LinearDynamics final : public Dynamics {
   Mat A_, B_;
 };
 
-/// The paper's discrete unicycle (eq. unicycle_dynamics): state (p, q, theta, v),
-/// control (omega, alpha), explicit Euler with step dt.
-class UnicycleDynamics final : public Dynamics {
+/// How a continuous-time model is turned into a step: explicit Euler (the paper's unicycle) or
+/// the classical Runge-Kutta method of order 4 with the control held over the step.
+enum class Integrator { Euler, RK4 };
+std::string to_string(Integrator i);
+
+/// A continuous-time model xdot = f(x, u) discretised with step dt. The step's Jacobians are
+/// exact for both integrators (the chain rule through the RK4 stages). The costate contraction
+/// of the second derivatives is exact for Euler; for RK4 it is a central difference of the exact
+/// Jacobians (no solver uses it; it is there for Newton-type methods and tests).
+/// At most kMaxStates states and kMaxControls controls, so that steps never allocate.
+class ContinuousDynamics : public Dynamics {
  public:
-  explicit UnicycleDynamics(double dt);
-  int state_dim() const override { return 4; }
-  int control_dim() const override { return 2; }
-  std::string type_name() const override { return "unicycle"; }
+  static constexpr int kMaxStates = 8, kMaxControls = 4;
+  ContinuousDynamics(double dt, Integrator integrator);
   void step(const CVecRef& x, const CVecRef& u, VecRef x_next) const override;
   void linearize(const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const override;
   void second_order(const CVecRef& x, const CVecRef& u, const CVecRef& lambda,
                     MatRef H) const override;
+  Integrator integrator() const { return integrator_; }
+  double dt() const { return dt_; }
+
+ protected:
+  /// xdot = f(x, u)
+  virtual void flow(const CVecRef& x, const CVecRef& u, VecRef xdot) const = 0;
+  /// fx = df/dx (n x n), fu = df/du (n x m), overwritten.
+  virtual void flow_jacobian(const CVecRef& x, const CVecRef& u, MatRef fx, MatRef fu) const = 0;
+  /// H = sum_r lambda_r d^2 f_r / d(x,u)^2, ordered (x, u), overwritten.
+  virtual void flow_hessian(const CVecRef& x, const CVecRef& u, const CVecRef& lambda,
+                            MatRef H) const = 0;
 
  private:
   double dt_;
+  Integrator integrator_;
+};
+
+/// The paper's unicycle (eq. unicycle_dynamics): state (p, q, theta, v), control (omega, alpha),
+/// pdot = v cos(theta), qdot = v sin(theta), thetadot = omega, vdot = alpha; explicit Euler with
+/// step dt by default, as in the paper.
+class UnicycleDynamics final : public ContinuousDynamics {
+ public:
+  explicit UnicycleDynamics(double dt, Integrator integrator = Integrator::Euler);
+  int state_dim() const override { return 4; }
+  int control_dim() const override { return 2; }
+  std::string type_name() const override { return "unicycle"; }
+
+ protected:
+  void flow(const CVecRef& x, const CVecRef& u, VecRef xdot) const override;
+  void flow_jacobian(const CVecRef& x, const CVecRef& u, MatRef fx, MatRef fu) const override;
+  void flow_hessian(const CVecRef& x, const CVecRef& u, const CVecRef& lambda,
+                    MatRef H) const override;
+};
+
+/// A kinematic bicycle (ilqgames' SinglePlayerCar5D): state (x, y, theta, phi, v) with phi the
+/// front-wheel steering angle, controls (steering rate omega, acceleration a):
+/// xdot = v cos(theta), ydot = v sin(theta), thetadot = v tan(phi) / L, phidot = omega, vdot = a,
+/// with L the inter-axle distance (wheelbase).
+class CarDynamics final : public ContinuousDynamics {
+ public:
+  CarDynamics(double dt, double wheelbase, Integrator integrator = Integrator::Euler);
+  int state_dim() const override { return 5; }
+  int control_dim() const override { return 2; }
+  std::string type_name() const override { return "car"; }
+  double wheelbase() const { return L_; }
+
+ protected:
+  void flow(const CVecRef& x, const CVecRef& u, VecRef xdot) const override;
+  void flow_jacobian(const CVecRef& x, const CVecRef& u, MatRef fx, MatRef fu) const override;
+  void flow_hessian(const CVecRef& x, const CVecRef& u, const CVecRef& lambda,
+                    MatRef H) const override;
+
+ private:
+  double L_;
 };
 
 /// x_{k+1} = x_k + dt u_k in any dimension; the first `position_dims` entries are the position.

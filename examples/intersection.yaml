@@ -1,0 +1,54 @@
+# ilqgames' three-player intersection (HJReachability/ilqgames,
+# src/three_player_intersection_example.cpp): two cars and a pedestrian, 10 s at dt = 0.1 s.
+# Car 1 drives north on x = -2, car 2 comes south on x = -10 and turns left (east) onto y = 12,
+# the pedestrian walks east along y = 16. Numbers taken from that file: wheelbase 4 m; lane-centre
+# weight 25; nominal speeds 8, 6 and 1.5 m/s with weight 10; control weights 0.1 on steering rate
+# and acceleration; initial states as below (headings pi/2, -pi/2, 0).
+# What differs from ilqgames, and why:
+#  - the 6 m separation is a hard constraint between every pair (ilqgames penalises it with a
+#    soft proximity cost of weight 100 and, measured, ends 3.5-5.3 m apart);
+#  - speed limits are hard state bounds (cars 1..12 m/s, pedestrian 1..2 m/s) instead of
+#    ilqgames' semi-quadratic costs of weight 100; the lane-boundary costs (half width 2.5 m)
+#    are left out: the lane-centre cost keeps the agents in lane;
+#  - ilqgames computes feedback Nash equilibria; gameplan computes open-loop ones (the game has
+#    no coupling costs, only shared constraints, so it is an exact potential game);
+#  - ilqgames' state/control regularisation (1 and 5) is a solver setting, not a cost: omitted.
+name: three-player intersection (ilqgames)
+horizon: 100
+dt: 0.1
+integrator: euler
+agents:
+  - name: car1
+    dynamics: {type: car, wheelbase: 4.0}
+    initial_state: [-2.0, -30.0, 1.5707963267948966, 0.0, 4.0]   # x, y, heading, steering, speed
+    cost:
+      goal: [0, 0, 0, 0, 8.0]          # only the speed entry is weighted
+      Q: [0, 0, 0, 0, 10.0]
+      Q_terminal: [0, 0, 0, 0, 10.0]
+      R: [0.1, 0.1]
+      lanes: [{points: [[-2.0, -1000.0], [-2.0, 1000.0]], weight: 25.0}]
+  - name: car2
+    dynamics: {type: car, wheelbase: 4.0}
+    initial_state: [-10.0, 45.0, -1.5707963267948966, 0.0, 3.0]
+    cost:
+      goal: [0, 0, 0, 0, 6.0]
+      Q: [0, 0, 0, 0, 10.0]
+      Q_terminal: [0, 0, 0, 0, 10.0]
+      R: [0.1, 0.1]
+      lanes:
+        - points: [[-10.0, 1000.0], [-10.0, 18.0], [-9.5, 15.0], [-9.0, 14.0], [-7.0, 12.5],
+                   [-4.0, 12.0], [1000.0, 12.0]]
+          weight: 25.0
+  - name: pedestrian
+    dynamics: {type: unicycle}
+    initial_state: [-11.0, 16.0, 0.0, 1.25]
+    cost:
+      goal: [0, 0, 0, 1.5]
+      Q: [0, 0, 0, 10.0]
+      Q_terminal: [0, 0, 0, 10.0]
+      R: [0.1, 0.1]
+      lanes: [{points: [[-1000.0, 16.0], [1000.0, 16.0]], weight: 25.0}]
+constraints:
+  - {type: min_distance, distance: 6.0}                       # every pair
+  - {type: state_bounds, agents: [car1, car2], lower: [none, none, none, none, 1.0], upper: [none, none, none, none, 12.0]}
+  - {type: state_bounds, agents: [pedestrian], lower: [none, none, none, 1.0], upper: [none, none, none, 2.0]}
