@@ -12,7 +12,10 @@
 #    are left out: the lane-centre cost keeps the agents in lane;
 #  - ilqgames computes feedback Nash equilibria; gameplan computes open-loop ones (the game has
 #    no coupling costs, only shared constraints, so it is an exact potential game);
-#  - ilqgames' state/control regularisation (1 and 5) is a solver setting, not a cost: omitted.
+#  - ilqgames' state/control regularisation (1 and 5) is a solver setting, not a cost: omitted;
+#  - the steering angle is bounded, |phi| <= 0.6 rad (about 34 degrees): ilqgames leaves it free,
+#    and without a bound the optimum drives phi towards the tan(phi) pole at 90 degrees, where the
+#    model means nothing and its curvature (1e9 and more) stalls any Newton-type solver.
 name: three-player intersection (ilqgames)
 horizon: 100
 dt: 0.1
@@ -50,5 +53,5 @@ agents:
       lanes: [{points: [[-1000.0, 16.0], [1000.0, 16.0]], weight: 25.0}]
 constraints:
   - {type: min_distance, distance: 6.0}                       # every pair
-  - {type: state_bounds, agents: [car1, car2], lower: [none, none, none, none, 1.0], upper: [none, none, none, none, 12.0]}
+  - {type: state_bounds, agents: [car1, car2], lower: [none, none, none, -0.6, 1.0], upper: [none, none, none, 0.6, 12.0]}
   - {type: state_bounds, agents: [pedestrian], lower: [none, none, none, 1.0], upper: [none, none, none, 2.0]}

@@ -42,7 +42,8 @@ void expect_error(const std::string& text, std::initializer_list<const char*> wo
 }  // namespace
 
 TEST(Scenario, ShippedExamplesLoad) {
-  for (const char* f : {"lq_game.yaml", "three_unicycles.yaml", "four_unicycles.yaml", "rod_transport.yaml"}) {
+  for (const char* f : {"lq_game.yaml", "three_unicycles.yaml", "four_unicycles.yaml", "rod_transport.yaml",
+                        "intersection.yaml"}) {
     const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + f);
     EXPECT_GT(sc.game.num_agents(), 1) << f;
   }
@@ -276,4 +277,38 @@ agents:
 TEST(Scenario, InfeasibleStartNamesTheFile) {
   expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: 2}\n",
                {"test.yaml", "infeasible start", "min_distance(a, b)"});
+}
+
+TEST(Scenario, CarsLanesReferencesAndIntegrators) {
+  const Scenario sc = parse_scenario(R"(
+horizon: 4
+dt: 0.5
+integrator: rk4
+agents:
+  - name: car
+    dynamics: {type: car, wheelbase: 2.5}
+    initial_state: [0, 0, 0, 0, 1]
+    cost:
+      reference: {from: [0, 0, 0, 0, 1], to: [4, 0, 0, 0, 1]}
+      Q: [1, 1, 0, 0, 1]
+      R: 0.1
+      lanes: [{points: [[0, 0], [10, 0]], weight: 5}]
+  - name: walker
+    dynamics: {type: unicycle, integrator: euler}
+    initial_state: [0, 5, 0, 1]
+    cost:
+      reference: [[0, 5, 0, 1], [1, 5, 0, 1], [2, 5, 0, 1], [3, 5, 0, 1], [4, 5, 0, 1]]
+      Q: [1, 1, 0, 0]
+      R: 1
+)", "t.yaml");
+  const auto* car = dynamic_cast<const CarDynamics*>(sc.game.agents[0].dynamics.get());
+  ASSERT_NE(car, nullptr);
+  EXPECT_EQ(car->integrator(), Integrator::RK4);
+  EXPECT_EQ(car->wheelbase(), 2.5);
+  EXPECT_EQ(dynamic_cast<const UnicycleDynamics&>(*sc.game.agents[1].dynamics).integrator(), Integrator::Euler);
+  EXPECT_EQ(sc.game.agents[0].cost.reference.cols(), 5);
+  EXPECT_NEAR(sc.game.agents[0].cost.reference(0, 2), 2.0, 1e-12);
+  EXPECT_EQ(sc.game.agents[1].cost.reference(0, 3), 3.0);
+  ASSERT_EQ(sc.game.agents[0].cost.lanes.size(), 1u);
+  expect_error(std::string(kBase) + "integrator: midpoint\n", {"integrator", "euler or rk4"});
 }
