@@ -18,6 +18,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
 
 set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
 
@@ -46,7 +47,7 @@ add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(gameplan PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
 set_target_properties(gameplan PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

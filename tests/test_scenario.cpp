@@ -99,6 +99,8 @@ TEST(Scenario, ErrorsNameTheKey) {
   expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: .nan}\n",
                {"constraints[0].distance", "finite"});
   expect_error(std::string(kBase) + "constraints:\n  - {type: wall}\n", {"constraints[0].type", "unknown constraint"});
+  expect_error(std::string(kBase) + "constraints:\n  - {type: min_distance, distance: 1e308}\n",
+               {"constraints[0].distance", "too large"});
   expect_error(R"(
 horizon: 10
 dt: 0.1

@@ -88,6 +88,9 @@ class Reader {
       fail(n, key, "expected a number, got '" + n.Scalar() + "'");
     }
     if (!std::isfinite(v)) fail(n, key, "expected a finite number, got '" + n.Scalar() + "'");
+    // Costs square these numbers: beyond 1e150 the squares overflow to infinity.
+    if (std::abs(v) > 1e150)
+      fail(n, key, "'" + n.Scalar() + "' is too large to compute with (at most 1e150 in magnitude)");
     return v;
   }
 

@@ -1,11 +1,15 @@
 #include "gameplan/verify/certificate.hpp"
 
+#include <atomic>
 #include <chrono>
+#include <exception>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <mutex>
+#include <thread>
 
 #include "../game/game_terms.hpp"
 #include "gameplan/verify/stationarity.hpp"
@@ -53,6 +57,103 @@ Mat solo_optimum(const Game& g, int agent, const AltroOptions& options) {
   return t.U;
 }
 
+// One agent's half of the certificate. Agents are independent (each holds the others fixed),
+// so certify() runs them on threads; each has its own seeded random stream, so the numbers do
+// not depend on the number of threads.
+struct AgentOutcome {
+  AgentCertificate certificate;
+  double violation = 0.0;
+  std::string failure;  // empty when the agent passes
+};
+
+AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
+                           const CertificateOptions& opt, double control_size) {
+  AgentOutcome out;
+  AgentCertificate& ac = out.certificate;
+  std::mt19937 rng(opt.seed + 7919u * static_cast<unsigned>(i));
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const auto uoff = game.control_offsets();
+  const auto ta = std::chrono::steady_clock::now();
+  ac.agent = game.agents[static_cast<size_t>(i)].name;
+  const std::string who = "agent '" + ac.agent + "'";
+  const Ocp br = make_best_response_ocp(game, i, candidate);
+  const int m = game.agents[static_cast<size_t>(i)].dynamics->control_dim();
+  Trajectory own;
+  own.U = candidate.U.middleRows(uoff[static_cast<size_t>(i)], m);
+  br.rollout(own.U, own.X);
+  ac.cost = br.total_cost(own);
+  out.violation = br.max_violation(own);
+
+  // First order: the agent's own KKT conditions at the candidate, relative to its gradient
+  // scale: the size of the terms that cancel in them, or of the gradient a control of the
+  // trajectory's typical size makes, whichever is larger. The second keeps an agent that
+  // rests at a zero-cost optimum (every term ~0) from reading round-off as a 100 % residual;
+  // both scale with the agent's own cost, so the verdict does not depend on its units.
+  const Stationarity st = stationarity(br, own, opt.active_tolerance);
+  const double gradient_scale = std::max(st.scale, st.curvature * control_size);
+  ac.kkt_residual = st.residual;
+  ac.stationarity = !std::isfinite(st.residual) ? kNaN
+                    : st.residual == 0.0         ? 0.0
+                                                 : st.residual / gradient_scale;
+
+  // Best responses from several starts; a start counts only when it ends feasible.
+  ac.best_response_cost = ac.cost;
+  ac.best_start = "candidate";
+  if (std::isfinite(ac.cost)) {
+    AltroSolver solver(br, opt.solver);
+    const int solo = opt.solo_start ? 1 : 0;
+    for (int s = 0; s <= opt.perturbed_starts + solo; ++s) {
+      Trajectory start = own;
+      std::string name = "candidate";
+      if (s > 0 && s <= opt.perturbed_starts) {
+        name = "perturbed start " + std::to_string(s);
+        for (int r = 0; r < start.U.rows(); ++r)
+          for (int k = 0; k < start.U.cols(); ++k)
+            start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
+      } else if (s > opt.perturbed_starts) {
+        name = "solo optimum";
+        start.U = solo_optimum(game, i, opt.solver);
+      }
+      const AltroResult res = solver.solve(start);
+      ++ac.starts;
+      if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
+      if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
+      ++ac.feasible_starts;
+      if (res.cost < ac.best_response_cost) {
+        ac.best_response_cost = res.cost;
+        ac.best_response_controls = start.U;
+        ac.best_start = name;
+      }
+    }
+  }
+  ac.improvement = ac.cost - ac.best_response_cost;
+  // Relative to |J^i|, or to the cost of one step of a typical control when J^i ~ 0: no
+  // absolute floor, so the same game with every cost times 1e-12 gets the same verdict.
+  const double denominator = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
+  ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
+                            : ac.improvement == 0.0       ? 0.0
+                            : denominator > 0             ? ac.improvement / denominator
+                                                          : std::numeric_limits<double>::infinity();
+
+  if (!std::isfinite(ac.cost))
+    out.failure = std::string(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");
+  else if (!std::isfinite(ac.stationarity))
+    out.failure = std::string(who + ": its KKT residual is not finite");
+  else if (ac.feasible_starts == 0)
+    out.failure = std::string(who + ": none of its " + std::to_string(ac.starts) +
+                       " best-response solves ended feasible, so its gain is not bounded");
+  else if (!(ac.relative_improvement <= opt.relative_tolerance))
+    out.failure = std::string(who + " can lower its cost by " + percent(ac.relative_improvement) +
+                       " alone (best response from the " + ac.best_start + ")");
+  else if (!(ac.stationarity <= opt.stationarity_tolerance))
+    out.failure = std::string(who + ": its first-order (KKT) residual is " + sci(ac.stationarity) +
+                       " of its gradient terms, above " + sci(opt.stationarity_tolerance) +
+                       ": the trajectory is not stationary for it");
+  ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
+  ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
+  return out;
+}
+
 }  // namespace
 
 void CertificateOptions::validate() const {
@@ -92,96 +193,39 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     cert.max_relative_improvement = cert.max_stationarity = cert.max_kkt_residual = kNaN;
     return finish();
   }
-  std::mt19937 rng(opt.seed);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  const auto uoff = game.control_offsets();
   // A typical control of this trajectory (the units of the controls, not of the costs).
   const double largest_control = candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0;
   const double control_size = largest_control > 0 ? largest_control : 1.0;
-  std::vector<std::string> failures;
-  for (int i = 0; i < game.num_agents(); ++i) {
-    const auto ta = std::chrono::steady_clock::now();
-    AgentCertificate ac;
-    ac.agent = game.agents[static_cast<size_t>(i)].name;
-    const std::string who = "agent '" + ac.agent + "'";
-    const Ocp br = make_best_response_ocp(game, i, candidate);
-    const int m = game.agents[static_cast<size_t>(i)].dynamics->control_dim();
-    Trajectory own;
-    own.U = candidate.U.middleRows(uoff[static_cast<size_t>(i)], m);
-    br.rollout(own.U, own.X);
-    ac.cost = br.total_cost(own);
-    const double violation = br.max_violation(own);
-    cert.max_violation = max_keep_nan(cert.max_violation, std::isfinite(violation) ? violation : kNaN);
-
-    // First order: the agent's own KKT conditions at the candidate, relative to its gradient
-    // scale: the size of the terms that cancel in them, or of the gradient a control of the
-    // trajectory's typical size makes, whichever is larger. The second keeps an agent that
-    // rests at a zero-cost optimum (every term ~0) from reading round-off as a 100 % residual;
-    // both scale with the agent's own cost, so the verdict does not depend on its units.
-    const Stationarity st = stationarity(br, own, opt.active_tolerance);
-    const double gradient_scale = std::max(st.scale, st.curvature * control_size);
-    ac.kkt_residual = st.residual;
-    ac.stationarity = !std::isfinite(st.residual) ? kNaN
-                      : st.residual == 0.0         ? 0.0
-                                                   : st.residual / gradient_scale;
-
-    // Best responses from several starts; a start counts only when it ends feasible.
-    ac.best_response_cost = ac.cost;
-    ac.best_start = "candidate";
-    if (std::isfinite(ac.cost)) {
-      AltroSolver solver(br, opt.solver);
-      const int solo = opt.solo_start ? 1 : 0;
-      for (int s = 0; s <= opt.perturbed_starts + solo; ++s) {
-        Trajectory start = own;
-        std::string name = "candidate";
-        if (s > 0 && s <= opt.perturbed_starts) {
-          name = "perturbed start " + std::to_string(s);
-          for (int r = 0; r < start.U.rows(); ++r)
-            for (int k = 0; k < start.U.cols(); ++k)
-              start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
-        } else if (s > opt.perturbed_starts) {
-          name = "solo optimum";
-          start.U = solo_optimum(game, i, opt.solver);
-        }
-        const AltroResult res = solver.solve(start);
-        ++ac.starts;
-        if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
-        if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
-        ++ac.feasible_starts;
-        if (res.cost < ac.best_response_cost) {
-          ac.best_response_cost = res.cost;
-          ac.best_response_controls = start.U;
-          ac.best_start = name;
-        }
+  const int N = game.num_agents();
+  std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
+  const int threads = std::max(1, std::min<int>(N, static_cast<int>(std::thread::hardware_concurrency())));
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto worker = [&] {
+    for (int i = next++; i < N; i = next++) {
+      try {
+        outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, control_size);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
       }
     }
-    ac.improvement = ac.cost - ac.best_response_cost;
-    // Relative to |J^i|, or to the cost of one step of a typical control when J^i ~ 0: no
-    // absolute floor, so the same game with every cost times 1e-12 gets the same verdict.
-    const double denominator = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
-    ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
-                              : ac.improvement == 0.0       ? 0.0
-                              : denominator > 0             ? ac.improvement / denominator
-                                                            : std::numeric_limits<double>::infinity();
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+
+  std::vector<std::string> failures;
+  for (const AgentOutcome& o : outcomes) {
+    const AgentCertificate& ac = o.certificate;
+    cert.max_violation = max_keep_nan(cert.max_violation, std::isfinite(o.violation) ? o.violation : kNaN);
     cert.max_relative_improvement = max_keep_nan(cert.max_relative_improvement, ac.relative_improvement);
     cert.max_stationarity = max_keep_nan(cert.max_stationarity, ac.stationarity);
     cert.max_kkt_residual = max_keep_nan(cert.max_kkt_residual, ac.kkt_residual);
-
-    if (!std::isfinite(ac.cost))
-      failures.push_back(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");
-    else if (!std::isfinite(ac.stationarity))
-      failures.push_back(who + ": its KKT residual is not finite");
-    else if (ac.feasible_starts == 0)
-      failures.push_back(who + ": none of its " + std::to_string(ac.starts) +
-                         " best-response solves ended feasible, so its gain is not bounded");
-    else if (!(ac.relative_improvement <= opt.relative_tolerance))
-      failures.push_back(who + " can lower its cost by " + percent(ac.relative_improvement) +
-                         " alone (best response from the " + ac.best_start + ")");
-    else if (!(ac.stationarity <= opt.stationarity_tolerance))
-      failures.push_back(who + ": its first-order (KKT) residual is " + sci(ac.stationarity) +
-                         " of its gradient terms, above " + sci(opt.stationarity_tolerance) +
-                         ": the trajectory is not stationary for it");
-    ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
+    if (!o.failure.empty()) failures.push_back(o.failure);
     cert.agents.push_back(ac);
   }
   if (!(cert.max_violation <= opt.solver.constraint_tolerance))
