@@ -58,6 +58,7 @@ add_executable(gameplan_cli
   apps/cmd_solve.cpp
   apps/cmd_analyze.cpp
   apps/cmd_plot.cpp
+  apps/cmd_generate.cpp
   apps/cli_common.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
 target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

@@ -97,7 +97,28 @@ expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.j
 expect(0 "\"figure\"" plot "${WORK}/rod.json" -o "${WORK}/rod.png" --json)
 expect_file("${WORK}/rod.png")
 
+# generate: the circle swap, written and solved.
+expect(0 "wrote" generate circle --agents 6 -o "${WORK}/circle6.yaml")
+expect(0 "CERTIFIED" solve "${WORK}/circle6.yaml")
+expect(0 "u5" generate circle --agents 6)
+expect(2 "" generate circle --agents 1)
+
 # Bad input: clear messages, non-zero exits, nothing written.
+expect(2 "must end in" solve "${EXAMPLES}/four_unicycles.yaml" --plot "${WORK}/figure")
+expect(2 "is a folder|must end in" plot "${WORK}/four.json" -o "${WORK}")
+foreach(bad dt0 badpos)
+  file(READ "${WORK}/four.json" four)
+  if(bad STREQUAL dt0)
+    string(JSON broken SET "${four}" dt 0)
+  else()
+    string(JSON broken SET "${four}" agents 0 position_indices "[0, 9]")
+  endif()
+  file(WRITE "${WORK}/${bad}.json" "${broken}")
+  expect(2 "result: " plot "${WORK}/${bad}.json" -o "${WORK}/${bad}.png")
+  if(EXISTS "${WORK}/${bad}.png")
+    message(FATAL_ERROR "a figure was written for a malformed result")
+  endif()
+endforeach()
 expect(2 "not valid YAML|cannot open|does not exist" solve "${WORK}/missing.yaml")
 expect(2 "initial_state\\[1\\].*finite" solve "${DATA}/nan.yaml" --out "${WORK}/nan.json")
 if(EXISTS "${WORK}/nan.json")

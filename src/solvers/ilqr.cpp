@@ -259,8 +259,13 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     }
     if (accepted) {
       need_linearization = true;
-      reg /= options_.regularization_factor;
-      if (reg < options_.regularization_min) reg = 0.0;
+      // Levenberg-Marquardt style: a full step trusts the model more, a heavily cut one less.
+      if (alpha >= 0.5) {
+        reg /= options_.regularization_factor;
+        if (reg < options_.regularization_min) reg = 0.0;
+      } else if (alpha < 0.1) {
+        reg = std::max(reg * std::sqrt(options_.regularization_factor), options_.regularization_min);
+      }
     } else {
       reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
       if (reg > options_.regularization_max) return finish(SolveStatus::Stalled);

@@ -14,10 +14,10 @@ struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
   int max_outer_iterations = 30;
   double constraint_tolerance = 1e-6;      // max violation for convergence
-  double penalty_initial = 10.0;            // on the cost divided by its scale (cost_scale)
+  double penalty_initial = 1.0;             // on the cost divided by its scale (cost_scale)
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
-  double inner_tolerance_initial = 1e-2;   // inner gradient tolerance of the first outer iteration
+  double inner_tolerance_initial = 1e-3;   // inner gradient tolerance of the first outer iteration
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
   double projection_tolerance = 1e-10;     // violation the projection aims for
