@@ -24,6 +24,12 @@ void StageDerivatives::set_zero() {
   lux.setZero();
 }
 
+namespace {
+bool is_diagonal(const Mat& M) {
+  return M.size() == 0 || (M - Mat(M.diagonal().asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
+}
+}  // namespace
+
 QuadraticCost::QuadraticCost(QuadraticCostSpec spec) : CostTerm(spec.scale), spec_(std::move(spec)) {
   const auto ns = static_cast<Eigen::Index>(spec_.state_indices.size());
   const auto nc = static_cast<Eigen::Index>(spec_.control_indices.size());
@@ -37,29 +43,45 @@ QuadraticCost::QuadraticCost(QuadraticCostSpec spec) : CostTerm(spec.scale), spe
   check_square(spec_.R, nc, "R");
   if (spec_.reference.size() != 0 && spec_.reference.rows() != ns)
     throw std::invalid_argument("quadratic cost '" + spec_.label + "': reference has wrong rows");
+  diagonal_Q_ = is_diagonal(spec_.Q);
+  diagonal_Qf_ = is_diagonal(spec_.Q_terminal);
+  diagonal_R_ = is_diagonal(spec_.R);
 }
 
-double QuadraticCost::ref(int row, int k) const {
-  const Mat& r = spec_.reference;
-  if (r.size() == 0) return 0.0;
-  return r.cols() == 1 ? r(row, 0) : r(row, k);
-}
-
+// Most weights are diagonal (goal tracking, control effort): those take a path that touches
+// only the non-zero entries; the line search evaluates this many times per iteration.
 double QuadraticCost::value(int k, bool terminal, const CVecRef& x, const CVecRef& u) const {
   const Mat& Q = terminal ? spec_.Q_terminal : spec_.Q;
-  const int ns = static_cast<int>(spec_.state_indices.size());
+  const auto& S = spec_.state_indices;
+  const int ns = static_cast<int>(S.size());
+  const Mat& ref_m = spec_.reference;
+  const double* rk = ref_m.size() == 0 ? nullptr : ref_m.data() + (ref_m.cols() == 1 ? 0 : k) * ns;
+  auto err = [&](int r) { return x(S[static_cast<size_t>(r)]) - (rk ? rk[r] : 0.0); };
   double v = 0.0;
   if (Q.size() != 0) {
-    for (int r = 0; r < ns; ++r) {
-      const double er = x(spec_.state_indices[r]) - ref(r, k);
-      for (int c = 0; c < ns; ++c) v += 0.5 * er * Q(r, c) * (x(spec_.state_indices[c]) - ref(c, k));
+    if (terminal ? diagonal_Qf_ : diagonal_Q_) {
+      for (int r = 0; r < ns; ++r)
+        if (Q(r, r) != 0.0) {
+          const double e = err(r);
+          v += 0.5 * Q(r, r) * e * e;
+        }
+    } else {
+      for (int r = 0; r < ns; ++r) {
+        const double er = err(r);
+        for (int c = 0; c < ns; ++c) v += 0.5 * er * Q(r, c) * err(c);
+      }
     }
   }
   if (!terminal && spec_.R.size() != 0) {
-    const int nc = static_cast<int>(spec_.control_indices.size());
-    for (int r = 0; r < nc; ++r)
-      for (int c = 0; c < nc; ++c)
-        v += 0.5 * u(spec_.control_indices[r]) * spec_.R(r, c) * u(spec_.control_indices[c]);
+    const auto& C = spec_.control_indices;
+    const int nc = static_cast<int>(C.size());
+    if (diagonal_R_) {
+      for (int r = 0; r < nc; ++r) v += 0.5 * spec_.R(r, r) * u(C[static_cast<size_t>(r)]) * u(C[static_cast<size_t>(r)]);
+    } else {
+      for (int r = 0; r < nc; ++r)
+        for (int c = 0; c < nc; ++c)
+          v += 0.5 * u(C[static_cast<size_t>(r)]) * spec_.R(r, c) * u(C[static_cast<size_t>(c)]);
+    }
   }
   return scale(k) * v;
 }
@@ -71,14 +93,25 @@ void QuadraticCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
   const Mat& Q = terminal ? spec_.Q_terminal : spec_.Q;
   const auto& S = spec_.state_indices;
   const int ns = static_cast<int>(S.size());
+  const Mat& ref_m = spec_.reference;
+  const double* rk = ref_m.size() == 0 ? nullptr : ref_m.data() + (ref_m.cols() == 1 ? 0 : k) * ns;
+  auto err = [&](int r) { return x(S[static_cast<size_t>(r)]) - (rk ? rk[r] : 0.0); };
   if (Q.size() != 0) {
-    for (int r = 0; r < ns; ++r) {
-      double g = 0.0;
-      for (int c = 0; c < ns; ++c) {
-        g += Q(r, c) * (x(S[c]) - ref(c, k));
-        d.lxx(S[r], S[c]) += s * Q(r, c);
+    if (terminal ? diagonal_Qf_ : diagonal_Q_) {
+      for (int r = 0; r < ns; ++r)
+        if (Q(r, r) != 0.0) {
+          d.lx(S[static_cast<size_t>(r)]) += s * Q(r, r) * err(r);
+          d.lxx(S[static_cast<size_t>(r)], S[static_cast<size_t>(r)]) += s * Q(r, r);
+        }
+    } else {
+      for (int r = 0; r < ns; ++r) {
+        double g = 0.0;
+        for (int c = 0; c < ns; ++c) {
+          g += Q(r, c) * err(c);
+          d.lxx(S[static_cast<size_t>(r)], S[static_cast<size_t>(c)]) += s * Q(r, c);
+        }
+        d.lx(S[static_cast<size_t>(r)]) += s * g;
       }
-      d.lx(S[r]) += s * g;
     }
   }
   if (!terminal && spec_.R.size() != 0) {
@@ -87,10 +120,11 @@ void QuadraticCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
     for (int r = 0; r < nc; ++r) {
       double g = 0.0;
       for (int c = 0; c < nc; ++c) {
-        g += spec_.R(r, c) * u(C[c]);
-        d.luu(C[r], C[c]) += s * spec_.R(r, c);
+        if (diagonal_R_ && c != r) continue;
+        g += spec_.R(r, c) * u(C[static_cast<size_t>(c)]);
+        d.luu(C[static_cast<size_t>(r)], C[static_cast<size_t>(c)]) += s * spec_.R(r, c);
       }
-      d.lu(C[r]) += s * g;
+      d.lu(C[static_cast<size_t>(r)]) += s * g;
     }
   }
 }

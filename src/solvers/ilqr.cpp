@@ -52,7 +52,7 @@ void IlqrOptions::validate() const {
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
     : ocp_(ocp), options_(options), nx_(ocp.state_dim()), nu_(ocp.control_dim()),
-      T_(ocp.horizon()), llt_(ocp.control_dim()) {
+      T_(ocp.horizon()) {
   options_.validate();
   if (nu_ == 0) throw std::invalid_argument("ilqr: the problem has no decision variables");
   A_.assign(T_, Mat::Zero(nx_, nx_));
@@ -62,7 +62,7 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   l_.resize(T_ + 1);
   for (auto& l : l_) l.resize(nx_, nu_);
   Vx_ = Qx_ = lam_ = lam_next_ = dx_ = Vec::Zero(nx_);
-  Qu_ = tmp_u_ = Vec::Zero(nu_);
+  Qu_ = Vec::Zero(nu_);
   Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nx_, nx_);
   Quu_ = Mat::Zero(nu_, nu_);
   Qux_ = Mat::Zero(nu_, nx_);
@@ -113,6 +113,47 @@ double IlqrSolver::adjoint_gradient(double& scale) {
   return gmax / scale;
 }
 
+namespace {
+
+// Lower Cholesky factor of a symmetric matrix, in place (the upper triangle is left as it
+// was); false when the matrix is not positive definite (or not finite).
+bool cholesky_in_place(Mat& M) {
+  const int n = static_cast<int>(M.rows());
+  for (int j = 0; j < n; ++j) {
+    double d = M(j, j);
+    for (int p = 0; p < j; ++p) d -= M(j, p) * M(j, p);
+    if (!(d > 0)) return false;
+    const double l = std::sqrt(d);
+    M(j, j) = l;
+    for (int i = j + 1; i < n; ++i) {
+      double v = M(i, j);
+      for (int p = 0; p < j; ++p) v -= M(i, p) * M(j, p);
+      M(i, j) = v / l;
+    }
+  }
+  return true;
+}
+
+// X <- (L L')^{-1} X with L the lower factor stored in M.
+template <typename Derived>
+void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& X) {
+  const int n = static_cast<int>(L.rows());
+  for (Eigen::Index c = 0; c < X.cols(); ++c) {
+    for (int i = 0; i < n; ++i) {
+      double v = X(i, c);
+      for (int p = 0; p < i; ++p) v -= L(i, p) * X(p, c);
+      X(i, c) = v / L(i, i);
+    }
+    for (int i = n - 1; i >= 0; --i) {
+      double v = X(i, c);
+      for (int p = i + 1; p < n; ++p) v -= L(p, i) * X(p, c);
+      X(i, c) = v / L(i, i);
+    }
+  }
+}
+
+}  // namespace
+
 bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
   Vx_ = l_[T_].lx;
   Vxx_ = l_[T_].lxx;
@@ -149,23 +190,25 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       }
     }
     Quu_.diagonal().array() += reg;
-    llt_.compute(Quu_);
-    if (llt_.info() != Eigen::Success) return false;
-    K_[k] = llt_.solve(Qux_);
-    K_[k] *= -1.0;
-    d_[k] = llt_.solve(Qu_);
-    d_[k] *= -1.0;
+    // K = -Quu^{-1} Qux, d = -Quu^{-1} Qu by a Cholesky factorisation written out: for the
+    // small blocks of a game (nu ~ 8) Eigen's blocked triangular solves spend more time packing
+    // than computing.
+    if (!cholesky_in_place(Quu_)) return false;
+    K_[k] = -Qux_;
+    d_[k] = -Qu_;
+    cholesky_solve_in_place(Quu_, K_[k]);
+    cholesky_solve_in_place(Quu_, d_[k]);
     if (!K_[k].allFinite() || !d_[k].allFinite()) return false;
     // Value update with the regularised Quu (which damps V as well as the step): since
     // (Quu + reg I) K = -Qux, V = Q + K'Quu K + K'Qux + Qux'K reduces to Vxx = Qxx + Qux'K and
     // Vx = Qx + K'Qu.
+    // d' Quu d = -d' Qu since Quu d = -Qu (Quu_ now holds its factor).
     dV1 += d_[k].dot(Qu_);
-    tmp_u_.noalias() = Quu_ * d_[k];
-    dV2 += 0.5 * d_[k].dot(tmp_u_);
+    dV2 -= 0.5 * d_[k].dot(Qu_);
     Vx_ = Qx_;
     Vx_.noalias() += K_[k].transpose() * Qu_;
     Vxx_ = Qxx_;
-    Vxx_.noalias() += Qux_.transpose() * K_[k];
+    Vxx_.noalias() += Qux_.transpose().lazyProduct(K_[k]);
     for (int r = 0; r < nx_; ++r)
       for (int c = r + 1; c < nx_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
   }

@@ -66,8 +66,8 @@ class QuadraticCost final : public CostTerm {
   std::string describe() const override { return spec_.label; }
 
  private:
-  double ref(int row, int k) const;
   QuadraticCostSpec spec_;
+  bool diagonal_Q_ = false, diagonal_Qf_ = false, diagonal_R_ = false;
 };
 
 /// The paper's proximity penalty between two positions a and b (Sec. Multi-agent Interactive

@@ -6,7 +6,6 @@
 #include "gameplan/ocp/ocp.hpp"
 #include "gameplan/solvers/status.hpp"
 
-#include <Eigen/Cholesky>
 
 namespace gameplan {
 
@@ -102,9 +101,8 @@ class IlqrSolver {
   std::vector<Mat> A_, B_, K_;
   std::vector<Vec> d_;
   std::vector<StageDerivatives> l_;
-  Vec Vx_, Qx_, Qu_, tmp_u_, lam_, lam_next_, dx_;
+  Vec Vx_, Qx_, Qu_, lam_, lam_next_, dx_;
   Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_;
-  Eigen::LLT<Mat> llt_;
   Mat X_new_, U_new_, grad_;
   Vec Btl_;
   Trajectory scratch_;  // for the cost scale
