@@ -35,7 +35,8 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.certify = !a.no_certify;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
-  o.certificate.solver = o.solver;
+  o.certificate.solver.constraint_tolerance = o.solver.constraint_tolerance;
+  o.certificate.solver.max_outer_iterations = o.solver.max_outer_iterations;
   return o;
 }
 

@@ -52,13 +52,17 @@ def main():
             r = json.loads(run.stdout)
             times.append(r["solve_time_ms"])
             converged += r["status"] == "converged"
-            certified += bool(r["certificate"] and r["certificate"]["certified"])
+            ok = bool(r["certificate"] and r["certificate"]["certified"])
+            certified += ok
+            if not ok:
+                reason = r["certificate"].get("reason") if r["certificate"] else r["status"]
+                failures.append(f"start {s}: {r['status']}, not certified: {reason}")
     times.sort()
     pct = lambda q: times[min(len(times) - 1, int(q * len(times)))]
     print(json.dumps({"scenario": a.scenario, "samples": len(times), "converged": converged,
                       "certified": certified, "mean_ms": statistics.mean(times),
                       "median_ms": statistics.median(times), "p90_ms": pct(0.9), "p99_ms": pct(0.99),
-                      "max_ms": times[-1], "skipped": failures}, indent=2))
+                      "max_ms": times[-1], "not_certified_or_skipped": failures}, indent=2))
 
 
 if __name__ == "__main__":

@@ -19,6 +19,12 @@
 
 namespace gameplan {
 
+inline AltroOptions best_response_solver_options() {
+  AltroOptions o;
+  o.penalty_initial = 100.0;
+  return o;
+}
+
 struct CertificateOptions {
   double relative_tolerance = 1e-6;    // largest relative cost improvement that still certifies
   double stationarity_tolerance = 1e-5;  // largest relative KKT residual that still certifies
@@ -27,7 +33,10 @@ struct CertificateOptions {
   bool solo_start = true;              // also start from the agent's solo optimum
   unsigned seed = 7;
   double active_tolerance = 1e-5;      // inequalities this close to 0 count as active (KKT)
-  AltroOptions solver;                 // for the best responses
+  /// For the best responses. They start at or near a feasible candidate, so the initial
+  /// penalty is higher than a cold solve's: with penalty 1 a start that wanders off the
+  /// constraints was measured to stall infeasible (3 of 200 random crossings).
+  AltroOptions solver = best_response_solver_options();
   void validate() const;
 };
 
