@@ -42,6 +42,7 @@ add_library(gameplan
   src/equilibrium.cpp
   src/io/scenario.cpp
   src/io/result.cpp
+  src/io/generate.cpp
 )
 add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC

@@ -2,6 +2,7 @@
 #include <benchmark/benchmark.h>
 
 #include "gameplan/equilibrium.hpp"
+#include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/verify/lq_check.hpp"
 
@@ -11,18 +12,23 @@
 
 namespace {
 
-void solve_example(benchmark::State& state, const char* file) {
-  const gameplan::Scenario sc = gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + file);
+void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
   gameplan::EquilibriumOptions opt;
   opt.certify = false;
-  double solve_ms = 0.0;
+  double solve_ms = 0.0, inner = 0.0;
   for (auto _ : state) {
     const auto r = gameplan::solve_equilibrium(sc.game, opt);
     if (r.status != gameplan::SolveStatus::Converged) state.SkipWithError("did not converge");
     solve_ms += r.solve_time_ms;
+    inner += r.inner_iterations;
     benchmark::DoNotOptimize(r.potential_value);
   }
   state.counters["solve_ms"] = benchmark::Counter(solve_ms / static_cast<double>(state.iterations()));
+  state.counters["inner_iterations"] = benchmark::Counter(inner / static_cast<double>(state.iterations()));
+}
+
+void solve_example(benchmark::State& state, const char* file) {
+  solve_scenario(state, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + file));
 }
 
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
@@ -30,7 +36,17 @@ void BM_ThreeUnicycles(benchmark::State& s) { solve_example(s, "three_unicycles.
 void BM_LqGame(benchmark::State& s) { solve_example(s, "lq_game.yaml"); }
 void BM_RodTransport(benchmark::State& s) { solve_example(s, "rod_transport.yaml"); }
 
+void BM_Intersection(benchmark::State& s) { solve_example(s, "intersection.yaml"); }
+// The circle swap of N unicycles (gameplan generate circle --agents N).
+void BM_CircleSwap(benchmark::State& s) {
+  gameplan::CircleSwapSpec spec;
+  spec.agents = static_cast<int>(s.range(0));
+  solve_scenario(s, gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle"));
+}
+
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LqGame)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RodTransport)->Unit(benchmark::kMillisecond);
