@@ -28,7 +28,7 @@ void register_generate(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(2, 1024));
   c->add_option("--radius", args->radius, "circle radius in m (default 4, or N/8 beyond N = 32)")
       ->check(CLI::PositiveNumber);
-  c->add_option("--horizon", args->horizon, "steps")->capture_default_str()->check(CLI::Range(1, 100000));
+  c->add_option("--horizon", args->horizon, "steps")->capture_default_str()->check(CLI::Range(1, 20000));
   c->add_option("--dt", args->dt, "seconds per step")->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--d-m", args->d_m, "proximity cost radius d_m (m)")->capture_default_str()
       ->check(CLI::PositiveNumber);

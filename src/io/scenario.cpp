@@ -18,9 +18,9 @@ namespace gameplan {
 
 namespace {
 
-constexpr int kMaxHorizon = 100000;
+constexpr int kMaxHorizon = 20000;
 constexpr int kMaxOuterIterations = 1000;
-constexpr double kMaxWorkspaceBytes = 8e9;
+constexpr double kMaxWorkspaceBytes = 4e9;
 
 // The dense per-step blocks the solvers keep (A, B, K, cost Hessians): about
 // (nx^2 + 3 nx nu + 2 nu^2) doubles per step, a few copies of each.
