@@ -67,7 +67,7 @@ struct AgentOutcome {
 };
 
 AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
-                           const CertificateOptions& opt, double control_size) {
+                           const CertificateOptions& opt, double largest_control) {
   AgentOutcome out;
   AgentCertificate& ac = out.certificate;
   std::mt19937 rng(opt.seed + 7919u * static_cast<unsigned>(i));
@@ -82,6 +82,13 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
   own.U = candidate.U.middleRows(uoff[static_cast<size_t>(i)], m);
   br.rollout(own.U, own.X);
   ac.cost = br.total_cost(own);
+  // A typical control of this agent (in the units of its controls, not of its cost): its own
+  // largest, so that another agent's large controls cannot dilute its tests, but at least a
+  // thousandth of the trajectory's largest, so that an agent resting at its optimum (controls
+  // ~0) is not judged on round-off.
+  const double own_largest = own.U.size() ? own.U.cwiseAbs().maxCoeff() : 0.0;
+  const double typical = std::max(own_largest, 1e-3 * largest_control);
+  const double control_size = typical > 0 ? typical : 1.0;
   out.violation = br.max_violation(own);
 
   // First order: the agent's own KKT conditions at the candidate, relative to its gradient
@@ -193,9 +200,7 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     cert.max_relative_improvement = cert.max_stationarity = cert.max_kkt_residual = kNaN;
     return finish();
   }
-  // A typical control of this trajectory (the units of the controls, not of the costs).
   const double largest_control = candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0;
-  const double control_size = largest_control > 0 ? largest_control : 1.0;
   const int N = game.num_agents();
   std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
   const int threads = std::max(1, std::min<int>(N, static_cast<int>(std::thread::hardware_concurrency())));
@@ -205,7 +210,7 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
   auto worker = [&] {
     for (int i = next++; i < N; i = next++) {
       try {
-        outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, control_size);
+        outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control);
       } catch (...) {
         const std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();
