@@ -35,6 +35,8 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.certify = !a.no_certify;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
+  o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  o.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   o.certificate.solver.constraint_tolerance = o.solver.constraint_tolerance;
   o.certificate.solver.max_outer_iterations = o.solver.max_outer_iterations;
   return o;
@@ -168,6 +170,7 @@ int run_verify(const VerifyArgs& a) {
   co.relative_tolerance = a.tolerance;
   co.stationarity_tolerance = a.kkt_tolerance;
   if (sc.solve.constraint_tolerance > 0) co.solver.constraint_tolerance = sc.solve.constraint_tolerance;
+  co.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   // The trajectory must be what the controls produce from the initial states.
   Ocp check = make_agent_cost_ocp(sc.game, 0);
   Mat X;

@@ -14,6 +14,7 @@ namespace {
 
 void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
   gameplan::EquilibriumOptions opt;
+  opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certify = false;
   double solve_ms = 0.0, inner = 0.0;
   for (auto _ : state) {

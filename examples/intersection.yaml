@@ -55,3 +55,7 @@ constraints:
   - {type: min_distance, distance: 6.0}                       # every pair
   - {type: state_bounds, agents: [car1, car2], lower: [none, none, none, -0.6, 1.0], upper: [none, none, none, 0.6, 12.0]}
   - {type: state_bounds, agents: [pedestrian], lower: [none, none, none, 1.0], upper: [none, none, none, 2.0]}
+solve:
+  # DDP steps: the cars' curvature (v tan(phi) / L) is what Gauss-Newton iLQR misses; measured on
+  # this scene: 242 inner iterations with it, stalled after 2088 without.
+  second_order_dynamics: true

@@ -97,6 +97,17 @@ expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.j
 expect(0 "\"figure\"" plot "${WORK}/rod.json" -o "${WORK}/rod.png" --json)
 expect_file("${WORK}/rod.png")
 
+# ilqgames' intersection: converged and certified with the 6 m separation held.
+expect(0 "" solve "${EXAMPLES}/intersection.yaml" --json)
+string(JSON certified GET "${OUT}" certificate certified)
+if(NOT certified)
+  message(FATAL_ERROR "intersection not certified")
+endif()
+string(JSON gap GET "${OUT}" min_distance)
+if(gap LESS 5.999999)
+  message(FATAL_ERROR "intersection: agents came ${gap} m close (6 m required)")
+endif()
+
 # generate: the circle swap, written and solved.
 expect(0 "wrote" generate circle --agents 6 -o "${WORK}/circle6.yaml")
 expect(0 "CERTIFIED" solve "${WORK}/circle6.yaml")

@@ -606,7 +606,14 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
 
   if (root["solve"].IsDefined()) {
     const YAML::Node s = root["solve"];
-    rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation"});
+    rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
+                               "second_order_dynamics"});
+    if (s["second_order_dynamics"].IsDefined()) {
+      const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");
+      if (v != "true" && v != "false")
+        rd.fail(s["second_order_dynamics"], "solve.second_order_dynamics", "expected true or false");
+      sc.solve.second_order_dynamics = v == "true";
+    }
     if (s["max_iterations"].IsDefined()) {
       sc.solve.max_iterations = rd.integer(s["max_iterations"], "solve.max_iterations");
       if (sc.solve.max_iterations < 1 || sc.solve.max_iterations > kMaxOuterIterations)

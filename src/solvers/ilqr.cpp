@@ -73,9 +73,13 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   Btl_ = Vec::Zero(nu_);
   scratch_.U = Mat::Zero(nu_, T_);
   scratch_.X = Mat::Zero(nx_, T_ + 1);
-  for (const auto& b : ocp.blocks())
+  int largest = 1;
+  for (const auto& b : ocp.blocks()) {
     blocks_.push_back({b.state_offset, b.dynamics->state_dim(), b.control_offset,
                        b.dynamics->control_dim()});
+    largest = std::max(largest, b.dynamics->state_dim() + b.dynamics->control_dim());
+  }
+  H_ = Mat::Zero(largest, largest);
 }
 
 double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
@@ -189,6 +193,21 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
         Qux_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxA_.middleRows(b.x, b.n));
       }
     }
+    if (options_.second_order_dynamics && current_ != nullptr) {
+      // DDP: the costate contraction of the dynamics' second derivatives, per block.
+      const auto& dyn = ocp_.blocks();
+      for (size_t bi = 0; bi < blocks_.size(); ++bi) {
+        const auto& b = blocks_[bi];
+        if (b.u < 0) continue;
+        auto H = H_.topLeftCorner(b.n + b.m, b.n + b.m);
+        dyn[bi].dynamics->second_order(current_->X.col(k).segment(b.x, b.n),
+                                       current_->U.col(k).segment(b.u, b.m),
+                                       Vx_.segment(b.x, b.n), H);
+        Qxx_.block(b.x, b.x, b.n, b.n) += H.topLeftCorner(b.n, b.n);
+        Quu_.block(b.u, b.u, b.m, b.m) += H.bottomRightCorner(b.m, b.m);
+        Qux_.block(b.u, b.x, b.m, b.n) += H.bottomLeftCorner(b.m, b.n);
+      }
+    }
     Quu_.diagonal().array() += reg;
     // K = -Quu^{-1} Qux, d = -Quu^{-1} Qu by a Cholesky factorisation written out: for the
     // small blocks of a game (nu ~ 8) Eigen's blocked triangular solves spend more time packing
@@ -275,7 +294,10 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       need_linearization = false;
     }
     double dV1 = 0, dV2 = 0;
-    if (!backward_pass(reg, dV1, dV2)) {
+    current_ = &traj;
+    const bool factored = backward_pass(reg, dV1, dV2);
+    current_ = nullptr;
+    if (!factored) {
       reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
       if (reg > options_.regularization_max) return finish(SolveStatus::RegularizationLimit);
       continue;

@@ -19,6 +19,7 @@ struct SolveSettings {
   double constraint_tolerance = -1;   // -1 = default
   unsigned seed = 1;                  // for the symmetry-breaking perturbation of the guess
   double perturbation = 1e-3;         // size of that perturbation (0 disables it)
+  bool second_order_dynamics = false; // DDP steps (the dynamics' curvature) instead of iLQR
 };
 
 struct Scenario {

@@ -53,6 +53,8 @@ struct IlqrOptions {
   // Gauss-Newton drops the indefinite curvature of distance penalties: on the three-unicycle
   // example it needs 17 iterations where the exact Hessian needs 68, to the same cost.
   HessianMode hessian = HessianMode::GaussNewton;
+  /// Add the costate-weighted second derivatives of the dynamics (DDP instead of iLQR).
+  bool second_order_dynamics = false;
   /// Throws std::invalid_argument naming the first bad option.
   void validate() const;
 };
@@ -105,6 +107,8 @@ class IlqrSolver {
   Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_;
   Mat X_new_, U_new_, grad_;
   Vec Btl_;
+  Mat H_;                             // one block's dynamics Hessian contraction (DDP)
+  const Trajectory* current_ = nullptr;  // the trajectory being linearised (backward pass)
   Trajectory scratch_;  // for the cost scale
 };
 
