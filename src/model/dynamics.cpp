@@ -134,8 +134,9 @@ void ContinuousDynamics::second_order(const CVecRef& x, const CVecRef& u, const 
     grad(zm, gm);
     H.col(j) = (gp - gm) / (2.0 * e);
   }
-  const Mat S = 0.5 * (H + H.transpose());
-  H = S;
+  // Symmetrise in place: DDP calls this inside solver iterations, which must not allocate.
+  for (int r = 0; r < n + m; ++r)
+    for (int c = r + 1; c < n + m; ++c) H(r, c) = H(c, r) = 0.5 * (H(r, c) + H(c, r));
 }
 
 UnicycleDynamics::UnicycleDynamics(double dt, Integrator integrator)
