@@ -55,30 +55,38 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
       T_(ocp.horizon()) {
   options_.validate();
   if (nu_ == 0) throw std::invalid_argument("ilqr: the problem has no decision variables");
-  A_.assign(T_, Mat::Zero(nx_, nx_));
-  B_.assign(T_, Mat::Zero(nx_, nu_));
-  K_.assign(T_, Mat::Zero(nu_, nx_));
+  // The Riccati recursion runs over the free blocks' states only: a fixed block's states
+  // follow given controls from a given start, so their deviations are zero (a best response
+  // carries the other agents as fixed blocks and costs as much as a one-agent problem).
+  int largest = 1;
+  const auto& ocp_blocks = ocp.blocks();
+  for (size_t bi = 0; bi < ocp_blocks.size(); ++bi) {
+    const auto& b = ocp_blocks[bi];
+    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
+    largest = std::max(largest, n + m);
+    if (b.control_offset < 0) continue;
+    blocks_.push_back({b.state_offset, nf_, n, b.control_offset, m, static_cast<int>(bi)});
+    nf_ += n;
+  }
+  all_free_ = nf_ == nx_;
+  A_.assign(T_, Mat::Zero(nf_, nf_));
+  B_.assign(T_, Mat::Zero(nf_, nu_));
+  K_.assign(T_, Mat::Zero(nu_, nf_));
   d_.assign(T_, Vec::Zero(nu_));
   l_.resize(T_ + 1);
   for (auto& l : l_) l.resize(nx_, nu_);
-  Vx_ = Qx_ = lam_ = lam_next_ = dx_ = Vec::Zero(nx_);
+  Vx_ = Qx_ = lam_ = lam_next_ = dx_ = Vec::Zero(nf_);
   Qu_ = Vec::Zero(nu_);
-  Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nx_, nx_);
+  Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nf_, nf_);
   Quu_ = Mat::Zero(nu_, nu_);
-  Qux_ = Mat::Zero(nu_, nx_);
-  VxxB_ = Mat::Zero(nx_, nu_);
+  Qux_ = Mat::Zero(nu_, nf_);
+  VxxB_ = Mat::Zero(nf_, nu_);
   X_new_ = Mat::Zero(nx_, T_ + 1);
   U_new_ = Mat::Zero(nu_, T_);
   grad_ = Mat::Zero(nu_, T_);
   Btl_ = Vec::Zero(nu_);
   scratch_.U = Mat::Zero(nu_, T_);
   scratch_.X = Mat::Zero(nx_, T_ + 1);
-  int largest = 1;
-  for (const auto& b : ocp.blocks()) {
-    blocks_.push_back({b.state_offset, b.dynamics->state_dim(), b.control_offset,
-                       b.dynamics->control_dim()});
-    largest = std::max(largest, b.dynamics->state_dim() + b.dynamics->control_dim());
-  }
   H_ = Mat::Zero(largest, largest);
 }
 
@@ -89,8 +97,13 @@ double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& 
 }
 
 void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
+  const auto& dyn = ocp_.blocks();
   for (int k = 0; k < T_; ++k) {
-    ocp_.linearize_blocks(k, t.X.col(k), t.U.col(k), A_[k], B_[k]);  // zeroed once in the constructor
+    // Only the diagonal blocks are written: the rest were zeroed once in the constructor.
+    for (const auto& b : blocks_)
+      dyn[static_cast<size_t>(b.block)].dynamics->linearize(
+          t.X.col(k).segment(b.x, b.n), t.U.col(k).segment(b.u, b.m),
+          A_[k].block(b.xc, b.xc, b.n, b.n), B_[k].block(b.xc, b.u, b.n, b.m));
     obj.derivatives(k, t.X.col(k), t.U.col(k), l_[k]);
   }
   obj.derivatives(T_, t.X.col(T_), ocp_.no_control(), l_[T_]);
@@ -100,7 +113,7 @@ void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
 // Stationarity is measured against the size of the two terms that cancel at a minimum, so it
 // does not depend on the units of the cost.
 double IlqrSolver::adjoint_gradient(double& scale) {
-  lam_next_ = l_[T_].lx;
+  gather_free(l_[T_].lx, lam_next_);
   double gmax = 0.0;
   scale = 0.0;
   for (int k = T_ - 1; k >= 0; --k) {
@@ -108,7 +121,7 @@ double IlqrSolver::adjoint_gradient(double& scale) {
     grad_.col(k) = l_[k].lu + Btl_;
     gmax = std::max(gmax, grad_.col(k).cwiseAbs().maxCoeff());
     scale = std::max({scale, l_[k].lu.cwiseAbs().maxCoeff(), Btl_.cwiseAbs().maxCoeff()});
-    lam_ = l_[k].lx;
+    gather_free(l_[k].lx, lam_);
     lam_.noalias() += A_[k].transpose() * lam_next_;
     lam_next_.swap(lam_);
   }
@@ -158,54 +171,74 @@ void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& X) {
 
 }  // namespace
 
+void IlqrSolver::gather_free(const Vec& full, Vec& compact) const {
+  if (all_free_) {
+    compact = full;
+    return;
+  }
+  for (const auto& b : blocks_) compact.segment(b.xc, b.n) = full.segment(b.x, b.n);
+}
+
+void IlqrSolver::gather_free(const Mat& full, Mat& compact) const {
+  if (all_free_) {
+    compact = full;
+    return;
+  }
+  for (const auto& r : blocks_)
+    for (const auto& c : blocks_)
+      compact.block(r.xc, c.xc, r.n, c.n) = full.block(r.x, c.x, r.n, c.n);
+}
+
+void IlqrSolver::gather_free_columns(const Mat& full, Mat& compact) const {
+  if (all_free_) {
+    compact = full;
+    return;
+  }
+  for (const auto& c : blocks_) compact.middleCols(c.xc, c.n) = full.middleCols(c.x, c.n);
+}
+
 bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
-  Vx_ = l_[T_].lx;
-  Vxx_ = l_[T_].lxx;
+  gather_free(l_[T_].lx, Vx_);
+  gather_free(l_[T_].lxx, Vxx_);
   dV1 = dV2 = 0.0;
+  const auto& dyn = ocp_.blocks();
   for (int k = T_ - 1; k >= 0; --k) {
     const Mat& A = A_[k];
     const Mat& B = B_[k];
     const StageDerivatives& l = l_[k];
     // A and B are block diagonal (separable dynamics, one block per agent): multiply block by
     // block, which is N times cheaper than the dense products for N agents.
-    Qx_ = l.lx;
+    gather_free(l.lx, Qx_);
+    gather_free(l.lxx, Qxx_);
+    gather_free_columns(l.lux, Qux_);
     Qu_ = l.lu;
-    Qxx_ = l.lxx;
     Quu_ = l.luu;
-    Qux_ = l.lux;
     // Per-agent blocks are small: coefficient-based (lazy) products avoid GEMM packing.
     for (const auto& b : blocks_) {
-      const auto Ab = A.block(b.x, b.x, b.n, b.n);
-      Qx_.segment(b.x, b.n).noalias() += Ab.transpose() * Vx_.segment(b.x, b.n);
-      VxxA_.middleCols(b.x, b.n).noalias() = Vxx_.middleCols(b.x, b.n).lazyProduct(Ab);
-      if (b.u >= 0) {
-        const auto Bb = B.block(b.x, b.u, b.n, b.m);
-        Qu_.segment(b.u, b.m).noalias() += Bb.transpose() * Vx_.segment(b.x, b.n);
-        VxxB_.middleCols(b.u, b.m).noalias() = Vxx_.middleCols(b.x, b.n).lazyProduct(Bb);
-      }
+      const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
+      const auto Bb = B.block(b.xc, b.u, b.n, b.m);
+      Qx_.segment(b.xc, b.n).noalias() += Ab.transpose() * Vx_.segment(b.xc, b.n);
+      Qu_.segment(b.u, b.m).noalias() += Bb.transpose() * Vx_.segment(b.xc, b.n);
+      VxxA_.middleCols(b.xc, b.n).noalias() = Vxx_.middleCols(b.xc, b.n).lazyProduct(Ab);
+      VxxB_.middleCols(b.u, b.m).noalias() = Vxx_.middleCols(b.xc, b.n).lazyProduct(Bb);
     }
     for (const auto& b : blocks_) {
-      const auto Ab = A.block(b.x, b.x, b.n, b.n);
-      Qxx_.middleRows(b.x, b.n).noalias() += Ab.transpose().lazyProduct(VxxA_.middleRows(b.x, b.n));
-      if (b.u >= 0) {
-        const auto Bb = B.block(b.x, b.u, b.n, b.m);
-        Quu_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxB_.middleRows(b.x, b.n));
-        Qux_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxA_.middleRows(b.x, b.n));
-      }
+      const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
+      const auto Bb = B.block(b.xc, b.u, b.n, b.m);
+      Qxx_.middleRows(b.xc, b.n).noalias() += Ab.transpose().lazyProduct(VxxA_.middleRows(b.xc, b.n));
+      Quu_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxB_.middleRows(b.xc, b.n));
+      Qux_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxA_.middleRows(b.xc, b.n));
     }
     if (options_.second_order_dynamics && current_ != nullptr) {
       // DDP: the costate contraction of the dynamics' second derivatives, per block.
-      const auto& dyn = ocp_.blocks();
-      for (size_t bi = 0; bi < blocks_.size(); ++bi) {
-        const auto& b = blocks_[bi];
-        if (b.u < 0) continue;
+      for (const auto& b : blocks_) {
         auto H = H_.topLeftCorner(b.n + b.m, b.n + b.m);
-        dyn[bi].dynamics->second_order(current_->X.col(k).segment(b.x, b.n),
-                                       current_->U.col(k).segment(b.u, b.m),
-                                       Vx_.segment(b.x, b.n), H);
-        Qxx_.block(b.x, b.x, b.n, b.n) += H.topLeftCorner(b.n, b.n);
+        dyn[static_cast<size_t>(b.block)].dynamics->second_order(
+            current_->X.col(k).segment(b.x, b.n), current_->U.col(k).segment(b.u, b.m),
+            Vx_.segment(b.xc, b.n), H);
+        Qxx_.block(b.xc, b.xc, b.n, b.n) += H.topLeftCorner(b.n, b.n);
         Quu_.block(b.u, b.u, b.m, b.m) += H.bottomRightCorner(b.m, b.m);
-        Qux_.block(b.u, b.x, b.m, b.n) += H.bottomLeftCorner(b.m, b.n);
+        Qux_.block(b.u, b.xc, b.m, b.n) += H.bottomLeftCorner(b.m, b.n);
       }
     }
     Quu_.diagonal().array() += reg;
@@ -228,8 +261,8 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     Vx_.noalias() += K_[k].transpose() * Qu_;
     Vxx_ = Qxx_;
     Vxx_.noalias() += Qux_.transpose().lazyProduct(K_[k]);
-    for (int r = 0; r < nx_; ++r)
-      for (int c = r + 1; c < nx_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
+    for (int r = 0; r < nf_; ++r)
+      for (int c = r + 1; c < nf_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
   }
   return true;
 }
@@ -237,7 +270,12 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
 void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
   X_new_.col(0) = ocp_.initial_state();
   for (int k = 0; k < T_; ++k) {
-    dx_ = X_new_.col(k) - t.X.col(k);
+    if (all_free_) {
+      dx_ = X_new_.col(k) - t.X.col(k);
+    } else {
+      for (const auto& b : blocks_)
+        dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
+    }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
     U_new_.col(k).noalias() += K_[k] * dx_;
     ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));

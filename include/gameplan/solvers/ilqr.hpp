@@ -92,13 +92,21 @@ class IlqrSolver {
   bool backward_pass(double reg, double& dV1, double& dV2);
   void forward_pass(double alpha, const Trajectory& t);
 
+  /// Copies the free blocks' entries of a full-state vector or matrix into compact form.
+  void gather_free(const Vec& full, Vec& compact) const;
+  void gather_free(const Mat& full, Mat& compact) const;
+  void gather_free_columns(const Mat& full, Mat& compact) const;
+
   const Ocp& ocp_;
   IlqrOptions options_;
   int nx_, nu_, T_;
+  int nf_ = 0;            // states of the free blocks (the Riccati recursion's dimension)
+  bool all_free_ = true;  // no fixed blocks: compact and full coordinates coincide
   struct Block {
-    int x, n, u, m;  // state offset and size, control offset (-1: fixed) and size
+    int x, xc, n, u, m;  // state offset (full, compact) and size, control offset and size
+    int block;           // index into ocp.blocks()
   };
-  std::vector<Block> blocks_;
+  std::vector<Block> blocks_;  // the free blocks only
   // workspace
   std::vector<Mat> A_, B_, K_;
   std::vector<Vec> d_;
