@@ -31,6 +31,7 @@ add_library(gameplan
   src/solvers/status.cpp
   src/solvers/ilqr.cpp
   src/solvers/altro.cpp
+  src/solvers/augmented_lagrangian.cpp
   src/game/game.cpp
   src/game/weights.cpp
   src/game/potential.cpp

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "augmented_lagrangian.hpp"
+
 namespace gameplan {
 
 void AltroOptions::validate() const {
@@ -23,98 +25,6 @@ void AltroOptions::validate() const {
   if (!(projection_tolerance > 0)) bad("projection_tolerance must be > 0");
   if (!(active_tolerance >= 0)) bad("active_tolerance must be >= 0");
 }
-
-// The augmented Lagrangian (Powell-Hestenes-Rockafellar form, continuously differentiable):
-//   equality   c = 0:  lambda c + mu/2 c^2
-//   inequality c <= 0: (max(0, lambda + mu c)^2 - lambda^2) / (2 mu)
-// with Gauss-Newton Hessians mu c' c on the active rows, as ALTRO does.
-class AltroSolver::AugmentedObjective final : public StageObjective {
- public:
-  /// Set the cost's factor (1 / its scale) before each solve.
-  void set_cost_factor(double f) { base_.set_factor(f); }
-
-  AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
-                     int max_dim, HessianMode mode)
-      : ocp_(ocp), lambda_(lambda), mu_(mu), base_(ocp, mode) {
-    c_.resize(max_dim);
-    cx_.resize(max_dim, ocp.state_dim());
-    cu_.resize(max_dim, ocp.control_dim());
-  }
-
-  double value(int k, const CVecRef& x, const CVecRef& u) const override {
-    double v = base_.value(k, x, u);
-    const auto& cons = ocp_.constraints();
-    for (size_t t = 0; t < cons.size(); ++t) {
-      if (!cons[t]->active_at(k, ocp_.horizon())) continue;
-      const int d = cons[t]->dim();
-      auto c = c_.head(d);
-      cons[t]->evaluate(x, u, c);
-      for (int r = 0; r < d; ++r) {
-        const double lam = lambda_[t](r, k), mu = mu_[t](r, k);
-        if (cons[t]->kind() == ConstraintKind::Equality) {
-          v += lam * c(r) + 0.5 * mu * c(r) * c(r);
-        } else {
-          const double s = std::max(0.0, lam + mu * c(r));
-          v += (s * s - lam * lam) / (2.0 * mu);
-        }
-      }
-    }
-    return v;
-  }
-
-  void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override {
-    base_.derivatives(k, x, u, dv);
-    const auto& cons = ocp_.constraints();
-    const bool terminal = k == ocp_.horizon();
-    for (size_t t = 0; t < cons.size(); ++t) {
-      if (!cons[t]->active_at(k, ocp_.horizon())) continue;
-      const int d = cons[t]->dim();
-      auto c = c_.head(d);
-      auto cx = cx_.topRows(d);
-      auto cu = cu_.topRows(d);
-      cons[t]->evaluate(x, u, c);
-      // Inactive inequalities (lambda + mu c <= 0 on every row) contribute nothing: skip their
-      // Jacobian, which for far-apart pairs is most of them.
-      bool active = cons[t]->kind() == ConstraintKind::Equality;
-      for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
-      if (!active) continue;
-      cons[t]->jacobian(x, u, cx, cu);
-      for (int r = 0; r < d; ++r) {
-        const double lam = lambda_[t](r, k), mu = mu_[t](r, k);
-        double g = 0.0, h = 0.0;
-        if (cons[t]->kind() == ConstraintKind::Equality) {
-          g = lam + mu * c(r);
-          h = mu;
-          dv.value += lam * c(r) + 0.5 * mu * c(r) * c(r);
-        } else {
-          const double s = lam + mu * c(r);
-          if (s > 0) {
-            g = s;
-            h = mu;
-          }
-          dv.value += (std::max(0.0, s) * std::max(0.0, s) - lam * lam) / (2.0 * mu);
-        }
-        if (g == 0.0 && h == 0.0) continue;
-        dv.lx.noalias() += g * cx.row(r).transpose();
-        dv.lxx.noalias() += h * cx.row(r).transpose() * cx.row(r);
-        if (!terminal) {
-          dv.lu.noalias() += g * cu.row(r).transpose();
-          dv.luu.noalias() += h * cu.row(r).transpose() * cu.row(r);
-          dv.lux.noalias() += h * cu.row(r).transpose() * cx.row(r);
-        }
-      }
-    }
-  }
-
- private:
-  const Ocp& ocp_;
-  const std::vector<Mat>& lambda_;
-  const std::vector<Mat>& mu_;
-  OcpCostObjective base_;
-  // Scratch owned by the solver's objective (the solver is not shared between threads).
-  mutable Vec c_;
-  mutable Mat cx_, cu_;
-};
 
 struct AltroSolver::Projection {
   std::vector<Eigen::Triplet<double>> triplets;
@@ -133,7 +43,7 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
     penalty_.push_back(Mat::Constant(c->dim(), T_ + 1, options_.penalty_initial));
   }
   objective_ =
-      std::make_unique<AugmentedObjective>(ocp, lambda_, penalty_, max_dim_, options_.inner.hessian);
+      std::make_unique<detail::AugmentedObjective>(ocp, lambda_, penalty_, options_.inner.hessian);
   c_.resize(max_dim_);
   cx_.resize(max_dim_, nx_);
   cu_.resize(max_dim_, nu_);
@@ -152,22 +62,8 @@ AltroSolver::~AltroSolver() = default;
 double AltroSolver::violation(const Trajectory& t) { return ocp_.max_violation(t, c_); }
 
 void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty) {
-  const auto& cons = ocp_.constraints();
-  for (size_t i = 0; i < cons.size(); ++i) {
-    auto c = c_.head(cons[i]->dim());
-    for (int k = 0; k <= T_; ++k) {
-      if (!cons[i]->active_at(k, T_)) continue;
-      if (k < T_) cons[i]->evaluate(t.X.col(k), t.U.col(k), c);
-      else cons[i]->evaluate(t.X.col(k), ocp_.no_control(), c);
-      for (int r = 0; r < c.size(); ++r) {
-        double& lam = lambda_[i](r, k);
-        double& mu = penalty_[i](r, k);
-        lam += mu * c(r);
-        if (cons[i]->kind() == ConstraintKind::Inequality) lam = std::max(0.0, lam);
-        if (increase_penalty) mu = std::min(mu * options_.penalty_scaling, options_.penalty_max);
-      }
-    }
-  }
+  detail::update_multipliers(ocp_, t, lambda_, penalty_, increase_penalty ? options_.penalty_scaling : 1.0,
+                             options_.penalty_max, c_);
 }
 
 // Active-set projection: treat the equalities and the active inequalities as equalities and take

@@ -10,6 +10,10 @@
 
 namespace gameplan {
 
+namespace detail {
+class AugmentedObjective;
+}
+
 struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
   int max_outer_iterations = 30;
@@ -51,7 +55,6 @@ class AltroSolver {
   const AltroOptions& options() const { return options_; }
 
  private:
-  class AugmentedObjective;
   double violation(const Trajectory& t);
   void update_multipliers(const Trajectory& t, bool increase_penalty);
   int project(Trajectory& t);
@@ -62,7 +65,7 @@ class AltroSolver {
   IlqrSolver ilqr_;
   int nx_, nu_, T_, max_dim_;
   std::vector<Mat> lambda_, penalty_;     // per constraint term: dim x (T+1)
-  std::unique_ptr<AugmentedObjective> objective_;
+  std::unique_ptr<detail::AugmentedObjective> objective_;
   // scratch
   Vec c_;
   Mat cx_, cu_;

@@ -1,0 +1,80 @@
+#include "augmented_lagrangian.hpp"
+
+namespace gameplan::detail {
+
+AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda,
+                                       const std::vector<Mat>& mu, HessianMode mode)
+    : ocp_(ocp), lambda_(lambda), mu_(mu), base_(ocp, mode) {
+  int max_dim = 1;
+  for (const auto& c : ocp.constraints()) max_dim = std::max(max_dim, c->dim());
+  c_.resize(max_dim);
+  cx_.resize(max_dim, ocp.state_dim());
+  cu_.resize(max_dim, ocp.control_dim());
+}
+
+double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
+  double v = base_.value(k, x, u);
+  const auto& cons = ocp_.constraints();
+  for (size_t t = 0; t < cons.size(); ++t) {
+    if (!cons[t]->active_at(k, ocp_.horizon())) continue;
+    const int d = cons[t]->dim();
+    auto c = c_.head(d);
+    cons[t]->evaluate(x, u, c);
+    for (int r = 0; r < d; ++r)
+      v += augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k)).value;
+  }
+  return v;
+}
+
+void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
+                                     StageDerivatives& dv) const {
+  base_.derivatives(k, x, u, dv);
+  const auto& cons = ocp_.constraints();
+  const bool terminal = k == ocp_.horizon();
+  for (size_t t = 0; t < cons.size(); ++t) {
+    if (!cons[t]->active_at(k, ocp_.horizon())) continue;
+    const int d = cons[t]->dim();
+    auto c = c_.head(d);
+    auto cx = cx_.topRows(d);
+    auto cu = cu_.topRows(d);
+    cons[t]->evaluate(x, u, c);
+    // Inactive inequalities (lambda + mu c <= 0 on every row) contribute nothing: skip their
+    // Jacobian, which for far-apart pairs is most of them.
+    bool active = cons[t]->kind() == ConstraintKind::Equality;
+    for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
+    if (!active) continue;
+    cons[t]->jacobian(x, u, cx, cu);
+    for (int r = 0; r < d; ++r) {
+      const auto a = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
+      dv.value += a.value;
+      if (a.gradient == 0.0 && a.curvature == 0.0) continue;
+      dv.lx.noalias() += a.gradient * cx.row(r).transpose();
+      dv.lxx.noalias() += a.curvature * cx.row(r).transpose() * cx.row(r);
+      if (!terminal) {
+        dv.lu.noalias() += a.gradient * cu.row(r).transpose();
+        dv.luu.noalias() += a.curvature * cu.row(r).transpose() * cu.row(r);
+        dv.lux.noalias() += a.curvature * cu.row(r).transpose() * cx.row(r);
+      }
+    }
+  }
+}
+
+void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
+                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch) {
+  const auto& cons = ocp.constraints();
+  const int T = ocp.horizon();
+  for (size_t i = 0; i < cons.size(); ++i) {
+    auto c = scratch.head(cons[i]->dim());
+    for (int k = 0; k <= T; ++k) {
+      if (!cons[i]->active_at(k, T)) continue;
+      cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
+      for (int r = 0; r < c.size(); ++r) {
+        double& m = mu[i](r, k);
+        lambda[i](r, k) = updated_multiplier(cons[i]->kind(), c(r), lambda[i](r, k), m);
+        m = std::min(m * penalty_factor, penalty_max);
+      }
+    }
+  }
+}
+
+}  // namespace gameplan::detail

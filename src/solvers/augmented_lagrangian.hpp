@@ -1,0 +1,74 @@
+#pragma once
+// Internal: the augmented-Lagrangian term of one constraint row, shared by the joint solver
+// (altro.cpp) and the agent-by-agent sweeps (sweeps.cpp). Powell-Hestenes-Rockafellar form,
+// continuously differentiable, with Gauss-Newton curvature mu on the active rows as ALTRO has:
+//   equality   c = 0:  lambda c + mu/2 c^2
+//   inequality c <= 0: (max(0, lambda + mu c)^2 - lambda^2) / (2 mu)
+#include <algorithm>
+
+#include <vector>
+
+#include "gameplan/model/constraints.hpp"
+#include "gameplan/solvers/ilqr.hpp"
+
+namespace gameplan::detail {
+
+struct AugmentedRow {
+  double value = 0.0;
+  double gradient = 0.0;  // d/dc
+  double curvature = 0.0;  // Gauss-Newton d2/dc2 (0 on an inactive inequality)
+};
+
+inline AugmentedRow augmented_row(ConstraintKind kind, double c, double lambda, double mu) {
+  AugmentedRow r;
+  if (kind == ConstraintKind::Equality) {
+    r.value = lambda * c + 0.5 * mu * c * c;
+    r.gradient = lambda + mu * c;
+    r.curvature = mu;
+  } else {
+    const double s = lambda + mu * c;
+    const double sp = std::max(0.0, s);
+    r.value = (sp * sp - lambda * lambda) / (2.0 * mu);
+    if (s > 0) {
+      r.gradient = s;
+      r.curvature = mu;
+    }
+  }
+  return r;
+}
+
+/// The first-order multiplier update lambda <- lambda + mu c (clamped at 0 for inequalities).
+inline double updated_multiplier(ConstraintKind kind, double c, double lambda, double mu) {
+  const double l = lambda + mu * c;
+  return kind == ConstraintKind::Inequality ? std::max(0.0, l) : l;
+}
+
+/// The problem's cost (times a factor) plus the augmented terms of all its constraints, with
+/// Gauss-Newton Hessians mu c' c on the active rows. lambda and mu are per constraint term,
+/// dim x (T+1), owned by the caller.
+class AugmentedObjective final : public StageObjective {
+ public:
+  AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
+                     HessianMode mode);
+  /// Set the cost's factor (1 / its scale) before each solve.
+  void set_cost_factor(double f) { base_.set_factor(f); }
+  double value(int k, const CVecRef& x, const CVecRef& u) const override;
+  void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override;
+
+ private:
+  const Ocp& ocp_;
+  const std::vector<Mat>& lambda_;
+  const std::vector<Mat>& mu_;
+  OcpCostObjective base_;
+  // Scratch owned by the solver's objective (the solver is not shared between threads).
+  mutable Vec c_;
+  mutable Mat cx_, cu_;
+};
+
+/// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *
+/// penalty_factor, penalty_max) (penalty_factor 1 keeps the penalties). scratch holds the
+/// largest constraint dimension.
+void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
+                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch);
+
+}  // namespace gameplan::detail
