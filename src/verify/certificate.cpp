@@ -109,7 +109,14 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
   if (std::isfinite(ac.cost)) {
     AltroSolver solver(br, opt.solver);
     const int solo = opt.solo_start ? 1 : 0;
-    for (int s = 0; s <= opt.perturbed_starts + solo; ++s) {
+    // The cheap test first: at a candidate that passes it, the local solve started there only
+    // re-converges the augmented Lagrangian from zero multipliers to the same point (measured:
+    // 6 outer / 15 inner iterations per agent on the crossing, a fifth of the certificate,
+    // for no gain); the perturbed starts probe its neighbourhood. It runs when the first-order
+    // test fails, where it measures the gain, or when it is the only start.
+    const bool first_order_passed = ac.stationarity <= opt.stationarity_tolerance;
+    const int first = first_order_passed && opt.perturbed_starts + solo > 0 ? 1 : 0;
+    for (int s = first; s <= opt.perturbed_starts + solo; ++s) {
       Trajectory start = own;
       std::string name = "candidate";
       if (s > 0 && s <= opt.perturbed_starts) {
@@ -175,7 +182,7 @@ void CertificateOptions::validate() const {
 
 std::string certificate_starts(const CertificateOptions& o) {
   std::ostringstream os;
-  os << "the candidate";
+  os << "the candidate (when its first-order test fails)";
   if (o.perturbed_starts > 0)
     os << ", " << o.perturbed_starts << " perturbed copies of it (std " << o.perturbation
        << " x (1 + |u|), seed " << o.seed << ")";

@@ -4,7 +4,8 @@
 //    constraints with fitted multipliers) relative to the size of the terms that cancel in it.
 //    This sees a trajectory a distance eps from an equilibrium as eps, where a cost gain sees
 //    only eps^2;
-//  - best response: the agent's own constrained problem solved from the candidate, from
+//  - best response: the agent's own constrained problem solved from the candidate (when the
+//    first-order test fails: a stationary candidate's local solve returns to it), from
 //    perturbed starts and from its solo optimum (its own cost alone, ignoring the others), and
 //    the largest relative gain found.
 // A candidate is certified only when it is finite and feasible, every agent's cost and residual
