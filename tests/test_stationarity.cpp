@@ -103,37 +103,6 @@ TEST(Stationarity, MatchesTheDenseReferenceAwayFromAndAtASolution) {
   EXPECT_NEAR(away.residual, reference, 1e-6 * reference);
 }
 
-TEST(Stationarity, FittedMultipliersAreTheSolversAndWarmStartIt) {
-  const Ocp ocp = example_potential("four_unicycles.yaml");
-  AltroSolver solver(ocp);
-  Trajectory t;
-  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
-  const AltroResult cold = solver.solve(t);
-  ASSERT_EQ(cold.status, SolveStatus::Converged);
-  const Stationarity st = stationarity(ocp, t);
-  ASSERT_EQ(st.multipliers.size(), ocp.constraints().size());
-  // The solver's multipliers are for its scaled cost; the fit is for the cost itself.
-  double largest = 0.0, gap = 0.0;
-  for (size_t c = 0; c < st.multipliers.size(); ++c) {
-    const Mat solver_own = solver.multipliers(c) * solver.cost_scale();
-    largest = std::max(largest, solver_own.cwiseAbs().maxCoeff());
-    gap = std::max(gap, (st.multipliers[c] - solver_own).cwiseAbs().maxCoeff());
-  }
-  EXPECT_GT(largest, 0.0);  // constraints are active at this solution
-  EXPECT_LT(gap, 1e-3 * largest);
-  // Started at its own solution with those multipliers, the solver stays and needs one round
-  // of the augmented Lagrangian; from zero multipliers it needs several.
-  Trajectory warm = t;
-  const AltroResult w = solver.solve(warm, st.multipliers);
-  EXPECT_EQ(w.status, SolveStatus::Converged);
-  EXPECT_LE(w.outer_iterations, 2);
-  EXPECT_LT(w.outer_iterations, cold.outer_iterations);
-  EXPECT_LT((warm.U - t.U).cwiseAbs().maxCoeff(), 1e-4 * t.U.cwiseAbs().maxCoeff());
-  std::vector<Mat> wrong = st.multipliers;
-  wrong.pop_back();
-  EXPECT_THROW(solver.solve(warm, wrong), std::invalid_argument);
-}
-
 TEST(Stationarity, RodAndStateConstraintsMatchTheDenseReference) {
   const Ocp ocp = example_potential("rod_transport.yaml");
   Trajectory t;

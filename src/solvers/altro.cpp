@@ -157,19 +157,8 @@ int AltroSolver::project(Trajectory& t) {
   return it;
 }
 
-AltroResult AltroSolver::solve(Trajectory& traj) { return solve(traj, {}); }
-
-AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& multipliers) {
+AltroResult AltroSolver::solve(Trajectory& traj) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (!multipliers.empty()) {
-    bool ok = multipliers.size() == lambda_.size();
-    for (size_t t = 0; ok && t < lambda_.size(); ++t)
-      ok = multipliers[t].rows() == lambda_[t].rows() && multipliers[t].cols() == lambda_[t].cols() &&
-           multipliers[t].allFinite();
-    if (!ok)
-      throw std::invalid_argument("altro: initial multipliers must be finite, one dim x (T+1) "
-                                  "matrix per constraint term");
-  }
   AltroResult res;
   if (traj.U.rows() != nu_ || traj.U.cols() != T_)
     throw std::invalid_argument("altro: initial controls must be " + std::to_string(nu_) + " x " +
@@ -178,15 +167,11 @@ AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& multipl
   // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
   cost_scale_ = gameplan::cost_scale(ocp_, traj, scratch_);
   objective_->set_cost_factor(1.0 / cost_scale_);
-  for (size_t t = 0; t < lambda_.size(); ++t) {
-    if (multipliers.empty()) lambda_[t].setZero();
-    else lambda_[t] = multipliers[t] / cost_scale_;  // for the scaled cost
-  }
+  for (auto& l : lambda_) l.setZero();
   for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;
-  // A warm start (multipliers given) is near a KKT point: no loose first rounds.
-  double tol = ocp_.has_constraints() && multipliers.empty() ? options_.inner_tolerance_initial : final_tol;
+  double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;
   double v_prev = INFINITY, v_best = INFINITY;
   int no_progress = 0;
   bool converged_at_final = false;

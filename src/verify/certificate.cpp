@@ -128,9 +128,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
         name = "solo optimum";
         start.U = solo_optimum(game, i, opt.solver);
       }
-      // Warm multipliers: the candidate's fitted ones (the starts are near it; the solo
-      // optimum is not, and starts cold).
-      const AltroResult res = name == "solo optimum" ? solver.solve(start) : solver.solve(start, st.multipliers);
+      const AltroResult res = solver.solve(start);
       ++ac.starts;
       if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
       if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;

@@ -16,7 +16,6 @@ struct Stage {
   Vec lx, lu;
   Mat Cx, Cu;            // the active rows at this step (a dropped row is zeroed)
   std::vector<char> inequality;
-  std::vector<std::pair<int, int>> source;  // (constraint term, row) of each active row
   Mat K;                 // nu_k = K lambda_{k+1} + kappa (the least-squares fit)
   Vec kappa;
   double rho = 0.0;      // Tikhonov term on nu, relative to the stage's scale
@@ -95,7 +94,6 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
   Mat A(nx, nx), B(nx, nu), cx, cu;
   Vec c;
   Stationarity out;
-  for (const auto& con : ocp.constraints()) out.multipliers.push_back(Mat::Zero(con->dim(), T + 1));
   for (int k = 0; k <= T; ++k) {
     Stage& s = st[static_cast<size_t>(k)];
     const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
@@ -111,7 +109,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
       s.B = restrict_rows(B);
     }
     std::vector<Vec> rx, ru;
-    for (const auto& con : ocp.constraints()) {  // by reference: its index names the row's term
+    for (const auto& con : ocp.constraints()) {
       if (!con->active_at(k, T)) continue;
       const int dim = con->dim();
       c.resize(dim);
@@ -131,7 +129,6 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
         rx.push_back(row_x);
         ru.push_back(k < T ? Vec(cu.row(r).transpose()) : Vec::Zero(nu));
         s.inequality.push_back(ineq);
-        s.source.emplace_back(static_cast<int>(&con - ocp.constraints().data()), r);
       }
     }
     const int rows = static_cast<int>(rx.size());
@@ -166,19 +163,11 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
         }
       }
     };
-    auto record = [&](const Stage& s, int k, const Vec& nu_v) {
-      for (int r = 0; r < nu_v.size(); ++r) {
-        const auto [term, row] = s.source[static_cast<size_t>(r)];
-        out.multipliers[static_cast<size_t>(term)](row, k) = nu_v(r);
-      }
-    };
-    for (auto& m : out.multipliers) m.setZero();
     Stage& f = st[static_cast<size_t>(T)];
     lambda = f.lx;
     if (f.Cx.rows() > 0) {
       nu_k = f.kappa;
       fix_signs(f, nu_k);
-      record(f, T, nu_k);
       lambda += f.Cx.transpose() * nu_k;
     }
     for (int k = T - 1; k >= 0; --k) {
@@ -191,7 +180,6 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
       if (s.Cx.rows() > 0) {
         nu_k = s.K * lambda + s.kappa;
         fix_signs(s, nu_k);
-        record(s, k, nu_k);
         Ctn.noalias() = s.Cu.transpose() * nu_k;
         rk += Ctn;
         cterm = Ctn.cwiseAbs().maxCoeff();

@@ -48,11 +48,6 @@ class AltroSolver {
   ~AltroSolver();
   /// Solves from traj.U; traj holds the result on return.
   AltroResult solve(Trajectory& traj);
-  /// The same with the multipliers started from `multipliers` (per constraint term, dim x
-  /// (T+1), for the problem's own cost, e.g. Stationarity::multipliers) instead of zero, and
-  /// the inner solves at their final tolerance from the first round: a start near a KKT point
-  /// then needs few outer iterations.
-  AltroResult solve(Trajectory& traj, const std::vector<Mat>& multipliers);
   /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive),
   /// for the cost divided by cost_scale(): multiply by it for the problem's own cost.
   const Mat& multipliers(size_t term) const { return lambda_.at(term); }
