@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Solve a unicycle scenario from random starts, one fresh `gameplan solve` process each, and
-report how many converged and were certified and the solve times (mean, median, 90th and 99th
-percentile, max). The starts perturb every agent's position uniformly within +-SPREAD m and its
+report how many converged and were certified, the solve times (mean, median, 90th and 99th
+percentile, max) and the certificate's (mean, median). The starts perturb every agent's position uniformly within +-SPREAD m and its
 heading within +-HEADING rad (the paper does not state its spread).
 
   /usr/bin/python3 scripts/random_starts.py examples/four_unicycles.yaml [--samples 200]
@@ -32,7 +32,7 @@ def main():
     if not pattern.search(text):
         sys.exit("error: no 'initial_state: [...]' lists in " + a.scenario)
     rng = random.Random(a.seed)
-    times, converged, certified, failures = [], 0, 0, []
+    times, cert_times, converged, certified, failures = [], [], 0, 0, []
     with tempfile.TemporaryDirectory() as tmp:
         for s in range(a.samples):
             def perturb(m):
@@ -52,6 +52,8 @@ def main():
             r = json.loads(run.stdout)
             times.append(r["solve_time_ms"])
             converged += r["status"] == "converged"
+            if r["certificate"]:
+                cert_times.append(r["certificate"]["time_ms"])
             ok = bool(r["certificate"] and r["certificate"]["certified"])
             certified += ok
             if not ok:
@@ -62,7 +64,10 @@ def main():
     print(json.dumps({"scenario": a.scenario, "samples": len(times), "converged": converged,
                       "certified": certified, "mean_ms": statistics.mean(times),
                       "median_ms": statistics.median(times), "p90_ms": pct(0.9), "p99_ms": pct(0.99),
-                      "max_ms": times[-1], "not_certified_or_skipped": failures}, indent=2))
+                      "max_ms": times[-1],
+                      "certificate_mean_ms": statistics.mean(cert_times) if cert_times else None,
+                      "certificate_median_ms": statistics.median(cert_times) if cert_times else None,
+                      "not_certified_or_skipped": failures}, indent=2))
 
 
 if __name__ == "__main__":
