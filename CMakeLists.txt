@@ -32,6 +32,7 @@ add_library(gameplan
   src/solvers/ilqr.cpp
   src/solvers/altro.cpp
   src/solvers/augmented_lagrangian.cpp
+  src/solvers/algames.cpp
   src/game/game.cpp
   src/game/weights.cpp
   src/game/potential.cpp

@@ -23,6 +23,7 @@ struct SolveArgs {
   double goal_tolerance = 0.1;
   std::optional<unsigned> seed;
   std::optional<double> perturbation;
+  std::string solver;  // empty: the scenario's solve.solver
 };
 
 EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
@@ -33,6 +34,10 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.seed = a.seed.value_or(sc.solve.seed);
   o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
   o.certify = !a.no_certify;
+  const std::string method = a.solver.empty() ? sc.solve.solver : a.solver;
+  o.method = method == "potential" ? EquilibriumMethod::Potential
+             : method == "algames"  ? EquilibriumMethod::Algames
+                                    : EquilibriumMethod::Auto;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
   o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
@@ -73,14 +78,15 @@ int run_solve(const SolveArgs& a) {
   const Game& g = sc.game;
   const EquilibriumOptions opt = options_from(sc, a);
   const EquilibriumResult r = solve_equilibrium(g, opt);
-  if (!r.analysis.is_potential) {
+  if (r.solver.empty()) {
     if (a.json) {
       nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
       j["command"] = "solve";
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       fmt::print("gameplan solve: {} ({})\n  {:<20}{}\n\n{}\n\nNothing was solved and no result "
-                 "was written: minimising a potential would not give an equilibrium of this game.\n",
+                 "was written: minimising a potential would not give an equilibrium of this game "
+                 "(--solver algames or auto solves it directly).\n",
                  g.name, a.scenario, "structure", to_string(r.analysis.structure), r.analysis.diagnosis);
     }
     return kResultFailed;
@@ -110,6 +116,7 @@ int run_solve(const SolveArgs& a) {
     fmt::print("gameplan solve: {} ({})\n", g.name, a.scenario);
     fmt::print("  {:<20}{}\n", "structure", to_string(r.analysis.structure));
     fmt::print("  {:<20}{}\n", "weights w^i", weights_text(g, r.analysis));
+    fmt::print("  {:<20}{}\n", "method", r.method_reason);
     fmt::print("  {:<20}{}: {} after {} iterations ({} inner){}\n", "solver", r.solver,
                to_string(r.status), r.iterations, r.inner_iterations,
                r.restarts ? fmt::format(", {} best-response restart(s)", r.restarts) : "");
@@ -219,6 +226,10 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--seed", args->seed, "seed of the tie-breaking perturbation");
   c->add_option("--perturbation", args->perturbation, "size of the tie-breaking perturbation")
       ->check(CLI::NonNegativeNumber);
+  c->add_option("--solver", args->solver,
+                "potential (WCPDGs), algames (the direct ALGAMES-style solver, any game) or auto "
+                "(the potential when the game is a WCPDG); overrides the scenario's solve.solver")
+      ->check(CLI::IsMember({"auto", "potential", "algames"}));
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();

@@ -1,6 +1,9 @@
 #include "gameplan/equilibrium.hpp"
 
 #include <cmath>
+#include <limits>
+#include <memory>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -8,7 +11,7 @@
 namespace gameplan {
 
 bool EquilibriumResult::ok() const {
-  return analysis.is_potential && status == SolveStatus::Converged &&
+  return !solver.empty() && status == SolveStatus::Converged &&
          (!certificate || certificate->certified);
 }
 
@@ -41,16 +44,35 @@ std::string initial_state_violations(const Game& g) {
   return os.str();
 }
 
+std::string to_string(EquilibriumMethod m) {
+  switch (m) {
+    case EquilibriumMethod::Auto: return "auto";
+    case EquilibriumMethod::Potential: return "potential";
+    case EquilibriumMethod::Algames: return "algames";
+  }
+  return "?";
+}
+
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
   EquilibriumResult res;
   res.analysis = analyze_potential(game);
-  if (!res.analysis.is_potential) return res;
+  bool direct = opt.method == EquilibriumMethod::Algames;
+  if (opt.method == EquilibriumMethod::Potential) {
+    res.method_reason = "potential (asked for)";
+    if (!res.analysis.is_potential) return res;
+  } else if (opt.method == EquilibriumMethod::Algames) {
+    res.method_reason = "algames (asked for)";
+  } else {
+    direct = !res.analysis.is_potential;
+    res.method_reason = direct ? "auto: the game is not a WCPDG, so the direct solver (algames)"
+                               : "auto: the game is a WCPDG, so the potential (" +
+                                     to_string(res.analysis.structure) + ")";
+  }
   const std::string bad_start = initial_state_violations(game);
   if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
 
-  const Ocp ocp = make_potential_ocp(game, res.analysis);
   Trajectory& t = res.trajectory;
-  t.U = Mat::Zero(ocp.control_dim(), ocp.horizon());
+  t.U = Mat::Zero(game.joint_control_dim(), game.horizon);
   if (opt.perturbation > 0) {
     std::mt19937 rng(opt.seed);
     std::normal_distribution<double> n01(0.0, 1.0);
@@ -65,17 +87,35 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   }
   // One solver object for every attempt: the workspace is sized once. Without constraints the
   // ALTRO-style solver is plain iLQR (one outer iteration, no projection).
-  AltroSolver solver(ocp, opt.solver);
-  const bool constrained = ocp.has_constraints();
-  res.solver = constrained ? "altro" : "ilqr";
+  std::optional<Ocp> ocp;
+  std::unique_ptr<AltroSolver> potential;
+  std::unique_ptr<AlgamesSolver> algames;
+  if (direct) {
+    algames = std::make_unique<AlgamesSolver>(game, opt.algames);
+    res.solver = "algames";
+  } else {
+    ocp.emplace(make_potential_ocp(game, res.analysis));
+    potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
+    res.solver = ocp->has_constraints() ? "altro" : "ilqr";
+  }
   for (int attempt = 0;; ++attempt) {
-    const AltroResult r = solver.solve(t);
-    res.status = r.status;
-    res.iterations += constrained ? r.outer_iterations : r.inner_iterations;
-    res.inner_iterations += r.inner_iterations;
-    res.solve_time_ms += r.solve_time_ms;
-    res.potential_value = r.cost;
-    res.max_violation = r.max_violation;
+    if (direct) {
+      const AlgamesResult r = algames->solve(t);
+      res.status = r.status;
+      res.iterations += r.outer_iterations;
+      res.inner_iterations += r.inner_iterations;
+      res.solve_time_ms += r.solve_time_ms;
+      res.potential_value = std::numeric_limits<double>::quiet_NaN();
+      res.max_violation = r.max_violation;
+    } else {
+      const AltroResult r = potential->solve(t);
+      res.status = r.status;
+      res.iterations += ocp->has_constraints() ? r.outer_iterations : r.inner_iterations;
+      res.inner_iterations += r.inner_iterations;
+      res.solve_time_ms += r.solve_time_ms;
+      res.potential_value = r.cost;
+      res.max_violation = r.max_violation;
+    }
     if (!opt.certify) break;
     res.certificate = certify(game, t, opt.certificate);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {
@@ -87,7 +127,8 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     if (res.certificate->certified || res.status != SolveStatus::Converged ||
         attempt >= opt.max_restarts)
       break;
-    // Restart from the best response of the agent that gains most (it lowers the potential).
+    // Restart from the best response of the agent that gains most (in a potential game it
+    // lowers the potential; for the direct solver it is a new start nearer an equilibrium).
     const AgentCertificate* best = nullptr;
     for (const auto& ac : res.certificate->agents)
       if (ac.best_response_controls.size() && (!best || ac.relative_improvement > best->relative_improvement))

@@ -11,6 +11,7 @@ add_executable(gameplan_tests
   test_altro.cpp
   test_certificate.cpp
   test_stationarity.cpp
+  test_algames.cpp
   test_properties.cpp
   test_scenario.cpp)
 

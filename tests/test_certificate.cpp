@@ -106,13 +106,17 @@ TEST(Equilibrium, InfeasibleStartIsAnError) {
   }
 }
 
-TEST(Equilibrium, NotPotentialMeansNothingIsSolved) {
+TEST(Equilibrium, NotPotentialMeansThePotentialSolverSolvesNothing) {
   Mat C(3, 3);
   C << 0, 2, 1, 1, 0, 3, 1, 1, 0;
-  const EquilibriumResult r = solve_equilibrium(integrator_game(C));
+  EquilibriumOptions o;
+  o.method = EquilibriumMethod::Potential;
+  const EquilibriumResult r = solve_equilibrium(integrator_game(C), o);
   EXPECT_FALSE(r.analysis.is_potential);
   EXPECT_TRUE(r.solver.empty());
   EXPECT_FALSE(r.ok());
+  // Auto hands it to the direct solver instead.
+  EXPECT_EQ(solve_equilibrium(integrator_game(C)).solver, "algames");
 }
 
 TEST(Equilibrium, SameSeedSameNumbers) {

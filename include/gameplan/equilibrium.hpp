@@ -5,13 +5,22 @@
 #include <string>
 
 #include "gameplan/game/potential.hpp"
+#include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/altro.hpp"
 #include "gameplan/verify/certificate.hpp"
 
 namespace gameplan {
 
+/// Which solver finds the equilibrium: the potential OCP (WCPDGs only: Theorem 1), the direct
+/// ALGAMES-style solver on every player's own cost (any game), or auto: the potential when the
+/// game is a WCPDG, the direct solver otherwise.
+enum class EquilibriumMethod { Auto, Potential, Algames };
+std::string to_string(EquilibriumMethod m);
+
 struct EquilibriumOptions {
-  AltroOptions solver;
+  EquilibriumMethod method = EquilibriumMethod::Auto;
+  AltroOptions solver;        // the potential solver
+  AlgamesOptions algames;     // the direct solver (Algames.jl's published defaults)
   /// The crossing games are symmetric; a tiny seeded perturbation of the zero initial guess
   /// breaks the tie deterministically (0 disables it).
   double perturbation = 1e-3;
@@ -27,13 +36,14 @@ struct EquilibriumOptions {
 
 struct EquilibriumResult {
   PotentialAnalysis analysis;
-  std::string solver;          // "ilqr" or "altro"; empty when nothing was solved
+  std::string solver;          // "ilqr", "altro" or "algames"; empty when nothing was solved
+  std::string method_reason;   // which method ran and why (auto says what it saw)
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;          // outer iterations (iLQR: its iterations)
   int inner_iterations = 0;
   int restarts = 0;            // best-response restarts after a failed certificate
   double solve_time_ms = 0.0;  // the equilibrium solves alone (all restarts, no certificate)
-  double potential_value = 0.0;
+  double potential_value = 0.0;  // NaN when the direct solver ran (it has no potential)
   double max_violation = 0.0;
   double min_distance = 0.0;
   std::vector<double> agent_costs;  // J^i of each agent
@@ -47,7 +57,7 @@ struct EquilibriumResult {
 };
 
 /// Throws std::invalid_argument when the initial states already violate a shared constraint.
-/// When the game is not a WCPDG nothing is solved: analysis.is_potential is false.
+/// With method Potential and a game that is not a WCPDG nothing is solved (solver empty).
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& options = {});
 
 /// Names the shared constraints that the initial states violate; empty when none.

@@ -607,7 +607,12 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   if (root["solve"].IsDefined()) {
     const YAML::Node s = root["solve"];
     rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                               "second_order_dynamics"});
+                               "second_order_dynamics", "solver"});
+    if (s["solver"].IsDefined()) {
+      sc.solve.solver = rd.string(s["solver"], "solve.solver");
+      if (sc.solve.solver != "auto" && sc.solve.solver != "potential" && sc.solve.solver != "algames")
+        rd.fail(s["solver"], "solve.solver", "expected potential, algames or auto");
+    }
     if (s["second_order_dynamics"].IsDefined()) {
       const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");
       if (v != "true" && v != "false")

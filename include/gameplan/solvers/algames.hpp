@@ -1,0 +1,75 @@
+#pragma once
+// A direct game solver in the manner of ALGAMES (Le Cleac'h, Schwager, Manchester 2020; the
+// public Algames.jl). It works on the Game, every player's own cost, not on the potential, so
+// it also solves games that are not WCPDGs.
+//
+// Unknowns: the joint states x_1..x_T, every player's controls, and for each player nu its own
+// multiplier mu^nu_k on the joint dynamics at every step. The residual stacks every player's
+// stationarity, grad_{x, u^nu} [J^nu + sum_k mu^nu_k' (f(x_k, u_k) - x_{k+1}) + AL^nu] = 0, and
+// the dynamics. Shared constraints enter through augmented Lagrangian terms AL^nu, each player
+// with its own copy of the constraints it is part of (its own multipliers): the equilibria are
+// generalized Nash equilibria in which players may price a shared constraint differently,
+// where the potential's single multiplier picks one of them. Newton steps on the whole
+// residual with primal regularisation and a sparse LU factorisation, a backtracking line
+// search on the residual norm, then dual ascent with clamped multipliers and penalty increases.
+#include <memory>
+#include <vector>
+
+#include "gameplan/game/game.hpp"
+#include "gameplan/solvers/status.hpp"
+
+namespace gameplan {
+
+struct AlgamesOptions {
+  int max_outer_iterations = 7;
+  int max_inner_iterations = 20;
+  double penalty_initial = 1.0;
+  double penalty_scaling = 10.0;
+  double penalty_max = 1e7;
+  double regularization = 1e-3;       // added to every player's primal Hessian
+  int max_line_search = 25;           // halvings of the step
+  double sufficient_decrease = 0.01;  // |G(z + a dz)| <= (1 - this a) |G(z)|
+  double optimality_tolerance = 1e-3;  // max |stationarity rows|
+  double dynamics_tolerance = 1e-3;    // max |f(x_k, u_k) - x_{k+1}|
+  double constraint_tolerance = 1e-3;  // max violation
+  /// Algames.jl's defaults (the values above): what the paper compared against.
+  static AlgamesOptions published() { return {}; }
+  /// The same method with every tolerance `tol` (and room to reach it), for a comparison at
+  /// the potential solver's accuracy.
+  static AlgamesOptions at_tolerance(double tol);
+  void validate() const;
+};
+
+struct AlgamesResult {
+  SolveStatus status = SolveStatus::MaxIterations;
+  int outer_iterations = 0;
+  int inner_iterations = 0;   // Newton steps
+  double optimality = 0.0;    // max |stationarity rows| at the end (absolute, cost units)
+  double dynamics_residual = 0.0;
+  double max_violation = 0.0;  // of the returned trajectory (states rolled out from the controls)
+  double solve_time_ms = 0.0;
+};
+
+class AlgamesSolver {
+ public:
+  explicit AlgamesSolver(const Game& game, AlgamesOptions options = {});
+  ~AlgamesSolver();
+  /// Solves from joint.U (the states start as its rollout, the multipliers at zero). On return
+  /// joint.U holds the controls and joint.X their rollout (exactly dynamically feasible).
+  AlgamesResult solve(Trajectory& joint);
+
+ private:
+  struct Workspace;
+  void residual(const Vec& z, Vec& G);
+  void assemble_jacobian(const Vec& z);
+  double violation(const Vec& z);
+  /// max over inequality rows of min(multiplier estimate, slack): 0 at a complementary point.
+  double complementarity(const Vec& z);
+  void dual_ascent(const Vec& z);
+
+  const Game& game_;
+  AlgamesOptions options_;
+  std::unique_ptr<Workspace> w_;
+};
+
+}  // namespace gameplan

@@ -1,0 +1,105 @@
+// The ALGAMES-style direct solver: against the exact LQ Nash equilibrium of a game that is not a
+// potential game, against the potential solver where both reach the same equilibrium, and
+// through the certificate on a non-WCPDG crossing.
+#include <gtest/gtest.h>
+
+#include <limits>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/games/lq_nash.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/solvers/algames.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+Scenario load(const std::string& path) { return load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + path); }
+
+Trajectory zero_controls(const Game& g) {
+  Trajectory t;
+  t.U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  return t;
+}
+
+}  // namespace
+
+TEST(Algames, MatchesTheExactNashEquilibriumOfANonPotentialLqGame) {
+  const Scenario sc = load("../tests/data/lq_not_potential.yaml");
+  ASSERT_FALSE(analyze_potential(sc.game).is_potential);
+  const Trajectory exact = LqNashSolver(lq_game_from(sc.game)).solve(sc.game.joint_initial_state());
+  AlgamesSolver solver(sc.game, AlgamesOptions::at_tolerance(1e-9));
+  Trajectory t = zero_controls(sc.game);
+  const AlgamesResult r = solver.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LE(r.inner_iterations, 3);  // linear-quadratic: Newton is exact up to the regularisation
+  EXPECT_LT((t.U - exact.U).cwiseAbs().maxCoeff(), 1e-6 * (1.0 + exact.U.cwiseAbs().maxCoeff()));
+  EXPECT_LT((t.X - exact.X).cwiseAbs().maxCoeff(), 1e-6 * (1.0 + exact.X.cwiseAbs().maxCoeff()));
+}
+
+TEST(Algames, AgreesWithThePotentialSolverWhereTheEquilibriumIsUnique) {
+  // An LQ potential game: one equilibrium, which both solvers and the exact solution share.
+  const Scenario sc = load("lq_game.yaml");
+  EquilibriumOptions po;
+  po.certify = false;
+  const EquilibriumResult p = solve_equilibrium(sc.game, po);
+  EquilibriumOptions ao = po;
+  ao.method = EquilibriumMethod::Algames;
+  ao.algames = AlgamesOptions::at_tolerance(1e-9);
+  const EquilibriumResult a = solve_equilibrium(sc.game, ao);
+  ASSERT_EQ(p.status, SolveStatus::Converged);
+  ASSERT_EQ(a.status, SolveStatus::Converged);
+  EXPECT_EQ(a.solver, "algames");
+  const double size = 1.0 + p.trajectory.U.cwiseAbs().maxCoeff();
+  EXPECT_LT((a.trajectory.U - p.trajectory.U).cwiseAbs().maxCoeff(), 1e-6 * size);
+  EXPECT_TRUE(std::isnan(a.potential_value));  // it never formed a potential
+}
+
+TEST(Algames, StaysAtThePotentialSolversEquilibriumOfTheCrossing) {
+  // The crossing has mirror-image equilibria, so from the same start the two solvers may pick
+  // different ones; started at the potential's answer, the direct solver (its own first-order
+  // conditions of every player) must find it an equilibrium and stay.
+  const Scenario sc = load("four_unicycles.yaml");
+  EquilibriumOptions po;
+  po.certify = false;
+  const EquilibriumResult p = solve_equilibrium(sc.game, po);
+  ASSERT_EQ(p.status, SolveStatus::Converged);
+  AlgamesSolver solver(sc.game, AlgamesOptions::at_tolerance(1e-6));
+  Trajectory t = p.trajectory;
+  const AlgamesResult r = solver.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LT((t.U - p.trajectory.U).cwiseAbs().maxCoeff(), 1e-4 * p.trajectory.U.cwiseAbs().maxCoeff());
+  const Certificate c = certify(sc.game, t);
+  EXPECT_TRUE(c.certified) << c.reason;
+}
+
+TEST(Algames, AutoSolvesANonPotentialCrossingDirectlyAndCertifiesIt) {
+  const Scenario sc = load("crossing_not_potential.yaml");
+  const EquilibriumResult r = solve_equilibrium(sc.game);
+  EXPECT_FALSE(r.analysis.is_potential);
+  EXPECT_EQ(r.solver, "algames");
+  EXPECT_NE(r.method_reason.find("not a WCPDG"), std::string::npos) << r.method_reason;
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  ASSERT_TRUE(r.certificate);
+  EXPECT_TRUE(r.certificate->certified) << r.certificate->reason;
+  EXPECT_TRUE(r.ok());
+  EquilibriumOptions potential_only;
+  potential_only.method = EquilibriumMethod::Potential;
+  const EquilibriumResult none = solve_equilibrium(sc.game, potential_only);
+  EXPECT_TRUE(none.solver.empty());
+  EXPECT_FALSE(none.ok());
+}
+
+TEST(Algames, NonFiniteStartIsReportedNotCrashed) {
+  const Scenario sc = load("four_unicycles.yaml");
+  AlgamesSolver solver(sc.game);
+  Trajectory t = zero_controls(sc.game);
+  t.U(0, 3) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(solver.solve(t).status, SolveStatus::NonFinite);
+  Trajectory wrong;
+  wrong.U = Mat::Zero(1, 1);
+  EXPECT_THROW(solver.solve(wrong), std::invalid_argument);
+  AlgamesOptions bad;
+  bad.sufficient_decrease = 2.0;
+  EXPECT_THROW(AlgamesSolver(sc.game, bad), std::invalid_argument);
+}
