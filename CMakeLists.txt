@@ -45,6 +45,7 @@ add_library(gameplan
   src/io/scenario.cpp
   src/io/result.cpp
   src/io/generate.cpp
+  src/bench/bench.cpp
 )
 add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
@@ -62,6 +63,7 @@ add_executable(gameplan_cli
   apps/cmd_analyze.cpp
   apps/cmd_plot.cpp
   apps/cmd_generate.cpp
+  apps/cmd_bench.cpp
   apps/cli_common.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
 target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

@@ -3,6 +3,7 @@
 
   gameplan_plot.py lq-check DATA.json -o FIG.png
   gameplan_plot.py trajectories RESULT.json -o FIG.png [--gif ANIM.gif] [--snapshots N]
+  gameplan_plot.py bench REPORT.json -o FIG.png
 """
 import argparse
 import json
@@ -242,6 +243,40 @@ def plot_trajectories(args):
                 os.remove(tmp)
 
 
+def plot_bench(args):
+    """Histogram of the solve times per solver (log-spaced bins), like the paper's comparison."""
+    check_output(args.out, FIGURE_EXTENSIONS)
+    report = load(args.report)
+    runs = report["runs"]
+    if not isinstance(runs, list) or not runs:
+        fail(f"{args.report}: no runs to plot")
+    series = {}
+    for r in runs:
+        t = float(r["solve_ms"])
+        if not np.isfinite(t) or t <= 0:
+            fail(f"{args.report}: a run has solve_ms {r['solve_ms']!r}")
+        name = r["solver"] + (" (warm)" if r["warm"] else "")
+        series.setdefault(name, []).append(t)
+    summaries = {s["name"]: s for s in report["solvers"]}
+    everything = [t for ts in series.values() for t in ts]
+    lo, hi = min(everything), max(everything)
+    bins = np.logspace(np.log10(lo * 0.9), np.log10(hi * 1.1), 40)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, ts in series.items():
+        s = summaries.get(name, {})
+        label = f"{name}: {s.get('mean_ms', np.mean(ts)):.1f} +- {s.get('std_ms', np.std(ts)):.1f} ms"
+        if s:
+            label += f" ({s['converged']}/{s['samples']} converged, {s['certified']} certified)"
+        ax.hist(ts, bins=bins, alpha=0.6, label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("solve time (ms, log scale)")
+    ax.set_ylabel("random starts")
+    ax.set_title(f"{report['samples']} random starts of {os.path.basename(report['scenario'])}")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_atomically(fig, args.out, dpi=150)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -253,10 +288,15 @@ def main():
     t.add_argument("-o", "--out", required=True)
     t.add_argument("--gif")
     t.add_argument("--snapshots", type=int, default=4)
+    b = sub.add_parser("bench")
+    b.add_argument("report")
+    b.add_argument("-o", "--out", required=True)
     args = p.parse_args()
     try:
         if args.cmd == "lq-check":
             plot_lq_check(args)
+        elif args.cmd == "bench":
+            plot_bench(args)
         else:
             plot_trajectories(args)
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:

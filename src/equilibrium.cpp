@@ -73,7 +73,14 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
 
   Trajectory& t = res.trajectory;
   t.U = Mat::Zero(game.joint_control_dim(), game.horizon);
-  if (opt.perturbation > 0) {
+  if (opt.initial_controls.size() > 0) {
+    if (opt.initial_controls.rows() != t.U.rows() || opt.initial_controls.cols() != t.U.cols() ||
+        !opt.initial_controls.allFinite())
+      throw std::invalid_argument("initial controls must be finite and " + std::to_string(t.U.rows()) +
+                                  " x " + std::to_string(t.U.cols()) + " (joint controls x horizon)");
+    t.U = opt.initial_controls;
+    res.initial_guess = "the given initial controls (warm start)";
+  } else if (opt.perturbation > 0) {
     std::mt19937 rng(opt.seed);
     std::normal_distribution<double> n01(0.0, 1.0);
     for (int k = 0; k < t.U.cols(); ++k)

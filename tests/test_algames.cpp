@@ -1,10 +1,11 @@
 // The ALGAMES-style direct solver: against the exact LQ Nash equilibrium of a game that is not a
 // potential game, against the potential solver where both reach the same equilibrium, and
-// through the certificate on a non-WCPDG crossing.
+// through the certificate on a non-WCPDG crossing; and the benchmark that compares them.
 #include <gtest/gtest.h>
 
 #include <limits>
 
+#include "gameplan/bench/bench.hpp"
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/games/lq_nash.hpp"
 #include "gameplan/io/scenario.hpp"
@@ -102,4 +103,66 @@ TEST(Algames, NonFiniteStartIsReportedNotCrashed) {
   AlgamesOptions bad;
   bad.sufficient_decrease = 2.0;
   EXPECT_THROW(AlgamesSolver(sc.game, bad), std::invalid_argument);
+}
+
+// ---- gameplan bench ----------------------------------------------------------------------
+
+
+TEST(Bench, SummaryStatisticsOfKnownTimes) {
+  std::vector<BenchSample> runs;
+  for (int i = 1; i <= 10; ++i) {
+    BenchSample b;
+    b.sample = i - 1;
+    b.solver = "potential";
+    b.solve_ms = i;
+    b.converged = i != 10;
+    b.certified = i <= 8;
+    runs.push_back(b);
+  }
+  const BenchSummary s = summarize("potential", false, runs);
+  EXPECT_EQ(s.samples, 10);
+  EXPECT_EQ(s.converged, 9);
+  EXPECT_EQ(s.certified, 8);
+  EXPECT_DOUBLE_EQ(s.mean_ms, 5.5);
+  EXPECT_NEAR(s.std_ms, 3.0276503540974917, 1e-12);  // sample standard deviation
+  EXPECT_DOUBLE_EQ(s.median_ms, 5.5);
+  EXPECT_DOUBLE_EQ(s.p90_ms, 9.0);  // nearest rank
+  EXPECT_DOUBLE_EQ(s.p99_ms, 10.0);
+  EXPECT_EQ(summarize("algames", false, runs).samples, 0);
+}
+
+TEST(Bench, StartsAreSeededPerSampleAndFeasible) {
+  const Scenario sc = load("four_unicycles.yaml");
+  BenchSpec spec;
+  const Game a = perturbed_game(sc.game, spec, 3), b = perturbed_game(sc.game, spec, 3);
+  const Game c = perturbed_game(sc.game, spec, 4);
+  EXPECT_EQ(a.joint_initial_state(), b.joint_initial_state());
+  EXPECT_NE(a.joint_initial_state(), c.joint_initial_state());
+  const Vec moved = a.joint_initial_state() - sc.game.joint_initial_state();
+  EXPECT_LE(moved.cwiseAbs().maxCoeff(), spec.spread);
+  EXPECT_GT(moved.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_TRUE(initial_state_violations(a).empty());
+  spec.solvers = {"newton"};
+  EXPECT_THROW(spec.validate(), std::invalid_argument);
+}
+
+TEST(Bench, RunsEverySolverOnTheSameStartsAndCountsCertificates) {
+  const Scenario sc = load("four_unicycles.yaml");
+  BenchSpec spec;
+  spec.samples = 2;
+  spec.solvers = {"potential", "algames"};
+  spec.warm = true;
+  int calls = 0;
+  const BenchReport r = run_bench(sc.game, spec, [&](int done, int total) {
+    ++calls;
+    EXPECT_LE(done, total);
+  });
+  EXPECT_EQ(calls, 2 * 2 + 2);  // cold for both samples, warm for the second
+  ASSERT_EQ(r.summaries.size(), 4u);
+  EXPECT_EQ(r.summaries[0].solver, "potential");
+  EXPECT_EQ(r.summaries[0].samples, 2);
+  EXPECT_EQ(r.summaries[0].certified, 2);
+  EXPECT_TRUE(r.summaries[2].warm);
+  EXPECT_EQ(r.summaries[2].samples, 1);
+  for (const auto& b : r.samples) EXPECT_GT(b.solve_ms, 0.0);
 }

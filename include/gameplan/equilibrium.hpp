@@ -25,6 +25,9 @@ struct EquilibriumOptions {
   /// breaks the tie deterministically (0 disables it).
   double perturbation = 1e-3;
   unsigned seed = 1;
+  /// A warm start: joint controls (nu x T) to start from instead of the perturbed zeros, e.g. a
+  /// neighbouring problem's solution. Empty: cold start.
+  Mat initial_controls;
   bool certify = true;
   CertificateOptions certificate;
   /// A local solver can stop on a saddle of the potential where an agent could still gain.

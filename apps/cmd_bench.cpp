@@ -1,0 +1,139 @@
+// gameplan bench: the solvers from N random starts of a scenario, with the Nash certificate.
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "gameplan/bench/bench.hpp"
+#include "gameplan/io/scenario.hpp"
+
+namespace gameplan::cli {
+
+namespace {
+
+struct BenchArgs {
+  std::string scenario, out, csv, plot, solvers = "potential,algames,algames-tight";
+  bool json = false;
+  BenchSpec spec;
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+void print_table(const BenchReport& r, const Scenario& sc) {
+  const BenchSpec& s = r.spec;
+  fmt::print("gameplan bench: {} ({})\n", sc.game.name, r.scenario);
+  fmt::print("  {} random starts (seed {}; positions +-{} m, headings +-{} rad; {} redrawn as "
+             "infeasible), {}\n",
+             s.samples, s.seed, s.spread, s.heading, r.resampled_starts,
+             s.jobs == 1 ? "one solve at a time" : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
+  fmt::print("  solve time only (every restart counted; the certificate is timed apart), over all "
+             "samples, in ms\n\n");
+  fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>20}{:>9}{:>9}{:>9}{:>9}\n", "solver", "converged",
+             "certified", "restarted", "mean +- std", "median", "p90", "p99", "max");
+  for (const auto& m : r.summaries)
+    fmt::print("  {:<24}{:>6}/{:<3}{:>6}/{:<3}{:>7}   {:>10.2f} +- {:<7.2f}{:>8.2f}{:>9.2f}{:>9.2f}{:>9.2f}\n",
+               m.warm ? m.solver + " (warm)" : m.solver, m.converged, m.samples, m.certified,
+               m.samples, m.restarted, m.mean_ms, m.std_ms, m.median_ms, m.p90_ms, m.p99_ms, m.max_ms);
+  const BenchSummary* potential = nullptr;
+  for (const auto& m : r.summaries)
+    if (m.solver == "potential" && !m.warm) potential = &m;
+  if (potential && potential->mean_ms > 0) {
+    fmt::print("\n");
+    for (const auto& m : r.summaries)
+      if (!m.warm && m.solver != "potential")
+        fmt::print("  potential vs {}: {:.1f}x faster (mean), {:.1f}x (median)\n", m.solver,
+                   m.mean_ms / potential->mean_ms, m.median_ms / potential->median_ms);
+  }
+  fmt::print("\n  solvers: ");
+  for (size_t i = 0; i < s.solvers.size(); ++i)
+    fmt::print("{}{} = {}", i ? "; " : "", s.solvers[i], bench_solver_description(s.solvers[i]));
+  fmt::print("\n  wall time {:.1f} s\n", r.wall_ms / 1000.0);
+}
+
+int run_bench_command(BenchArgs& a) {
+  if (!a.out.empty()) check_output_path(a.out, "--out");
+  if (!a.csv.empty()) check_output_path(a.csv, "--csv");
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
+  a.spec.solvers = split_list(a.solvers);
+  for (const auto& s : a.spec.solvers) {
+    bool known = false;
+    for (const auto& n : bench_solver_names()) known = known || n == s;
+    if (!known)
+      throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight)");
+  }
+  const Scenario sc = load_scenario(a.scenario);
+  const bool bar = isatty(STDERR_FILENO) != 0;
+  BenchReport r = run_bench(sc.game, a.spec, [&](int done, int total) {
+    if (!bar) return;
+    const int width = 40, filled = width * done / total;
+    fmt::print(stderr, "\r  [{}{}] {}/{} solves", std::string(static_cast<size_t>(filled), '#'),
+               std::string(static_cast<size_t>(width - filled), '.'), done, total);
+    if (done == total) fmt::print(stderr, "\n");
+    std::fflush(stderr);
+  });
+  r.scenario = a.scenario;
+  const std::string json = bench_json(r);
+  if (!a.out.empty()) write_file_atomically(a.out, json);
+  if (!a.csv.empty()) write_file_atomically(a.csv, bench_csv(r));
+  if (!a.plot.empty()) {
+    std::string data = a.out;
+    if (data.empty()) {
+      data = temporary_path(".json");
+      write_file_atomically(data, json);
+    }
+    try {
+      run_plot_script({"bench", data, "-o", a.plot});
+    } catch (...) {
+      if (a.out.empty()) std::remove(data.c_str());
+      throw;
+    }
+    if (a.out.empty()) std::remove(data.c_str());
+  }
+  if (a.json) {
+    std::printf("%s\n", json.c_str());
+  } else {
+    print_table(r, sc);
+    if (!a.out.empty()) fmt::print("  {:<10}{}\n", "report", a.out);
+    if (!a.csv.empty()) fmt::print("  {:<10}{}\n", "csv", a.csv);
+    if (!a.plot.empty()) fmt::print("  {:<10}{}\n", "figure", a.plot);
+  }
+  return kOk;
+}
+
+}  // namespace
+
+void register_bench(CLI::App& app, int& exit_code) {
+  auto a = std::make_shared<BenchArgs>();
+  CLI::App* c = app.add_subcommand(
+      "bench", "Time the solvers from random starts of a scenario (the paper's comparison), each "
+               "answer checked by the Nash certificate.");
+  c->add_option("scenario", a->scenario, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
+  c->add_option("--samples", a->spec.samples, "random starts")->capture_default_str()->check(CLI::Range(1, 100000));
+  c->add_option("--seed", a->spec.seed, "seed of the starts")->capture_default_str();
+  c->add_option("--spread", a->spec.spread, "positions perturbed within +- this (m)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  c->add_option("--heading", a->spec.heading, "headings perturbed within +- this (rad)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  c->add_option("--solvers", a->solvers, "comma-separated: potential, algames, algames-tight")
+      ->capture_default_str();
+  c->add_flag("--warm", a->spec.warm,
+              "also solve each sample warm-started from the previous sample's solution (reported apart)");
+  c->add_option("--jobs,-j", a->spec.jobs, "samples in parallel (throughput; times then share cores)")
+      ->capture_default_str()->check(CLI::Range(1, 256));
+  c->add_flag("--json", a->json, "print the report as one JSON object");
+  c->add_option("--out,-o", a->out, "write the report (JSON, with every run)");
+  c->add_option("--csv", a->csv, "write every run (CSV)");
+  c->add_option("--plot", a->plot, "write a histogram of the solve times (PNG, PDF, SVG)");
+  c->callback([a, &exit_code] { exit_code = run_bench_command(*a); });
+}
+
+}  // namespace gameplan::cli

@@ -1,0 +1,79 @@
+#pragma once
+// The random-start benchmark of equilibrium solvers (the paper's speed comparison): N perturbed
+// copies of a scenario's game, the same initialization for every solver, each solve timed alone
+// and then checked by the Nash certificate. Optionally each sample is solved again warm-started
+// from the neighbouring (previous) sample's solution, reported apart.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "gameplan/equilibrium.hpp"
+
+namespace gameplan {
+
+struct BenchSpec {
+  int samples = 200;
+  unsigned seed = 1;
+  double spread = 0.5;   // positions perturbed uniformly within +-spread (m)
+  double heading = 0.3;  // headings (unicycles, cars) within +-heading (rad)
+  std::vector<std::string> solvers = {"potential", "algames", "algames-tight"};
+  bool warm = false;     // also solve each sample from the previous sample's solution
+  int jobs = 1;          // samples solved in parallel (throughput; per-solve times then share cores)
+  void validate() const;
+};
+
+/// The solvers the benchmark knows, each with its options: "potential" (gameplan's defaults),
+/// "algames" (Algames.jl's published defaults, tolerances 1e-3), "algames-tight" (the same method
+/// at the potential solver's constraint tolerance 1e-6).
+std::vector<std::string> bench_solver_names();
+std::string bench_solver_description(const std::string& name);
+/// Throws std::invalid_argument for an unknown name.
+EquilibriumOptions bench_solver_options(const std::string& name);
+
+struct BenchSample {
+  int sample = 0;
+  std::string solver;
+  bool warm = false;
+  std::string status;
+  bool converged = false;
+  bool certified = false;
+  double solve_ms = 0.0;        // the solves alone (every restart), not the certificate
+  double certificate_ms = 0.0;
+  int iterations = 0, inner_iterations = 0;
+  int restarts = 0;             // best-response restarts after a failed certificate
+};
+
+struct BenchSummary {
+  std::string solver;
+  bool warm = false;
+  int samples = 0, converged = 0, certified = 0;
+  // solve time over all samples (converged or not), ms
+  double mean_ms = 0, std_ms = 0, median_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0;
+  double mean_iterations = 0;
+  int restarted = 0;  // samples whose solve restarted from a best response
+};
+
+struct BenchReport {
+  BenchSpec spec;
+  std::string scenario;
+  std::vector<BenchSample> samples;
+  std::vector<BenchSummary> summaries;  // one per solver (and per solver warm, when asked)
+  int resampled_starts = 0;  // perturbed starts that violated a constraint and were redrawn
+  double wall_ms = 0.0;
+};
+
+/// The game of sample `sample`: its agents' positions (and headings) perturbed, redrawn until
+/// the start is feasible (at most 100 times; throws if none is). `redraws` counts the redraws.
+Game perturbed_game(const Game& game, const BenchSpec& spec, int sample, int* redraws = nullptr);
+
+/// Runs the benchmark; `progress(done, total)` is called after each solve (from one thread).
+BenchReport run_bench(const Game& game, const BenchSpec& spec,
+                      const std::function<void(int, int)>& progress = {});
+
+/// Mean, standard deviation, median and percentiles of the samples of one solver.
+BenchSummary summarize(const std::string& solver, bool warm, const std::vector<BenchSample>& all);
+
+std::string bench_json(const BenchReport& report);
+std::string bench_csv(const BenchReport& report);
+
+}  // namespace gameplan
