@@ -33,6 +33,7 @@ add_library(gameplan
   src/solvers/altro.cpp
   src/solvers/augmented_lagrangian.cpp
   src/solvers/algames.cpp
+  src/solvers/game_kkt.cpp
   src/game/game.cpp
   src/game/weights.cpp
   src/game/potential.cpp

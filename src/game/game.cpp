@@ -262,9 +262,12 @@ AgentLayout all_free_layout(const Game& g) {
 
 }  // namespace detail
 
-void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent, Ocp& ocp) {
+void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent, Ocp& ocp,
+                            std::vector<int>* sources) {
   using K = SharedConstraint::Kind;
-  for (const auto& sc : g.constraints) {
+  for (size_t index = 0; index < g.constraints.size(); ++index) {
+    const SharedConstraint& sc = g.constraints[index];
+    const size_t before = ocp.constraints().size();
     bool involves = only_agent < 0;
     for (int a : sc.agents) involves = involves || a == only_agent;
     if (!involves) continue;
@@ -292,6 +295,7 @@ void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent,
               false, detail::state_indices(g, l, sc.agents[0]), sc.lower, sc.upper, label));
         break;
     }
+    if (sources && ocp.constraints().size() > before) sources->push_back(static_cast<int>(index));
   }
 }
 

@@ -7,8 +7,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "../game/game_terms.hpp"
 #include "augmented_lagrangian.hpp"
+#include "game_kkt.hpp"
 
 namespace gameplan {
 
@@ -33,248 +33,75 @@ void AlgamesOptions::validate() const {
     bad("tolerances must be > 0");
 }
 
-// The unknowns, stage by stage: z = [u_0, x_1, mu^1_0 .. mu^N_0, u_1, x_2, mu^._1, ...]; the
-// residual rows follow the same layout: [player rows of u_k, dynamics k, players' rows of
-// x_{k+1}], so row and column blocks pair up and the Jacobian is block banded.
 struct AlgamesSolver::Workspace {
-  explicit Workspace(const Game& g) : joint(g.horizon, g.dt) {}
-  Ocp joint;                                  // the dynamics and every shared constraint
-  std::vector<std::unique_ptr<Ocp>> player;   // J^nu and the constraints nu is part of
-  std::vector<std::vector<Mat>> lambda, mu;   // each player's own copy
-  std::vector<std::unique_ptr<detail::AugmentedObjective>> objective;
-  std::vector<int> uoff, m;
-  int N = 0, T = 0, nx = 0, nu = 0, stride = 0, n = 0;
-  int u(int k) const { return k * stride; }
-  int x(int k) const { return (k - 1) * stride + nu; }  // k >= 1
-  int mu_(int p, int k) const { return k * stride + nu + nx + p * nx; }
-  int row_u(int k) const { return k * stride; }
-  int row_dyn(int k) const { return k * stride + nu; }
-  int row_x(int p, int k) const { return (k - 1) * stride + nu + nx + p * nx; }  // k >= 1
-
-  StageDerivatives d;
-  Mat A, B, Hxx, Hux, Huu, Hb;
-  Vec f, x0, zero_u, scratch;
-  Vec z, dz, z_trial, G, G_trial;
-  std::vector<Eigen::Triplet<double>> pattern;
-  std::vector<int> slot;  // entry t of the fixed visiting order -> its index in J's values
-  Eigen::SparseMatrix<double> J;
+  explicit Workspace(const Game& g) : kkt(g) {}
+  detail::GameKkt kkt;                        // the players' first-order conditions
+  std::vector<std::vector<Mat>> lambda, mu;   // each player's own copy of its constraints'
+  detail::FixedPatternMatrix J;
   Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> lu;
-  Mat X;  // states of z, nx x (T+1), for the violation
+  Vec z, dz, z_trial, G, G_trial;
   Trajectory traj;
-
-  CVecRef state(const Vec& zz, int k) const {
-    return k == 0 ? CVecRef(x0) : CVecRef(zz.segment(x(k), nx));
-  }
-  CVecRef control(const Vec& zz, int k) const {
-    return k == T ? CVecRef(zero_u) : CVecRef(zz.segment(u(k), nu));
-  }
-
-  // mu^p_k contracted with the second derivatives of the joint dynamics at stage k.
-  void dynamics_curvature(const Vec& zz, int p, int k) {
-    Hxx.setZero();
-    Hux.setZero();
-    Huu.setZero();
-    const auto xk = state(zz, k);
-    const auto uk = control(zz, k);
-    const auto mk = zz.segment(mu_(p, k), nx);
-    for (const auto& b : joint.blocks()) {
-      const int bn = b.dynamics->state_dim(), bm = b.dynamics->control_dim();
-      auto H = Hb.topLeftCorner(bn + bm, bn + bm);
-      b.dynamics->second_order(xk.segment(b.state_offset, bn), uk.segment(b.control_offset, bm),
-                               mk.segment(b.state_offset, bn), H);
-      Hxx.block(b.state_offset, b.state_offset, bn, bn) = H.topLeftCorner(bn, bn);
-      Hux.block(b.control_offset, b.state_offset, bm, bn) = H.bottomLeftCorner(bm, bn);
-      Huu.block(b.control_offset, b.control_offset, bm, bm) = H.bottomRightCorner(bm, bm);
-    }
-  }
 };
-
-namespace {
-
-// Visits every structural entry of the Jacobian in one fixed order, emit(row, col, value).
-template <class W, class Emit>
-void visit_jacobian(W& w, const Vec& z, double reg, Emit&& emit) {
-  auto block = [&](int r0, int c0, const auto& M) {
-    for (int j = 0; j < M.cols(); ++j)
-      for (int i = 0; i < M.rows(); ++i) emit(r0 + i, c0 + j, M(i, j));
-  };
-  auto minus_identity = [&](int r0, int c0, int size) {
-    for (int i = 0; i < size; ++i) emit(r0 + i, c0 + i, -1.0);
-  };
-  const int T = w.T, nx = w.nx;
-  for (int k = 0; k <= T; ++k) {
-    const auto xk = w.state(z, k);
-    const auto uk = w.control(z, k);
-    if (k < T) {
-      w.joint.linearize(k, xk, uk, w.A, w.B);
-      // dynamics rows: f(x_k, u_k) - x_{k+1}
-      if (k >= 1) block(w.row_dyn(k), w.x(k), w.A);
-      block(w.row_dyn(k), w.u(k), w.B);
-      minus_identity(w.row_dyn(k), w.x(k + 1), nx);
-    }
-    for (int p = 0; p < w.N; ++p) {
-      w.objective[static_cast<size_t>(p)]->derivatives(k, xk, uk, w.d);
-      if (k < T) w.dynamics_curvature(z, p, k);
-      const int uo = w.uoff[static_cast<size_t>(p)], mp = w.m[static_cast<size_t>(p)];
-      // (lazy expressions: no temporaries; the regularisation is a second visit of the
-      // diagonal, so pattern and values see the same entries)
-      if (k < T) {
-        // rows of player p's controls at k
-        block(w.row_u(k) + uo, w.u(k), w.d.luu.middleRows(uo, mp) + w.Huu.middleRows(uo, mp));
-        for (int i = 0; i < mp; ++i) emit(w.row_u(k) + uo + i, w.u(k) + uo + i, reg);
-        if (k >= 1) block(w.row_u(k) + uo, w.x(k), w.d.lux.middleRows(uo, mp) + w.Hux.middleRows(uo, mp));
-        block(w.row_u(k) + uo, w.mu_(p, k), w.B.middleCols(uo, mp).transpose());
-      }
-      if (k >= 1) {
-        // rows of player p's states at k
-        if (k < T) block(w.row_x(p, k), w.x(k), w.d.lxx + w.Hxx);
-        else block(w.row_x(p, k), w.x(k), w.d.lxx);
-        for (int i = 0; i < nx; ++i) emit(w.row_x(p, k) + i, w.x(k) + i, reg);
-        if (k < T) {
-          block(w.row_x(p, k), w.u(k), (w.d.lux + w.Hux).transpose());
-          block(w.row_x(p, k), w.mu_(p, k), w.A.transpose());
-        }
-        minus_identity(w.row_x(p, k), w.mu_(p, k - 1), nx);
-      }
-    }
-  }
-}
-
-}  // namespace
 
 AlgamesSolver::AlgamesSolver(const Game& g, AlgamesOptions options)
     : game_(g), options_(options), w_(std::make_unique<Workspace>(g)) {
   options_.validate();
-  g.validate();
   Workspace& w = *w_;
-  w.N = g.num_agents();
-  w.T = g.horizon;
-  for (const auto& a : g.agents) w.joint.add_free_block(a.dynamics);
-  w.joint.set_initial_state(g.joint_initial_state());
-  const AgentLayout layout = detail::all_free_layout(g);
-  add_shared_constraints(g, layout, -1, w.joint);
-  w.nx = w.joint.state_dim();
-  w.nu = w.joint.control_dim();
-  w.stride = w.nu + w.nx + w.N * w.nx;
-  w.n = w.T * w.stride;
-  w.uoff = g.control_offsets();
-  for (int p = 0; p < w.N; ++p) {
-    auto ocp = std::make_unique<Ocp>(g.horizon, g.dt);
-    for (const auto& a : g.agents) ocp->add_free_block(a.dynamics);
-    ocp->set_initial_state(g.joint_initial_state());
-    detail::add_agent_cost(g, layout, p, *ocp);
-    add_shared_constraints(g, layout, p, *ocp);
+  detail::GameKkt& q = w.kkt;
+  // Each player's stage objective: its cost plus the augmented terms of its constraints.
+  for (int p = 0; p < q.N; ++p) {
     std::vector<Mat> lam, mu;
-    for (const auto& c : ocp->constraints()) {
-      lam.push_back(Mat::Zero(c->dim(), w.T + 1));
-      mu.push_back(Mat::Constant(c->dim(), w.T + 1, options_.penalty_initial));
+    for (const auto& c : q.player[static_cast<size_t>(p)]->constraints()) {
+      lam.push_back(Mat::Zero(c->dim(), q.T + 1));
+      mu.push_back(Mat::Constant(c->dim(), q.T + 1, options_.penalty_initial));
     }
     w.lambda.push_back(std::move(lam));
     w.mu.push_back(std::move(mu));
-    w.m.push_back(g.agents[static_cast<size_t>(p)].dynamics->control_dim());
-    w.player.push_back(std::move(ocp));
   }
-  for (int p = 0; p < w.N; ++p)
-    w.objective.push_back(std::make_unique<detail::AugmentedObjective>(
-        *w.player[static_cast<size_t>(p)], w.lambda[static_cast<size_t>(p)],
+  for (int p = 0; p < q.N; ++p)
+    q.objective.push_back(std::make_unique<detail::AugmentedObjective>(
+        *q.player[static_cast<size_t>(p)], w.lambda[static_cast<size_t>(p)],
         w.mu[static_cast<size_t>(p)], HessianMode::Exact));
-  w.d.resize(w.nx, w.nu);
-  w.A = Mat::Zero(w.nx, w.nx);
-  w.B = Mat::Zero(w.nx, w.nu);
-  w.Hxx = Mat::Zero(w.nx, w.nx);
-  w.Hux = Mat::Zero(w.nu, w.nx);
-  w.Huu = Mat::Zero(w.nu, w.nu);
-  int largest = 1, max_dim = 1;
-  for (const auto& a : g.agents)
-    largest = std::max(largest, a.dynamics->state_dim() + a.dynamics->control_dim());
-  for (const auto& c : w.joint.constraints()) max_dim = std::max(max_dim, c->dim());
-  w.Hb = Mat::Zero(largest, largest);
-  w.f = Vec::Zero(w.nx);
-  w.x0 = g.joint_initial_state();
-  w.zero_u = Vec::Zero(w.nu);
-  w.scratch = Vec::Zero(max_dim);
-  w.z = w.dz = w.z_trial = w.G = w.G_trial = Vec::Zero(w.n);
-  w.X = Mat::Zero(w.nx, w.T + 1);
-  // The sparsity pattern, once: every structural entry (zeros included), then each entry's
-  // slot in the compressed values so that assembly writes in place.
-  visit_jacobian(w, w.z, 0.0, [&](int r, int c, double) { w.pattern.emplace_back(r, c, 0.0); });
-  w.J.resize(w.n, w.n);
-  w.J.setFromTriplets(w.pattern.begin(), w.pattern.end());
-  w.J.makeCompressed();
-  w.slot.reserve(w.pattern.size());
-  for (const auto& t : w.pattern) {
-    const int* begin = w.J.innerIndexPtr() + w.J.outerIndexPtr()[t.col()];
-    const int* end = w.J.innerIndexPtr() + w.J.outerIndexPtr()[t.col() + 1];
-    const int* at = std::lower_bound(begin, end, t.row());
-    w.slot.push_back(static_cast<int>(at - w.J.innerIndexPtr()));
-  }
-  w.lu.analyzePattern(w.J);
+  const int n = q.stage_unknowns();
+  w.z = w.dz = w.z_trial = w.G = w.G_trial = Vec::Zero(n);
+  // The sparsity pattern, once: every structural entry (zeros included).
+  std::vector<Eigen::Triplet<double>> pattern;
+  q.visit_jacobian(w.z, 0.0, [&](int r, int c, double) { pattern.emplace_back(r, c, 0.0); });
+  w.J.build(n, pattern);
+  w.lu.analyzePattern(w.J.matrix());
 }
 
 AlgamesSolver::~AlgamesSolver() = default;
 
-void AlgamesSolver::residual(const Vec& z, Vec& G) {
-  Workspace& w = *w_;
-  G.setZero();
-  for (int k = 0; k <= w.T; ++k) {
-    const auto xk = w.state(z, k);
-    const auto uk = w.control(z, k);
-    if (k < w.T) {
-      w.joint.step(k, xk, uk, w.f);
-      G.segment(w.row_dyn(k), w.nx) = w.f - z.segment(w.x(k + 1), w.nx);
-      w.joint.linearize(k, xk, uk, w.A, w.B);
-    }
-    for (int p = 0; p < w.N; ++p) {
-      w.objective[static_cast<size_t>(p)]->derivatives(k, xk, uk, w.d);
-      const int uo = w.uoff[static_cast<size_t>(p)], mp = w.m[static_cast<size_t>(p)];
-      if (k < w.T) {
-        const auto mk = z.segment(w.mu_(p, k), w.nx);
-        G.segment(w.row_u(k) + uo, mp) = w.d.lu.segment(uo, mp);
-        G.segment(w.row_u(k) + uo, mp).noalias() += w.B.middleCols(uo, mp).transpose() * mk;
-        if (k >= 1) {
-          G.segment(w.row_x(p, k), w.nx) += w.d.lx;
-          G.segment(w.row_x(p, k), w.nx).noalias() += w.A.transpose() * mk;
-        }
-      } else {
-        G.segment(w.row_x(p, k), w.nx) += w.d.lx;
-      }
-      if (k >= 1) G.segment(w.row_x(p, k), w.nx) -= z.segment(w.mu_(p, k - 1), w.nx);
-    }
-  }
-}
+void AlgamesSolver::residual(const Vec& z, Vec& G) { w_->kkt.residual(z, G); }
 
 void AlgamesSolver::assemble_jacobian(const Vec& z) {
   Workspace& w = *w_;
-  double* values = w.J.valuePtr();
-  std::fill(values, values + w.J.nonZeros(), 0.0);
+  w.J.zero();
   size_t t = 0;
-  visit_jacobian(w, z, options_.regularization,
-                 [&](int, int, double v) { values[w.slot[t++]] += v; });
+  w.kkt.visit_jacobian(z, options_.regularization, [&](int, int, double v) { w.J.add(t++, v); });
 }
 
 double AlgamesSolver::violation(const Vec& z) {
   Workspace& w = *w_;
-  w.X.col(0) = w.x0;
-  for (int k = 1; k <= w.T; ++k) w.X.col(k) = z.segment(w.x(k), w.nx);
-  w.traj.X = w.X;
-  w.traj.U.resize(w.nu, w.T);
-  for (int k = 0; k < w.T; ++k) w.traj.U.col(k) = z.segment(w.u(k), w.nu);
-  return w.joint.max_violation(w.traj, w.scratch);
+  w.kkt.to_trajectory(z, w.traj);
+  return w.kkt.joint.max_violation(w.traj, w.kkt.scratch);
 }
 
 double AlgamesSolver::complementarity(const Vec& z) {
   Workspace& w = *w_;
+  const detail::GameKkt& q = w.kkt;
   violation(z);  // fills w.traj from z
   double worst = 0.0;
-  for (int p = 0; p < w.N; ++p) {
-    const Ocp& ocp = *w.player[static_cast<size_t>(p)];
+  for (int p = 0; p < q.N; ++p) {
+    const Ocp& ocp = *q.player[static_cast<size_t>(p)];
     const auto& cons = ocp.constraints();
     for (size_t i = 0; i < cons.size(); ++i) {
       if (cons[i]->kind() != ConstraintKind::Inequality) continue;
-      auto c = w.scratch.head(cons[i]->dim());
-      for (int k = 0; k <= w.T; ++k) {
-        if (!cons[i]->active_at(k, w.T)) continue;
-        cons[i]->evaluate(w.traj.X.col(k), k < w.T ? CVecRef(w.traj.U.col(k)) : CVecRef(w.zero_u), c);
+      auto c = w_->kkt.scratch.head(cons[i]->dim());
+      for (int k = 0; k <= q.T; ++k) {
+        if (!cons[i]->active_at(k, q.T)) continue;
+        cons[i]->evaluate(w.traj.X.col(k), k < q.T ? CVecRef(w.traj.U.col(k)) : CVecRef(q.zero_u), c);
         for (int r = 0; r < c.size(); ++r) {
           const double estimate = detail::updated_multiplier(
               ConstraintKind::Inequality, c(r), w.lambda[static_cast<size_t>(p)][i](r, k),
@@ -289,39 +116,27 @@ double AlgamesSolver::complementarity(const Vec& z) {
 
 void AlgamesSolver::dual_ascent(const Vec& z) {
   Workspace& w = *w_;
+  detail::GameKkt& q = w.kkt;
   violation(z);  // fills w.traj from z
-  for (int p = 0; p < w.N; ++p)
-    detail::update_multipliers(*w.player[static_cast<size_t>(p)], w.traj, w.lambda[static_cast<size_t>(p)],
+  for (int p = 0; p < q.N; ++p)
+    detail::update_multipliers(*q.player[static_cast<size_t>(p)], w.traj, w.lambda[static_cast<size_t>(p)],
                                w.mu[static_cast<size_t>(p)], options_.penalty_scaling,
-                               options_.penalty_max, w.scratch);
+                               options_.penalty_max, q.scratch);
 }
 
 AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
   const auto t0 = std::chrono::steady_clock::now();
   Workspace& w = *w_;
+  detail::GameKkt& q = w.kkt;
   AlgamesResult res;
-  if (joint.U.rows() != w.nu || joint.U.cols() != w.T)
-    throw std::invalid_argument("algames: initial controls must be " + std::to_string(w.nu) + " x " +
-                                std::to_string(w.T));
-  w.joint.rollout(joint.U, joint.X);
-  w.z.setZero();
-  for (int k = 0; k < w.T; ++k) {
-    w.z.segment(w.u(k), w.nu) = joint.U.col(k);
-    w.z.segment(w.x(k + 1), w.nx) = joint.X.col(k + 1);
-  }
-  for (int p = 0; p < w.N; ++p) {
+  if (joint.U.rows() != q.nu || joint.U.cols() != q.T)
+    throw std::invalid_argument("algames: initial controls must be " + std::to_string(q.nu) + " x " +
+                                std::to_string(q.T));
+  q.from_controls(joint.U, w.z);
+  for (int p = 0; p < q.N; ++p) {
     for (auto& l : w.lambda[static_cast<size_t>(p)]) l.setZero();
     for (auto& m : w.mu[static_cast<size_t>(p)]) m.setConstant(options_.penalty_initial);
   }
-  // Split the residual into its stationarity and dynamics parts (inf-norms).
-  auto measure = [&](const Vec& G, double& optimality, double& dynamics) {
-    optimality = dynamics = 0.0;
-    for (int k = 0; k < w.T; ++k) {
-      dynamics = max_keep_nan(dynamics, G.segment(w.row_dyn(k), w.nx).cwiseAbs().maxCoeff());
-      optimality = max_keep_nan(optimality, G.segment(w.row_u(k), w.nu).cwiseAbs().maxCoeff());
-      optimality = max_keep_nan(optimality, G.segment(w.row_x(0, k + 1), w.N * w.nx).cwiseAbs().maxCoeff());
-    }
-  };
   SolveStatus status = SolveStatus::MaxIterations;
   bool inner_converged = false;
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
@@ -329,7 +144,7 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
     residual(w.z, w.G);
     inner_converged = false;
     for (int it = 0; it < options_.max_inner_iterations; ++it) {
-      measure(w.G, res.optimality, res.dynamics_residual);
+      q.measure(w.G, res.optimality, res.dynamics_residual);
       if (!std::isfinite(res.optimality) || !std::isfinite(res.dynamics_residual)) {
         status = SolveStatus::NonFinite;
         break;
@@ -340,7 +155,7 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
         break;
       }
       assemble_jacobian(w.z);
-      w.lu.factorize(w.J);
+      w.lu.factorize(w.J.matrix());
       if (w.lu.info() != Eigen::Success) {
         status = SolveStatus::RegularizationLimit;
         break;
@@ -374,10 +189,9 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
     }
     dual_ascent(w.z);
   }
-  if (status == SolveStatus::MaxIterations && !inner_converged) status = SolveStatus::MaxIterations;
-  for (int k = 0; k < w.T; ++k) joint.U.col(k) = w.z.segment(w.u(k), w.nu);
-  w.joint.rollout(joint.U, joint.X);
-  res.max_violation = w.joint.max_violation(joint, w.scratch);
+  for (int k = 0; k < q.T; ++k) joint.U.col(k) = w.z.segment(q.u(k), q.nu);
+  q.joint.rollout(joint.U, joint.X);
+  res.max_violation = q.joint.max_violation(joint, q.scratch);
   if (!joint.X.allFinite() || !joint.U.allFinite()) status = SolveStatus::NonFinite;
   else if (status == SolveStatus::Converged && res.max_violation > options_.constraint_tolerance)
     status = SolveStatus::ConstraintsNotSatisfied;

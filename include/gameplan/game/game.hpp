@@ -95,7 +95,9 @@ std::vector<double> agent_costs(const Game& game, const Trajectory& joint);
 
 /// The shared constraints as constraint terms of an Ocp with the given layout; constraints that
 /// do not involve `only_agent` are skipped when it is >= 0.
-void add_shared_constraints(const Game& game, const AgentLayout& layout, int only_agent, Ocp& ocp);
+/// `sources`, when given, receives for each added term the index of its SharedConstraint.
+void add_shared_constraints(const Game& game, const AgentLayout& layout, int only_agent, Ocp& ocp,
+                            std::vector<int>* sources = nullptr);
 
 /// Smallest distance between any two agents with positions over the trajectory
 /// (infinity when fewer than two agents have positions).
