@@ -34,6 +34,7 @@ add_library(gameplan
   src/solvers/augmented_lagrangian.cpp
   src/solvers/algames.cpp
   src/solvers/game_kkt.cpp
+  src/solvers/mcp.cpp
   src/game/game.cpp
   src/game/weights.cpp
   src/game/potential.cpp

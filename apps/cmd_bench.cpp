@@ -14,7 +14,7 @@ namespace gameplan::cli {
 namespace {
 
 struct BenchArgs {
-  std::string scenario, out, csv, plot, solvers = "potential,algames,algames-tight";
+  std::string scenario, out, csv, plot, solvers = "potential,algames,algames-tight,mcp";
   bool json = false;
   BenchSpec spec;
 };
@@ -68,7 +68,7 @@ int run_bench_command(BenchArgs& a) {
     bool known = false;
     for (const auto& n : bench_solver_names()) known = known || n == s;
     if (!known)
-      throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight)");
+      throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight, mcp)");
   }
   const Scenario sc = load_scenario(a.scenario);
   const bool bar = isatty(STDERR_FILENO) != 0;
@@ -123,7 +123,7 @@ void register_bench(CLI::App& app, int& exit_code) {
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   c->add_option("--heading", a->spec.heading, "headings perturbed within +- this (rad)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  c->add_option("--solvers", a->solvers, "comma-separated: potential, algames, algames-tight")
+  c->add_option("--solvers", a->solvers, "comma-separated: potential, algames, algames-tight, mcp")
       ->capture_default_str();
   c->add_flag("--warm", a->spec.warm,
               "also solve each sample warm-started from the previous sample's solution (reported apart)");

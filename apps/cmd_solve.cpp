@@ -37,6 +37,7 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   const std::string method = a.solver.empty() ? sc.solve.solver : a.solver;
   o.method = method == "potential" ? EquilibriumMethod::Potential
              : method == "algames"  ? EquilibriumMethod::Algames
+             : method == "mcp"      ? EquilibriumMethod::Mcp
                                     : EquilibriumMethod::Auto;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
@@ -227,9 +228,10 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--perturbation", args->perturbation, "size of the tie-breaking perturbation")
       ->check(CLI::NonNegativeNumber);
   c->add_option("--solver", args->solver,
-                "potential (WCPDGs), algames (the direct ALGAMES-style solver, any game) or auto "
-                "(the potential when the game is a WCPDG); overrides the scenario's solve.solver")
-      ->check(CLI::IsMember({"auto", "potential", "algames"}));
+                "potential (WCPDGs), algames (the direct ALGAMES-style solver, any game), mcp (the "
+                "PATH-style complementarity solver, any game) or auto (the potential when the game "
+                "is a WCPDG, else algames); overrides the scenario's solve.solver")
+      ->check(CLI::IsMember({"auto", "potential", "algames", "mcp"}));
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();

@@ -49,6 +49,7 @@ std::string to_string(EquilibriumMethod m) {
     case EquilibriumMethod::Auto: return "auto";
     case EquilibriumMethod::Potential: return "potential";
     case EquilibriumMethod::Algames: return "algames";
+    case EquilibriumMethod::Mcp: return "mcp";
   }
   return "?";
 }
@@ -56,12 +57,13 @@ std::string to_string(EquilibriumMethod m) {
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
   EquilibriumResult res;
   res.analysis = analyze_potential(game);
-  bool direct = opt.method == EquilibriumMethod::Algames;
+  bool direct = opt.method == EquilibriumMethod::Algames || opt.method == EquilibriumMethod::Mcp;
+  const bool complementarity = opt.method == EquilibriumMethod::Mcp;
   if (opt.method == EquilibriumMethod::Potential) {
     res.method_reason = "potential (asked for)";
     if (!res.analysis.is_potential) return res;
-  } else if (opt.method == EquilibriumMethod::Algames) {
-    res.method_reason = "algames (asked for)";
+  } else if (direct) {
+    res.method_reason = to_string(opt.method) + " (asked for)";
   } else {
     direct = !res.analysis.is_potential;
     res.method_reason = direct ? "auto: the game is not a WCPDG, so the direct solver (algames)"
@@ -97,7 +99,11 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   std::optional<Ocp> ocp;
   std::unique_ptr<AltroSolver> potential;
   std::unique_ptr<AlgamesSolver> algames;
-  if (direct) {
+  std::unique_ptr<McpSolver> mcp;
+  if (complementarity) {
+    mcp = std::make_unique<McpSolver>(game, opt.mcp);
+    res.solver = "mcp";
+  } else if (direct) {
     algames = std::make_unique<AlgamesSolver>(game, opt.algames);
     res.solver = "algames";
   } else {
@@ -106,7 +112,15 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     res.solver = ocp->has_constraints() ? "altro" : "ilqr";
   }
   for (int attempt = 0;; ++attempt) {
-    if (direct) {
+    if (complementarity) {
+      const McpResult r = mcp->solve(t);
+      res.status = r.status;
+      res.iterations += r.iterations;
+      res.inner_iterations += r.iterations;
+      res.solve_time_ms += r.solve_time_ms;
+      res.potential_value = std::numeric_limits<double>::quiet_NaN();
+      res.max_violation = r.max_violation;
+    } else if (direct) {
       const AlgamesResult r = algames->solve(t);
       res.status = r.status;
       res.iterations += r.outer_iterations;

@@ -151,6 +151,7 @@ if(NOT solver STREQUAL "algames" OR NOT certified)
 endif()
 expect(0 "CERTIFIED" verify "${EXAMPLES}/crossing_not_potential.yaml" "${WORK}/cnp.json")
 expect(0 "algames: converged" solve "${EXAMPLES}/four_unicycles.yaml" --solver algames)
+expect(0 "mcp: converged" solve "${EXAMPLES}/rod_transport.yaml" --solver mcp)
 
 # bench: the report, its files and its figure.
 expect(0 "" bench "${EXAMPLES}/four_unicycles.yaml" --samples 2 --solvers potential,algames --json

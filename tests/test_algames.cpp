@@ -10,6 +10,7 @@
 #include "gameplan/games/lq_nash.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/solvers/algames.hpp"
+#include "gameplan/solvers/mcp.hpp"
 
 using namespace gameplan;
 
@@ -103,6 +104,48 @@ TEST(Algames, NonFiniteStartIsReportedNotCrashed) {
   AlgamesOptions bad;
   bad.sufficient_decrease = 2.0;
   EXPECT_THROW(AlgamesSolver(sc.game, bad), std::invalid_argument);
+}
+
+// ---- the PATH-style complementarity solver -------------------------------------------------
+
+TEST(Mcp, MatchesTheExactNashEquilibriumOfANonPotentialLqGame) {
+  const Scenario sc = load("../tests/data/lq_not_potential.yaml");
+  const Trajectory exact = LqNashSolver(lq_game_from(sc.game)).solve(sc.game.joint_initial_state());
+  McpOptions o;
+  o.regularization = 0.0;  // then one Newton step is exact on a linear-quadratic game
+  McpSolver solver(sc.game, o);
+  Trajectory t = zero_controls(sc.game);
+  const McpResult r = solver.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_EQ(r.iterations, 1);
+  EXPECT_LT((t.U - exact.U).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + exact.U.cwiseAbs().maxCoeff()));
+}
+
+TEST(Mcp, AgreesWithThePotentialSolverWhereTheEquilibriumIsUnique) {
+  const Scenario sc = load("lq_game.yaml");
+  EquilibriumOptions po;
+  po.certify = false;
+  const EquilibriumResult p = solve_equilibrium(sc.game, po);
+  EquilibriumOptions mo = po;
+  mo.method = EquilibriumMethod::Mcp;
+  const EquilibriumResult m = solve_equilibrium(sc.game, mo);
+  ASSERT_EQ(m.status, SolveStatus::Converged);
+  EXPECT_EQ(m.solver, "mcp");
+  EXPECT_LT((m.trajectory.U - p.trajectory.U).cwiseAbs().maxCoeff(),
+            1e-6 * (1.0 + p.trajectory.U.cwiseAbs().maxCoeff()));
+}
+
+TEST(Mcp, SolvesTheRodTransportAndTheCertificateAcceptsIt) {
+  // An equality (the rod) and inequalities with one shared multiplier per row.
+  const Scenario sc = load("rod_transport.yaml");
+  EquilibriumOptions mo;
+  mo.method = EquilibriumMethod::Mcp;
+  const EquilibriumResult m = solve_equilibrium(sc.game, mo);
+  EXPECT_EQ(m.solver, "mcp");
+  EXPECT_EQ(m.status, SolveStatus::Converged);
+  EXPECT_LT(m.max_violation, 1e-6);
+  ASSERT_TRUE(m.certificate);
+  EXPECT_TRUE(m.certificate->certified) << m.certificate->reason;
 }
 
 // ---- gameplan bench ----------------------------------------------------------------------

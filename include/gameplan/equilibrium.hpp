@@ -7,20 +7,22 @@
 #include "gameplan/game/potential.hpp"
 #include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/altro.hpp"
+#include "gameplan/solvers/mcp.hpp"
 #include "gameplan/verify/certificate.hpp"
 
 namespace gameplan {
 
-/// Which solver finds the equilibrium: the potential OCP (WCPDGs only: Theorem 1), the direct
-/// ALGAMES-style solver on every player's own cost (any game), or auto: the potential when the
-/// game is a WCPDG, the direct solver otherwise.
-enum class EquilibriumMethod { Auto, Potential, Algames };
+/// Which solver finds the equilibrium: the potential OCP (WCPDGs only: Theorem 1), a direct
+/// solver on every player's own cost (any game: ALGAMES-style, or the PATH-style
+/// complementarity solver), or auto: the potential when the game is a WCPDG, ALGAMES otherwise.
+enum class EquilibriumMethod { Auto, Potential, Algames, Mcp };
 std::string to_string(EquilibriumMethod m);
 
 struct EquilibriumOptions {
   EquilibriumMethod method = EquilibriumMethod::Auto;
   AltroOptions solver;        // the potential solver
   AlgamesOptions algames;     // the direct solver (Algames.jl's published defaults)
+  McpOptions mcp;             // the PATH-style solver (PATH's defaults)
   /// The crossing games are symmetric; a tiny seeded perturbation of the zero initial guess
   /// breaks the tie deterministically (0 disables it).
   double perturbation = 1e-3;
@@ -39,7 +41,7 @@ struct EquilibriumOptions {
 
 struct EquilibriumResult {
   PotentialAnalysis analysis;
-  std::string solver;          // "ilqr", "altro" or "algames"; empty when nothing was solved
+  std::string solver;          // "ilqr", "altro", "algames" or "mcp"; empty when nothing was solved
   std::string method_reason;   // which method ran and why (auto says what it saw)
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;          // outer iterations (iLQR: its iterations)

@@ -24,25 +24,32 @@ void BenchSpec::validate() const {
   for (const auto& s : solvers) bench_solver_options(s);  // throws for an unknown name
 }
 
-std::vector<std::string> bench_solver_names() { return {"potential", "algames", "algames-tight"}; }
+std::vector<std::string> bench_solver_names() { return {"potential", "algames", "algames-tight", "mcp"}; }
 
 std::string bench_solver_description(const std::string& name) {
   if (name == "potential") return "potential minimisation (gameplan's ALTRO-style solver, its defaults)";
   if (name == "algames") return "ALGAMES-style direct solver, Algames.jl's published defaults (tolerances 1e-3)";
   if (name == "algames-tight") return "ALGAMES-style direct solver at tolerance 1e-6 (the potential solver's constraint tolerance)";
-  throw std::invalid_argument("bench: unknown solver '" + name + "' (known: potential, algames, algames-tight)");
+  if (name == "mcp") return "PATH-style complementarity solver (semismooth Newton, Fischer-Burmeister; PATH's tolerance 1e-6, 500 iterations)";
+  throw std::invalid_argument("bench: unknown solver '" + name + "' (known: potential, algames, algames-tight, mcp)");
 }
 
 EquilibriumOptions bench_solver_options(const std::string& name) {
   bench_solver_description(name);  // validates the name
-  // As `gameplan solve` runs them: a certificate that finds a gain restarts the solve from
-  // that best response (at most 3 times), and the solve time counts every attempt.
   EquilibriumOptions o;
   if (name == "potential") {
+    // As `gameplan solve` runs it: a certificate that finds a gain restarts the solve from
+    // that best response (at most 3 times), and the solve time counts every attempt.
     o.method = EquilibriumMethod::Potential;
   } else {
-    o.method = EquilibriumMethod::Algames;
-    o.algames = name == "algames" ? AlgamesOptions::published() : AlgamesOptions::at_tolerance(1e-6);
+    // The direct solvers as their own users run them: one solve from the common start.
+    o.max_restarts = 0;
+    if (name == "mcp") {
+      o.method = EquilibriumMethod::Mcp;
+    } else {
+      o.method = EquilibriumMethod::Algames;
+      o.algames = name == "algames" ? AlgamesOptions::published() : AlgamesOptions::at_tolerance(1e-6);
+    }
   }
   return o;
 }

@@ -610,8 +610,9 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
                                "second_order_dynamics", "solver"});
     if (s["solver"].IsDefined()) {
       sc.solve.solver = rd.string(s["solver"], "solve.solver");
-      if (sc.solve.solver != "auto" && sc.solve.solver != "potential" && sc.solve.solver != "algames")
-        rd.fail(s["solver"], "solve.solver", "expected potential, algames or auto");
+      if (sc.solve.solver != "auto" && sc.solve.solver != "potential" && sc.solve.solver != "algames" &&
+          sc.solve.solver != "mcp")
+        rd.fail(s["solver"], "solve.solver", "expected potential, algames, mcp or auto");
     }
     if (s["second_order_dynamics"].IsDefined()) {
       const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");

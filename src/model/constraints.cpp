@@ -24,6 +24,21 @@ void squared_distance_jacobian(const CVecRef& x, const std::vector<int>& a,
     cx(0, b[r]) -= 2.0 * s * e;
   }
 }
+// Hxx += s * d^2 |p_a - p_b|^2 = 2 s [I -I; -I I] on the position entries.
+void add_squared_distance_curvature(const std::vector<int>& a, const std::vector<int>& b, double s,
+                                    MatRef Hxx) {
+  for (size_t r = 0; r < a.size(); ++r) {
+    Hxx(a[r], a[r]) += 2.0 * s;
+    Hxx(b[r], b[r]) += 2.0 * s;
+    Hxx(a[r], b[r]) -= 2.0 * s;
+    Hxx(b[r], a[r]) -= 2.0 * s;
+  }
+}
+std::vector<int> joined(const std::vector<int>& a, const std::vector<int>& b) {
+  std::vector<int> out = a;
+  out.insert(out.end(), b.begin(), b.end());
+  return out;
+}
 }  // namespace
 
 double violation(ConstraintKind kind, double c) {
@@ -70,6 +85,16 @@ void DistanceEqualityConstraint::jacobian(const CVecRef& x, const CVecRef&, MatR
   cu.setZero();
   squared_distance_jacobian(x, a_, b_, 1.0 / (2.0 * length_), cx);
 }
+
+void MinDistanceConstraint::add_curvature(const CVecRef&, const CVecRef& w, MatRef Hxx) const {
+  add_squared_distance_curvature(a_, b_, -w(0) / (2.0 * d_min_), Hxx);
+}
+std::vector<int> MinDistanceConstraint::curvature_indices() const { return joined(a_, b_); }
+
+void DistanceEqualityConstraint::add_curvature(const CVecRef&, const CVecRef& w, MatRef Hxx) const {
+  add_squared_distance_curvature(a_, b_, w(0) / (2.0 * length_), Hxx);
+}
+std::vector<int> DistanceEqualityConstraint::curvature_indices() const { return joined(a_, b_); }
 
 BoxConstraint::BoxConstraint(bool on_controls, std::vector<int> indices, Vec lower, Vec upper,
                              std::string label)

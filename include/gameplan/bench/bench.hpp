@@ -16,15 +16,17 @@ struct BenchSpec {
   unsigned seed = 1;
   double spread = 0.5;   // positions perturbed uniformly within +-spread (m)
   double heading = 0.3;  // headings (unicycles, cars) within +-heading (rad)
-  std::vector<std::string> solvers = {"potential", "algames", "algames-tight"};
+  std::vector<std::string> solvers = {"potential", "algames", "algames-tight", "mcp"};
   bool warm = false;     // also solve each sample from the previous sample's solution
   int jobs = 1;          // samples solved in parallel (throughput; per-solve times then share cores)
   void validate() const;
 };
 
-/// The solvers the benchmark knows, each with its options: "potential" (gameplan's defaults),
-/// "algames" (Algames.jl's published defaults, tolerances 1e-3), "algames-tight" (the same method
-/// at the potential solver's constraint tolerance 1e-6).
+/// The solvers the benchmark knows, each with its options: "potential" (gameplan's defaults, as
+/// `gameplan solve` runs it, restarts included), "algames" (Algames.jl's published defaults,
+/// tolerances 1e-3), "algames-tight" (the same method at the potential solver's constraint
+/// tolerance 1e-6), "mcp" (the PATH-style solver at PATH's defaults). The direct solvers run
+/// once from the common start.
 std::vector<std::string> bench_solver_names();
 std::string bench_solver_description(const std::string& name);
 /// Throws std::invalid_argument for an unknown name.

@@ -20,7 +20,7 @@ struct SolveSettings {
   unsigned seed = 1;                  // for the symmetry-breaking perturbation of the guess
   double perturbation = 1e-3;         // size of that perturbation (0 disables it)
   bool second_order_dynamics = false; // DDP steps (the dynamics' curvature) instead of iLQR
-  std::string solver = "auto";        // potential, algames or auto (EquilibriumMethod)
+  std::string solver = "auto";        // potential, algames, mcp or auto (EquilibriumMethod)
 };
 
 struct Scenario {

@@ -25,6 +25,13 @@ class ConstraintTerm {
   /// cx is dim x nx, cu is dim x nu of the whole problem; both are overwritten.
   virtual void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const = 0;
   virtual std::string describe() const = 0;
+  /// Hxx += sum_r w_r d^2 c_r / dx^2 (the state curvature, for Newton methods on the KKT
+  /// conditions), touching only the entries curvature_indices() x curvature_indices().
+  /// Linear constraints (the default) have none.
+  virtual void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const {
+    (void)x, (void)w, (void)Hxx;
+  }
+  virtual std::vector<int> curvature_indices() const { return {}; }
 };
 
 using ConstraintPtr = std::shared_ptr<const ConstraintTerm>;
@@ -39,6 +46,8 @@ class MinDistanceConstraint final : public ConstraintTerm {
   bool on_controls() const override { return false; }
   void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const override;
   void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
+  void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
+  std::vector<int> curvature_indices() const override;
   std::string describe() const override { return label_; }
 
  private:
@@ -57,6 +66,8 @@ class DistanceEqualityConstraint final : public ConstraintTerm {
   bool on_controls() const override { return false; }
   void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const override;
   void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
+  void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
+  std::vector<int> curvature_indices() const override;
   std::string describe() const override { return label_; }
 
  private:

@@ -1,0 +1,60 @@
+#pragma once
+// A complementarity solver in the manner of PATH (Dirkse & Ferris; PATH itself is closed source
+// with a size-limited licence: this is an open, in-tree PATH-style method, not PATH). All
+// players' KKT conditions as one mixed complementarity problem: the players' stationarity with
+// their own multipliers on the joint dynamics (as in ALGAMES), the dynamics, and for every row of
+// every shared inequality constraint one multiplier that all players in it share,
+//   0 <= lambda  _|_  -c(x, u) >= 0,
+// (equalities: c = 0 with a free multiplier). One shared multiplier per row gives the
+// variational (normalised) generalized Nash equilibrium: every player prices a shared constraint
+// alike. Solved by a semismooth Newton method on the Fischer-Burmeister reformulation
+// phi(a, b) = a + b - sqrt(a^2 + b^2) with an exact sparse Jacobian (the constraints' own
+// curvature lambda grad^2 c is left out), a non-monotone Armijo line search on 1/2 |F|^2, and a
+// proximal perturbation of the Jacobian when it is singular or gives no descent.
+#include <memory>
+
+#include "gameplan/game/game.hpp"
+#include "gameplan/solvers/status.hpp"
+
+namespace gameplan {
+
+struct McpOptions {
+  double tolerance = 1e-6;        // |F|_inf at convergence (PATH's default convergence tolerance)
+  int max_iterations = 500;       // Newton steps (PATH's major iteration limit)
+  int nonmonotone_memory = 5;     // the line search compares with the largest of the last merits
+  double armijo = 1e-4;
+  int max_line_search = 30;
+  /// Added to every player's primal Hessian in the Newton matrix (the step only; the solution
+  /// is that of the unperturbed conditions), as ALGAMES does.
+  double regularization = 1e-3;
+  double proximal_initial = 1e-8; // first perturbation of the Jacobian's diagonal when needed
+  double proximal_max = 1e4;
+  void validate() const;
+};
+
+struct McpResult {
+  SolveStatus status = SolveStatus::MaxIterations;
+  int iterations = 0;
+  int proximal_steps = 0;         // steps taken with a perturbed Jacobian
+  double residual = 0.0;          // |F|_inf at the end
+  double max_violation = 0.0;     // of the returned trajectory (states rolled out from the controls)
+  double solve_time_ms = 0.0;
+};
+
+class McpSolver {
+ public:
+  explicit McpSolver(const Game& game, McpOptions options = {});
+  ~McpSolver();
+  /// Solves from joint.U (states its rollout, every multiplier zero); on return joint.U holds
+  /// the controls and joint.X their rollout.
+  McpResult solve(Trajectory& joint);
+
+ private:
+  struct Workspace;
+  void residual(const Vec& z, Vec& F);
+  void assemble_jacobian(const Vec& z, double proximal);
+  McpOptions options_;
+  std::unique_ptr<Workspace> w_;
+};
+
+}  // namespace gameplan
