@@ -108,6 +108,22 @@ void run_plot_script(const std::vector<std::string>& args) {
                              std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")");
 }
 
+void plot_from_json(const std::string& kind, const std::string& json_file, const std::string& json_text,
+                    const std::string& figure) {
+  std::string data = json_file;
+  if (data.empty()) {
+    data = temporary_path(".json");
+    write_file_atomically(data, json_text);
+  }
+  try {
+    run_plot_script({kind, data, "-o", figure});
+  } catch (...) {
+    if (json_file.empty()) std::remove(data.c_str());
+    throw;
+  }
+  if (json_file.empty()) std::remove(data.c_str());
+}
+
 nlohmann::json matrix_json(const Mat& M) {
   nlohmann::json rows = nlohmann::json::array();
   for (int r = 0; r < M.rows(); ++r) {

@@ -84,20 +84,7 @@ int run_bench_command(BenchArgs& a) {
   const std::string json = bench_json(r);
   if (!a.out.empty()) write_file_atomically(a.out, json);
   if (!a.csv.empty()) write_file_atomically(a.csv, bench_csv(r));
-  if (!a.plot.empty()) {
-    std::string data = a.out;
-    if (data.empty()) {
-      data = temporary_path(".json");
-      write_file_atomically(data, json);
-    }
-    try {
-      run_plot_script({"bench", data, "-o", a.plot});
-    } catch (...) {
-      if (a.out.empty()) std::remove(data.c_str());
-      throw;
-    }
-    if (a.out.empty()) std::remove(data.c_str());
-  }
+  if (!a.plot.empty()) plot_from_json("bench", a.out, json, a.plot);
   if (a.json) {
     std::printf("%s\n", json.c_str());
   } else {

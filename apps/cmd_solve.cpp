@@ -94,20 +94,7 @@ int run_solve(const SolveArgs& a) {
   }
   if (!a.out.empty()) write_file_atomically(a.out, result_json(sc, r));
   if (!a.csv.empty()) write_file_atomically(a.csv, trajectories_csv(g, r.trajectory));
-  if (!a.plot.empty()) {
-    std::string data = a.out;
-    if (data.empty()) {
-      data = temporary_path(".json");
-      write_file_atomically(data, result_json(sc, r));
-    }
-    try {
-      run_plot_script({"trajectories", data, "-o", a.plot});
-    } catch (...) {
-      if (a.out.empty()) std::remove(data.c_str());
-      throw;
-    }
-    if (a.out.empty()) std::remove(data.c_str());
-  }
+  if (!a.plot.empty()) plot_from_json("trajectories", a.out, result_json(sc, r), a.plot);
   if (a.json) {
     nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
     j["command"] = "solve";

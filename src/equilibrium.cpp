@@ -111,31 +111,28 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
     res.solver = ocp->has_constraints() ? "altro" : "ilqr";
   }
+  auto record = [&](SolveStatus status, int iterations, int inner, double ms, double value,
+                    double violation) {
+    res.status = status;
+    res.iterations += iterations;
+    res.inner_iterations += inner;
+    res.solve_time_ms += ms;
+    res.potential_value = value;
+    res.max_violation = violation;
+  };
+  constexpr double kNoPotential = std::numeric_limits<double>::quiet_NaN();
   for (int attempt = 0;; ++attempt) {
     if (complementarity) {
       const McpResult r = mcp->solve(t);
-      res.status = r.status;
-      res.iterations += r.iterations;
-      res.inner_iterations += r.iterations;
-      res.solve_time_ms += r.solve_time_ms;
-      res.potential_value = std::numeric_limits<double>::quiet_NaN();
-      res.max_violation = r.max_violation;
+      record(r.status, r.iterations, r.iterations, r.solve_time_ms, kNoPotential, r.max_violation);
     } else if (direct) {
       const AlgamesResult r = algames->solve(t);
-      res.status = r.status;
-      res.iterations += r.outer_iterations;
-      res.inner_iterations += r.inner_iterations;
-      res.solve_time_ms += r.solve_time_ms;
-      res.potential_value = std::numeric_limits<double>::quiet_NaN();
-      res.max_violation = r.max_violation;
+      record(r.status, r.outer_iterations, r.inner_iterations, r.solve_time_ms, kNoPotential,
+             r.max_violation);
     } else {
       const AltroResult r = potential->solve(t);
-      res.status = r.status;
-      res.iterations += ocp->has_constraints() ? r.outer_iterations : r.inner_iterations;
-      res.inner_iterations += r.inner_iterations;
-      res.solve_time_ms += r.solve_time_ms;
-      res.potential_value = r.cost;
-      res.max_violation = r.max_violation;
+      record(r.status, ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,
+             r.inner_iterations, r.solve_time_ms, r.cost, r.max_violation);
     }
     if (!opt.certify) break;
     res.certificate = certify(game, t, opt.certificate);
