@@ -37,10 +37,10 @@ void print_table(const BenchReport& r, const Scenario& sc) {
              s.jobs == 1 ? "one solve at a time" : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
   fmt::print("  solve time only (every restart counted; the certificate is timed apart), over all "
              "samples, in ms\n\n");
-  fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>20}{:>9}{:>9}{:>9}{:>9}\n", "solver", "converged",
+  fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>23}{:>10}{:>10}{:>10}{:>10}\n", "solver", "converged",
              "certified", "restarted", "mean +- std", "median", "p90", "p99", "max");
   for (const auto& m : r.summaries)
-    fmt::print("  {:<24}{:>6}/{:<3}{:>6}/{:<3}{:>7}   {:>10.2f} +- {:<7.2f}{:>8.2f}{:>9.2f}{:>9.2f}{:>9.2f}\n",
+    fmt::print("  {:<24}{:>6}/{:<3}{:>6}/{:<3}{:>7}   {:>10.2f} +- {:<9.2f}{:>10.2f}{:>10.2f}{:>10.2f}{:>10.2f}\n",
                m.warm ? m.solver + " (warm)" : m.solver, m.converged, m.samples, m.certified,
                m.samples, m.restarted, m.mean_ms, m.std_ms, m.median_ms, m.p90_ms, m.p99_ms, m.max_ms);
   const BenchSummary* potential = nullptr;

@@ -12,8 +12,10 @@
 
 namespace {
 
-void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
+void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc,
+                    gameplan::EquilibriumMethod method = gameplan::EquilibriumMethod::Potential) {
   gameplan::EquilibriumOptions opt;
+  opt.method = method;
   opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certify = false;
   double solve_ms = 0.0, inner = 0.0;
@@ -33,6 +35,15 @@ void solve_example(benchmark::State& state, const char* file) {
 }
 
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
+// The same crossing by the direct solvers (ratios to BM_FourUnicycles in one run).
+void BM_FourUnicyclesAlgames(benchmark::State& s) {
+  solve_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml"),
+                 gameplan::EquilibriumMethod::Algames);
+}
+void BM_RodTransportMcp(benchmark::State& s) {
+  solve_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/rod_transport.yaml"),
+                 gameplan::EquilibriumMethod::Mcp);
+}
 void BM_ThreeUnicycles(benchmark::State& s) { solve_example(s, "three_unicycles.yaml"); }
 void BM_LqGame(benchmark::State& s) { solve_example(s, "lq_game.yaml"); }
 void BM_RodTransport(benchmark::State& s) { solve_example(s, "rod_transport.yaml"); }
@@ -46,7 +57,11 @@ void BM_CircleSwap(benchmark::State& s) {
 }
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(1);
+// N = 64 is left out: with the joint Riccati recursion it did not finish in 36 CPU-minutes (see
+// the solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LqGame)->Unit(benchmark::kMillisecond);

@@ -209,3 +209,24 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
   EXPECT_FALSE(r.certificate->certified);
   EXPECT_FALSE(r.ok());
 }
+
+// Iteration counts are deterministic (times are not): guards on the solver's convergence on the
+// scenes the solver-core issue names. Measured: the intersection (DDP steps) 242 inner / 11
+// outer, the crossing 18 inner, circle swaps N = 4 / 8: 16 / 101. The issue's goals (100 for
+// the intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
+// regressions from today's figures.
+TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
+  struct Case {
+    const char* file;
+    int max_inner;
+  };
+  for (const Case c : {Case{"intersection.yaml", 260}, Case{"four_unicycles.yaml", 22}}) {
+    const Scenario sc = example(c.file);
+    EquilibriumOptions o;
+    o.certify = false;
+    o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+    const EquilibriumResult r = solve_equilibrium(sc.game, o);
+    EXPECT_EQ(r.status, SolveStatus::Converged) << c.file;
+    EXPECT_LE(r.inner_iterations, c.max_inner) << c.file;
+  }
+}
