@@ -11,6 +11,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(GAMEPLAN_BUILD_TESTS "Build the test suite" ON)
 option(GAMEPLAN_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(GAMEPLAN_WITH_MPI "gameplan bench shards its samples over MPI ranks (OpenMPI, if found)" ON)
 option(GAMEPLAN_BUILD_FUZZERS "Build the libFuzzer targets (clang only; see scripts/fuzz.sh)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -70,6 +71,13 @@ add_executable(gameplan_cli
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
 target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
 target_compile_options(gameplan_cli PRIVATE ${GAMEPLAN_WARNINGS})
+if(GAMEPLAN_WITH_MPI)
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(MPI_CXX_FOUND)
+  target_link_libraries(gameplan_cli PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(gameplan_cli PRIVATE GAMEPLAN_WITH_MPI)
+endif()
 # The plot script is found next to the sources in a build tree and under share/ once installed.
 target_compile_definitions(gameplan_cli PRIVATE
   GAMEPLAN_SOURCE_PYTHON_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python"

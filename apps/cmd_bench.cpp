@@ -3,7 +3,13 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <sstream>
+#include <vector>
+
+#ifdef GAMEPLAN_WITH_MPI
+#include <mpi.h>
+#endif
 
 #include "cli_common.hpp"
 #include "gameplan/bench/bench.hpp"
@@ -34,7 +40,9 @@ void print_table(const BenchReport& r, const Scenario& sc) {
   fmt::print("  {} random starts (seed {}; positions +-{} m, headings +-{} rad; {} redrawn as "
              "infeasible), {}\n",
              s.samples, s.seed, s.spread, s.heading, r.resampled_starts,
-             s.jobs == 1 ? "one solve at a time" : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
+             s.ranks > 1  ? fmt::format("sharded over {} MPI processes (times share cores where they share a machine)", s.ranks)
+             : s.jobs == 1 ? "one solve at a time"
+                           : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
   fmt::print("  solve time only (every restart counted; the certificate is timed apart), over all "
              "samples, in ms\n\n");
   fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>23}{:>10}{:>10}{:>10}{:>10}\n", "solver", "converged",
@@ -59,7 +67,58 @@ void print_table(const BenchReport& r, const Scenario& sc) {
   fmt::print("\n  wall time {:.1f} s\n", r.wall_ms / 1000.0);
 }
 
+// Under mpirun each rank solves its share of the samples; rank 0 gathers every run and reports
+// alone, the same content as one process (timings aside).
+struct MpiSession {
+  int rank = 0, ranks = 1;
+  bool active = false;
+  MpiSession() {
+#ifdef GAMEPLAN_WITH_MPI
+    // Only when launched by mpirun: a plain `gameplan bench` never starts MPI.
+    if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE")) {
+      MPI_Init(nullptr, nullptr);
+      MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+      MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+      active = true;
+    }
+#endif
+  }
+  ~MpiSession() {
+#ifdef GAMEPLAN_WITH_MPI
+    if (active) MPI_Finalize();
+#endif
+  }
+  MpiSession(const MpiSession&) = delete;
+  MpiSession& operator=(const MpiSession&) = delete;
+  /// Rank 0 gets every rank's document (its own first), the others an empty list.
+  std::vector<std::string> gather(const std::string& mine) const {
+    if (!active) return {mine};
+#ifdef GAMEPLAN_WITH_MPI
+    int length = static_cast<int>(mine.size());
+    std::vector<int> lengths(static_cast<size_t>(ranks)), offsets(static_cast<size_t>(ranks), 0);
+    MPI_Gather(&length, 1, MPI_INT, lengths.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+    std::string all;
+    if (rank == 0) {
+      for (int r = 1; r < ranks; ++r) offsets[static_cast<size_t>(r)] = offsets[static_cast<size_t>(r - 1)] + lengths[static_cast<size_t>(r - 1)];
+      all.resize(static_cast<size_t>(offsets.back() + lengths.back()));
+    }
+    MPI_Gatherv(mine.data(), length, MPI_CHAR, all.data(), lengths.data(), offsets.data(), MPI_CHAR, 0,
+                MPI_COMM_WORLD);
+    std::vector<std::string> out;
+    for (int r = 0; rank == 0 && r < ranks; ++r)
+      out.push_back(all.substr(static_cast<size_t>(offsets[static_cast<size_t>(r)]),
+                               static_cast<size_t>(lengths[static_cast<size_t>(r)])));
+    return out;
+#else
+    return {mine};
+#endif
+  }
+};
+
 int run_bench_command(BenchArgs& a) {
+  const MpiSession mpi;
+  a.spec.rank = mpi.rank;
+  a.spec.ranks = mpi.ranks;
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.csv.empty()) check_output_path(a.csv, "--csv");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
@@ -71,7 +130,7 @@ int run_bench_command(BenchArgs& a) {
       throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight, mcp)");
   }
   const Scenario sc = load_scenario(a.scenario);
-  const bool bar = isatty(STDERR_FILENO) != 0;
+  const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank == 0;
   BenchReport r = run_bench(sc.game, a.spec, [&](int done, int total) {
     if (!bar) return;
     const int width = 40, filled = width * done / total;
@@ -81,6 +140,19 @@ int run_bench_command(BenchArgs& a) {
     std::fflush(stderr);
   });
   r.scenario = a.scenario;
+  if (mpi.active) {
+    const std::vector<std::string> shards = mpi.gather(bench_json(r));
+    if (mpi.rank != 0) return kOk;  // rank 0 reports
+    std::vector<BenchSample> runs;
+    for (const auto& shard : shards) {
+      auto part = bench_runs_from_json(shard);
+      runs.insert(runs.end(), part.begin(), part.end());
+    }
+    const double wall = r.wall_ms;
+    const int redrawn = r.resampled_starts;
+    r = merge_runs(a.spec, std::move(runs), redrawn, wall);
+    r.scenario = a.scenario;
+  }
   const std::string json = bench_json(r);
   if (!a.out.empty()) write_file_atomically(a.out, json);
   if (!a.csv.empty()) write_file_atomically(a.csv, bench_csv(r));

@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 
 packages=(g++ cmake make pkg-config libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev python3 python3-matplotlib python3-numpy
-          python3-pil)
+          python3-pil libopenmpi-dev openmpi-bin)
 [ "$mode" = fuzz ] && packages+=(clang libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do
@@ -34,7 +34,8 @@ jobs="$(nproc 2>/dev/null || echo 2)"
 if [ "$mode" = sanitize ]; then
   # -O1 keeps the instrumented build quick; no benchmarks; errors abort (no recovery).
   flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all"
-  cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=None -DGAMEPLAN_BUILD_BENCHMARKS=OFF \
+  # (MPI off: OpenMPI's own allocations would read as leaks)
+  cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=None -DGAMEPLAN_BUILD_BENCHMARKS=OFF -DGAMEPLAN_WITH_MPI=OFF \
     -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
   cmake --build build-sanitize -j "$jobs"
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"

@@ -21,6 +21,9 @@ void BenchSpec::validate() const {
   if (!(spread >= 0) || !(heading >= 0)) bad("spread and heading must be >= 0");
   if (jobs < 1) bad("jobs must be >= 1");
   if (solvers.empty()) bad("no solvers to run");
+  if (ranks < 1 || rank < 0 || rank >= ranks) bad("need 0 <= rank < ranks");
+  if (warm && ranks > 1)
+    bad("--warm needs each sample's predecessor, which another process solves: run it in one process");
   for (const auto& s : solvers) bench_solver_options(s);  // throws for an unknown name
 }
 
@@ -117,6 +120,7 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
   std::vector<Game> games;
   games.reserve(static_cast<size_t>(S));
   for (int s = 0; s < S; ++s) games.push_back(perturbed_game(game, spec, s, &report.resampled_starts));
+  auto mine = [&](int s) { return s % spec.ranks == spec.rank; };
 
   // Work items: every (sample, solver) cold, then (when asked) every one warm from the
   // previous sample's cold solution of the same solver.
@@ -126,7 +130,7 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
   };
   std::vector<Item> cold, warm;
   for (int s = 0; s < S; ++s)
-    for (int k = 0; k < K; ++k) {
+    for (int k = 0; k < K && mine(s); ++k) {
       cold.push_back({s, k, false});
       if (spec.warm && s > 0) warm.push_back({s, k, true});
     }
@@ -184,14 +188,52 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
   run(warm, warm_out);
   if (error) std::rethrow_exception(error);
 
-  report.samples = cold_out;
-  report.samples.insert(report.samples.end(), warm_out.begin(), warm_out.end());
+  std::vector<BenchSample> runs = cold_out;
+  runs.insert(runs.end(), warm_out.begin(), warm_out.end());
+  return merge_runs(spec, std::move(runs), report.resampled_starts,
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+}
+
+BenchReport merge_runs(const BenchSpec& spec, std::vector<BenchSample> runs, int resampled_starts,
+                       double wall_ms) {
+  BenchReport report;
+  report.spec = spec;
+  report.resampled_starts = resampled_starts;
+  report.wall_ms = wall_ms;
+  auto solver_index = [&](const std::string& name) {
+    return std::find(spec.solvers.begin(), spec.solvers.end(), name) - spec.solvers.begin();
+  };
+  std::stable_sort(runs.begin(), runs.end(), [&](const BenchSample& a, const BenchSample& b) {
+    if (a.warm != b.warm) return !a.warm;
+    if (a.sample != b.sample) return a.sample < b.sample;
+    return solver_index(a.solver) < solver_index(b.solver);
+  });
+  report.samples = std::move(runs);
   for (const auto& name : spec.solvers) report.summaries.push_back(summarize(name, false, report.samples));
   if (spec.warm)
     for (const auto& name : spec.solvers) report.summaries.push_back(summarize(name, true, report.samples));
-  report.wall_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return report;
+}
+
+std::vector<BenchSample> bench_runs_from_json(const std::string& text) {
+  const nlohmann::json j = nlohmann::json::parse(text);
+  std::vector<BenchSample> out;
+  for (const auto& r : j.at("runs")) {
+    BenchSample b;
+    b.sample = r.at("sample").get<int>();
+    b.solver = r.at("solver").get<std::string>();
+    b.warm = r.at("warm").get<bool>();
+    b.status = r.at("status").get<std::string>();
+    b.restarts = r.at("restarts").get<int>();
+    b.converged = r.at("converged").get<bool>();
+    b.certified = r.at("certified").get<bool>();
+    b.solve_ms = r.at("solve_ms").get<double>();
+    b.certificate_ms = r.at("certificate_ms").get<double>();
+    b.iterations = r.at("iterations").get<int>();
+    b.inner_iterations = r.at("inner_iterations").get<int>();
+    out.push_back(std::move(b));
+  }
+  return out;
 }
 
 std::string bench_json(const BenchReport& r) {
@@ -233,9 +275,12 @@ std::string bench_json(const BenchReport& r) {
             {"spread_m", r.spec.spread},
             {"heading_rad", r.spec.heading},
             {"jobs", r.spec.jobs},
-            {"timing", r.spec.jobs == 1 ? "one solve at a time, single-threaded solver"
-                                        : "samples in parallel on " + std::to_string(r.spec.jobs) +
-                                              " threads: per-solve times share cores (throughput run)"},
+            {"processes", r.spec.ranks},
+            {"timing", r.spec.ranks > 1 ? "samples sharded over " + std::to_string(r.spec.ranks) +
+                                              " MPI processes: per-solve times share cores where they share a machine"
+                       : r.spec.jobs == 1 ? "one solve at a time, single-threaded solver"
+                                          : "samples in parallel on " + std::to_string(r.spec.jobs) +
+                                                " threads: per-solve times share cores (throughput run)"},
             {"resampled_starts", r.resampled_starts},
             {"wall_ms", r.wall_ms},
             {"solvers", solvers},

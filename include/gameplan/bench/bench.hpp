@@ -19,6 +19,9 @@ struct BenchSpec {
   std::vector<std::string> solvers = {"potential", "algames", "algames-tight", "mcp"};
   bool warm = false;     // also solve each sample from the previous sample's solution
   int jobs = 1;          // samples solved in parallel (throughput; per-solve times then share cores)
+  /// Sharding over processes (MPI ranks): this process solves the samples s with
+  /// s % ranks == rank; merge_runs() on the gathered runs gives the whole report.
+  int rank = 0, ranks = 1;
   void validate() const;
 };
 
@@ -71,6 +74,13 @@ Game perturbed_game(const Game& game, const BenchSpec& spec, int sample, int* re
 /// Runs the benchmark; `progress(done, total)` is called after each solve (from one thread).
 BenchReport run_bench(const Game& game, const BenchSpec& spec,
                       const std::function<void(int, int)>& progress = {});
+
+/// The report of all runs (gathered from the shards): runs ordered as one process orders them
+/// (cold before warm, by sample, by solver), summaries recomputed.
+BenchReport merge_runs(const BenchSpec& spec, std::vector<BenchSample> runs, int resampled_starts,
+                       double wall_ms);
+/// The runs of a bench_json() document (to gather shards).
+std::vector<BenchSample> bench_runs_from_json(const std::string& json);
 
 /// Mean, standard deviation, median and percentiles of the samples of one solver.
 BenchSummary summarize(const std::string& solver, bool warm, const std::vector<BenchSample>& all);
