@@ -44,7 +44,7 @@ struct AlgamesSolver::Workspace {
 };
 
 AlgamesSolver::AlgamesSolver(const Game& g, AlgamesOptions options)
-    : game_(g), options_(options), w_(std::make_unique<Workspace>(g)) {
+    : options_(options), w_(std::make_unique<Workspace>(g)) {
   options_.validate();
   Workspace& w = *w_;
   detail::GameKkt& q = w.kkt;

@@ -67,7 +67,6 @@ class AlgamesSolver {
   double complementarity(const Vec& z);
   void dual_ascent(const Vec& z);
 
-  const Game& game_;
   AlgamesOptions options_;
   std::unique_ptr<Workspace> w_;
 };
