@@ -1,6 +1,8 @@
 #pragma once
-// The whole pipeline in one call: analyse the game, build the potential OCP, solve it (iLQR when
-// unconstrained, the ALTRO-style solver otherwise), and certify the answer.
+// The whole pipeline in one call: analyse the game; for a WCPDG build the potential OCP and solve
+// it (iLQR when unconstrained, the ALTRO-style solver otherwise), for any other game (or when
+// asked) solve every player's conditions directly (ALGAMES-style or PATH-style); certify the
+// answer.
 #include <optional>
 #include <string>
 
