@@ -92,9 +92,10 @@ int run_solve(const SolveArgs& a) {
     }
     return kResultFailed;
   }
-  if (!a.out.empty()) write_file_atomically(a.out, result_json(sc, r));
+  const std::string result = result_json(sc, r);
+  if (!a.out.empty()) write_file_atomically(a.out, result);
   if (!a.csv.empty()) write_file_atomically(a.csv, trajectories_csv(g, r.trajectory));
-  if (!a.plot.empty()) plot_from_json("trajectories", a.out, result_json(sc, r), a.plot);
+  if (!a.plot.empty()) plot_from_json("trajectories", a.out, result, a.plot);
   if (a.json) {
     nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
     j["command"] = "solve";

@@ -88,10 +88,9 @@ double AlgamesSolver::violation(const Vec& z) {
   return w.kkt.joint.max_violation(w.traj, w.kkt.scratch);
 }
 
-double AlgamesSolver::complementarity(const Vec& z) {
+double AlgamesSolver::complementarity() {
   Workspace& w = *w_;
   const detail::GameKkt& q = w.kkt;
-  violation(z);  // fills w.traj from z
   double worst = 0.0;
   for (int p = 0; p < q.N; ++p) {
     const Ocp& ocp = *q.player[static_cast<size_t>(p)];
@@ -114,10 +113,9 @@ double AlgamesSolver::complementarity(const Vec& z) {
   return worst;
 }
 
-void AlgamesSolver::dual_ascent(const Vec& z) {
+void AlgamesSolver::dual_ascent() {
   Workspace& w = *w_;
   detail::GameKkt& q = w.kkt;
-  violation(z);  // fills w.traj from z
   for (int p = 0; p < q.N; ++p)
     detail::update_multipliers(*q.player[static_cast<size_t>(p)], w.traj, w.lambda[static_cast<size_t>(p)],
                                w.mu[static_cast<size_t>(p)], options_.penalty_scaling,
@@ -183,11 +181,11 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
     // Converged when feasible and complementary: no player prices a constraint that is not
     // active (its multiplier estimate max(0, lambda + mu c) times the slack -c is ~0).
     if (inner_converged && res.max_violation <= options_.constraint_tolerance &&
-        complementarity(w.z) <= options_.constraint_tolerance) {
+        complementarity() <= options_.constraint_tolerance) {
       status = SolveStatus::Converged;
       break;
     }
-    dual_ascent(w.z);
+    dual_ascent();
   }
   for (int k = 0; k < q.T; ++k) joint.U.col(k) = w.z.segment(q.u(k), q.nu);
   q.joint.rollout(joint.U, joint.X);

@@ -62,10 +62,12 @@ class AlgamesSolver {
   struct Workspace;
   void residual(const Vec& z, Vec& G);
   void assemble_jacobian(const Vec& z);
+  /// Max violation at z; also leaves z's trajectory in the workspace for the two below.
   double violation(const Vec& z);
-  /// max over inequality rows of min(multiplier estimate, slack): 0 at a complementary point.
-  double complementarity(const Vec& z);
-  void dual_ascent(const Vec& z);
+  /// At the trajectory violation() last saw: max over inequality rows of min(multiplier
+  /// estimate, slack), 0 at a complementary point; and the multiplier and penalty update.
+  double complementarity();
+  void dual_ascent();
 
   AlgamesOptions options_;
   std::unique_ptr<Workspace> w_;
