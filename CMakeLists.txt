@@ -20,6 +20,8 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 
 set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
 
@@ -36,6 +38,7 @@ add_library(gameplan
   src/solvers/algames.cpp
   src/solvers/game_kkt.cpp
   src/solvers/mcp.cpp
+  src/solvers/ipopt.cpp
   src/game/game.cpp
   src/game/weights.cpp
   src/game/potential.cpp
@@ -54,7 +57,7 @@ add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT)
 target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
 set_target_properties(gameplan PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

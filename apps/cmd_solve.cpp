@@ -24,6 +24,7 @@ struct SolveArgs {
   std::optional<unsigned> seed;
   std::optional<double> perturbation;
   std::string solver;  // empty: the scenario's solve.solver
+  std::string backend;  // empty: the scenario's solve.backend
 };
 
 EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
@@ -39,6 +40,9 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
              : method == "algames"  ? EquilibriumMethod::Algames
              : method == "mcp"      ? EquilibriumMethod::Mcp
                                     : EquilibriumMethod::Auto;
+  o.backend = (a.backend.empty() ? sc.solve.backend : a.backend) == "ipopt" ? OcpBackend::Ipopt
+                                                                             : OcpBackend::Altro;
+  if (sc.solve.constraint_tolerance > 0) o.ipopt.constraint_tolerance = sc.solve.constraint_tolerance;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
   o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
@@ -220,6 +224,10 @@ void register_solve(CLI::App& app, int& exit_code) {
                 "PATH-style complementarity solver, any game) or auto (the potential when the game "
                 "is a WCPDG, else algames); overrides the scenario's solve.solver")
       ->check(CLI::IsMember({"auto", "potential", "algames", "mcp"}));
+  c->add_option("--backend", args->backend,
+                "the potential's solver: altro (augmented-Lagrangian iLQR) or ipopt (IPOPT on a "
+                "sparse transcription, exact Hessian); overrides the scenario's solve.backend")
+      ->check(CLI::IsMember({"altro", "ipopt"}));
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();

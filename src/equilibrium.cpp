@@ -33,6 +33,12 @@ std::string initial_state_violations(const Game& g) {
         os << (os.tellp() > 0 ? "; " : "") << c.describe(g.agents) << ": the agents start "
            << d << " m apart, the constraint needs " << (c.kind == K::MinDistance ? ">= " : "= ")
            << c.distance << " m";
+    } else if (c.kind == K::CylinderClearance) {
+      const Vec a = position(c.agents[0]), b = position(c.agents[1]);
+      const double dxy = (a.head(2) - b.head(2)).norm(), dz = std::abs(a(2) - b(2));
+      if (dxy < c.distance - 1e-9 && dz < 0.5 * c.height - 1e-9)
+        os << (os.tellp() > 0 ? "; " : "") << c.describe(g.agents) << ": " << g.agents[static_cast<size_t>(c.agents[0])].name
+           << " starts inside the cylinder (" << dxy << " m from its axis, radius " << c.distance << " m)";
     } else if (c.kind == K::StateBounds) {
       const Vec& x = g.agents[static_cast<size_t>(c.agents[0])].initial_state;
       for (int r = 0; r < x.size(); ++r)
@@ -43,6 +49,8 @@ std::string initial_state_violations(const Game& g) {
   }
   return os.str();
 }
+
+std::string to_string(OcpBackend b) { return b == OcpBackend::Ipopt ? "ipopt" : "altro"; }
 
 std::string to_string(EquilibriumMethod m) {
   switch (m) {
@@ -98,6 +106,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   // ALTRO-style solver is plain iLQR (one outer iteration, no projection).
   std::optional<Ocp> ocp;
   std::unique_ptr<AltroSolver> potential;
+  std::unique_ptr<IpoptSolver> ipopt;
   std::unique_ptr<AlgamesSolver> algames;
   std::unique_ptr<McpSolver> mcp;
   if (complementarity) {
@@ -108,8 +117,13 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     res.solver = "algames";
   } else {
     ocp.emplace(make_potential_ocp(game, res.analysis));
-    potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
-    res.solver = ocp->has_constraints() ? "altro" : "ilqr";
+    if (opt.backend == OcpBackend::Ipopt) {
+      ipopt = std::make_unique<IpoptSolver>(*ocp, opt.ipopt);
+      res.solver = "ipopt";
+    } else {
+      potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
+      res.solver = ocp->has_constraints() ? "altro" : "ilqr";
+    }
   }
   auto record = [&](SolveStatus status, int iterations, int inner, double ms, double value,
                     double violation) {
@@ -129,6 +143,9 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       const AlgamesResult r = algames->solve(t);
       record(r.status, r.outer_iterations, r.inner_iterations, r.solve_time_ms, kNoPotential,
              r.max_violation);
+    } else if (ipopt) {
+      const IpoptResult r = ipopt->solve(t);
+      record(r.status, r.iterations, r.iterations, r.solve_time_ms, r.cost, r.max_violation);
     } else {
       const AltroResult r = potential->solve(t);
       record(r.status, ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <random>
 
 #include "gameplan/model/constraints.hpp"
@@ -147,6 +148,84 @@ TEST(Constraints, JacobiansMatchFiniteDifferences) {
     check_constraint(ub, x, u);
     check_constraint(sb, x, u);
   }
+}
+
+// The curvature hooks against differences of the analytic Jacobian: w' d^2c/dx^2 and /du^2.
+void check_curvature(const ConstraintTerm& c, const Vec& x, const Vec& u) {
+  const Vec w = Vec::Constant(c.dim(), 0.7);
+  auto grad_x = [&](const Vec& y) {
+    Mat cx(c.dim(), kNx), cu(c.dim(), kNu);
+    c.jacobian(y, u, cx, cu);
+    return Vec(cx.transpose() * w);
+  };
+  auto grad_u = [&](const Vec& v) {
+    Mat cx(c.dim(), kNx), cu(c.dim(), kNu);
+    c.jacobian(x, v, cx, cu);
+    return Vec(cu.transpose() * w);
+  };
+  Mat Hxx = Mat::Zero(kNx, kNx), Huu = Mat::Zero(kNu, kNu);
+  c.add_curvature(x, w, Hxx);
+  c.add_control_curvature(u, w, Huu);
+  EXPECT_LT((Hxx - fd_jacobian(grad_x, x)).cwiseAbs().maxCoeff(), 1e-6) << c.describe();
+  EXPECT_LT((Huu - fd_jacobian(grad_u, u)).cwiseAbs().maxCoeff(), 1e-6) << c.describe();
+  // Every non-zero lies on the declared curvature indices and the Jacobian on the support.
+  auto on = [](const std::vector<int>& v, int i) { return std::find(v.begin(), v.end(), i) != v.end(); };
+  const auto ci = c.curvature_indices(), cci = c.control_curvature_indices();
+  for (int r = 0; r < kNx; ++r)
+    for (int q = 0; q < kNx; ++q)
+      if (Hxx(r, q) != 0.0) {
+        EXPECT_TRUE(on(ci, r) && on(ci, q)) << c.describe();
+      }
+  for (int r = 0; r < kNu; ++r)
+    for (int q = 0; q < kNu; ++q)
+      if (Huu(r, q) != 0.0) {
+        EXPECT_TRUE(on(cci, r) && on(cci, q)) << c.describe();
+      }
+  std::vector<int> sx, su;
+  ASSERT_TRUE(c.support(sx, su)) << c.describe();
+  Mat cx(c.dim(), kNx), cu(c.dim(), kNu);
+  c.jacobian(x, u, cx, cu);
+  for (int q = 0; q < kNx; ++q)
+    if (cx.col(q).any()) {
+      EXPECT_TRUE(on(sx, q)) << c.describe();
+    }
+  for (int q = 0; q < kNu; ++q)
+    if (cu.col(q).any()) {
+      EXPECT_TRUE(on(su, q)) << c.describe();
+    }
+}
+
+TEST(Constraints, SpeedLimitAndCylinderDerivatives) {
+  std::mt19937 rng(5);
+  SpeedLimitConstraint speed(true, {0, 1, 2}, 1.2, "speed");
+  SpeedLimitConstraint state_speed(false, {3, 4}, 1.5, "state speed");
+  CylinderClearanceConstraint cyl({0, 1, 2}, {3, 4, 5}, std::sqrt(0.4), 2.0, "cylinder");
+  MinDistanceConstraint md({0, 1}, {3, 4}, 0.3, "md");
+  DistanceEqualityConstraint de({0, 1, 2}, {3, 4, 5}, 0.5, "rod");
+  for (int t = 0; t < 8; ++t) {
+    Vec x = random_vec(rng, kNx), u = random_vec(rng, kNu);
+    if (t % 2) x(2) = x(5) + 1.5 * (t % 4 == 1 ? 1 : -1);  // above / below: the vertical piece
+    for (const ConstraintTerm* c : std::initializer_list<const ConstraintTerm*>{&speed, &state_speed, &cyl, &md, &de}) {
+      check_constraint(*c, x, u);
+      check_curvature(*c, x, u);
+    }
+  }
+  // The cylinder: inside horizontally and within the height -> violated; above it -> satisfied.
+  Vec x = Vec::Zero(kNx), u = Vec::Zero(kNu), c(1);
+  x << 0.3, 0.0, 1.5, 0.0, 0.0, 1.0;
+  cyl.evaluate(x, u, c);
+  EXPECT_NEAR(c(0), (0.4 - 0.09) / (2 * std::sqrt(0.4)), 1e-15);
+  x(2) = 2.1;  // 1.1 m above the person's centre: over the 2 m cylinder
+  cyl.evaluate(x, u, c);
+  EXPECT_NEAR(c(0), -0.1, 1e-15);
+  u << 1.2, 0.0, 0.0;  // exactly at the speed limit; a per-axis box would allow 1.2 sqrt(3)
+  speed.evaluate(x, u, c);
+  EXPECT_NEAR(c(0), 0.0, 1e-15);
+  u << 0.8, 0.8, 0.8;
+  speed.evaluate(x, u, c);
+  EXPECT_GT(c(0), 0.0);
+  EXPECT_THROW(SpeedLimitConstraint(true, {0}, 0.0, "s"), std::invalid_argument);
+  EXPECT_THROW(CylinderClearanceConstraint({0, 1}, {3, 4}, 1.0, 2.0, "c"), std::invalid_argument);
 }
 
 TEST(Constraints, ValuesHaveTheDocumentedSign) {

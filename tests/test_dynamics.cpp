@@ -58,6 +58,20 @@ void check_dynamics(const Dynamics& d, unsigned seed, double steering = 0.0) {
 
 TEST(Dynamics, UnicycleDerivativesMatchFiniteDifferences) { check_dynamics(UnicycleDynamics(0.1), 1); }
 
+TEST(Dynamics, KinematicUnicycleDerivativesMatchFiniteDifferences) {
+  check_dynamics(KinematicUnicycleDynamics(0.1), 11);
+  check_dynamics(KinematicUnicycleDynamics(0.1, Integrator::RK4), 12);
+  // A person walks at constant height: z never changes.
+  KinematicUnicycleDynamics d(0.1);
+  Vec x(4), u(2), xn(4);
+  x << 1.0, 2.0, 1.0, 0.5;
+  u << 1.5, -0.3;
+  d.step(x, u, xn);
+  EXPECT_EQ(xn(2), 1.0);
+  EXPECT_NEAR(xn(0), 1.0 + 0.1 * 1.5 * std::cos(0.5), 1e-15);
+  EXPECT_EQ(d.position_indices(), (std::vector<int>{0, 1, 2}));
+}
+
 TEST(Dynamics, SingleIntegratorDerivativesMatchFiniteDifferences) {
   check_dynamics(SingleIntegratorDynamics(6, 0.1, 3), 2);
   check_dynamics(SingleIntegratorDynamics(1, 0.5, 1), 3);

@@ -9,6 +9,7 @@
 #include "gameplan/game/potential.hpp"
 #include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/altro.hpp"
+#include "gameplan/solvers/ipopt.hpp"
 #include "gameplan/solvers/mcp.hpp"
 #include "gameplan/verify/certificate.hpp"
 
@@ -20,9 +21,16 @@ namespace gameplan {
 enum class EquilibriumMethod { Auto, Potential, Algames, Mcp };
 std::string to_string(EquilibriumMethod m);
 
+/// Which solver minimises the potential OCP: the ALTRO-style augmented-Lagrangian iLQR, or IPOPT
+/// on a sparse transcription with exact derivatives.
+enum class OcpBackend { Altro, Ipopt };
+std::string to_string(OcpBackend b);
+
 struct EquilibriumOptions {
   EquilibriumMethod method = EquilibriumMethod::Auto;
-  AltroOptions solver;        // the potential solver
+  OcpBackend backend = OcpBackend::Altro;
+  AltroOptions solver;        // the potential solver (ALTRO-style backend)
+  IpoptOptions ipopt;         // the potential solver (IPOPT backend)
   AlgamesOptions algames;     // the direct solver (Algames.jl's published defaults)
   McpOptions mcp;             // the PATH-style solver (PATH's defaults)
   /// The crossing games are symmetric; a tiny seeded perturbation of the zero initial guess
@@ -43,7 +51,7 @@ struct EquilibriumOptions {
 
 struct EquilibriumResult {
   PotentialAnalysis analysis;
-  std::string solver;          // "ilqr", "altro", "algames" or "mcp"; empty when nothing was solved
+  std::string solver;          // "ilqr", "altro", "ipopt", "algames" or "mcp"; empty when nothing was solved
   std::string method_reason;   // which method ran and why (auto says what it saw)
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;          // outer iterations (iLQR: its iterations)

@@ -36,6 +36,9 @@ std::string SharedConstraint::describe(const std::vector<Agent>& a) const {
       return "distance_equality(" + nm(agents[0]) + ", " + nm(agents[1]) + ")";
     case Kind::ControlBounds: return "control_bounds(" + nm(agents[0]) + ")";
     case Kind::StateBounds: return "state_bounds(" + nm(agents[0]) + ")";
+    case Kind::SpeedLimit: return "speed_limit(" + nm(agents[0]) + ")";
+    case Kind::CylinderClearance:
+      return "cylinder_clearance(" + nm(agents[0]) + ", " + nm(agents[1]) + ")";
   }
   return "constraint";
 }
@@ -164,8 +167,20 @@ void Game::validate() const {
     for (int a : sc.agents)
       if (a < 0 || a >= N) fail("constraint: agent index out of range");
     const bool pair = sc.kind == SharedConstraint::Kind::MinDistance ||
-                      sc.kind == SharedConstraint::Kind::DistanceEquality;
-    if (pair) {
+                      sc.kind == SharedConstraint::Kind::DistanceEquality ||
+                      sc.kind == SharedConstraint::Kind::CylinderClearance;
+    if (sc.kind == SharedConstraint::Kind::SpeedLimit) {
+      if (sc.agents.size() != 1) fail("constraint: a speed limit applies to one agent");
+      const auto& d = *agents[static_cast<size_t>(sc.agents[0])].dynamics;
+      const int dim = sc.on_controls ? d.control_dim() : d.state_dim();
+      if (sc.entries.empty()) fail(sc.describe(agents) + ": needs at least one entry");
+      for (int e : sc.entries)
+        if (e < 0 || e >= dim)
+          fail(sc.describe(agents) + ": entry " + std::to_string(e) + " is not in 0.." +
+               std::to_string(dim - 1));
+      if (!(sc.distance > 0) || !std::isfinite(sc.distance))
+        fail(sc.describe(agents) + ": the speed limit must be a positive number");
+    } else if (pair) {
       if (sc.agents.size() != 2 || sc.agents[0] == sc.agents[1])
         fail("constraint: a distance constraint needs two different agents");
       const auto& pa = agents[static_cast<size_t>(sc.agents[0])].dynamics->position_indices();
@@ -174,6 +189,11 @@ void Game::validate() const {
         fail(sc.describe(agents) + ": both agents need positions of the same dimension");
       if (!(sc.distance > 0) || !std::isfinite(sc.distance))
         fail(sc.describe(agents) + ": distance must be a positive number");
+      if (sc.kind == SharedConstraint::Kind::CylinderClearance) {
+        if (pa.size() != 3) fail(sc.describe(agents) + ": a cylinder needs 3-D positions (x, y, z)");
+        if (!(sc.height > 0) || !std::isfinite(sc.height))
+          fail(sc.describe(agents) + ": the cylinder height must be a positive number");
+      }
     } else {
       if (sc.agents.size() != 1) fail("constraint: bounds apply to one agent");
       const auto& d = *agents[static_cast<size_t>(sc.agents[0])].dynamics;
@@ -221,7 +241,13 @@ void add_own_cost(const Game& g, const AgentLayout& l, int agent, TimeScale scal
   if (!s.control_indices.empty()) s.R = a.cost.R;
   s.scale = scale;
   s.label = "own cost of " + a.name;
-  ocp.add_cost(std::make_shared<QuadraticCost>(std::move(s)));
+  auto own = std::make_shared<QuadraticCost>(std::move(s));
+  ocp.add_cost(own);
+  // The block that holds this agent (the layout may hold it alone, as the solo optimum does).
+  for (size_t b = 0; b < ocp.blocks().size(); ++b)
+    if (ocp.blocks()[b].dynamics == a.dynamics &&
+        ocp.blocks()[b].state_offset == l.state_offset[static_cast<size_t>(agent)])
+      ocp.set_tracking_cost(static_cast<int>(b), own);
   const auto pos = position_indices(g, l, agent);
   for (size_t ln = 0; ln < a.cost.lanes.size(); ++ln)
     ocp.add_cost(std::make_shared<PolylineCost>(std::vector<int>{pos[0], pos[1]}, a.cost.lanes[ln].points,
@@ -283,6 +309,20 @@ void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent,
             detail::position_indices(g, l, sc.agents[0]), detail::position_indices(g, l, sc.agents[1]),
             sc.distance, label));
         break;
+      case K::CylinderClearance:
+        ocp.add_constraint(std::make_shared<CylinderClearanceConstraint>(
+            detail::position_indices(g, l, sc.agents[0]), detail::position_indices(g, l, sc.agents[1]),
+            sc.distance, sc.height, label));
+        break;
+      case K::SpeedLimit: {
+        const auto idx = sc.on_controls ? detail::control_indices(g, l, sc.agents[0])
+                                        : detail::state_indices(g, l, sc.agents[0]);
+        if (idx.empty()) break;  // a fixed agent's controls are not decision variables
+        std::vector<int> picked;
+        for (int e : sc.entries) picked.push_back(idx[static_cast<size_t>(e)]);
+        ocp.add_constraint(std::make_shared<SpeedLimitConstraint>(sc.on_controls, picked, sc.distance, label));
+        break;
+      }
       case K::ControlBounds: {
         auto idx = detail::control_indices(g, l, sc.agents[0]);
         if (!idx.empty() && (sc.lower.array().isFinite().any() || sc.upper.array().isFinite().any()))

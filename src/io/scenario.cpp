@@ -242,6 +242,10 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
       forbid({"A", "B", "position", "dimension", "position_dims", "wheelbase"});
       return std::make_shared<UnicycleDynamics>(dt, integrator);
     }
+    if (type == "kinematic_unicycle") {
+      forbid({"A", "B", "position", "dimension", "position_dims", "wheelbase"});
+      return std::make_shared<KinematicUnicycleDynamics>(dt, integrator);
+    }
     if (type == "car") {
       forbid({"A", "B", "position", "dimension", "position_dims"});
       const double L = rd.number(rd.require(n, "wheelbase", key), key + ".wheelbase");
@@ -262,7 +266,7 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
     rd.fail(n, key, e.what());
   }
   rd.fail(n["type"], key + ".type",
-          "unknown dynamics '" + type + "' (expected linear, unicycle, car or single_integrator)");
+          "unknown dynamics '" + type + "' (expected linear, unicycle, kinematic_unicycle, car or single_integrator)");
 }
 
 std::vector<int> read_agent_list(const Reader& rd, const YAML::Node& n, const std::string& key,
@@ -545,6 +549,10 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
         rd.check_keys(n, key, {"type", "agents", "distance"});
       else if (type == "control_bounds" || type == "state_bounds")
         rd.check_keys(n, key, {"type", "agents", "lower", "upper"});
+      else if (type == "speed_limit")
+        rd.check_keys(n, key, {"type", "agents", "max", "controls", "states"});
+      else if (type == "cylinder_clearance")
+        rd.check_keys(n, key, {"type", "agents", "around", "radius", "height"});
       std::vector<int> who(static_cast<size_t>(N));
       for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
       if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
@@ -596,10 +604,58 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
             if (c.lower(e) > c.upper(e)) rd.fail(n, key, "lower bound above upper bound at entry " + std::to_string(e));
           g.constraints.push_back(c);
         }
+      } else if (type == "speed_limit") {
+        const double vmax = rd.number(rd.require(n, "max", key), key + ".max");
+        if (!(vmax > 0) || !std::isfinite(vmax)) rd.fail(n["max"], key + ".max", "must be a positive number (m/s)");
+        if (n["controls"].IsDefined() == n["states"].IsDefined())
+          rd.fail(n, key, "give the entries of the speed as either controls: [...] or states: [...]");
+        const bool on_u = n["controls"].IsDefined();
+        const std::string which = on_u ? "controls" : "states";
+        const Vec e = rd.vector(n[which], key + "." + which);
+        for (int a : who) {
+          const auto& d = *g.agents[static_cast<size_t>(a)].dynamics;
+          const int dim = on_u ? d.control_dim() : d.state_dim();
+          SharedConstraint c;
+          c.kind = K::SpeedLimit;
+          c.agents = {a};
+          c.distance = vmax;
+          c.on_controls = on_u;
+          for (int r = 0; r < e.size(); ++r) {
+            if (e(r) < 0 || e(r) >= dim || e(r) != std::floor(e(r)))
+              rd.fail(n[which], key + "." + which,
+                      "entries must be " + which + " indices 0.." + std::to_string(dim - 1) + " of agent '" +
+                          g.agents[static_cast<size_t>(a)].name + "'");
+            c.entries.push_back(static_cast<int>(e(r)));
+          }
+          if (c.entries.empty()) rd.fail(n[which], key + "." + which, "needs at least one entry");
+          g.constraints.push_back(c);
+        }
+      } else if (type == "cylinder_clearance") {
+        // agents: the ones kept out; around: the agents that are cylinders (people).
+        const std::vector<int> around = read_agent_list(rd, rd.require(n, "around", key), key + ".around", index);
+        const double r = rd.number(rd.require(n, "radius", key), key + ".radius");
+        const double h = rd.number(rd.require(n, "height", key), key + ".height");
+        if (!(r > 0) || !std::isfinite(r)) rd.fail(n["radius"], key + ".radius", "must be a positive number (m)");
+        if (!(h > 0) || !std::isfinite(h)) rd.fail(n["height"], key + ".height", "must be a positive number (m)");
+        for (int a : who)
+          for (int b : around) {
+            if (a == b) rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(a)].name + "' is in both agents and around");
+            for (int ag : {a, b})
+              if (g.agents[static_cast<size_t>(ag)].dynamics->position_indices().size() != 3)
+                rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(ag)].name +
+                                    "' needs a 3-D position (x, y, z) for a cylinder clearance");
+            SharedConstraint c;
+            c.kind = K::CylinderClearance;
+            c.agents = {a, b};
+            c.distance = r;
+            c.height = h;
+            g.constraints.push_back(c);
+          }
       } else {
         rd.fail(n["type"], key + ".type",
                 "unknown constraint '" + type +
-                    "' (expected min_distance, distance_equality, control_bounds or state_bounds)");
+                    "' (expected min_distance, distance_equality, control_bounds, state_bounds, "
+                    "speed_limit or cylinder_clearance)");
       }
     }
   }
@@ -607,7 +663,12 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   if (root["solve"].IsDefined()) {
     const YAML::Node s = root["solve"];
     rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                               "second_order_dynamics", "solver"});
+                               "second_order_dynamics", "solver", "backend"});
+    if (s["backend"].IsDefined()) {
+      sc.solve.backend = rd.string(s["backend"], "solve.backend");
+      if (sc.solve.backend != "altro" && sc.solve.backend != "ipopt")
+        rd.fail(s["backend"], "solve.backend", "expected altro or ipopt");
+    }
     if (s["solver"].IsDefined()) {
       sc.solve.solver = rd.string(s["solver"], "solve.solver");
       if (sc.solve.solver != "auto" && sc.solve.solver != "potential" && sc.solve.solver != "algames" &&

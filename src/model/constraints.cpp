@@ -1,5 +1,6 @@
 #include "gameplan/model/constraints.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -96,6 +97,17 @@ void DistanceEqualityConstraint::add_curvature(const CVecRef&, const CVecRef& w,
 }
 std::vector<int> DistanceEqualityConstraint::curvature_indices() const { return joined(a_, b_); }
 
+bool MinDistanceConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = joined(a_, b_);
+  controls.clear();
+  return true;
+}
+bool DistanceEqualityConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = joined(a_, b_);
+  controls.clear();
+  return true;
+}
+
 BoxConstraint::BoxConstraint(bool on_controls, std::vector<int> indices, Vec lower, Vec upper,
                              std::string label)
     : on_controls_(on_controls), label_(std::move(label)) {
@@ -122,6 +134,114 @@ void BoxConstraint::jacobian(const CVecRef&, const CVecRef&, MatRef cx, MatRef c
   MatRef& J = on_controls_ ? cu : cx;
   for (size_t r = 0; r < rows_.size(); ++r)
     J(static_cast<Eigen::Index>(r), rows_[r].index) = rows_[r].sign;
+}
+
+bool BoxConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
+  std::vector<int>& v = on_controls_ ? controls : states;
+  (on_controls_ ? states : controls).clear();
+  v.clear();
+  for (const Row& r : rows_)
+    if (std::find(v.begin(), v.end(), r.index) == v.end()) v.push_back(r.index);
+  return true;
+}
+
+SpeedLimitConstraint::SpeedLimitConstraint(bool on_controls, std::vector<int> indices, double v_max,
+                                           std::string label)
+    : on_controls_(on_controls), idx_(std::move(indices)), v_max_(v_max), label_(std::move(label)) {
+  if (idx_.empty()) throw std::invalid_argument(label_ + ": a speed limit needs at least one entry");
+  if (!(v_max > 0) || !std::isfinite(v_max))
+    throw std::invalid_argument(label_ + ": the speed limit must be a positive number");
+}
+
+void SpeedLimitConstraint::evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const {
+  const CVecRef& v = on_controls_ ? u : x;
+  double s2 = 0.0;
+  for (int i : idx_) s2 += v(i) * v(i);
+  c(0) = (s2 - v_max_ * v_max_) / (2.0 * v_max_);
+}
+
+void SpeedLimitConstraint::jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const {
+  cx.setZero();
+  cu.setZero();
+  const CVecRef& v = on_controls_ ? u : x;
+  MatRef& J = on_controls_ ? cu : cx;
+  for (int i : idx_) J(0, i) = v(i) / v_max_;
+}
+
+void SpeedLimitConstraint::add_curvature(const CVecRef&, const CVecRef& w, MatRef Hxx) const {
+  if (on_controls_) return;
+  for (int i : idx_) Hxx(i, i) += w(0) / v_max_;
+}
+std::vector<int> SpeedLimitConstraint::curvature_indices() const {
+  return on_controls_ ? std::vector<int>{} : idx_;
+}
+void SpeedLimitConstraint::add_control_curvature(const CVecRef&, const CVecRef& w, MatRef Huu) const {
+  if (!on_controls_) return;
+  for (int i : idx_) Huu(i, i) += w(0) / v_max_;
+}
+std::vector<int> SpeedLimitConstraint::control_curvature_indices() const {
+  return on_controls_ ? idx_ : std::vector<int>{};
+}
+bool SpeedLimitConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states.clear();
+  controls.clear();
+  (on_controls_ ? controls : states) = idx_;
+  return true;
+}
+
+CylinderClearanceConstraint::CylinderClearanceConstraint(std::vector<int> a, std::vector<int> b,
+                                                         double radius, double height,
+                                                         std::string label)
+    : a_(std::move(a)), b_(std::move(b)), radius_(radius), height_(height), label_(std::move(label)) {
+  if (a_.size() != 3 || b_.size() != 3)
+    throw std::invalid_argument(label_ + ": a cylinder clearance needs 3-D positions (x, y, z) for both agents");
+  if (!(radius > 0) || !std::isfinite(radius))
+    throw std::invalid_argument(label_ + ": the cylinder radius must be a positive number");
+  if (!(height > 0) || !std::isfinite(height))
+    throw std::invalid_argument(label_ + ": the cylinder height must be a positive number");
+}
+
+double CylinderClearanceConstraint::horizontal(const CVecRef& x) const {
+  const double dx = x(a_[0]) - x(b_[0]), dy = x(a_[1]) - x(b_[1]);
+  return (radius_ * radius_ - dx * dx - dy * dy) / (2.0 * radius_);
+}
+double CylinderClearanceConstraint::vertical(const CVecRef& x) const {
+  return 0.5 * height_ - std::abs(x(a_[2]) - x(b_[2]));
+}
+
+void CylinderClearanceConstraint::evaluate(const CVecRef& x, const CVecRef&, VecRef c) const {
+  c(0) = std::min(horizontal(x), vertical(x));
+}
+
+void CylinderClearanceConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx,
+                                           MatRef cu) const {
+  cx.setZero();
+  cu.setZero();
+  if (horizontal(x) <= vertical(x)) {
+    for (int r = 0; r < 2; ++r) {
+      const double e = x(a_[static_cast<size_t>(r)]) - x(b_[static_cast<size_t>(r)]);
+      cx(0, a_[static_cast<size_t>(r)]) = -e / radius_;
+      cx(0, b_[static_cast<size_t>(r)]) = e / radius_;
+    }
+  } else {
+    const double s = x(a_[2]) - x(b_[2]) >= 0 ? 1.0 : -1.0;
+    cx(0, a_[2]) = -s;
+    cx(0, b_[2]) = s;
+  }
+}
+
+void CylinderClearanceConstraint::add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const {
+  if (horizontal(x) > vertical(x)) return;  // the vertical piece is linear
+  const std::vector<int> ha{a_[0], a_[1]}, hb{b_[0], b_[1]};
+  add_squared_distance_curvature(ha, hb, -w(0) / (2.0 * radius_), Hxx);
+}
+std::vector<int> CylinderClearanceConstraint::curvature_indices() const {
+  return {a_[0], a_[1], b_[0], b_[1]};
+}
+bool CylinderClearanceConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = joined(a_, b_);
+  controls.clear();
+  return true;
 }
 
 }  // namespace gameplan

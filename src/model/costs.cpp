@@ -256,3 +256,37 @@ void PolylineCost::accumulate(int k, bool, const CVecRef& x, const CVecRef&, Hes
 }
 
 }  // namespace gameplan
+
+namespace gameplan {
+
+bool QuadraticCost::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = spec_.state_indices;
+  controls = spec_.control_indices;
+  return true;
+}
+
+void QuadraticCost::set_reference(const Mat& reference) {
+  const auto ns = static_cast<Eigen::Index>(spec_.state_indices.size());
+  if (reference.rows() != ns || (reference.cols() != 1 && reference.cols() != spec_.reference.cols()))
+    throw std::invalid_argument("quadratic cost '" + spec_.label + "': a new reference must be " +
+                                std::to_string(ns) + " x 1 or keep the current " +
+                                std::to_string(spec_.reference.cols()) + " columns");
+  if (!reference.allFinite())
+    throw std::invalid_argument("quadratic cost '" + spec_.label + "': the reference must be finite");
+  spec_.reference = reference;
+}
+
+bool ProximityCost::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = a_;
+  states.insert(states.end(), b_.begin(), b_.end());
+  controls.clear();
+  return true;
+}
+
+bool PolylineCost::support(std::vector<int>& states, std::vector<int>& controls) const {
+  states = pos_;
+  controls.clear();
+  return true;
+}
+
+}  // namespace gameplan

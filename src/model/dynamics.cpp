@@ -172,6 +172,39 @@ void UnicycleDynamics::flow_hessian(const CVecRef& x, const CVecRef&, const CVec
   H(2, 3) = H(3, 2) = -lambda(0) * s + lambda(1) * c;
 }
 
+KinematicUnicycleDynamics::KinematicUnicycleDynamics(double dt, Integrator integrator)
+    : ContinuousDynamics(dt, integrator) {
+  position_indices_ = {0, 1, 2};
+}
+
+void KinematicUnicycleDynamics::flow(const CVecRef& x, const CVecRef& u, VecRef f) const {
+  f(0) = u(0) * std::cos(x(3));
+  f(1) = u(0) * std::sin(x(3));
+  f(2) = 0.0;
+  f(3) = u(1);
+}
+
+void KinematicUnicycleDynamics::flow_jacobian(const CVecRef& x, const CVecRef& u, MatRef fx,
+                                              MatRef fu) const {
+  const double c = std::cos(x(3)), s = std::sin(x(3)), v = u(0);
+  fx.setZero();
+  fx(0, 3) = -v * s;
+  fx(1, 3) = v * c;
+  fu.setZero();
+  fu(0, 0) = c;
+  fu(1, 0) = s;
+  fu(3, 1) = 1.0;
+}
+
+void KinematicUnicycleDynamics::flow_hessian(const CVecRef& x, const CVecRef& u,
+                                             const CVecRef& lambda, MatRef H) const {
+  const double c = std::cos(x(3)), s = std::sin(x(3)), v = u(0);
+  H.setZero();
+  // (x, u) order: theta is entry 3, v is entry 4.
+  H(3, 3) = -lambda(0) * v * c - lambda(1) * v * s;
+  H(3, 4) = H(4, 3) = -lambda(0) * s + lambda(1) * c;
+}
+
 CarDynamics::CarDynamics(double dt, double wheelbase, Integrator integrator)
     : ContinuousDynamics(dt, integrator), L_(wheelbase) {
   if (!(wheelbase > 0) || !std::isfinite(wheelbase))

@@ -36,6 +36,19 @@ int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
   return static_cast<int>(blocks_.size()) - 1;
 }
 
+void Ocp::set_tracking_cost(int block, std::shared_ptr<QuadraticCost> cost) {
+  if (block < 0 || block >= static_cast<int>(blocks_.size()))
+    throw std::invalid_argument("set_tracking_cost: no block " + std::to_string(block));
+  tracking_.resize(blocks_.size());
+  tracking_[static_cast<size_t>(block)] = std::move(cost);
+}
+
+QuadraticCost* Ocp::tracking_cost(int block) const {
+  return block >= 0 && block < static_cast<int>(tracking_.size())
+             ? tracking_[static_cast<size_t>(block)].get()
+             : nullptr;
+}
+
 void Ocp::set_initial_state(Vec x0) {
   if (x0.size() != nx_) throw std::invalid_argument("ocp: initial state has the wrong size");
   x0_ = std::move(x0);

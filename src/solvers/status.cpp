@@ -10,6 +10,7 @@ std::string to_string(SolveStatus s) {
     case SolveStatus::RegularizationLimit: return "regularization_limit";
     case SolveStatus::NonFinite: return "non_finite";
     case SolveStatus::ConstraintsNotSatisfied: return "constraints_not_satisfied";
+    case SolveStatus::TimeLimit: return "time_limit";
   }
   return "unknown";
 }

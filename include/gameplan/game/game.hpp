@@ -49,10 +49,17 @@ struct Interaction {
 };
 
 struct SharedConstraint {
-  enum class Kind { MinDistance, DistanceEquality, ControlBounds, StateBounds };
+  /// SpeedLimit: |v| <= distance on the agent's control (or state) entries `entries` (a norm,
+  /// not per axis). CylinderClearance: agents[0] stays out of a vertical cylinder of radius
+  /// `distance` and height `height` centred on agents[1]'s 3-D position.
+  enum class Kind { MinDistance, DistanceEquality, ControlBounds, StateBounds, SpeedLimit,
+                    CylinderClearance };
   Kind kind = Kind::MinDistance;
-  std::vector<int> agents;  // two agents for distances, one for bounds
-  double distance = 0.0;
+  std::vector<int> agents;  // two agents for distances and cylinders, one for bounds and speeds
+  double distance = 0.0;    // distance, rod length, speed limit or cylinder radius
+  double height = 0.0;      // cylinder height
+  std::vector<int> entries; // speed limit: entries of the agent's control (or state)
+  bool on_controls = true;  // speed limit: on controls (velocity inputs) or on states
   Vec lower, upper;         // bounds (per entry of the agent's control or state)
   std::string describe(const std::vector<Agent>& agents) const;
 };

@@ -21,6 +21,7 @@ struct SolveSettings {
   double perturbation = 1e-3;         // size of that perturbation (0 disables it)
   bool second_order_dynamics = false; // DDP steps (the dynamics' curvature) instead of iLQR
   std::string solver = "auto";        // potential, algames, mcp or auto (EquilibriumMethod)
+  std::string backend = "altro";      // the potential's solver: altro or ipopt (OcpBackend)
 };
 
 struct Scenario {

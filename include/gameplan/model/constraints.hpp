@@ -32,6 +32,18 @@ class ConstraintTerm {
     (void)x, (void)w, (void)Hxx;
   }
   virtual std::vector<int> curvature_indices() const { return {}; }
+  /// Huu += sum_r w_r d^2 c_r / du^2 (control curvature, e.g. a speed norm on velocities),
+  /// touching only control_curvature_indices() x control_curvature_indices().
+  virtual void add_control_curvature(const CVecRef& u, const CVecRef& w, MatRef Huu) const {
+    (void)u, (void)w, (void)Huu;
+  }
+  virtual std::vector<int> control_curvature_indices() const { return {}; }
+  /// The entries of x and u the term reads, i.e. its Jacobian's sparsity, for sparse
+  /// transcriptions (IPOPT). False: not known, every entry may be read.
+  virtual bool support(std::vector<int>& states, std::vector<int>& controls) const {
+    (void)states, (void)controls;
+    return false;
+  }
 };
 
 using ConstraintPtr = std::shared_ptr<const ConstraintTerm>;
@@ -48,6 +60,7 @@ class MinDistanceConstraint final : public ConstraintTerm {
   void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
   void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
   std::vector<int> curvature_indices() const override;
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
   std::string describe() const override { return label_; }
 
  private:
@@ -68,6 +81,7 @@ class DistanceEqualityConstraint final : public ConstraintTerm {
   void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
   void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
   std::vector<int> curvature_indices() const override;
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
   std::string describe() const override { return label_; }
 
  private:
@@ -86,6 +100,7 @@ class BoxConstraint final : public ConstraintTerm {
   bool on_controls() const override { return on_controls_; }
   void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const override;
   void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
   std::string describe() const override { return label_; }
 
  private:
@@ -96,6 +111,58 @@ class BoxConstraint final : public ConstraintTerm {
   };
   bool on_controls_;
   std::vector<Row> rows_;
+  std::string label_;
+};
+
+/// A bound on a speed itself, not per axis: |v_I| <= v_max on control entries I (a velocity
+/// input) or state entries I, written as (|v_I|^2 - v_max^2) / (2 v_max) <= 0 (~ |v| - v_max,
+/// m/s, and smooth at v = 0).
+class SpeedLimitConstraint final : public ConstraintTerm {
+ public:
+  SpeedLimitConstraint(bool on_controls, std::vector<int> indices, double v_max, std::string label);
+  int dim() const override { return 1; }
+  ConstraintKind kind() const override { return ConstraintKind::Inequality; }
+  bool on_controls() const override { return on_controls_; }
+  void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const override;
+  void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
+  void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
+  std::vector<int> curvature_indices() const override;
+  void add_control_curvature(const CVecRef& u, const CVecRef& w, MatRef Huu) const override;
+  std::vector<int> control_curvature_indices() const override;
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
+  std::string describe() const override { return label_; }
+
+ private:
+  bool on_controls_;
+  std::vector<int> idx_;
+  double v_max_;
+  std::string label_;
+};
+
+/// Point a keeps out of a vertical cylinder centred on b's position (radius r, height h: the
+/// paper's people as cylinders): violated only while horizontally within r *and* vertically
+/// within h/2. c = min(c_h, c_v) <= 0 with c_h = (r^2 - d_xy^2) / (2 r) (~ r - d_xy) and
+/// c_v = h/2 - |z_a - z_b|; positions are 3-D (x, y, z). The min is smooth wherever one piece is
+/// strictly smaller; at a tie the horizontal piece is used.
+class CylinderClearanceConstraint final : public ConstraintTerm {
+ public:
+  CylinderClearanceConstraint(std::vector<int> a, std::vector<int> b, double radius, double height,
+                              std::string label);
+  int dim() const override { return 1; }
+  ConstraintKind kind() const override { return ConstraintKind::Inequality; }
+  bool on_controls() const override { return false; }
+  void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const override;
+  void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const override;
+  void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
+  std::vector<int> curvature_indices() const override;
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
+  std::string describe() const override { return label_; }
+
+ private:
+  double horizontal(const CVecRef& x) const;
+  double vertical(const CVecRef& x) const;
+  std::vector<int> a_, b_;
+  double radius_, height_;
   std::string label_;
 };
 

@@ -36,6 +36,12 @@ class CostTerm {
   virtual void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u,
                           HessianMode mode, StageDerivatives& d) const = 0;
   virtual std::string describe() const = 0;
+  /// The entries of x and u the term reads (its Hessian lives on their product), for sparse
+  /// transcriptions (IPOPT). False: not known, every entry may be read.
+  virtual bool support(std::vector<int>& states, std::vector<int>& controls) const {
+    (void)states, (void)controls;
+    return false;
+  }
   double scale(int k) const { return scale_.empty() ? 1.0 : scale_.at(static_cast<size_t>(k)); }
 
  private:
@@ -64,6 +70,11 @@ class QuadraticCost final : public CostTerm {
   void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u, HessianMode mode,
                   StageDerivatives& d) const override;
   std::string describe() const override { return spec_.label; }
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
+  /// Replaces the reference (same rows; one column or T+1 columns) between solves, without
+  /// rebuilding the problem: how a receding-horizon loop moves an agent's target.
+  void set_reference(const Mat& reference);
+  const Mat& reference() const { return spec_.reference; }
 
  private:
   QuadraticCostSpec spec_;
@@ -80,6 +91,7 @@ class ProximityCost final : public CostTerm {
   void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u, HessianMode mode,
                   StageDerivatives& d) const override;
   std::string describe() const override { return label_; }
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
   double threshold() const { return d_m_; }
 
  private:
@@ -100,6 +112,7 @@ class PolylineCost final : public CostTerm {
   void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u, HessianMode mode,
                   StageDerivatives& d) const override;
   std::string describe() const override { return label_; }
+  bool support(std::vector<int>& states, std::vector<int>& controls) const override;
 
  private:
   /// Closest point of the polyline to p; `interior` tells whether it lies inside a segment

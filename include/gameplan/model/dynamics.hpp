@@ -103,6 +103,24 @@ class UnicycleDynamics final : public ContinuousDynamics {
                     MatRef H) const override;
 };
 
+/// A walking person (the paper's human model): a kinematic unicycle at a constant height, state
+/// (x, y, z, theta), controls (speed v, turn rate omega): xdot = v cos(theta),
+/// ydot = v sin(theta), zdot = 0, thetadot = omega. Its position is 3-D (x, y, z) so that
+/// clearances to drones are measured in the room.
+class KinematicUnicycleDynamics final : public ContinuousDynamics {
+ public:
+  explicit KinematicUnicycleDynamics(double dt, Integrator integrator = Integrator::Euler);
+  int state_dim() const override { return 4; }
+  int control_dim() const override { return 2; }
+  std::string type_name() const override { return "kinematic_unicycle"; }
+
+ protected:
+  void flow(const CVecRef& x, const CVecRef& u, VecRef xdot) const override;
+  void flow_jacobian(const CVecRef& x, const CVecRef& u, MatRef fx, MatRef fu) const override;
+  void flow_hessian(const CVecRef& x, const CVecRef& u, const CVecRef& lambda,
+                    MatRef H) const override;
+};
+
 /// A kinematic bicycle (ilqgames' SinglePlayerCar5D): state (x, y, theta, phi, v) with phi the
 /// front-wheel steering angle, controls (steering rate omega, acceleration a):
 /// xdot = v cos(theta), ydot = v sin(theta), thetadot = v tan(phi) / L, phidot = omega, vdot = a,

@@ -31,6 +31,11 @@ class Ocp {
   void add_cost(CostPtr cost) { costs_.push_back(std::move(cost)); }
   void add_constraint(ConstraintPtr c) { constraints_.push_back(std::move(c)); }
   void set_initial_state(Vec x0);
+  /// Records block b's own tracking term, so that its reference can be moved between solves
+  /// (receding horizon) without rebuilding the problem. The term must also be one of costs().
+  void set_tracking_cost(int block, std::shared_ptr<QuadraticCost> cost);
+  /// Block b's tracking term, or nullptr.
+  QuadraticCost* tracking_cost(int block) const;
 
   int horizon() const { return horizon_; }
   double dt() const { return dt_; }
@@ -73,6 +78,7 @@ class Ocp {
   std::vector<DynamicsBlock> blocks_;
   std::vector<CostPtr> costs_;
   std::vector<ConstraintPtr> constraints_;
+  std::vector<std::shared_ptr<QuadraticCost>> tracking_;
 };
 
 /// Control sensitivities of the rollout, S = d(x_0..x_T)/d(u_0..u_{T-1}), stacked as

@@ -10,7 +10,8 @@ enum class SolveStatus {
   Stalled,                 // no step decreased the objective although tolerances are not met
   RegularizationLimit,     // the local model could not be made convex
   NonFinite,               // NaN or Inf appeared in the trajectory or the objective
-  ConstraintsNotSatisfied  // the constrained solver ended with violation above tolerance
+  ConstraintsNotSatisfied, // the constrained solver ended with violation above tolerance
+  TimeLimit                // the solve's time budget ran out first
 };
 
 std::string to_string(SolveStatus s);

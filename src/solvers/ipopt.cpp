@@ -1,0 +1,545 @@
+#include "gameplan/solvers/ipopt.hpp"
+
+#include <IpIpoptApplication.hpp>
+#include <IpSolveStatistics.hpp>
+#include <IpTNLP.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "gameplan/solvers/ilqr.hpp"
+
+namespace gameplan {
+
+void IpoptOptions::validate() const {
+  if (!(tolerance > 0)) throw std::invalid_argument("ipopt: tolerance must be > 0");
+  if (!(constraint_tolerance > 0)) throw std::invalid_argument("ipopt: constraint tolerance must be > 0");
+  if (max_iterations < 1) throw std::invalid_argument("ipopt: max_iterations must be >= 1");
+  if (!(time_budget_ms >= 0)) throw std::invalid_argument("ipopt: the time budget must be >= 0 ms");
+}
+
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+// The direct transcription. Variables, stage by stage: z = (u_0, x_1, u_1, x_2, ..., u_{T-1},
+// x_T); x_0 is the problem's initial state, not a variable. Constraints: the dynamics
+// x_{k+1} - f(x_k, u_k) = 0 (nx rows per stage), then every constraint term at every step where
+// it is active (inequalities c <= 0, equalities c = 0).
+class Transcription final : public Ipopt::TNLP {
+ public:
+  explicit Transcription(const Ocp& ocp) : ocp_(ocp) {
+    nx_ = ocp.state_dim();
+    nu_ = ocp.control_dim();
+    T_ = ocp.horizon();
+    stride_ = nx_ + nu_;
+    n_ = T_ * stride_;
+    traj_.X = Mat::Zero(nx_, T_ + 1);
+    traj_.U = Mat::Zero(nu_, T_);
+    A_ = Mat::Zero(nx_, nx_);
+    B_ = Mat::Zero(nx_, nu_);
+    deriv_.resize(nx_, nu_);
+    next_ = Vec::Zero(nx_);
+    build_rows();
+    build_jacobian_pattern();
+    build_hessian_pattern();
+    lambda_.setZero(m_);
+  }
+
+  int num_variables() const { return n_; }
+  int num_constraints() const { return m_; }
+  int jacobian_nonzeros() const { return static_cast<int>(jac_row_.size()); }
+  int hessian_nonzeros() const { return static_cast<int>(hess_row_.size()); }
+
+  // Set by the solver before each solve.
+  Trajectory start;
+  bool warm = false;
+  // Filled by finalize_solution.
+  Trajectory result;
+  Ipopt::SolverReturn final_status = Ipopt::UNASSIGNED;
+  double final_cost = 0.0;
+
+  void shift_multipliers() {
+    // Dynamics rows of stage k take those of k+1; each term's rows likewise.
+    for (int k = 0; k + 1 < T_; ++k)
+      lambda_.segment(static_cast<Index>(k) * nx_, nx_) = lambda_.segment(static_cast<Index>(k + 1) * nx_, nx_);
+    for (size_t r = 0; r < rows_.size(); ++r) {
+      const Row& row = rows_[r];
+      const int next = next_row_[r];
+      if (next >= 0) lambda_.segment(row.offset, row.dim) = lambda_.segment(rows_[static_cast<size_t>(next)].offset, row.dim);
+    }
+  }
+  void reset_multipliers() { lambda_.setZero(); have_multipliers_ = false; }
+  bool have_multipliers() const { return have_multipliers_; }
+
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac, Index& nnz_h,
+                    IndexStyleEnum& style) override {
+    n = n_;
+    m = m_;
+    nnz_jac = jacobian_nonzeros();
+    nnz_h = hessian_nonzeros();
+    style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l,
+                       Number* g_u) override {
+    std::fill(x_l, x_l + n, -2e19);  // IPOPT's nlp_lower_bound_inf: unbounded
+    std::fill(x_u, x_u + n, 2e19);
+    std::fill(g_l, g_l + m, 0.0);
+    std::fill(g_u, g_u + m, 0.0);
+    for (const Row& r : rows_)
+      if (ocp_.constraints()[static_cast<size_t>(r.term)]->kind() == ConstraintKind::Inequality)
+        std::fill(g_l + r.offset, g_l + r.offset + r.dim, -2e19);
+    return true;
+  }
+
+  bool get_starting_point(Index, bool init_x, Number* x, bool init_z, Number* z_L, Number* z_U,
+                          Index, bool init_lambda, Number* lambda) override {
+    if (init_x) {
+      for (int k = 0; k < T_; ++k) {
+        std::copy_n(start.U.col(k).data(), nu_, x + u_offset(k));
+        std::copy_n(start.X.col(k + 1).data(), nx_, x + x_offset(k + 1));
+      }
+    }
+    if (init_z) {  // no variable bounds: these multipliers are unused
+      std::fill(z_L, z_L + n_, 0.0);
+      std::fill(z_U, z_U + n_, 0.0);
+    }
+    if (init_lambda) std::copy_n(lambda_.data(), m_, lambda);
+    return true;
+  }
+
+  bool eval_f(Index, const Number* z, bool, Number& obj) override {
+    unpack(z);
+    obj = ocp_.total_cost(traj_);
+    return std::isfinite(obj);
+  }
+
+  bool eval_grad_f(Index, const Number* z, bool, Number* grad) override {
+    unpack(z);
+    for (int k = 0; k <= T_; ++k) {
+      const bool terminal = k == T_;
+      ocp_.cost_derivatives(k, traj_.X.col(k), control_at(k), HessianMode::GaussNewton, deriv_);
+      if (!terminal) std::copy_n(deriv_.lu.data(), nu_, grad + u_offset(k));
+      if (k > 0) std::copy_n(deriv_.lx.data(), nx_, grad + x_offset(k));
+    }
+    return true;
+  }
+
+  bool eval_g(Index, const Number* z, bool, Index, Number* g) override {
+    unpack(z);
+    for (int k = 0; k < T_; ++k) {
+      ocp_.step(k, traj_.X.col(k), traj_.U.col(k), next_);
+      for (int r = 0; r < nx_; ++r) g[k * nx_ + r] = traj_.X(r, k + 1) - next_(r);
+    }
+    for (const Row& r : rows_) {
+      const auto& con = *ocp_.constraints()[static_cast<size_t>(r.term)];
+      Eigen::Map<Vec> out(g + r.offset, r.dim);
+      con.evaluate(traj_.X.col(r.k), control_at(r.k), out);
+    }
+    return true;
+  }
+
+  bool eval_jac_g(Index, const Number* z, bool, Index, Index, Index* i_row, Index* j_col,
+                  Number* values) override {
+    if (!values) {
+      std::copy(jac_row_.begin(), jac_row_.end(), i_row);
+      std::copy(jac_col_.begin(), jac_col_.end(), j_col);
+      return true;
+    }
+    unpack(z);
+    Index e = 0;
+    for (int k = 0; k < T_; ++k) {
+      ocp_.linearize(k, traj_.X.col(k), traj_.U.col(k), A_, B_);
+      for (const auto& b : ocp_.blocks()) {
+        const int so = b.state_offset, n = b.dynamics->state_dim(), co = b.control_offset;
+        const int m = co >= 0 ? b.dynamics->control_dim() : 0;
+        for (int r = 0; r < n; ++r) {
+          values[e++] = 1.0;
+          if (k > 0)
+            for (int c = 0; c < n; ++c) values[e++] = -A_(so + r, so + c);
+          for (int c = 0; c < m; ++c) values[e++] = -B_(so + r, co + c);
+        }
+      }
+    }
+    for (const Row& r : rows_) {
+      const auto& con = *ocp_.constraints()[static_cast<size_t>(r.term)];
+      Mat& cx = cx_[static_cast<size_t>(r.term)];
+      Mat& cu = cu_[static_cast<size_t>(r.term)];
+      con.jacobian(traj_.X.col(r.k), control_at(r.k), cx, cu);
+      const Support& s = support_[static_cast<size_t>(r.term)];
+      for (int d = 0; d < r.dim; ++d) {
+        if (r.k > 0)
+          for (int c : s.states) values[e++] = cx(d, c);
+        if (r.k < T_)
+          for (int c : s.controls) values[e++] = cu(d, c);
+      }
+    }
+    return true;
+  }
+
+  bool eval_h(Index, const Number* z, bool, Number obj_factor, Index, const Number* lambda, bool,
+              Index, Index* i_row, Index* j_col, Number* values) override {
+    if (!values) {
+      std::copy(hess_row_.begin(), hess_row_.end(), i_row);
+      std::copy(hess_col_.begin(), hess_col_.end(), j_col);
+      return true;
+    }
+    unpack(z);
+    Index e = 0;
+    for (int k = 0; k <= T_; ++k) {
+      const bool terminal = k == T_;
+      Mat& H = stage_h_;
+      H.setZero();
+      const CVecRef u = control_at(k);
+      ocp_.cost_derivatives(k, traj_.X.col(k), u, HessianMode::Exact, deriv_);
+      H.topLeftCorner(nx_, nx_) = obj_factor * deriv_.lxx;
+      if (!terminal) {
+        H.bottomRightCorner(nu_, nu_) = obj_factor * deriv_.luu;
+        H.bottomLeftCorner(nu_, nx_) = obj_factor * deriv_.lux;
+      }
+      // The dynamics rows x_{k+1} - f(x_k, u_k) = 0 contribute -sum_r lambda_r d^2 f_r.
+      if (!terminal)
+        for (const auto& b : ocp_.blocks()) {
+          const int so = b.state_offset, n = b.dynamics->state_dim(), co = b.control_offset;
+          const int m = b.dynamics->control_dim();
+          Mat& Hb = block_h_[static_cast<size_t>(&b - ocp_.blocks().data())];
+          const Eigen::Map<const Vec> lam(lambda + k * nx_ + so, n);
+          if (co >= 0)
+            b.dynamics->second_order(traj_.X.col(k).segment(so, n), u.segment(co, m), lam, Hb);
+          else
+            b.dynamics->second_order(traj_.X.col(k).segment(so, n), b.fixed_controls.col(k), lam, Hb);
+          H.block(so, so, n, n) -= Hb.topLeftCorner(n, n);
+          if (co >= 0) {
+            H.block(nx_ + co, nx_ + co, m, m) -= Hb.bottomRightCorner(m, m);
+            H.block(nx_ + co, so, m, n) -= Hb.bottomLeftCorner(m, n);
+          }
+        }
+      for (size_t r = stage_rows_begin_[static_cast<size_t>(k)]; r < stage_rows_begin_[static_cast<size_t>(k) + 1]; ++r) {
+        const Row& row = rows_[r];
+        const auto& con = *ocp_.constraints()[static_cast<size_t>(row.term)];
+        const Eigen::Map<const Vec> w(lambda + row.offset, row.dim);
+        con.add_curvature(traj_.X.col(k), w, H.topLeftCorner(nx_, nx_));
+        if (!terminal) con.add_control_curvature(u, w, H.bottomRightCorner(nu_, nu_));
+      }
+      for (const auto& [r, c] : stage_hess_[static_cast<size_t>(k)]) values[e++] = H(r, c);
+    }
+    return true;
+  }
+
+  void finalize_solution(Ipopt::SolverReturn status, Index, const Number* z, const Number*,
+                         const Number*, Index, const Number*, const Number* lambda,
+                         Number obj_value, const Ipopt::IpoptData*,
+                         Ipopt::IpoptCalculatedQuantities*) override {
+    final_status = status;
+    final_cost = obj_value;
+    unpack(z);
+    result = traj_;
+    std::copy_n(lambda, m_, lambda_.data());
+    have_multipliers_ = std::isfinite(lambda_.squaredNorm());
+    if (!have_multipliers_) lambda_.setZero();
+  }
+
+ private:
+  struct Row {
+    int term, k, dim, offset;
+  };
+  struct Support {
+    std::vector<int> states, controls;
+  };
+
+  Index u_offset(int k) const { return static_cast<Index>(k) * stride_; }
+  Index x_offset(int k) const { return static_cast<Index>(k - 1) * stride_ + nu_; }  // k >= 1
+
+  // u_k, or the ignored zero control at the terminal step (no copy either way).
+  CVecRef control_at(int k) const {
+    return k < T_ ? CVecRef(traj_.U.col(k)) : CVecRef(ocp_.no_control());
+  }
+
+  void unpack(const Number* z) {
+    traj_.X.col(0) = ocp_.initial_state();
+    for (int k = 0; k < T_; ++k) {
+      traj_.U.col(k) = Eigen::Map<const Vec>(z + u_offset(k), nu_);
+      traj_.X.col(k + 1) = Eigen::Map<const Vec>(z + x_offset(k + 1), nx_);
+    }
+  }
+
+  void build_rows() {
+    const auto& cons = ocp_.constraints();
+    support_.resize(cons.size());
+    cx_.resize(cons.size());
+    cu_.resize(cons.size());
+    for (size_t t = 0; t < cons.size(); ++t) {
+      Support& s = support_[t];
+      if (!cons[t]->support(s.states, s.controls)) {
+        s.states.resize(static_cast<size_t>(nx_));
+        std::iota(s.states.begin(), s.states.end(), 0);
+        s.controls.resize(static_cast<size_t>(nu_));
+        std::iota(s.controls.begin(), s.controls.end(), 0);
+      }
+      cx_[t] = Mat::Zero(cons[t]->dim(), nx_);
+      cu_[t] = Mat::Zero(cons[t]->dim(), nu_);
+    }
+    // Rows ordered by step, so that the Hessian visits each stage's terms together.
+    int offset = T_ * nx_;
+    stage_rows_begin_.assign(static_cast<size_t>(T_) + 2, 0);
+    std::vector<std::vector<int>> at(cons.size(), std::vector<int>(static_cast<size_t>(T_) + 1, -1));
+    for (int k = 0; k <= T_; ++k) {
+      stage_rows_begin_[static_cast<size_t>(k)] = rows_.size();
+      for (size_t t = 0; t < cons.size(); ++t) {
+        if (!cons[t]->active_at(k, T_) || cons[t]->dim() == 0) continue;
+        at[t][static_cast<size_t>(k)] = static_cast<int>(rows_.size());
+        rows_.push_back({static_cast<int>(t), k, cons[t]->dim(), offset});
+        offset += cons[t]->dim();
+      }
+    }
+    stage_rows_begin_[static_cast<size_t>(T_) + 1] = rows_.size();
+    m_ = offset;
+    next_row_.assign(rows_.size(), -1);
+    for (size_t r = 0; r < rows_.size(); ++r)
+      if (rows_[r].k < T_) next_row_[r] = at[static_cast<size_t>(rows_[r].term)][static_cast<size_t>(rows_[r].k) + 1];
+  }
+
+  void build_jacobian_pattern() {
+    for (int k = 0; k < T_; ++k)
+      for (const auto& b : ocp_.blocks()) {
+        const int so = b.state_offset, n = b.dynamics->state_dim(), co = b.control_offset;
+        const int m = co >= 0 ? b.dynamics->control_dim() : 0;
+        for (int r = 0; r < n; ++r) {
+          const Index row = static_cast<Index>(k) * nx_ + so + r;
+          push_jac(row, x_offset(k + 1) + so + r);
+          if (k > 0)
+            for (int c = 0; c < n; ++c) push_jac(row, x_offset(k) + so + c);
+          for (int c = 0; c < m; ++c) push_jac(row, u_offset(k) + co + c);
+        }
+      }
+    for (const Row& r : rows_) {
+      const Support& s = support_[static_cast<size_t>(r.term)];
+      for (int d = 0; d < r.dim; ++d) {
+        if (r.k > 0)
+          for (int c : s.states) push_jac(r.offset + d, x_offset(r.k) + c);
+        if (r.k < T_)
+          for (int c : s.controls) push_jac(r.offset + d, u_offset(r.k) + c);
+      }
+    }
+  }
+  void push_jac(Index r, Index c) {
+    jac_row_.push_back(r);
+    jac_col_.push_back(c);
+  }
+
+  // Per stage, the (x_k, u_k) entries any term can make non-zero: cost terms on the product of
+  // their supports, each dynamics block on its own states and controls, constraints on their
+  // curvature indices. Only the lower triangle (in variable order) is passed to IPOPT.
+  void build_hessian_pattern() {
+    const int s = nx_ + nu_;
+    stage_h_ = Mat::Zero(s, s);
+    for (const auto& b : ocp_.blocks()) {
+      const int dim = b.dynamics->state_dim() + b.dynamics->control_dim();
+      block_h_.push_back(Mat::Zero(dim, dim));
+    }
+    std::vector<int> cost_x, cost_u;
+    std::vector<std::vector<int>> cost_support;  // per term, local (x then nx + u) indices
+    for (const auto& c : ocp_.costs()) {
+      std::vector<int> local;
+      if (c->support(cost_x, cost_u)) {
+        local = cost_x;
+        for (int u : cost_u) local.push_back(nx_ + u);
+      } else {
+        local.resize(static_cast<size_t>(s));
+        std::iota(local.begin(), local.end(), 0);
+      }
+      cost_support.push_back(std::move(local));
+    }
+    stage_hess_.resize(static_cast<size_t>(T_) + 1);
+    for (int k = 0; k <= T_; ++k) {
+      Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic> P = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic>::Constant(s, s, false);
+      auto dense_on = [&](const std::vector<int>& idx) {
+        for (int a : idx)
+          for (int b : idx) P(a, b) = true;
+      };
+      for (const auto& local : cost_support) dense_on(local);
+      if (k < T_)
+        for (const auto& b : ocp_.blocks()) {
+          std::vector<int> local(static_cast<size_t>(b.dynamics->state_dim()));
+          std::iota(local.begin(), local.end(), b.state_offset);
+          if (b.control_offset >= 0)
+            for (int c = 0; c < b.dynamics->control_dim(); ++c) local.push_back(nx_ + b.control_offset + c);
+          dense_on(local);
+        }
+      for (size_t r = stage_rows_begin_[static_cast<size_t>(k)]; r < stage_rows_begin_[static_cast<size_t>(k) + 1]; ++r) {
+        const auto& con = *ocp_.constraints()[static_cast<size_t>(rows_[r].term)];
+        dense_on(con.curvature_indices());
+        std::vector<int> cu = con.control_curvature_indices();
+        for (int& c : cu) c += nx_;
+        dense_on(cu);
+      }
+      auto global = [&](int local) {
+        return local < nx_ ? x_offset(k) + local : u_offset(k) + (local - nx_);
+      };
+      for (int a = 0; a < s; ++a) {
+        if ((a < nx_ && k == 0) || (a >= nx_ && k == T_)) continue;  // x_0 is given; no u_T
+        for (int b = 0; b < s; ++b) {
+          if ((b < nx_ && k == 0) || (b >= nx_ && k == T_)) continue;
+          if (!P(a, b) || global(a) < global(b)) continue;
+          stage_hess_[static_cast<size_t>(k)].push_back({a, b});
+          hess_row_.push_back(global(a));
+          hess_col_.push_back(global(b));
+        }
+      }
+    }
+  }
+
+  const Ocp& ocp_;
+  int nx_, nu_, T_, stride_, n_, m_ = 0;
+  std::vector<Row> rows_;
+  std::vector<int> next_row_;           // the same term's row at the next step (-1: none)
+  std::vector<size_t> stage_rows_begin_;
+  std::vector<Support> support_;
+  std::vector<Index> jac_row_, jac_col_, hess_row_, hess_col_;
+  std::vector<std::vector<std::pair<int, int>>> stage_hess_;
+  Vec lambda_;
+  bool have_multipliers_ = false;
+  // scratch
+  Trajectory traj_;
+  Mat A_, B_, stage_h_;
+  Vec next_;
+  std::vector<Mat> cx_, cu_, block_h_;
+  StageDerivatives deriv_;
+};
+
+SolveStatus map_status(Ipopt::ApplicationReturnStatus s) {
+  switch (s) {
+    case Ipopt::Solve_Succeeded: return SolveStatus::Converged;
+    case Ipopt::Maximum_Iterations_Exceeded: return SolveStatus::MaxIterations;
+    case Ipopt::Maximum_CpuTime_Exceeded: return SolveStatus::TimeLimit;
+    case Ipopt::Infeasible_Problem_Detected:
+    case Ipopt::Restoration_Failed: return SolveStatus::ConstraintsNotSatisfied;
+    case Ipopt::Invalid_Number_Detected: return SolveStatus::NonFinite;
+    default: return SolveStatus::Stalled;  // acceptable level, search failures, errors
+  }
+}
+
+std::string status_name(Ipopt::ApplicationReturnStatus s) {
+  switch (s) {
+    case Ipopt::Solve_Succeeded: return "Solve_Succeeded";
+    case Ipopt::Solved_To_Acceptable_Level: return "Solved_To_Acceptable_Level";
+    case Ipopt::Infeasible_Problem_Detected: return "Infeasible_Problem_Detected";
+    case Ipopt::Search_Direction_Becomes_Too_Small: return "Search_Direction_Becomes_Too_Small";
+    case Ipopt::Diverging_Iterates: return "Diverging_Iterates";
+    case Ipopt::User_Requested_Stop: return "User_Requested_Stop";
+    case Ipopt::Feasible_Point_Found: return "Feasible_Point_Found";
+    case Ipopt::Maximum_Iterations_Exceeded: return "Maximum_Iterations_Exceeded";
+    case Ipopt::Restoration_Failed: return "Restoration_Failed";
+    case Ipopt::Error_In_Step_Computation: return "Error_In_Step_Computation";
+    case Ipopt::Maximum_CpuTime_Exceeded: return "Maximum_CpuTime_Exceeded";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "Not_Enough_Degrees_Of_Freedom";
+    case Ipopt::Invalid_Problem_Definition: return "Invalid_Problem_Definition";
+    case Ipopt::Invalid_Option: return "Invalid_Option";
+    case Ipopt::Invalid_Number_Detected: return "Invalid_Number_Detected";
+    default: return "Internal_Error (" + std::to_string(static_cast<int>(s)) + ")";
+  }
+}
+
+}  // namespace
+
+struct IpoptSolver::Impl {
+  const Ocp& ocp;
+  Ipopt::SmartPtr<Transcription> nlp;
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  bool solved_once = false;
+  Trajectory scratch;
+  explicit Impl(const Ocp& o) : ocp(o) {}
+};
+
+IpoptSolver::IpoptSolver(const Ocp& ocp, IpoptOptions options)
+    : impl_(std::make_unique<Impl>(ocp)), options_(std::move(options)) {
+  options_.validate();
+  impl_->nlp = new Transcription(ocp);
+  impl_->app = IpoptApplicationFactory();
+  auto& o = *impl_->app->Options();
+  o.SetIntegerValue("print_level", options_.print_level);
+  o.SetStringValue("sb", "yes");  // no banner
+  o.SetStringValue("hessian_approximation", "exact");
+  o.SetStringValue("linear_solver", options_.linear_solver);
+  o.SetNumericValue("tol", options_.tolerance);
+  o.SetNumericValue("constr_viol_tol", 0.01 * options_.constraint_tolerance);
+  o.SetIntegerValue("max_iter", options_.max_iterations);
+  if (options_.time_budget_ms > 0) o.SetNumericValue("max_cpu_time", options_.time_budget_ms * 1e-3);
+  o.SetStringValue("mu_strategy", "adaptive");
+  if (impl_->app->Initialize() != Ipopt::Solve_Succeeded)
+    throw std::runtime_error("ipopt: could not initialise IPOPT (linear solver '" +
+                             options_.linear_solver + "' available?)");
+}
+
+IpoptSolver::~IpoptSolver() = default;
+
+IpoptResult IpoptSolver::solve(Trajectory& traj) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Ocp& ocp = impl_->ocp;
+  if (traj.U.rows() != ocp.control_dim() || traj.U.cols() != ocp.horizon())
+    throw std::invalid_argument("ipopt: initial controls must be " + std::to_string(ocp.control_dim()) +
+                                " x " + std::to_string(ocp.horizon()));
+  Transcription& nlp = *impl_->nlp;
+  nlp.start.U = traj.U;
+  ocp.rollout(nlp.start.U, nlp.start.X);
+  // The cost enters IPOPT divided by its scale, as in the ALTRO-style solver: the same game in
+  // other units (x 1e-12) takes the same iterates.
+  const double scale = cost_scale(ocp, nlp.start, impl_->scratch);
+  auto& o = *impl_->app->Options();
+  o.SetNumericValue("obj_scaling_factor", 1.0 / scale);
+  IpoptResult res;
+  res.warm_started = options_.warm_start && nlp.have_multipliers();
+  if (res.warm_started) {
+    o.SetStringValue("warm_start_init_point", "yes");
+    o.SetNumericValue("warm_start_bound_push", 1e-9);
+    o.SetNumericValue("warm_start_mult_bound_push", 1e-9);
+    o.SetNumericValue("mu_init", 1e-6);
+  } else {
+    o.SetStringValue("warm_start_init_point", "no");
+    o.SetNumericValue("mu_init", 0.1);
+  }
+  nlp.final_status = Ipopt::UNASSIGNED;
+  Ipopt::ApplicationReturnStatus st;
+  try {
+    st = impl_->solved_once ? impl_->app->ReOptimizeTNLP(impl_->nlp) : impl_->app->OptimizeTNLP(impl_->nlp);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(std::string("ipopt: ") + e.what());
+  }
+  impl_->solved_once = true;
+  res.ipopt_status = status_name(st);
+  res.status = map_status(st);
+  const auto stats = impl_->app->Statistics();
+  if (IsValid(stats)) res.iterations = stats->IterationCount();
+  if (nlp.final_status != Ipopt::UNASSIGNED && nlp.result.U.size()) {
+    traj.U = nlp.result.U;
+    traj.X = nlp.result.X;
+    // The returned states are IPOPT's variables; the plan a user executes is the rollout of the
+    // controls, so the violation is measured on that.
+    ocp.rollout(traj.U, traj.X);
+  } else {
+    ocp.rollout(traj.U, traj.X);
+    if (res.status == SolveStatus::Converged) res.status = SolveStatus::Stalled;
+  }
+  res.cost = ocp.total_cost(traj);
+  res.max_violation = ocp.max_violation(traj);
+  if (!std::isfinite(res.cost) || !traj.U.allFinite()) res.status = SolveStatus::NonFinite;
+  if (res.status == SolveStatus::Converged && res.max_violation > options_.constraint_tolerance)
+    res.status = SolveStatus::ConstraintsNotSatisfied;
+  res.solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+void IpoptSolver::shift_multipliers() { impl_->nlp->shift_multipliers(); }
+void IpoptSolver::reset_multipliers() { impl_->nlp->reset_multipliers(); }
+int IpoptSolver::num_variables() const { return impl_->nlp->num_variables(); }
+int IpoptSolver::num_constraints() const { return impl_->nlp->num_constraints(); }
+int IpoptSolver::jacobian_nonzeros() const { return impl_->nlp->jacobian_nonzeros(); }
+int IpoptSolver::hessian_nonzeros() const { return impl_->nlp->hessian_nonzeros(); }
+
+}  // namespace gameplan
