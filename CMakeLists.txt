@@ -52,6 +52,8 @@ add_library(gameplan
   src/io/result.cpp
   src/io/generate.cpp
   src/bench/bench.cpp
+  src/mpc/crowd.cpp
+  src/mpc/receding_horizon.cpp
 )
 add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
@@ -70,6 +72,7 @@ add_executable(gameplan_cli
   apps/cmd_plot.cpp
   apps/cmd_generate.cpp
   apps/cmd_bench.cpp
+  apps/cmd_mpc.cpp
   apps/cli_common.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
 target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

@@ -50,5 +50,6 @@ void register_solve(CLI::App& app, int& exit_code);
 void register_plot(CLI::App& app, int& exit_code);
 void register_generate(CLI::App& app, int& exit_code);
 void register_bench(CLI::App& app, int& exit_code);
+void register_mpc(CLI::App& app, int& exit_code);
 
 }  // namespace gameplan::cli

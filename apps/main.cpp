@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   register_plot(app, exit_code);
   register_generate(app, exit_code);
   register_bench(app, exit_code);
+  register_mpc(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

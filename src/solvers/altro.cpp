@@ -15,6 +15,7 @@ void AltroOptions::validate() const {
   auto bad = [](const std::string& w) { throw std::invalid_argument("altro options: " + w); };
   inner.validate();
   if (max_outer_iterations < 1) bad("max_outer_iterations must be >= 1");
+  if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
   if (!(constraint_tolerance > 0)) bad("constraint_tolerance must be > 0");
   if (!(penalty_initial > 0)) bad("penalty_initial must be > 0");
   if (!(penalty_scaling > 1)) bad("penalty_scaling must be > 1");
@@ -157,7 +158,15 @@ int AltroSolver::project(Trajectory& t) {
   return it;
 }
 
-AltroResult AltroSolver::solve(Trajectory& traj) {
+void AltroSolver::shift_multipliers() {
+  for (std::vector<Mat>* v : {&lambda_, &penalty_})
+    for (Mat& M : *v)
+      if (M.cols() > 1) {
+        for (int k = 0; k + 1 < M.cols(); ++k) M.col(k) = M.col(k + 1);
+      }
+}
+
+AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
   const auto t0 = std::chrono::steady_clock::now();
   AltroResult res;
   if (traj.U.rows() != nu_ || traj.U.cols() != T_)
@@ -167,14 +176,16 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
   cost_scale_ = gameplan::cost_scale(ocp_, traj, scratch_);
   objective_->set_cost_factor(1.0 / cost_scale_);
-  for (auto& l : lambda_) l.setZero();
-  for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
+  if (!warm_multipliers) {
+    for (auto& l : lambda_) l.setZero();
+    for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
+  }
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;
   double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;
   double v_prev = INFINITY, v_best = INFINITY;
   int no_progress = 0;
-  bool converged_at_final = false;
+  bool converged_at_final = false, out_of_time = false;
   IlqrResult ir;
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
     inner.gradient_tolerance = tol;
@@ -201,6 +212,12 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
     update_multipliers(traj, v > options_.constraint_tolerance && v > 0.25 * v_prev);
     v_prev = v;
     tol = std::max(final_tol, tol * 0.1);
+    if (options_.time_budget_ms > 0 &&
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() >
+            options_.time_budget_ms) {
+      out_of_time = true;
+      break;
+    }
   }
   inner.gradient_tolerance = final_tol;
   if (ir.status != SolveStatus::NonFinite) res.projection_iterations = project(traj);
@@ -212,6 +229,7 @@ AltroResult AltroSolver::solve(Trajectory& traj) {
   if (!traj.X.allFinite() || !traj.U.allFinite() || !std::isfinite(res.cost) ||
       !std::isfinite(res.max_violation))
     res.status = SolveStatus::NonFinite;
+  else if (out_of_time) res.status = SolveStatus::TimeLimit;
   else if (res.max_violation > options_.constraint_tolerance) res.status = SolveStatus::ConstraintsNotSatisfied;
   else if (converged_at_final)
     res.status = SolveStatus::Converged;

@@ -24,11 +24,36 @@ struct SolveSettings {
   std::string backend = "altro";      // the potential's solver: altro or ipopt (OcpBackend)
 };
 
+/// A person of a receding-horizon run: moved by the world's social-force model.
+struct MpcPersonSettings {
+  int agent = 0;
+  double preferred_speed = 1.2, max_speed = 1.5, relaxation_time = 0.5;
+  double repulsion = 2.0, range = 0.3, body_radius = 0.3, robot_clearance = 0.9;
+};
+
+struct MpcGoalChangeSettings {
+  int step = 0;
+  int agent = 0;
+  Vec goal;
+};
+
+/// The scenario's `mpc:` section (gameplan mpc); every entry optional.
+struct MpcSettings {
+  int steps = 100;
+  std::string backend = "altro";
+  double time_budget_ms = 0.0;
+  double goal_tolerance = 0.1;
+  std::vector<double> reference_speed;  // per agent (0 = the goal itself)
+  std::vector<MpcPersonSettings> people;
+  std::vector<MpcGoalChangeSettings> goal_changes;
+};
+
 struct Scenario {
   std::string source;       // file name, for messages
   std::string description;  // free text from the file
   Game game;
   SolveSettings solve;
+  MpcSettings mpc;
 };
 
 Scenario load_scenario(const std::string& path);

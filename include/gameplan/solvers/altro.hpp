@@ -26,6 +26,9 @@ struct AltroOptions {
   int max_projection_iterations = 10;
   double projection_tolerance = 1e-10;     // violation the projection aims for
   double active_tolerance = 1e-4;          // an inequality with c > -this (or lambda > 0) is active
+  /// Wall-clock budget checked after every outer iteration (0 = none): when it runs out the
+  /// solve stops with status TimeLimit and returns its current (projected) trajectory.
+  double time_budget_ms = 0.0;
   void validate() const;
 };
 
@@ -46,8 +49,12 @@ class AltroSolver {
  public:
   explicit AltroSolver(const Ocp& ocp, AltroOptions options = {});
   ~AltroSolver();
-  /// Solves from traj.U; traj holds the result on return.
-  AltroResult solve(Trajectory& traj);
+  /// Solves from traj.U; traj holds the result on return. With `warm_multipliers` the
+  /// multipliers (and penalties) of the previous solve are the start instead of zero (and the
+  /// initial penalty): a receding-horizon warm start, after shift_multipliers().
+  AltroResult solve(Trajectory& traj, bool warm_multipliers = false);
+  /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats).
+  void shift_multipliers();
   /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive),
   /// for the cost divided by cost_scale(): multiply by it for the problem's own cost.
   const Mat& multipliers(size_t term) const { return lambda_.at(term); }

@@ -1,0 +1,247 @@
+// gameplan mpc: the potential game in a receding-horizon loop against a simulated world.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "cli_common.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/mpc/receding_horizon.hpp"
+
+namespace gameplan::cli {
+
+namespace {
+
+struct MpcArgs {
+  std::string scenario, out, plot, gif, backend;
+  int steps = 0;
+  double time_budget_ms = -1;
+  bool json = false, cold = false, decentralized = false;
+  double noise = 0.0;
+  unsigned seed = 1;
+};
+
+nlohmann::json time_stats(std::vector<double> t) {
+  if (t.empty()) return nullptr;
+  std::sort(t.begin(), t.end());
+  auto q = [&](double p) { return t[static_cast<size_t>(std::min<double>(t.size() - 1, std::floor(p * (t.size() - 1) + 0.5)))]; };
+  const double mean = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
+  return {{"mean", mean}, {"median", q(0.5)}, {"p90", q(0.9)}, {"max", t.back()}};
+}
+
+nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun& run) {
+  const Game& g = sc.game;
+  std::vector<double> warm, cold, iters;
+  for (const auto& s : run.steps) {
+    if (s.plan.warm_started) warm.push_back(s.plan.solve_time_ms);
+    iters.push_back(s.plan.iterations);
+    if (s.cold) cold.push_back(s.cold->solve_time_ms);
+  }
+  std::vector<double> all;
+  for (const auto& s : run.steps) all.push_back(s.plan.solve_time_ms);
+  nlohmann::json reached = nlohmann::json::object(), dist = nlohmann::json::object();
+  bool robots_reached = true;
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const std::string& nm = g.agents[static_cast<size_t>(i)].name;
+    reached[nm] = static_cast<bool>(run.reached_goal[static_cast<size_t>(i)]);
+    dist[nm] = run.goal_distance[static_cast<size_t>(i)];
+    bool person = false;
+    for (const auto& p : o.people) person = person || p.agent == i;
+    if (!person) robots_reached = robots_reached && run.reached_goal[static_cast<size_t>(i)];
+  }
+  return {{"scenario", sc.source},
+          {"name", g.name},
+          {"backend", to_string(o.planner.backend)},
+          {"steps", static_cast<int>(run.steps.size())},
+          {"horizon", g.horizon},
+          {"dt", g.dt},
+          {"min_clearance", number(run.min_clearance)},
+          {"max_rod_error", run.max_rod_error},
+          {"max_violation", number(run.max_violation)},
+          {"people_min_clearance", number(run.people_min_clearance)},
+          {"reached_goals", reached},
+          {"robots_reached_goals", robots_reached},
+          {"goal_distance", dist},
+          {"step_time_ms", time_stats(all)},
+          {"warm_step_time_ms", time_stats(warm)},
+          {"cold_step_time_ms", time_stats(cold)},
+          {"iterations", time_stats(iters)},
+          {"converged_steps", run.converged_steps},
+          {"flagged_steps", run.flagged_steps},
+          {"previous_plan_steps", run.previous_plan_steps},
+          {"decentralized", o.decentralized},
+          {"observation_noise", o.observation_noise},
+          {"max_plan_drift", run.max_plan_drift}};
+}
+
+nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun& run) {
+  const Game& g = sc.game;
+  nlohmann::json j = summary_json(sc, o, run);
+  j["kind"] = "mpc";
+  j["status"] = fmt::format("receding horizon, {} steps", run.steps.size());
+  double radius = 0.0;
+  nlohmann::json rods = nlohmann::json::array();
+  for (const auto& c : g.constraints) {
+    if (c.kind == SharedConstraint::Kind::CylinderClearance || c.kind == SharedConstraint::Kind::MinDistance)
+      radius = std::max(radius, c.kind == SharedConstraint::Kind::CylinderClearance ? 2 * c.distance : c.distance);
+    if (c.kind == SharedConstraint::Kind::DistanceEquality) rods.push_back(c.agents);
+  }
+  j["rods"] = rods;
+  j["collision_distance"] = radius;
+  const auto xoff = g.state_offsets(), uoff = g.control_offsets();
+  nlohmann::json agents = nlohmann::json::array();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const Agent& a = g.agents[static_cast<size_t>(i)];
+    const int n = a.dynamics->state_dim(), m = a.dynamics->control_dim();
+    bool person = false;
+    for (const auto& p : o.people) person = person || p.agent == i;
+    Vec goal = a.cost.reference.col(0);
+    for (const auto& c : o.goal_changes)
+      if (c.agent == i) goal = c.goal;
+    nlohmann::json ag = {{"name", a.name},
+                         {"person", person},
+                         {"position_indices", a.dynamics->position_indices()},
+                         {"goal", std::vector<double>(goal.data(), goal.data() + goal.size())},
+                         {"states", matrix_json(run.executed.X.middleRows(xoff[static_cast<size_t>(i)], n).transpose())},
+                         {"controls", matrix_json(run.executed.U.middleRows(uoff[static_cast<size_t>(i)], m).transpose())}};
+    agents.push_back(ag);
+  }
+  j["agents"] = agents;
+  nlohmann::json steps = nlohmann::json::array();
+  for (const auto& s : run.steps) {
+    // The plan's positions, per agent: (H+1) x |position|.
+    nlohmann::json plan = nlohmann::json::array();
+    for (int i = 0; i < g.num_agents(); ++i) {
+      const auto& pos = g.agents[static_cast<size_t>(i)].dynamics->position_indices();
+      nlohmann::json rows = nlohmann::json::array();
+      for (int k = 0; k < s.plan_positions.cols(); ++k) {
+        nlohmann::json row = nlohmann::json::array();
+        for (int p : pos) row.push_back(s.plan_positions(xoff[static_cast<size_t>(i)] + p, k));
+        rows.push_back(row);
+      }
+      plan.push_back(rows);
+    }
+    nlohmann::json e = {{"step", s.step},
+                        {"status", to_string(s.plan.status)},
+                        {"iterations", s.plan.iterations},
+                        {"solve_time_ms", s.plan.solve_time_ms},
+                        {"warm_started", s.plan.warm_started},
+                        {"flagged", s.plan.flagged},
+                        {"used_previous_plan", s.plan.used_previous_plan},
+                        {"plan_max_violation", number(s.plan.max_violation)},
+                        {"min_clearance", number(s.min_clearance)},
+                        {"max_violation", number(s.max_violation)},
+                        {"rod_error", s.max_rod_error},
+                        {"plan_drift", s.plan_drift},
+                        {"plan", plan}};
+    if (s.cold) e["cold"] = {{"status", to_string(s.cold->status)}, {"iterations", s.cold->iterations},
+                             {"solve_time_ms", s.cold->solve_time_ms}};
+    steps.push_back(e);
+  }
+  j["step_log"] = steps;
+  return j;
+}
+
+int run_mpc(const MpcArgs& a) {
+  if (!a.out.empty()) check_output_path(a.out, "--out", {".json"});
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
+  if (!a.gif.empty()) check_output_path(a.gif, "--gif", {".gif"});
+  const Scenario sc = load_scenario(a.scenario);
+  MpcRunOptions o = mpc_run_options(sc);
+  if (a.steps > 0) o.steps = a.steps;
+  if (!a.backend.empty()) o.planner.backend = a.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
+  if (a.time_budget_ms >= 0) o.planner.time_budget_ms = a.time_budget_ms;
+  o.measure_cold = a.cold;
+  o.decentralized = a.decentralized;
+  o.observation_noise = a.noise;
+  o.seed = a.seed;
+  for (const auto& c : o.goal_changes)
+    if (c.step >= o.steps) throw UsageError(fmt::format("a goal change is at step {}, past --steps {}", c.step, o.steps));
+  const MpcRun run = run_receding_horizon(sc.game, o);
+  const nlohmann::json summary = summary_json(sc, o, run);
+  std::string full;
+  if (!a.out.empty() || !a.plot.empty() || !a.gif.empty()) full = run_json(sc, o, run).dump(1) + "\n";
+  if (!a.out.empty()) write_file_atomically(a.out, full);
+  if (!a.plot.empty() || !a.gif.empty()) {
+    std::string data = a.out;
+    if (data.empty()) {
+      data = temporary_path(".json");
+      write_file_atomically(data, full);
+    }
+    std::vector<std::string> args{"trajectories", data, "-o", a.plot.empty() ? temporary_path(".png") : a.plot};
+    if (!a.gif.empty()) args.insert(args.end(), {"--gif", a.gif});
+    try {
+      run_plot_script(args);
+    } catch (...) {
+      if (a.out.empty()) std::remove(data.c_str());
+      throw;
+    }
+    if (a.out.empty()) std::remove(data.c_str());
+    if (a.plot.empty()) std::remove(args[3].c_str());
+  }
+  const bool safe = run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
+  const bool reached = summary["robots_reached_goals"].get<bool>();
+  if (a.json) {
+    fmt::print("{}\n", summary.dump(2));
+  } else {
+    const auto& st = summary["step_time_ms"];
+    fmt::print("gameplan mpc: {} ({})\n", sc.game.name, sc.source);
+    fmt::print("  {:<22}{} ({} steps of {} s, horizon {} steps){}\n", "backend", to_string(o.planner.backend),
+               run.steps.size(), sc.game.dt, sc.game.horizon,
+               o.decentralized ? fmt::format(", decentralised: one copy per robot, noise {} m", o.observation_noise) : "");
+    fmt::print("  {:<22}mean {:.3f} ms, median {:.3f}, p90 {:.3f}, max {:.3f}\n", "solve time / step",
+               st["mean"].get<double>(), st["median"].get<double>(), st["p90"].get<double>(), st["max"].get<double>());
+    if (!summary["cold_step_time_ms"].is_null())
+      fmt::print("  {:<22}mean {:.3f} ms, median {:.3f}, max {:.3f} (same states, not applied)\n", "cold solve / step",
+                 summary["cold_step_time_ms"]["mean"].get<double>(), summary["cold_step_time_ms"]["median"].get<double>(),
+                 summary["cold_step_time_ms"]["max"].get<double>());
+    fmt::print("  {:<22}{} converged, {} flagged, {} used the previous plan\n", "solves", run.converged_steps,
+               run.flagged_steps, run.previous_plan_steps);
+    fmt::print("  {:<22}{:.4f} m (distance beyond the required clearance; < 0 is a collision)\n",
+               "min clearance", run.min_clearance);
+    fmt::print("  {:<22}{:.4f} m (the world's people among themselves; not the planner's to keep)\n",
+               "people min clearance", run.people_min_clearance);
+    fmt::print("  {:<22}{:.2e} m\n", "max rod error", run.max_rod_error);
+    fmt::print("  {:<22}{:.2e} (the robots' constraints, in the world)\n", "max violation", run.max_violation);
+    if (o.decentralized) fmt::print("  {:<22}{:.4f} m\n", "max plan drift", run.max_plan_drift);
+    for (int i = 0; i < sc.game.num_agents(); ++i)
+      fmt::print("  {:<22}{} ({:.3f} m from its goal)\n", "goal " + sc.game.agents[static_cast<size_t>(i)].name,
+                 run.reached_goal[static_cast<size_t>(i)] ? "reached" : "NOT reached",
+                 run.goal_distance[static_cast<size_t>(i)]);
+    if (!safe) fmt::print("\nA constraint was violated or a collision happened during the run.\n");
+    if (!reached) fmt::print("\nNot every robot reached its goal within {} steps.\n", run.steps.size());
+  }
+  return safe && reached ? kOk : kResultFailed;
+}
+
+}  // namespace
+
+void register_mpc(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<MpcArgs>();
+  CLI::App* c = app.add_subcommand(
+      "mpc", "Receding-horizon planning: solve the potential game over the horizon at every step, apply the "
+             "first control, let the world (people by a social-force model) move, repeat.");
+  c->add_option("scenario", args->scenario, "scenario file (YAML) with an mpc: section")->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--steps", args->steps, "world steps (default: mpc.steps)")->check(CLI::Range(1, 100000));
+  c->add_option("--backend", args->backend, "altro or ipopt (default: mpc.backend)")
+      ->check(CLI::IsMember({"altro", "ipopt"}));
+  c->add_option("--time-budget", args->time_budget_ms, "per-solve budget in ms, 0 = none (default: mpc.time_budget_ms)")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--out,-o", args->out, "write the run (JSON): executed trajectories, every step's plan and log");
+  c->add_option("--plot", args->plot, "draw the executed run (PNG)");
+  c->add_option("--gif", args->gif, "animate the run (GIF)");
+  c->add_flag("--json", args->json, "print the summary as one JSON object");
+  c->add_flag("--cold", args->cold, "also solve every step from a cold start (not applied) and report its time");
+  c->add_flag("--decentralized", args->decentralized,
+              "every robot plans with its own copy of the problem from what it observes");
+  c->add_option("--noise", args->noise, "decentralised: std (m) of each robot's observation of the others' positions")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--seed", args->seed, "seed of the observation noise");
+  c->callback([args, &exit_code] { exit_code = run_mpc(*args); });
+}
+
+}  // namespace gameplan::cli

@@ -1,0 +1,153 @@
+#pragma once
+// Receding-horizon planning with the potential game (the paper's experiment): at every step the
+// potential OCP over a short horizon is solved from the current state, the robots apply the
+// first control, the world advances one step (people by their own model, which the planner
+// does not know), and the previous solution, shifted by one step, is the next initial guess.
+// The problem is built once; between solves only its initial state and the agents' tracking
+// references move (and goals, when they change mid-run).
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/mpc/crowd.hpp"
+
+namespace gameplan {
+
+struct MpcOptions {
+  OcpBackend backend = OcpBackend::Altro;
+  AltroOptions altro;
+  IpoptOptions ipopt;
+  /// Per-solve budget (0 = none). A solve that runs out returns what it has, flagged.
+  double time_budget_ms = 0.0;
+  /// Each agent's reference moves along the straight line from its start to its goal at this
+  /// speed (m/s), ahead of the agent's projection on the line; 0 = the goal itself at every
+  /// step (the paper's eq. (cost)). One entry per agent, or empty for all 0.
+  std::vector<double> reference_speed;
+  bool warm_start = true;
+  /// The symmetry-breaking perturbation of a cold start's zero controls.
+  double perturbation = 1e-3;
+  unsigned seed = 1;
+  void validate() const;
+};
+
+/// How one receding-horizon solve went.
+struct PlanStep {
+  SolveStatus status = SolveStatus::MaxIterations;
+  int iterations = 0;
+  double solve_time_ms = 0.0;
+  double cost = 0.0;
+  double max_violation = 0.0;   // of the plan returned
+  bool warm_started = false;
+  /// The solve failed or ran out of time and its plan was worse than the previous plan shifted
+  /// by one step, which is returned instead.
+  bool used_previous_plan = false;
+  /// Not a converged, feasible solve: the plan is the best the planner had, not an equilibrium.
+  bool flagged = false;
+};
+
+class RecedingHorizonPlanner {
+ public:
+  /// `game` must be a WCPDG whose horizon is the planning horizon; every agent needs a goal
+  /// (its cost's reference, one column). Throws std::invalid_argument otherwise.
+  RecedingHorizonPlanner(const Game& game, MpcOptions options);
+  ~RecedingHorizonPlanner();
+  RecedingHorizonPlanner(const RecedingHorizonPlanner&) = delete;
+  RecedingHorizonPlanner& operator=(const RecedingHorizonPlanner&) = delete;
+
+  /// Solves over the horizon from joint state x (the world's step `step`, for the references).
+  /// The plan is in plan(); its first control is the one to apply.
+  PlanStep solve(const Vec& x, int step);
+  /// The same from a cold start (zero controls, no multipliers), leaving the warm-start memory
+  /// untouched: for measuring cold against warm on the same states.
+  PlanStep solve_cold(const Vec& x, int step);
+  const Trajectory& plan() const { return plan_; }
+  /// Moves agent i's goal from `step` on: its line now runs from its position in x to `goal`.
+  void set_goal(int agent, const Vec& goal, const Vec& x, int step);
+  const Game& game() const { return game_; }
+  const Vec& goal(int agent) const { return goals_.at(static_cast<size_t>(agent)); }
+
+ private:
+  void set_references(const Vec& x, int step);
+  PlanStep run_solver(Trajectory& guess, bool warm);
+
+  Game game_;
+  MpcOptions options_;
+  PotentialAnalysis analysis_;
+  std::unique_ptr<Ocp> ocp_;
+  std::unique_ptr<AltroSolver> altro_;
+  std::unique_ptr<IpoptSolver> ipopt_, cold_ipopt_;
+  std::vector<Vec> starts_, goals_;
+  std::vector<int> line_step_;
+  Trajectory plan_, guess_, previous_;
+  bool have_plan_ = false;
+  Mat reference_;
+};
+
+/// A person of the world: which agent, and its social-force parameters.
+struct MpcPerson {
+  int agent = 0;
+  SocialForceParams params;
+};
+
+/// A goal that changes during the run.
+struct GoalChange {
+  int step = 0;
+  int agent = 0;
+  Vec goal;
+};
+
+struct MpcRunOptions {
+  MpcOptions planner;
+  int steps = 100;
+  std::vector<MpcPerson> people;     // the other agents are robots and execute the plan
+  std::vector<GoalChange> goal_changes;
+  double goal_tolerance = 0.1;       // m
+  /// Also solve every step from a cold start (not applied) to report cold against warm.
+  bool measure_cold = false;
+  /// Decentralised: every robot holds its own planner and sees the other agents' positions
+  /// with Gaussian noise of this standard deviation (m); each robot applies its own plan.
+  bool decentralized = false;
+  double observation_noise = 0.0;
+  unsigned seed = 1;
+  void validate(const Game& game) const;
+};
+
+struct MpcStepRecord {
+  int step = 0;
+  PlanStep plan;
+  std::optional<PlanStep> cold;           // when measure_cold
+  double min_clearance = 0.0;             // robots' pairs, world after the step (m; < 0: collision)
+  double max_violation = 0.0;             // robots' shared constraints, world after the step
+  double max_rod_error = 0.0;             // |d - L| of the distance equalities, world
+  double plan_drift = 0.0;                // decentralised: largest spread of the copies' plans (m)
+  Mat plan_positions;                     // the plan's states, nx x (H+1)
+};
+
+struct MpcRun {
+  Trajectory executed;                    // the world: X nx x (steps+1), U nu x steps
+  std::vector<MpcStepRecord> steps;
+  std::vector<bool> reached_goal;         // per agent, at the end
+  std::vector<double> goal_distance;      // per agent, at the end (m)
+  double min_clearance = 0.0;             // over the run, pairs with a robot in them
+  double max_violation = 0.0;             // over the run, constraints with a robot in them
+  double people_min_clearance = 0.0;      // pairs of people (kept by the world's model, not the planner)
+  double max_rod_error = 0.0;
+  double max_plan_drift = 0.0;
+  int converged_steps = 0, flagged_steps = 0, previous_plan_steps = 0;
+};
+
+struct Scenario;
+/// The run a scenario's `mpc:` section describes (backend, steps, people, goal changes, ...).
+MpcRunOptions mpc_run_options(const Scenario& scenario);
+
+/// Runs the loop from the game's initial state.
+MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& options);
+
+/// Margins of the shared collision constraints at one joint state (m): min over pairs of the
+/// distance minus the required one (cylinders: horizontal, while the heights overlap); +inf
+/// when there are none. With `robot` not empty, only pairs with a robot in them.
+double min_clearance(const Game& game, const Vec& x, const std::vector<bool>& robot = {});
+
+}  // namespace gameplan
