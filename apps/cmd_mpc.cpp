@@ -98,11 +98,15 @@ nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun
     const int n = a.dynamics->state_dim(), m = a.dynamics->control_dim();
     bool person = false;
     for (const auto& p : o.people) person = person || p.agent == i;
+    double cylinder = 0.0;  // drawn radius: a person's cylinder, none for robots
+    for (const auto& c : g.constraints)
+      if (c.kind == SharedConstraint::Kind::CylinderClearance && c.agents[1] == i) cylinder = std::max(cylinder, c.distance);
     Vec goal = a.cost.reference.col(0);
     for (const auto& c : o.goal_changes)
       if (c.agent == i) goal = c.goal;
     nlohmann::json ag = {{"name", a.name},
                          {"person", person},
+                         {"radius", person ? cylinder : 0.0},
                          {"position_indices", a.dynamics->position_indices()},
                          {"goal", std::vector<double>(goal.data(), goal.data() + goal.size())},
                          {"states", matrix_json(run.executed.X.middleRows(xoff[static_cast<size_t>(i)], n).transpose())},

@@ -40,8 +40,9 @@ constraints:
 mpc:
   steps: 120
   backend: altro
+  time_budget_ms: 20       # a solve that runs longer returns what it has, flagged
   goal_tolerance: 0.1
   reference_speed: {quad1: 0.6, quad2: 0.6, person1: 1.0, person2: 1.0}
   people:
-    - {agent: person1, preferred_speed: 1.0, max_speed: 1.5}
-    - {agent: person2, preferred_speed: 1.0, max_speed: 1.5}
+    - {agent: person1, preferred_speed: 1.0, max_speed: 1.5, robot_clearance: 0.6, repulsion: 1.0}
+    - {agent: person2, preferred_speed: 1.0, max_speed: 1.5, robot_clearance: 0.6, repulsion: 1.0}

@@ -152,7 +152,10 @@ def agent_arrays(result):
             if L.ndim != 2 or L.shape[1] != 2 or not np.isfinite(L).all():
                 fail(f"result: agents[{i}].lanes: expected lists of [x, y] points")
             lanes.append(L)
-        out.append((str(a.get("name", f"agent{i}")), P, G, lanes))
+        r = a.get("radius")  # a drawn radius of its own (receding-horizon runs: people's cylinders)
+        if r is not None and (not isinstance(r, (int, float)) or isinstance(r, bool) or not np.isfinite(r) or r < 0):
+            fail(f"result: agents[{i}].radius: expected a number >= 0, got {r!r}")
+        out.append((str(a.get("name", f"agent{i}")), P, G, lanes, r))
     rods = result.get("rods", [])
     if not isinstance(rods, list) or not all(
             isinstance(r, list) and len(r) == 2 and all(isinstance(x, int) and 0 <= x < len(out) for x in r)
@@ -163,7 +166,8 @@ def agent_arrays(result):
 
 def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (name, P, G, lanes) in enumerate(agents):
+    plans = result.get("step_log") if isinstance(result.get("step_log"), list) else None
+    for i, (name, P, G, lanes, own_radius) in enumerate(agents):
         c = colors[i % len(colors)]
         for L in lanes:
             ax.plot(L[:, 0], L[:, 1], color=c, lw=6, alpha=0.12, solid_capstyle="butt")
@@ -175,7 +179,14 @@ def draw_frame(ax, result, agents, k, radius, show_history=True, proximity=0.0):
         if G is not None:
             ax.plot(G[0], G[1], "*", color=c, ms=11)
         ax.plot(P[k, 0], P[k, 1], "o", color=c, ms=5)
-        if radius > 0:
+        if plans is not None and k < len(plans):  # the plan made at step k, over the horizon
+            plan = np.array(plans[k].get("plan", [])[i], dtype=float) if i < len(plans[k].get("plan", [])) else None
+            if plan is not None and plan.ndim == 2 and plan.shape[1] >= 2:
+                ax.plot(plan[:, 0], plan[:, 1], ":", color=c, lw=1.5)
+        if own_radius is not None:
+            if own_radius > 0:
+                ax.add_patch(Circle((P[k, 0], P[k, 1]), own_radius, color=c, alpha=0.25))
+        elif radius > 0:
             ax.add_patch(Circle((P[k, 0], P[k, 1]), radius / 2, color=c, alpha=0.25))
         elif proximity > 0:  # no hard constraint: the proximity cost acts inside d_m
             ax.add_patch(Circle((P[k, 0], P[k, 1]), proximity / 2, fill=False, ls=":", color=c, alpha=0.7))
@@ -203,7 +214,7 @@ def plot_trajectories(args):
         fail("result: collision_distance and proximity_distance must be non-negative numbers")
     n = max(1, min(args.snapshots, steps))
     frames = sorted(set(int(round(x)) for x in np.linspace(0, steps - 1, n)))
-    allp = np.concatenate([P if G is None else np.vstack([P, G[None, :]]) for _, P, G, _ in agents])
+    allp = np.concatenate([P if G is None else np.vstack([P, G[None, :]]) for _, P, G, _, _ in agents])
     margin = 0.5 + max(radius, proximity) / 2
     lo, hi = allp.min(0) - margin, allp.max(0) + margin
     fig, axes = plt.subplots(1, len(frames), figsize=(3.6 * len(frames), 3.8), squeeze=False)
@@ -212,13 +223,19 @@ def plot_trajectories(args):
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
     handles = [plt.Line2D([], [], color=plt.rcParams["axes.prop_cycle"].by_key()["color"][i % 10], lw=2,
-                          label=name) for i, (name, _, _, _) in enumerate(agents)]
+                          label=name) for i, (name, _, _, _, _) in enumerate(agents)]
     axes[0][-1].legend(handles=handles, fontsize=7, loc="best")
     cert = result.get("certificate") or {}
     status = result.get("status", "?")
-    tag = "certified equilibrium" if cert.get("certified") else "NOT certified"
-    fig.suptitle(f"{result.get('name', '')} — {status}, {tag}"
-                 + (f"; safety radius drawn as d_c/2 = {radius / 2:.2f} m" if radius > 0 else "")
+    if result.get("kind") == "mpc":
+        tag = (f"min clearance {result.get('min_clearance', float('nan')):.2f} m, "
+               f"solve median {((result.get('step_time_ms') or {}).get('median') or float('nan')):.2f} ms "
+               f"({result.get('backend', '?')}); dotted: the step's plan")
+        radius_note = ""
+    else:
+        tag = "certified equilibrium" if cert.get("certified") else "NOT certified"
+        radius_note = f"; safety radius drawn as d_c/2 = {radius / 2:.2f} m" if radius > 0 else ""
+    fig.suptitle(f"{result.get('name', '')} — {status}, {tag}" + radius_note
                  + (f"; dotted: d_m/2 = {proximity / 2:.2f} m" if radius <= 0 < proximity else ""))
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)

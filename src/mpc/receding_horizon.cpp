@@ -172,6 +172,15 @@ PlanStep RecedingHorizonPlanner::solve(const Vec& x, int step) {
     for (int k = 0; k < guess_.U.cols(); ++k)
       for (int r = 0; r < guess_.U.rows(); ++r) guess_.U(r, k) = options_.perturbation * n01(rng);
   }
+  if (!have_scale_) {
+    // The first step's cost sets the unit of the tolerances for the whole run.
+    const double scale = cost_scale(*ocp_, guess_, scratch_);
+    if (altro_) altro_->set_cost_scale(scale);
+    if (ipopt_) ipopt_->set_cost_scale(scale);
+    if (cold_ipopt_) cold_ipopt_->set_cost_scale(scale);
+    scale_ = scale;
+    have_scale_ = true;
+  }
   PlanStep p = run_solver(guess_, warm);
   const double tol = ipopt_ ? options_.ipopt.constraint_tolerance : options_.altro.constraint_tolerance;
   const bool ok = p.status == SolveStatus::Converged && p.max_violation <= tol;
@@ -205,7 +214,10 @@ PlanStep RecedingHorizonPlanner::solve_cold(const Vec& x, int step) {
   if (ipopt_) {
     // IPOPT's multipliers are its warm start: a cold solve must not consume or replace them,
     // so it runs on a solver of its own.
-    if (!cold_ipopt_) cold_ipopt_ = std::make_unique<IpoptSolver>(*ocp_, ipopt_->options());
+    if (!cold_ipopt_) {
+      cold_ipopt_ = std::make_unique<IpoptSolver>(*ocp_, ipopt_->options());
+      if (have_scale_) cold_ipopt_->set_cost_scale(scale_);
+    }
     std::swap(ipopt_, cold_ipopt_);
     p = solve(x, step);
     std::swap(ipopt_, cold_ipopt_);

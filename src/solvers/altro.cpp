@@ -158,6 +158,11 @@ int AltroSolver::project(Trajectory& t) {
   return it;
 }
 
+void AltroSolver::set_cost_scale(double scale) {
+  if (!(scale >= 0) || !std::isfinite(scale)) throw std::invalid_argument("altro: the cost scale must be >= 0");
+  fixed_cost_scale_ = scale;
+}
+
 void AltroSolver::shift_multipliers() {
   for (std::vector<Mat>* v : {&lambda_, &penalty_})
     for (Mat& M : *v)
@@ -174,7 +179,7 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
                                 std::to_string(T_));
   // The cost is divided by its scale: penalties and tolerances then mean the same for a game
   // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
-  cost_scale_ = gameplan::cost_scale(ocp_, traj, scratch_);
+  cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
   objective_->set_cost_factor(1.0 / cost_scale_);
   if (!warm_multipliers) {
     for (auto& l : lambda_) l.setZero();
@@ -189,11 +194,19 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
   IlqrResult ir;
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
     inner.gradient_tolerance = tol;
+    if (options_.time_budget_ms > 0)  // what is left of the budget, at least a little
+      inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
+                                                                           std::chrono::steady_clock::now() - t0).count());
     ir = ilqr_.solve(*objective_, traj);
+    if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
     res.inner_iterations += ir.iterations;
     if (ir.status == SolveStatus::NonFinite) break;
     const double v = violation(traj);
+    if (out_of_time) {
+      res.max_violation = v;
+      break;
+    }
     res.max_violation = v;
     const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
     converged_at_final = inner_done;

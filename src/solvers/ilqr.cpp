@@ -48,6 +48,7 @@ void IlqrOptions::validate() const {
   if (!(armijo > 0 && armijo < 0.5)) bad("armijo must be in (0, 0.5)");
   if (!(step_shrink > 0 && step_shrink < 1)) bad("step_shrink must be in (0, 1)");
   if (max_line_search < 1) bad("max_line_search must be >= 1");
+  if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
 }
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
@@ -127,7 +128,10 @@ double IlqrSolver::adjoint_gradient(double& scale) {
   }
   if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
   if (gmax == 0.0) return 0.0;
-  return gmax / scale;
+  // Relative to the terms that cancel, but not below a floor: at a zero-cost optimum (every
+  // term ~1e-17 of the normalised cost) the ratio would be round-off over round-off.
+  constexpr double kTermFloor = 1e-9;
+  return gmax / std::max(scale, kTermFloor);
 }
 
 namespace {
@@ -316,6 +320,12 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   double last_gradient = INFINITY;
   for (int it = 0; it < options_.max_iterations; ++it) {
     res.iterations = it + 1;
+    if (options_.time_budget_ms > 0 && it > 0 &&
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() >
+            options_.time_budget_ms) {
+      res.iterations = it;
+      return finish(SolveStatus::TimeLimit);
+    }
     if (need_linearization) {
       linearize_all(objective, traj);
       res.gradient_norm = adjoint_gradient(res.gradient_scale);

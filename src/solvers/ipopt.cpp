@@ -58,6 +58,20 @@ class Transcription final : public Ipopt::TNLP {
   // Set by the solver before each solve.
   Trajectory start;
   bool warm = false;
+  // The time budget, as a wall-clock deadline checked at every iteration (IPOPT 3.11's own
+  // max_cpu_time counts from the application's first solve, not from each one's start).
+  bool has_deadline = false, out_of_time = false;
+  std::chrono::steady_clock::time_point deadline;
+
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number,
+                             Number, Number, Number, Index, const Ipopt::IpoptData*,
+                             Ipopt::IpoptCalculatedQuantities*) override {
+    if (has_deadline && std::chrono::steady_clock::now() > deadline) {
+      out_of_time = true;
+      return false;  // IPOPT stops with User_Requested_Stop
+    }
+    return true;
+  }
   // Filled by finalize_solution.
   Trajectory result;
   Ipopt::SolverReturn final_status = Ipopt::UNASSIGNED;
@@ -470,7 +484,6 @@ IpoptSolver::IpoptSolver(const Ocp& ocp, IpoptOptions options)
   o.SetNumericValue("tol", options_.tolerance);
   o.SetNumericValue("constr_viol_tol", 0.01 * options_.constraint_tolerance);
   o.SetIntegerValue("max_iter", options_.max_iterations);
-  if (options_.time_budget_ms > 0) o.SetNumericValue("max_cpu_time", options_.time_budget_ms * 1e-3);
   o.SetStringValue("mu_strategy", "adaptive");
   if (impl_->app->Initialize() != Ipopt::Solve_Succeeded)
     throw std::runtime_error("ipopt: could not initialise IPOPT (linear solver '" +
@@ -490,7 +503,7 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
   ocp.rollout(nlp.start.U, nlp.start.X);
   // The cost enters IPOPT divided by its scale, as in the ALTRO-style solver: the same game in
   // other units (x 1e-12) takes the same iterates.
-  const double scale = cost_scale(ocp, nlp.start, impl_->scratch);
+  const double scale = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : cost_scale(ocp, nlp.start, impl_->scratch);
   auto& o = *impl_->app->Options();
   o.SetNumericValue("obj_scaling_factor", 1.0 / scale);
   IpoptResult res;
@@ -505,6 +518,9 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
     o.SetNumericValue("mu_init", 0.1);
   }
   nlp.final_status = Ipopt::UNASSIGNED;
+  nlp.has_deadline = options_.time_budget_ms > 0;
+  nlp.out_of_time = false;
+  nlp.deadline = t0 + std::chrono::microseconds(static_cast<long long>(options_.time_budget_ms * 1e3));
   Ipopt::ApplicationReturnStatus st;
   try {
     st = impl_->solved_once ? impl_->app->ReOptimizeTNLP(impl_->nlp) : impl_->app->OptimizeTNLP(impl_->nlp);
@@ -513,7 +529,7 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
   }
   impl_->solved_once = true;
   res.ipopt_status = status_name(st);
-  res.status = map_status(st);
+  res.status = nlp.out_of_time ? SolveStatus::TimeLimit : map_status(st);
   const auto stats = impl_->app->Statistics();
   if (IsValid(stats)) res.iterations = stats->IterationCount();
   if (nlp.final_status != Ipopt::UNASSIGNED && nlp.result.U.size()) {
@@ -537,6 +553,10 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
 
 void IpoptSolver::shift_multipliers() { impl_->nlp->shift_multipliers(); }
 void IpoptSolver::reset_multipliers() { impl_->nlp->reset_multipliers(); }
+void IpoptSolver::set_cost_scale(double scale) {
+  if (!(scale >= 0) || !std::isfinite(scale)) throw std::invalid_argument("ipopt: the cost scale must be >= 0");
+  fixed_cost_scale_ = scale;
+}
 int IpoptSolver::num_variables() const { return impl_->nlp->num_variables(); }
 int IpoptSolver::num_constraints() const { return impl_->nlp->num_constraints(); }
 int IpoptSolver::jacobian_nonzeros() const { return impl_->nlp->jacobian_nonzeros(); }

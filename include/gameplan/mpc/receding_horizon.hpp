@@ -80,8 +80,9 @@ class RecedingHorizonPlanner {
   std::unique_ptr<IpoptSolver> ipopt_, cold_ipopt_;
   std::vector<Vec> starts_, goals_;
   std::vector<int> line_step_;
-  Trajectory plan_, guess_, previous_;
-  bool have_plan_ = false;
+  Trajectory plan_, guess_, previous_, scratch_;
+  bool have_plan_ = false, have_scale_ = false;
+  double scale_ = 1.0;
   Mat reference_;
 };
 

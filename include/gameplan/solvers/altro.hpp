@@ -55,6 +55,10 @@ class AltroSolver {
   AltroResult solve(Trajectory& traj, bool warm_multipliers = false);
   /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats).
   void shift_multipliers();
+  /// Fixes the cost's scale (> 0) instead of taking it from each solve's initial guess (0):
+  /// a receding-horizon loop keeps the first step's, so that a guess resting at the goal (cost
+  /// ~0) does not make round-off the unit of its tolerances.
+  void set_cost_scale(double scale);
   /// Multipliers of constraint term t, dim x (T+1) (zero at steps where the term is inactive),
   /// for the cost divided by cost_scale(): multiply by it for the problem's own cost.
   const Mat& multipliers(size_t term) const { return lambda_.at(term); }
@@ -83,6 +87,7 @@ class AltroSolver {
   Mat A_, B_;
   Trajectory scratch_;
   double cost_scale_ = 1.0;
+  double fixed_cost_scale_ = 0.0;
 };
 
 }  // namespace gameplan

@@ -55,6 +55,8 @@ struct IlqrOptions {
   HessianMode hessian = HessianMode::GaussNewton;
   /// Add the costate-weighted second derivatives of the dynamics (DDP instead of iLQR).
   bool second_order_dynamics = false;
+  /// Wall-clock budget checked every iteration (0 = none); running out ends with TimeLimit.
+  double time_budget_ms = 0.0;
   /// Throws std::invalid_argument naming the first bad option.
   void validate() const;
 };

@@ -20,7 +20,7 @@ struct IpoptOptions {
   /// Largest violation of the rolled-out plan for Converged; IPOPT itself is asked for 1 % of it.
   double constraint_tolerance = 1e-6;
   int max_iterations = 3000;
-  double time_budget_ms = 0.0;         // max_cpu_time; 0 = none
+  double time_budget_ms = 0.0;         // wall clock, checked every iteration; 0 = none
   bool warm_start = true;              // start from the last solve's multipliers when there is one
   std::string linear_solver = "mumps"; // Debian's IPOPT is built with MUMPS
   int print_level = 0;
@@ -52,6 +52,8 @@ class IpoptSolver {
   void shift_multipliers();
   /// Forgets the stored multipliers: the next solve starts cold.
   void reset_multipliers();
+  /// Fixes the cost's scale (> 0) instead of taking it from each solve's initial guess (0).
+  void set_cost_scale(double scale);
   int num_variables() const;
   int num_constraints() const;
   int jacobian_nonzeros() const;
@@ -62,6 +64,7 @@ class IpoptSolver {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   IpoptOptions options_;
+  double fixed_cost_scale_ = 0.0;
 };
 
 }  // namespace gameplan
