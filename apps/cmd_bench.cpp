@@ -76,8 +76,10 @@ struct MpiSession {
 #ifdef GAMEPLAN_WITH_MPI
     // Only when launched by mpirun: a plain `gameplan bench` never starts MPI.
     if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE")) {
-      MPI_Init(nullptr, nullptr);
-      MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+      // The PMPI_ names of MPI's profiling interface: Debian's sequential MUMPS (under IPOPT)
+      // exports dummy MPI_Init, MPI_Comm_rank and MPI_Finalize that would shadow OpenMPI's.
+      PMPI_Init(nullptr, nullptr);
+      PMPI_Comm_rank(MPI_COMM_WORLD, &rank);
       MPI_Comm_size(MPI_COMM_WORLD, &ranks);
       active = true;
     }
@@ -85,7 +87,7 @@ struct MpiSession {
   }
   ~MpiSession() {
 #ifdef GAMEPLAN_WITH_MPI
-    if (active) MPI_Finalize();
+    if (active) PMPI_Finalize();
 #endif
   }
   MpiSession(const MpiSession&) = delete;
@@ -131,7 +133,9 @@ int run_bench_command(BenchArgs& a) {
   }
   const Scenario sc = load_scenario(a.scenario);
   const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank == 0;
-  BenchReport r = run_bench(sc.game, a.spec, [&](int done, int total) {
+  BenchSpec spec = a.spec;
+  spec.second_order_dynamics = sc.solve.second_order_dynamics;
+  BenchReport r = run_bench(sc.game, spec, [&](int done, int total) {
     if (!bar) return;
     const int width = 40, filled = width * done / total;
     fmt::print(stderr, "\r  [{}{}] {}/{} solves", std::string(static_cast<size_t>(filled), '#'),

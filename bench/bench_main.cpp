@@ -1,9 +1,13 @@
 // Google Benchmark suite: the equilibrium solves of the shipped examples.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
+#include "gameplan/mpc/receding_horizon.hpp"
 #include "gameplan/verify/lq_check.hpp"
 
 #ifndef GAMEPLAN_EXAMPLES_DIR
@@ -13,9 +17,11 @@
 namespace {
 
 void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc,
-                    gameplan::EquilibriumMethod method = gameplan::EquilibriumMethod::Potential) {
+                    gameplan::EquilibriumMethod method = gameplan::EquilibriumMethod::Potential,
+                    gameplan::OcpBackend backend = gameplan::OcpBackend::Altro) {
   gameplan::EquilibriumOptions opt;
   opt.method = method;
+  opt.backend = backend;
   opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certify = false;
   double solve_ms = 0.0, inner = 0.0;
@@ -44,6 +50,48 @@ void BM_RodTransportMcp(benchmark::State& s) {
   solve_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/rod_transport.yaml"),
                  gameplan::EquilibriumMethod::Mcp);
 }
+// The potential by IPOPT instead of the ALTRO-style solver (ratios in one run).
+void BM_FourUnicyclesIpopt(benchmark::State& s) {
+  solve_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml"),
+                 gameplan::EquilibriumMethod::Potential, gameplan::OcpBackend::Ipopt);
+}
+// The paper's experiment in its receding-horizon loop (examples/quadrotors_rod_humans.yaml):
+// one whole run per iteration; the counters are the per-step solve times (warm-started after
+// the first step) and, for comparison, cold solves of the same states.
+void BM_QuadrotorsMpc(benchmark::State& state) {
+  const auto sc = gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/quadrotors_rod_humans.yaml");
+  gameplan::MpcRunOptions o = gameplan::mpc_run_options(sc);
+  o.planner.backend = state.range(0) == 0 ? gameplan::OcpBackend::Altro : gameplan::OcpBackend::Ipopt;
+  o.measure_cold = true;
+  std::vector<double> warm, cold;
+  int flagged = 0;
+  bool safe = true;
+  for (auto _ : state) {
+    const auto run = gameplan::run_receding_horizon(sc.game, o);
+    for (const auto& st : run.steps) {
+      if (st.plan.warm_started) warm.push_back(st.plan.solve_time_ms);
+      if (st.cold) cold.push_back(st.cold->solve_time_ms);
+    }
+    flagged += run.flagged_steps;
+    safe = safe && run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
+  }
+  if (!safe) state.SkipWithError("a constraint was violated during the run");
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
+  auto mean = [](const std::vector<double>& v) {
+    double t = 0;
+    for (double x : v) t += x;
+    return v.empty() ? 0.0 : t / static_cast<double>(v.size());
+  };
+  state.counters["warm_median_ms"] = median(warm);
+  state.counters["warm_mean_ms"] = mean(warm);
+  state.counters["warm_max_ms"] = warm.empty() ? 0.0 : *std::max_element(warm.begin(), warm.end());
+  state.counters["cold_median_ms"] = median(cold);
+  state.counters["flagged_per_run"] = static_cast<double>(flagged) / static_cast<double>(state.iterations());
+  state.SetLabel(state.range(0) == 0 ? "altro" : "ipopt");
+}
 void BM_ThreeUnicycles(benchmark::State& s) { solve_example(s, "three_unicycles.yaml"); }
 void BM_LqGame(benchmark::State& s) { solve_example(s, "lq_game.yaml"); }
 void BM_RodTransport(benchmark::State& s) { solve_example(s, "rod_transport.yaml"); }
@@ -63,6 +111,8 @@ BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(1);
 // N = 64 is left out: with the joint Riccati recursion it did not finish in 36 CPU-minutes (see
 // the solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_FourUnicyclesIpopt)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_QuadrotorsMpc)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LqGame)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RodTransport)->Unit(benchmark::kMillisecond);

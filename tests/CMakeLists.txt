@@ -13,7 +13,9 @@ add_executable(gameplan_tests
   test_stationarity.cpp
   test_algames.cpp
   test_properties.cpp
-  test_scenario.cpp)
+  test_scenario.cpp
+  test_ipopt.cpp
+  test_mpc.cpp)
 
 # Counts heap allocations through its own operator new, so it is a binary of its own.
 add_executable(gameplan_alloc_tests test_allocations.cpp)
@@ -21,7 +23,9 @@ target_link_libraries(gameplan_alloc_tests PRIVATE gameplan GTest::gtest_main)
 target_compile_options(gameplan_alloc_tests PRIVATE ${GAMEPLAN_WARNINGS})
 target_compile_definitions(gameplan_alloc_tests PRIVATE GAMEPLAN_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 gtest_discover_tests(gameplan_alloc_tests DISCOVERY_TIMEOUT 60)
-target_link_libraries(gameplan_tests PRIVATE gameplan GTest::gtest_main)
+# test_ipopt.cpp evaluates the library's internal IPOPT transcription.
+target_link_libraries(gameplan_tests PRIVATE gameplan GTest::gtest_main PkgConfig::IPOPT)
+target_include_directories(gameplan_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_options(gameplan_tests PRIVATE ${GAMEPLAN_WARNINGS})
 target_compile_definitions(gameplan_tests PRIVATE
   GAMEPLAN_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")

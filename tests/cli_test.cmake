@@ -153,6 +153,39 @@ expect(0 "CERTIFIED" verify "${EXAMPLES}/crossing_not_potential.yaml" "${WORK}/c
 expect(0 "algames: converged" solve "${EXAMPLES}/four_unicycles.yaml" --solver algames)
 expect(0 "mcp: converged" solve "${EXAMPLES}/rod_transport.yaml" --solver mcp)
 
+# solve by IPOPT (the other backend), and verify what it wrote.
+expect(0 "ipopt: converged" solve "${EXAMPLES}/three_unicycles.yaml" --backend ipopt --out "${WORK}/three_ipopt.json")
+expect(0 "CERTIFIED" verify "${EXAMPLES}/three_unicycles.yaml" "${WORK}/three_ipopt.json")
+expect(2 "backend" solve "${EXAMPLES}/three_unicycles.yaml" --backend snopt)
+
+# mpc: the paper's experiment in its receding-horizon loop (no time budget: the same run on any
+# machine), with every output; the run file is drawn again by gameplan plot.
+expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --time-budget 0 --json --out "${WORK}/mpc.json"
+       --plot "${WORK}/mpc.png" --gif "${WORK}/mpc.gif")
+require_keys("${OUT}" "mpc --json" min_clearance max_rod_error max_violation reached_goals steps step_time_ms
+             backend)
+string(JSON median GET "${OUT}" step_time_ms median)
+string(JSON slowest GET "${OUT}" step_time_ms max)
+json_number("${OUT}" max_violation 1e-6)
+json_number("${OUT}" max_rod_error 1e-6)
+string(JSON clearance GET "${OUT}" min_clearance)
+if(clearance LESS 0)
+  message(FATAL_ERROR "mpc: a robot collided (min clearance ${clearance})")
+endif()
+string(JSON reached GET "${OUT}" reached_goals quad1)
+if(NOT reached)
+  message(FATAL_ERROR "mpc: quad1 did not reach its goal")
+endif()
+expect_file("${WORK}/mpc.json")
+expect_file("${WORK}/mpc.png")
+expect_file("${WORK}/mpc.gif")
+expect(0 "" plot "${WORK}/mpc.json" -o "${WORK}/mpc_again.png")
+expect_file("${WORK}/mpc_again.png")
+expect(1 "NOT reached" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --backend ipopt --steps 10 --time-budget 0 --cold)
+expect(1 "max plan drift" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 10 --decentralized --noise 0.02)
+expect(2 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 0)
+expect(2 "must end in" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 2 --plot "${WORK}/run.txt")
+
 # bench: the report, its files and its figure.
 expect(0 "" bench "${EXAMPLES}/four_unicycles.yaml" --samples 2 --solvers potential,algames --json
        --out "${WORK}/bench.json" --csv "${WORK}/bench.csv" --plot "${WORK}/bench.png")

@@ -149,6 +149,8 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
         try {
           const std::string& name = spec.solvers[static_cast<size_t>(it.solver)];
           EquilibriumOptions o = bench_solver_options(name);
+          o.solver.inner.second_order_dynamics = spec.second_order_dynamics;
+          o.certificate.solver.inner.second_order_dynamics = spec.second_order_dynamics;
           if (it.warm) {
             const Mat& previous = solution[static_cast<size_t>((it.sample - 1) * K + it.solver)];
             if (previous.size() && previous.allFinite()) o.initial_controls = previous;

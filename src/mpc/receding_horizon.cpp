@@ -80,6 +80,9 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
     ipopt_ = std::make_unique<IpoptSolver>(*ocp_, io);
   } else {
     AltroOptions ao = options_.altro;
+    // Tolerances in units of the first step's cost (set_cost_scale below): near the goal the
+    // terms of the relative gradient test are round-off, and 1e-9 of that cost is negligible.
+    if (ao.inner.gradient_floor == 0.0) ao.inner.gradient_floor = 1e-9;
     if (options_.time_budget_ms > 0) ao.time_budget_ms = options_.time_budget_ms;
     altro_ = std::make_unique<AltroSolver>(*ocp_, ao);
   }
@@ -272,6 +275,7 @@ MpcRunOptions mpc_run_options(const Scenario& sc) {
     o.planner.ipopt.constraint_tolerance = sc.solve.constraint_tolerance;
   }
   if (sc.solve.max_iterations > 0) o.planner.altro.max_outer_iterations = sc.solve.max_iterations;
+  o.planner.altro.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   for (const auto& p : m.people) {
     MpcPerson person;
     person.agent = p.agent;

@@ -49,6 +49,7 @@ void IlqrOptions::validate() const {
   if (!(step_shrink > 0 && step_shrink < 1)) bad("step_shrink must be in (0, 1)");
   if (max_line_search < 1) bad("max_line_search must be >= 1");
   if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
+  if (!(gradient_floor >= 0)) bad("gradient_floor must be >= 0");
 }
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
@@ -128,10 +129,7 @@ double IlqrSolver::adjoint_gradient(double& scale) {
   }
   if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
   if (gmax == 0.0) return 0.0;
-  // Relative to the terms that cancel, but not below a floor: at a zero-cost optimum (every
-  // term ~1e-17 of the normalised cost) the ratio would be round-off over round-off.
-  constexpr double kTermFloor = 1e-9;
-  return gmax / std::max(scale, kTermFloor);
+  return gmax / std::max(scale, options_.gradient_floor);
 }
 
 namespace {

@@ -19,6 +19,9 @@ struct BenchSpec {
   std::vector<std::string> solvers = {"potential", "algames", "algames-tight", "mcp"};
   bool warm = false;     // also solve each sample from the previous sample's solution
   int jobs = 1;          // samples solved in parallel (throughput; per-solve times then share cores)
+  /// The scenario's solve.second_order_dynamics (DDP steps for the potential solver and the
+  /// certificate's best responses), as `gameplan solve` applies it.
+  bool second_order_dynamics = false;
   /// Sharding over processes (MPI ranks): this process solves the samples s with
   /// s % ranks == rank; merge_runs() on the gathered runs gives the whole report.
   int rank = 0, ranks = 1;

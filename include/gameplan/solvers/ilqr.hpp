@@ -43,6 +43,10 @@ struct IlqrOptions {
   /// size of the terms that cancel in it, max_k max(|l_u(k)|_inf, |B_k' lambda_{k+1}|_inf).
   /// Relative, so the same game with its costs scaled by 1e-12 converges to the same point.
   double gradient_tolerance = 1e-7;
+  /// The terms of that ratio are taken as at least this (on the cost divided by its scale).
+  /// 0 by default; a receding-horizon loop, whose scale is its first step's cost, sets a floor
+  /// so that at rest at the goal (every term ~1e-17) round-off is not divided by round-off.
+  double gradient_floor = 0.0;
   double regularization_initial = 0.0;
   double regularization_min = 1e-8;
   double regularization_max = 1e10;

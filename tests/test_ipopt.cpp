@@ -1,0 +1,180 @@
+// The IPOPT backend: its transcription's derivatives against finite differences, and its
+// answers against the ALTRO-style solver and the Nash certificate on every example.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "solvers/ipopt_transcription.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+std::string example(const std::string& name) { return std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + name; }
+
+// Gradient, constraint Jacobian and Lagrangian Hessian of the transcription at a random point,
+// against central differences of the values (and of the analytic first derivatives).
+void check_transcription(const std::string& file, unsigned seed) {
+  const Scenario sc = load_scenario(example(file));
+  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  Ipopt::SmartPtr<detail::Transcription> nlp = new detail::Transcription(ocp);
+  Ipopt::Index n, m, nj, nh;
+  Ipopt::TNLP::IndexStyleEnum style;
+  ASSERT_TRUE(nlp->get_nlp_info(n, m, nj, nh, style));
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  // Near a rollout of small controls, so that the points are meaningful (distances not ~0).
+  Trajectory t;
+  t.U = Mat::Zero(ocp.control_dim(), ocp.horizon());
+  for (int k = 0; k < t.U.cols(); ++k)
+    for (int r = 0; r < t.U.rows(); ++r) t.U(r, k) = 0.3 * n01(rng);
+  ocp.rollout(t.U, t.X);
+  std::vector<double> z(static_cast<size_t>(n)), lambda(static_cast<size_t>(m));
+  const int stride = ocp.state_dim() + ocp.control_dim();
+  for (int k = 0; k < ocp.horizon(); ++k) {
+    for (int r = 0; r < ocp.control_dim(); ++r) z[static_cast<size_t>(k * stride + r)] = t.U(r, k);
+    for (int r = 0; r < ocp.state_dim(); ++r)
+      z[static_cast<size_t>(k * stride + ocp.control_dim() + r)] = t.X(r, k + 1) + 0.01 * n01(rng);
+  }
+  for (auto& l : lambda) l = n01(rng);
+  const double sigma = 0.7;
+
+  std::vector<double> grad(static_cast<size_t>(n)), g(static_cast<size_t>(m)), gp(static_cast<size_t>(m)),
+      gm(static_cast<size_t>(m));
+  std::vector<Ipopt::Index> jr(static_cast<size_t>(nj)), jc(static_cast<size_t>(nj)), hr(static_cast<size_t>(nh)),
+      hc(static_cast<size_t>(nh));
+  std::vector<double> jv(static_cast<size_t>(nj)), hv(static_cast<size_t>(nh));
+  ASSERT_TRUE(nlp->eval_jac_g(n, z.data(), true, m, nj, jr.data(), jc.data(), nullptr));
+  ASSERT_TRUE(nlp->eval_h(n, z.data(), true, sigma, m, lambda.data(), true, nh, hr.data(), hc.data(), nullptr));
+  ASSERT_TRUE(nlp->eval_grad_f(n, z.data(), true, grad.data()));
+  ASSERT_TRUE(nlp->eval_jac_g(n, z.data(), true, m, nj, nullptr, nullptr, jv.data()));
+  ASSERT_TRUE(nlp->eval_h(n, z.data(), true, sigma, m, lambda.data(), true, nh, nullptr, nullptr, hv.data()));
+  Mat J = Mat::Zero(m, n), H = Mat::Zero(n, n);
+  for (size_t e = 0; e < jv.size(); ++e) J(jr[e], jc[e]) += jv[e];
+  for (size_t e = 0; e < hv.size(); ++e) {
+    EXPECT_GE(hr[e], hc[e]) << "Hessian entries must be in the lower triangle";
+    H(hr[e], hc[e]) += hv[e];
+    if (hr[e] != hc[e]) H(hc[e], hr[e]) += hv[e];
+  }
+  // The gradient of the Lagrangian sigma f + lambda' g, analytic, as a function of z.
+  auto lagrangian_gradient = [&](std::vector<double> zz) {
+    std::vector<double> gf(static_cast<size_t>(n)), jvv(static_cast<size_t>(nj));
+    nlp->eval_grad_f(n, zz.data(), true, gf.data());
+    nlp->eval_jac_g(n, zz.data(), true, m, nj, nullptr, nullptr, jvv.data());
+    Vec out = sigma * Eigen::Map<Vec>(gf.data(), n);
+    for (size_t e = 0; e < jvv.size(); ++e) out(jc[e]) += lambda[static_cast<size_t>(jr[e])] * jvv[e];
+    return out;
+  };
+  const double h = 1e-6;
+  double worst_grad = 0, worst_jac = 0, worst_hess = 0, hess_size = 1e-12;
+  for (int c = 0; c < n; ++c) {
+    std::vector<double> zp = z, zm = z;
+    zp[static_cast<size_t>(c)] += h;
+    zm[static_cast<size_t>(c)] -= h;
+    double fp, fm;
+    nlp->eval_f(n, zp.data(), true, fp);
+    nlp->eval_f(n, zm.data(), true, fm);
+    worst_grad = std::max(worst_grad, std::abs((fp - fm) / (2 * h) - grad[static_cast<size_t>(c)]));
+    nlp->eval_g(n, zp.data(), true, m, gp.data());
+    nlp->eval_g(n, zm.data(), true, m, gm.data());
+    for (int r = 0; r < m; ++r)
+      worst_jac = std::max(worst_jac, std::abs((gp[static_cast<size_t>(r)] - gm[static_cast<size_t>(r)]) / (2 * h) - J(r, c)));
+    const Vec col = (lagrangian_gradient(zp) - lagrangian_gradient(zm)) / (2 * h);
+    worst_hess = std::max(worst_hess, (col - H.col(c)).cwiseAbs().maxCoeff());
+    hess_size = std::max(hess_size, H.col(c).cwiseAbs().maxCoeff());
+  }
+  const double grad_size = std::max(1.0, Eigen::Map<Vec>(grad.data(), n).cwiseAbs().maxCoeff());
+  EXPECT_LT(worst_grad / grad_size, 1e-6) << file << ": gradient error " << worst_grad << " of " << grad_size;
+  EXPECT_LT(worst_jac, 1e-6) << file;
+  EXPECT_LT(worst_hess / hess_size, 1e-5) << file << ": Hessian error " << worst_hess << " of " << hess_size;
+}
+
+}  // namespace
+
+// Every model the examples use: unicycles, cars with lanes, single integrators, the people's
+// kinematic unicycles, distances, rods, boxes, speed norms and cylinders.
+TEST(Ipopt, TranscriptionDerivativesMatchFiniteDifferences) {
+  check_transcription("four_unicycles.yaml", 1);
+  check_transcription("three_unicycles.yaml", 2);
+  check_transcription("quadrotors_rod_humans.yaml", 3);
+  check_transcription("rod_transport.yaml", 4);
+  check_transcription("intersection.yaml", 5);
+}
+
+// On every potential example IPOPT finds the ALTRO-style solver's equilibrium (same potential,
+// same trajectory within tolerance), and the certificate passes it without a restart.
+TEST(Ipopt, ReachesTheAltroSolutionAndIsCertifiedOnEveryExample) {
+  for (const std::string file : {"lq_game.yaml", "four_unicycles.yaml", "three_unicycles.yaml", "rod_transport.yaml",
+                                 "intersection.yaml", "quadrotors_rod_humans.yaml"}) {
+    const Scenario sc = load_scenario(example(file));
+    EquilibriumOptions altro;
+    altro.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+    altro.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+    EquilibriumOptions ipopt = altro;
+    ipopt.backend = OcpBackend::Ipopt;
+    const EquilibriumResult a = solve_equilibrium(sc.game, altro);
+    const EquilibriumResult b = solve_equilibrium(sc.game, ipopt);
+    ASSERT_TRUE(a.ok()) << file << ": " << to_string(a.status) << ", "
+                        << (a.certificate ? a.certificate->reason : "no certificate");
+    EXPECT_EQ(b.solver, "ipopt");
+    EXPECT_TRUE(b.ok()) << file << ": " << to_string(b.status) << ", "
+                        << (b.certificate ? b.certificate->reason : "no certificate");
+    EXPECT_EQ(b.restarts, 0) << file;
+    EXPECT_NEAR(b.potential_value, a.potential_value, 1e-6 * std::abs(a.potential_value)) << file;
+    EXPECT_LE(b.max_violation, 1e-6) << file;
+    // The same point, not only the same value (the three-unicycle game has mirror-image
+    // equilibria of equal potential, and each solver may land on either): IPOPT started at
+    // the ALTRO-style solution stays there.
+    EquilibriumOptions from_altro = ipopt;
+    from_altro.initial_controls = a.trajectory.U;
+    from_altro.certify = false;
+    const EquilibriumResult c = solve_equilibrium(sc.game, from_altro);
+    const double scale = std::max(1.0, a.trajectory.X.cwiseAbs().maxCoeff());
+    EXPECT_EQ(c.status, SolveStatus::Converged) << file;
+    EXPECT_LT((c.trajectory.X - a.trajectory.X).cwiseAbs().maxCoeff(), 1e-4 * scale) << file;
+  }
+}
+
+TEST(Ipopt, WarmStartFromItsSolutionTakesNoIterationsAndBudgetStopsIsFlagged) {
+  const Scenario sc = load_scenario(example("four_unicycles.yaml"));
+  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  IpoptSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
+  const IpoptResult cold = s.solve(t);
+  ASSERT_EQ(cold.status, SolveStatus::Converged) << cold.ipopt_status;
+  EXPECT_FALSE(cold.warm_started);
+  const IpoptResult warm = s.solve(t);
+  EXPECT_TRUE(warm.warm_started);
+  EXPECT_EQ(warm.status, SolveStatus::Converged);
+  EXPECT_LE(warm.iterations, 3);  // from its own solution and multipliers (cold: ~70)
+  EXPECT_NEAR(warm.cost, cold.cost, 1e-8 * cold.cost);
+
+  IpoptOptions tiny;
+  tiny.time_budget_ms = 1e-3;
+  IpoptSolver hurried(ocp, tiny);
+  Trajectory u;
+  u.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
+  const IpoptResult r = hurried.solve(u);
+  EXPECT_EQ(r.status, SolveStatus::TimeLimit);
+  EXPECT_TRUE(u.U.allFinite());
+  EXPECT_EQ(u.X.cols(), ocp.horizon() + 1);
+}
+
+TEST(Ipopt, ScenarioAndOptionsRejectBadValues) {
+  EXPECT_THROW(IpoptOptions{.tolerance = 0}.validate(), std::invalid_argument);
+  IpoptOptions o;
+  o.time_budget_ms = -1;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+  const std::string base = "horizon: 3\ndt: 0.1\nagents:\n  - {name: a, dynamics: {type: single_integrator, dimension: 2}, "
+                           "initial_state: [0, 0], cost: {goal: [1, 0], Q: 1, R: 1}}\n";
+  EXPECT_NO_THROW(parse_scenario(base + "solve: {backend: ipopt}\n", "t.yaml"));
+  try {
+    parse_scenario(base + "solve: {backend: snopt}\n", "t.yaml");
+    FAIL() << "an unknown backend was accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("solve.backend"), std::string::npos) << e.what();
+  }
+}

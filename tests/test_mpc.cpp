@@ -1,0 +1,147 @@
+// Receding-horizon planning: the paper's experiment run end to end with both backends, goal
+// changes, time budgets, and decentralised copies of the problem.
+#include <gtest/gtest.h>
+
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/mpc/receding_horizon.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+Scenario experiment() {
+  return load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/quadrotors_rod_humans.yaml");
+}
+
+// The example's options without its time budget: what a test asserts must not depend on how
+// fast (or loaded) the machine is.
+MpcRunOptions untimed(const Scenario& sc) {
+  MpcRunOptions o = mpc_run_options(sc);
+  o.planner.time_budget_ms = 0.0;
+  return o;
+}
+
+void expect_safe_and_arrived(const Scenario& sc, const MpcRun& run) {
+  EXPECT_GE(run.min_clearance, -1e-6) << "a robot collided";
+  EXPECT_LE(run.max_violation, 1e-6);
+  EXPECT_LE(run.max_rod_error, 1e-6);
+  for (int i = 0; i < 2; ++i)
+    EXPECT_TRUE(run.reached_goal[static_cast<size_t>(i)])
+        << sc.game.agents[static_cast<size_t>(i)].name << " is " << run.goal_distance[static_cast<size_t>(i)] << " m from its goal";
+  // A step is flagged exactly when its solve did not converge to a feasible plan.
+  for (const auto& s : run.steps) {
+    const bool good = s.plan.status == SolveStatus::Converged && s.plan.max_violation <= 1e-6;
+    if (!s.plan.used_previous_plan) {
+      EXPECT_EQ(s.plan.flagged, !good) << "step " << s.step;
+    } else {
+      EXPECT_TRUE(s.plan.flagged);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(Mpc, TheExperimentIsSafeAndBothDronesArriveWithEitherBackend) {
+  const Scenario sc = experiment();
+  for (OcpBackend b : {OcpBackend::Altro, OcpBackend::Ipopt}) {
+    MpcRunOptions o = untimed(sc);
+    o.planner.backend = b;
+    const MpcRun run = run_receding_horizon(sc.game, o);
+    SCOPED_TRACE(to_string(b));
+    ASSERT_EQ(static_cast<int>(run.steps.size()), o.steps);
+    expect_safe_and_arrived(sc, run);
+    EXPECT_GE(run.converged_steps, o.steps * 9 / 10) << run.flagged_steps << " flagged";
+    // The plans were warm-started after the first step.
+    EXPECT_FALSE(run.steps[0].plan.warm_started);
+    EXPECT_TRUE(run.steps[1].plan.warm_started);
+    // The people moved by their own model, not by the plan: the world differs from prediction.
+    double surprise = 0.0;
+    const int p = sc.game.state_offsets()[2];
+    for (size_t s = 0; s + 1 < run.steps.size(); ++s)
+      surprise = std::max(surprise, std::abs(run.steps[s].plan_positions(p, 1) - run.executed.X(p, static_cast<int>(s) + 1)));
+    EXPECT_GT(surprise, 1e-3);
+  }
+}
+
+TEST(Mpc, AGoalChangedMidRunIsReachedWithoutRebuildingTheProblem) {
+  const Scenario sc = experiment();
+  MpcRunOptions o = untimed(sc);
+  o.steps = 150;
+  Vec g1(6), g2(6);
+  g1 << 1.5, 1.25, 1.2, 0, 0, 0;  // the pair turns north and climbs: the rod stays 0.5 m
+  g2 << 1.5, 1.75, 1.2, 0, 0, 0;
+  o.goal_changes = {{40, 0, g1}, {40, 1, g2}};
+  const MpcRun run = run_receding_horizon(sc.game, o);
+  expect_safe_and_arrived(sc, run);
+  const Vec end = run.executed.X.col(o.steps);
+  EXPECT_NEAR(end(0), 1.5, 0.1);
+  EXPECT_NEAR(end(7), 1.75, 0.1);
+  EXPECT_NEAR(end(2), 1.2, 0.1);
+}
+
+TEST(Mpc, ABudgetTooSmallIsFlaggedNeverSilent) {
+  const Scenario sc = experiment();
+  MpcRunOptions o = mpc_run_options(sc);
+  o.steps = 10;
+  o.planner.time_budget_ms = 1e-3;
+  const MpcRun run = run_receding_horizon(sc.game, o);
+  int limited = 0;
+  for (const auto& s : run.steps) {
+    limited += s.plan.status == SolveStatus::TimeLimit;
+    if (s.plan.status != SolveStatus::Converged) {
+      EXPECT_TRUE(s.plan.flagged) << "step " << s.step;
+    }
+  }
+  EXPECT_GT(limited, 0);
+  EXPECT_EQ(run.flagged_steps, static_cast<int>(std::count_if(run.steps.begin(), run.steps.end(),
+                                                              [](const auto& s) { return s.plan.flagged; })));
+}
+
+// Every robot holding its own copy of the problem, started from the same information, makes the
+// same plan as the others and as one central planner; with noisy observations the copies drift.
+TEST(Mpc, DecentralisedCopiesAgreeExactlyAndDriftWithNoise) {
+  const Scenario sc = experiment();
+  MpcRunOptions central = untimed(sc);
+  central.steps = 40;
+  MpcRunOptions copies = central;
+  copies.decentralized = true;
+  const MpcRun a = run_receding_horizon(sc.game, central);
+  const MpcRun b = run_receding_horizon(sc.game, copies);
+  EXPECT_EQ(b.max_plan_drift, 0.0);
+  EXPECT_EQ((a.executed.X - b.executed.X).cwiseAbs().maxCoeff(), 0.0);
+  copies.observation_noise = 0.02;
+  const MpcRun c = run_receding_horizon(sc.game, copies);
+  EXPECT_GT(c.max_plan_drift, 0.0);
+  EXPECT_TRUE(std::isfinite(c.max_plan_drift));
+  // Each drone executes its own copy's plan: the rod is no longer held exactly.
+  EXPECT_GT(c.max_rod_error, 0.0);
+}
+
+TEST(Mpc, PlannerChecksItsInputs) {
+  const Scenario sc = experiment();
+  MpcOptions o;
+  EXPECT_THROW(RecedingHorizonPlanner(sc.game, [] { MpcOptions m; m.reference_speed = {1.0}; return m; }()),
+               std::invalid_argument);
+  RecedingHorizonPlanner p(sc.game, o);
+  EXPECT_THROW(p.solve(Vec::Zero(3), 0), std::invalid_argument);
+  Vec bad = sc.game.joint_initial_state();
+  bad(0) = NAN;
+  EXPECT_THROW(p.solve(bad, 0), std::invalid_argument);
+  EXPECT_THROW(p.set_goal(0, Vec::Zero(2), sc.game.joint_initial_state(), 0), std::invalid_argument);
+  const std::string head = "horizon: 3\ndt: 0.1\nagents:\n"
+                           "  - {name: a, dynamics: {type: single_integrator, dimension: 2}, initial_state: [0, 0], cost: {goal: [1, 0], Q: 1, R: 1}}\n";
+  for (const auto& [bad_mpc, key] : std::vector<std::pair<std::string, std::string>>{
+           {"mpc: {people: [{agent: nobody}]}\n", "mpc.people[0].agent"},
+           {"mpc: {steps: 0}\n", "mpc.steps"},
+           {"mpc: {backend: cplex}\n", "mpc.backend"},
+           {"mpc: {reference_speed: {a: -1}}\n", "mpc.reference_speed.a"},
+           {"mpc: {goal_changes: [{step: 2, agent: a, goal: [1]}]}\n", "mpc.goal_changes[0].goal"},
+           {"mpc: {stepz: 3}\n", "stepz"}}) {
+    try {
+      parse_scenario(head + bad_mpc, "t.yaml");
+      ADD_FAILURE() << "accepted: " << bad_mpc;
+    } catch (const ScenarioError& e) {
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+  }
+}
