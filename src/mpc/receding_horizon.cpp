@@ -67,8 +67,10 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
     goals_.push_back(a.cost.reference.col(0));
     starts_.push_back(a.initial_state);
     line_step_.push_back(0);
-    // One column per step of the horizon, so that the reference can move along the line.
-    a.cost.reference = a.cost.reference.replicate(1, H + 1);
+    // One column per step of the horizon, so that the reference can move along the line
+    // (from a copy: replicate() of itself would read the matrix while it is reallocated).
+    const Vec goal = a.cost.reference.col(0);
+    a.cost.reference = goal.replicate(1, H + 1);
   }
   ocp_ = std::make_unique<Ocp>(make_potential_ocp(game_, analysis_));
   for (int i = 0; i < N; ++i)
@@ -136,23 +138,21 @@ void RecedingHorizonPlanner::set_references(const Vec& x, int) {
 
 PlanStep RecedingHorizonPlanner::run_solver(Trajectory& guess, bool warm) {
   PlanStep p;
+  auto record = [&](const auto& r, int iterations) {
+    p.status = r.status;
+    p.iterations = iterations;
+    p.solve_time_ms = r.solve_time_ms;
+    p.cost = r.cost;
+    p.max_violation = r.max_violation;
+    p.warm_started = warm;
+  };
   if (ipopt_) {
     if (!warm) ipopt_->reset_multipliers();
     const IpoptResult r = ipopt_->solve(guess);
-    p.status = r.status;
-    p.iterations = r.iterations;
-    p.solve_time_ms = r.solve_time_ms;
-    p.cost = r.cost;
-    p.max_violation = r.max_violation;
-    p.warm_started = warm;
+    record(r, r.iterations);
   } else {
     const AltroResult r = altro_->solve(guess, warm);
-    p.status = r.status;
-    p.iterations = r.inner_iterations;
-    p.solve_time_ms = r.solve_time_ms;
-    p.cost = r.cost;
-    p.max_violation = r.max_violation;
-    p.warm_started = warm;
+    record(r, r.inner_iterations);
   }
   return p;
 }
