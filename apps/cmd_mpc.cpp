@@ -20,6 +20,8 @@ struct MpcArgs {
   bool json = false, cold = false, decentralized = false;
   double noise = 0.0;
   unsigned seed = 1;
+  int runs = 1;
+  double spread = 0.0;
 };
 
 nlohmann::json time_stats(std::vector<double> t) {
@@ -149,6 +151,72 @@ nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun
   return j;
 }
 
+// --runs K: K runs with the people's starts and goals drawn at random, every step of every run
+// in the time statistics (the mean and the tail, not only the nominal scene).
+int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
+  nlohmann::json runs = nlohmann::json::array();
+  std::vector<double> times, warm;
+  int safe_runs = 0, reached_runs = 0, flagged = 0, steps = 0;
+  double worst_clearance = INFINITY, worst_violation = 0.0, worst_rod = 0.0;
+  for (int r = 0; r < a.runs; ++r) {
+    const Game g = perturbed_people(sc.game, o, a.spread, a.seed + 7919u * static_cast<unsigned>(r));
+    const MpcRun run = run_receding_horizon(g, o);
+    Scenario one = sc;
+    one.game = g;
+    nlohmann::json s = summary_json(one, o, run);
+    s["run"] = r;
+    runs.push_back(s);
+    for (const auto& st : run.steps) {
+      times.push_back(st.plan.solve_time_ms);
+      if (st.plan.warm_started) warm.push_back(st.plan.solve_time_ms);
+    }
+    const bool safe = run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
+    safe_runs += safe;
+    reached_runs += s["robots_reached_goals"].get<bool>();
+    flagged += run.flagged_steps;
+    steps += static_cast<int>(run.steps.size());
+    worst_clearance = std::min(worst_clearance, run.min_clearance);
+    worst_violation = std::max(worst_violation, run.max_violation);
+    worst_rod = std::max(worst_rod, run.max_rod_error);
+  }
+  nlohmann::json j = {{"scenario", sc.source},
+                      {"backend", to_string(o.planner.backend)},
+                      {"runs", a.runs},
+                      {"spread", a.spread},
+                      {"safe_runs", safe_runs},
+                      {"reached_runs", reached_runs},
+                      {"flagged_steps", flagged},
+                      {"steps", steps},
+                      {"min_clearance", number(worst_clearance)},
+                      {"max_violation", number(worst_violation)},
+                      {"max_rod_error", worst_rod},
+                      {"step_time_ms", time_stats(times)},
+                      {"warm_step_time_ms", time_stats(warm)},
+                      {"per_run", runs}};
+  if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
+  if (a.json) {
+    nlohmann::json brief = j;
+    brief.erase("per_run");
+    fmt::print("{}\n", brief.dump(2));
+  } else {
+    fmt::print("gameplan mpc: {} ({}), {} runs, people's starts and goals within +-{} m\n", sc.game.name, sc.source,
+               a.runs, a.spread);
+    for (const auto& r : runs)
+      fmt::print("  run {:>3}: clearance {:>8.4f} m, violation {:.1e}, robots {}, median {:.3f} ms, max {:.2f} ms, {} flagged\n",
+                 r["run"].get<int>(), r["min_clearance"].is_null() ? NAN : r["min_clearance"].get<double>(),
+                 r["max_violation"].is_null() ? NAN : r["max_violation"].get<double>(),
+                 r["robots_reached_goals"].get<bool>() ? "arrived" : "NOT arrived",
+                 r["step_time_ms"]["median"].get<double>(), r["step_time_ms"]["max"].get<double>(),
+                 r["flagged_steps"].get<int>());
+    const auto& st = j["step_time_ms"];
+    fmt::print("  {} of {} runs safe, {} with every robot at its goal; {} of {} steps flagged\n", safe_runs, a.runs,
+               reached_runs, flagged, steps);
+    fmt::print("  solve time / step over all runs: mean {:.3f} ms, median {:.3f}, p90 {:.3f}, max {:.3f}\n",
+               st["mean"].get<double>(), st["median"].get<double>(), st["p90"].get<double>(), st["max"].get<double>());
+  }
+  return safe_runs == a.runs && reached_runs == a.runs ? kOk : kResultFailed;
+}
+
 int run_mpc(const MpcArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out", {".json"});
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
@@ -164,6 +232,11 @@ int run_mpc(const MpcArgs& a) {
   o.seed = a.seed;
   for (const auto& c : o.goal_changes)
     if (c.step >= o.steps) throw UsageError(fmt::format("a goal change is at step {}, past --steps {}", c.step, o.steps));
+  if (a.runs > 1 || a.spread > 0) {
+    if (!a.plot.empty() || !a.gif.empty())
+      throw UsageError("--plot and --gif draw one run: leave out --runs and --spread");
+    return run_many(sc, o, a);
+  }
   const MpcRun run = run_receding_horizon(sc.game, o);
   const nlohmann::json summary = summary_json(sc, o, run);
   std::string full;
@@ -244,7 +317,11 @@ void register_mpc(CLI::App& app, int& exit_code) {
               "every robot plans with its own copy of the problem from what it observes");
   c->add_option("--noise", args->noise, "decentralised: std (m) of each robot's observation of the others' positions")
       ->check(CLI::NonNegativeNumber);
-  c->add_option("--seed", args->seed, "seed of the observation noise");
+  c->add_option("--seed", args->seed, "seed of the observation noise and of the random scenes");
+  c->add_option("--runs", args->runs, "runs with the people's starts and goals drawn at random (with --spread)")
+      ->check(CLI::Range(1, 100000));
+  c->add_option("--spread", args->spread, "people's starts and goals moved within +-spread m (horizontally)")
+      ->check(CLI::NonNegativeNumber);
   c->callback([args, &exit_code] { exit_code = run_mpc(*args); });
 }
 

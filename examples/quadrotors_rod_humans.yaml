@@ -8,8 +8,9 @@
 # (people included: the drones are assumed to know their goals), tracking a straight-line
 # reference from its start to its goal. Horizon 0.5 s with steps of 0.1 s, as in the paper.
 # Choices the paper leaves open: the room and the start/goal positions, the weights, the
-# reference speeds, 0.6 m between the two people, turn rates within +-2 rad/s, and the world's
-# people: a social-force model (mpc.people) that the planner does not know.
+# reference speeds, 0.6 m between the two people, turn rates within +-2 rad/s, a 0.1 m planning
+# margin on the cylinders, and the world's people: a social-force model (mpc.people) that the
+# planner does not know.
 name: quadrotors carrying a rod among walking people
 horizon: 5
 dt: 0.1
@@ -42,6 +43,10 @@ mpc:
   backend: altro
   time_budget_ms: 20       # a solve that runs longer returns what it has, flagged
   goal_tolerance: 0.1
+  # The drones plan 0.1 m beyond the people's cylinders: the world's people do not walk as the
+  # planner predicts (measured over 20 random scenes: with no margin 6 of 20 runs entered a
+  # cylinder by up to 6.8 cm; with 0.1 m none did).
+  clearance_margin: 0.1
   reference_speed: {quad1: 0.6, quad2: 0.6, person1: 1.0, person2: 1.0}
   people:
     - {agent: person1, preferred_speed: 1.0, max_speed: 1.5, robot_clearance: 0.6, repulsion: 1.0}

@@ -183,6 +183,11 @@ expect(0 "" plot "${WORK}/mpc.json" -o "${WORK}/mpc_again.png")
 expect_file("${WORK}/mpc_again.png")
 expect(1 "NOT reached" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --backend ipopt --steps 10 --time-budget 0 --cold)
 expect(1 "max plan drift" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 10 --decentralized --noise 0.02)
+expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0 --json
+       --out "${WORK}/mpc_runs.json")
+require_keys("${OUT}" "mpc --runs" runs safe_runs reached_runs min_clearance max_violation step_time_ms)
+expect_file("${WORK}/mpc_runs.json")
+expect(2 "draw one run" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --plot "${WORK}/x.png")
 expect(2 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 0)
 expect(2 "must end in" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 2 --plot "${WORK}/run.txt")
 

@@ -707,8 +707,8 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   if (root["mpc"].IsDefined()) {
     const YAML::Node m = root["mpc"];
     MpcSettings& ms = sc.mpc;
-    rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "goal_tolerance", "reference_speed",
-                             "people", "goal_changes"});
+    rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "goal_tolerance", "clearance_margin",
+                             "reference_speed", "people", "goal_changes"});
     if (m["steps"].IsDefined()) {
       ms.steps = rd.integer(m["steps"], "mpc.steps");
       if (ms.steps < 1 || ms.steps > 100000) rd.fail(m["steps"], "mpc.steps", "must be in 1..100000");
@@ -724,6 +724,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     };
     non_negative("time_budget_ms", ms.time_budget_ms);
     non_negative("goal_tolerance", ms.goal_tolerance);
+    non_negative("clearance_margin", ms.clearance_margin);
     ms.reference_speed.assign(static_cast<size_t>(N), 0.0);
     if (m["reference_speed"].IsDefined()) {
       const YAML::Node rs = m["reference_speed"];

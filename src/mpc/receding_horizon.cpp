@@ -47,12 +47,22 @@ void MpcOptions::validate() const {
   for (double v : reference_speed)
     if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument("mpc: reference speeds must be >= 0");
   if (!(perturbation >= 0)) throw std::invalid_argument("mpc: perturbation must be >= 0");
+  if (!(clearance_margin >= 0) || !std::isfinite(clearance_margin))
+    throw std::invalid_argument("mpc: clearance_margin must be a number >= 0");
 }
 
 RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions options)
     : game_(game), options_(std::move(options)) {
   options_.validate();
   game_.validate();
+  if (!options_.margin_agents.empty() && static_cast<int>(options_.margin_agents.size()) != game_.num_agents())
+    throw std::invalid_argument("mpc: margin_agents needs one entry per agent");
+  for (auto& c : game_.constraints) {
+    bool gets = options_.margin_agents.empty();
+    for (int a : c.agents) gets = gets || options_.margin_agents[static_cast<size_t>(a)];
+    if (gets && (c.kind == SharedConstraint::Kind::MinDistance || c.kind == SharedConstraint::Kind::CylinderClearance))
+      c.distance += options_.clearance_margin;
+  }
   const int N = game_.num_agents(), H = game_.horizon;
   if (!options_.reference_speed.empty() && static_cast<int>(options_.reference_speed.size()) != N)
     throw std::invalid_argument("mpc: reference_speed needs one entry per agent");
@@ -260,6 +270,28 @@ void MpcRunOptions::validate(const Game& game) const {
   }
 }
 
+Game perturbed_people(const Game& game, const MpcRunOptions& o, double spread, unsigned seed) {
+  if (!(spread >= 0) || !std::isfinite(spread)) throw std::invalid_argument("mpc: spread must be >= 0");
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-spread, spread);
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    Game g = game;
+    for (const auto& p : o.people) {
+      Agent& a = g.agents[static_cast<size_t>(p.agent)];
+      Vec goal = a.cost.reference.col(0);
+      for (int r = 0; r < 2; ++r) {
+        a.initial_state(r) += u(rng);
+        goal(r) += u(rng);
+      }
+      if (a.dynamics->type_name() == "kinematic_unicycle")
+        a.initial_state(3) = goal(3) = std::atan2(goal(1) - a.initial_state(1), goal(0) - a.initial_state(0));
+      a.cost.reference = goal;
+    }
+    if (initial_state_violations(g).empty()) return g;
+  }
+  throw std::invalid_argument("mpc: no start within the spread satisfies the constraints (100 draws)");
+}
+
 MpcRunOptions mpc_run_options(const Scenario& sc) {
   const MpcSettings& m = sc.mpc;
   MpcRunOptions o;
@@ -267,6 +299,7 @@ MpcRunOptions mpc_run_options(const Scenario& sc) {
   o.goal_tolerance = m.goal_tolerance;
   o.planner.backend = m.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
   o.planner.time_budget_ms = m.time_budget_ms;
+  o.planner.clearance_margin = m.clearance_margin;
   o.planner.reference_speed = m.reference_speed;
   o.planner.seed = sc.solve.seed;
   o.planner.perturbation = sc.solve.perturbation;
@@ -361,9 +394,14 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
   if (robots.empty()) throw std::invalid_argument("mpc: every agent is a person: nothing to plan");
 
   // One planner, or (decentralised) one per robot, each its own copy of the problem.
+  MpcOptions planner_options = opt.planner;
+  if (planner_options.margin_agents.empty()) {
+    planner_options.margin_agents.assign(static_cast<size_t>(N), false);
+    for (int r : robots) planner_options.margin_agents[static_cast<size_t>(r)] = true;
+  }
   std::vector<std::unique_ptr<RecedingHorizonPlanner>> planners;
   const size_t copies = opt.decentralized ? robots.size() : 1;
-  for (size_t c = 0; c < copies; ++c) planners.push_back(std::make_unique<RecedingHorizonPlanner>(game, opt.planner));
+  for (size_t c = 0; c < copies; ++c) planners.push_back(std::make_unique<RecedingHorizonPlanner>(game, planner_options));
 
   std::vector<Walker> walkers;
   for (const auto& p : opt.people) {

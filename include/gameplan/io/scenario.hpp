@@ -43,6 +43,7 @@ struct MpcSettings {
   std::string backend = "altro";
   double time_budget_ms = 0.0;
   double goal_tolerance = 0.1;
+  double clearance_margin = 0.0;        // m the planner adds to every collision constraint
   std::vector<double> reference_speed;  // per agent (0 = the goal itself)
   std::vector<MpcPersonSettings> people;
   std::vector<MpcGoalChangeSettings> goal_changes;

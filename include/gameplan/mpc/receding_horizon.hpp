@@ -26,6 +26,15 @@ struct MpcOptions {
   /// step (the paper's eq. (cost)). One entry per agent, or empty for all 0.
   std::vector<double> reference_speed;
   bool warm_start = true;
+  /// The planner keeps this much more than the required clearance (m) in every collision
+  /// constraint (cylinders, minimum distances): the world's people do not move as predicted,
+  /// and what they do differently within one step must not bring them inside. The world is
+  /// checked against the true clearances.
+  double clearance_margin = 0.0;
+  /// The agents whose constraints get the margin (per agent; empty = all). A run gives it to
+  /// the robots' constraints only: between two people it would only make the planner's
+  /// prediction infeasible whenever the world's people walk closer than predicted.
+  std::vector<bool> margin_agents;
   /// The symmetry-breaking perturbation of a cold start's zero controls.
   double perturbation = 1e-3;
   unsigned seed = 1;
@@ -142,6 +151,11 @@ struct MpcRun {
 struct Scenario;
 /// The run a scenario's `mpc:` section describes (backend, steps, people, goal changes, ...).
 MpcRunOptions mpc_run_options(const Scenario& scenario);
+
+/// A random scene for measuring: every person's start and goal moved uniformly within +-spread
+/// (m, horizontally; a unicycle's heading turned to face its new goal), redrawn (at most 100
+/// times) while the start violates a shared constraint; the robots stay as they are.
+Game perturbed_people(const Game& game, const MpcRunOptions& options, double spread, unsigned seed);
 
 /// Runs the loop from the game's initial state.
 MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& options);
