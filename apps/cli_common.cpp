@@ -109,14 +109,16 @@ void run_plot_script(const std::vector<std::string>& args) {
 }
 
 void plot_from_json(const std::string& kind, const std::string& json_file, const std::string& json_text,
-                    const std::string& figure) {
+                    const std::string& figure, const std::vector<std::string>& extra) {
   std::string data = json_file;
   if (data.empty()) {
     data = temporary_path(".json");
     write_file_atomically(data, json_text);
   }
   try {
-    run_plot_script({kind, data, "-o", figure});
+    std::vector<std::string> args{kind, data, "-o", figure};
+    args.insert(args.end(), extra.begin(), extra.end());
+    run_plot_script(args);
   } catch (...) {
     if (json_file.empty()) std::remove(data.c_str());
     throw;

@@ -33,9 +33,9 @@ void write_file_atomically(const std::string& path, const std::string& content);
 void run_plot_script(const std::vector<std::string>& args);
 /// Draws `figure` with the plot script's `kind` from a JSON document: from `json_file` when the
 /// user asked for it to be written (it already holds `json_text`), else from a temporary copy
-/// that is removed afterwards.
+/// that is removed afterwards. `extra` are further arguments of the script (e.g. --gif).
 void plot_from_json(const std::string& kind, const std::string& json_file, const std::string& json_text,
-                    const std::string& figure);
+                    const std::string& figure, const std::vector<std::string>& extra = {});
 
 /// A temporary file name in the system temp directory (removed by the caller).
 std::string temporary_path(const std::string& suffix);

@@ -36,14 +36,13 @@ nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : 
 
 nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun& run) {
   const Game& g = sc.game;
-  std::vector<double> warm, cold, iters;
+  std::vector<double> all, warm, cold, iters;
   for (const auto& s : run.steps) {
+    all.push_back(s.plan.solve_time_ms);
     if (s.plan.warm_started) warm.push_back(s.plan.solve_time_ms);
     iters.push_back(s.plan.iterations);
     if (s.cold) cold.push_back(s.cold->solve_time_ms);
   }
-  std::vector<double> all;
-  for (const auto& s : run.steps) all.push_back(s.plan.solve_time_ms);
   nlohmann::json reached = nlohmann::json::object(), dist = nlohmann::json::object();
   bool robots_reached = true;
   for (int i = 0; i < g.num_agents(); ++i) {
@@ -243,21 +242,17 @@ int run_mpc(const MpcArgs& a) {
   if (!a.out.empty() || !a.plot.empty() || !a.gif.empty()) full = run_json(sc, o, run).dump(1) + "\n";
   if (!a.out.empty()) write_file_atomically(a.out, full);
   if (!a.plot.empty() || !a.gif.empty()) {
-    std::string data = a.out;
-    if (data.empty()) {
-      data = temporary_path(".json");
-      write_file_atomically(data, full);
-    }
-    std::vector<std::string> args{"trajectories", data, "-o", a.plot.empty() ? temporary_path(".png") : a.plot};
-    if (!a.gif.empty()) args.insert(args.end(), {"--gif", a.gif});
+    // The script always draws the figure; a --gif without --plot draws it to a temporary file.
+    const std::string figure = a.plot.empty() ? temporary_path(".png") : a.plot;
+    std::vector<std::string> extra;
+    if (!a.gif.empty()) extra = {"--gif", a.gif};
     try {
-      run_plot_script(args);
+      plot_from_json("trajectories", a.out, full, figure, extra);
     } catch (...) {
-      if (a.out.empty()) std::remove(data.c_str());
+      if (a.plot.empty()) std::remove(figure.c_str());
       throw;
     }
-    if (a.out.empty()) std::remove(data.c_str());
-    if (a.plot.empty()) std::remove(args[3].c_str());
+    if (a.plot.empty()) std::remove(figure.c_str());
   }
   const bool safe = run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
   const bool reached = summary["robots_reached_goals"].get<bool>();

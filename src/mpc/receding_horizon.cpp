@@ -15,9 +15,10 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-Vec position_of(const Game& g, const Vec& joint, int agent) {
+// Agent `agent`'s position in the joint state; `offsets` are the game's state offsets.
+Vec position_of(const Game& g, const std::vector<int>& offsets, const Vec& joint, int agent) {
   const auto& pos = g.agents[static_cast<size_t>(agent)].dynamics->position_indices();
-  const int off = g.state_offsets()[static_cast<size_t>(agent)];
+  const int off = offsets[static_cast<size_t>(agent)];
   Vec p(static_cast<int>(pos.size()));
   for (int r = 0; r < p.size(); ++r) p(r) = joint(off + pos[static_cast<size_t>(r)]);
   return p;
@@ -323,11 +324,12 @@ MpcRunOptions mpc_run_options(const Scenario& sc) {
 double min_clearance(const Game& g, const Vec& x, const std::vector<bool>& robot) {
   using K = SharedConstraint::Kind;
   double m = kInf;
+  const auto off = g.state_offsets();
   for (const auto& c : g.constraints) {
     if (c.kind != K::MinDistance && c.kind != K::CylinderClearance) continue;
     if (!robot.empty() && !robot[static_cast<size_t>(c.agents[0])] && !robot[static_cast<size_t>(c.agents[1])])
       continue;
-    const Vec a = position_of(g, x, c.agents[0]), b = position_of(g, x, c.agents[1]);
+    const Vec a = position_of(g, off, x, c.agents[0]), b = position_of(g, off, x, c.agents[1]);
     if (c.kind == K::MinDistance) {
       m = std::min(m, (a - b).norm() - c.distance);
     } else {
@@ -343,9 +345,11 @@ namespace {
 
 double rod_error(const Game& g, const Vec& x) {
   double e = 0.0;
+  const auto off = g.state_offsets();
   for (const auto& c : g.constraints)
     if (c.kind == SharedConstraint::Kind::DistanceEquality)
-      e = std::max(e, std::abs((position_of(g, x, c.agents[0]) - position_of(g, x, c.agents[1])).norm() - c.distance));
+      e = std::max(e, std::abs((position_of(g, off, x, c.agents[0]) - position_of(g, off, x, c.agents[1])).norm() -
+                               c.distance));
   return e;
 }
 
@@ -485,7 +489,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
       const int n = a.dynamics->state_dim(), m = a.dynamics->control_dim();
       a.dynamics->step(x.segment(xoff[static_cast<size_t>(r)], n), u.segment(uoff[static_cast<size_t>(r)], m),
                        next.segment(xoff[static_cast<size_t>(r)], n));
-      const Vec p = position_of(game, next, r);
+      const Vec p = position_of(game, xoff, next, r);
       robot_xy.emplace_back(p(0), p.size() > 1 ? p(1) : 0.0);
     }
     social_force_step(walkers, robot_xy, game.dt);
@@ -527,7 +531,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
   for (int i = 0; i < N; ++i) {
     const Agent& a = game.agents[static_cast<size_t>(i)];
     const Vec goal = planners[0]->goal(i);
-    const double d = (position_of(game, x, i) - own_position(a, goal)).norm();
+    const double d = (position_of(game, xoff, x, i) - own_position(a, goal)).norm();
     run.goal_distance.push_back(d);
     run.reached_goal.push_back(d <= opt.goal_tolerance);
   }

@@ -166,9 +166,7 @@ void AltroSolver::set_cost_scale(double scale) {
 void AltroSolver::shift_multipliers() {
   for (std::vector<Mat>* v : {&lambda_, &penalty_})
     for (Mat& M : *v)
-      if (M.cols() > 1) {
-        for (int k = 0; k + 1 < M.cols(); ++k) M.col(k) = M.col(k + 1);
-      }
+      for (int k = 0; k + 1 < M.cols(); ++k) M.col(k) = M.col(k + 1);
 }
 
 AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {

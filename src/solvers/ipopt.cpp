@@ -132,16 +132,13 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
   res.status = nlp.out_of_time ? SolveStatus::TimeLimit : map_status(st);
   const auto stats = impl_->app->Statistics();
   if (IsValid(stats)) res.iterations = stats->IterationCount();
-  if (nlp.final_status != Ipopt::UNASSIGNED && nlp.result.U.size()) {
+  // IPOPT's states are its variables; the plan a user executes is the rollout of the controls,
+  // so the trajectory (and its violation) is that rollout.
+  if (nlp.final_status != Ipopt::UNASSIGNED && nlp.result.U.size())
     traj.U = nlp.result.U;
-    traj.X = nlp.result.X;
-    // The returned states are IPOPT's variables; the plan a user executes is the rollout of the
-    // controls, so the violation is measured on that.
-    ocp.rollout(traj.U, traj.X);
-  } else {
-    ocp.rollout(traj.U, traj.X);
-    if (res.status == SolveStatus::Converged) res.status = SolveStatus::Stalled;
-  }
+  else if (res.status == SolveStatus::Converged)
+    res.status = SolveStatus::Stalled;
+  ocp.rollout(traj.U, traj.X);
   res.cost = ocp.total_cost(traj);
   res.max_violation = ocp.max_violation(traj);
   if (!std::isfinite(res.cost) || !traj.U.allFinite()) res.status = SolveStatus::NonFinite;
