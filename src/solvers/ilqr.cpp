@@ -73,7 +73,7 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   all_free_ = nf_ == nx_;
   A_.assign(T_, Mat::Zero(nf_, nf_));
   B_.assign(T_, Mat::Zero(nf_, nu_));
-  K_.assign(T_, Mat::Zero(nu_, nf_));
+  K_.assign(T_, Mat::Zero(nf_, nu_));  // transposed gains
   d_.assign(T_, Vec::Zero(nu_));
   l_.resize(T_ + 1);
   for (auto& l : l_) l.resize(nx_, nu_);
@@ -81,7 +81,9 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   Qu_ = Vec::Zero(nu_);
   Vxx_ = Qxx_ = VxxA_ = Mat::Zero(nf_, nf_);
   Quu_ = Mat::Zero(nu_, nu_);
-  Qux_ = Mat::Zero(nu_, nf_);
+  Qxu_ = Mat::Zero(nf_, nu_);
+  w_ = Vec::Zero(nu_);
+  tmp_nf_ = Vec::Zero(nf_);
   VxxB_ = Mat::Zero(nf_, nu_);
   X_new_ = Mat::Zero(nx_, T_ + 1);
   U_new_ = Mat::Zero(nu_, T_);
@@ -135,7 +137,9 @@ double IlqrSolver::adjoint_gradient(double& scale) {
 namespace {
 
 // Lower Cholesky factor of a symmetric matrix, in place (the upper triangle is left as it
-// was); false when the matrix is not positive definite (or not finite).
+// was); false when the matrix is not positive definite (or not finite). Written out: for the
+// small blocks of a game (nu ~ 8) Eigen's blocked factorisation spends more time packing than
+// computing.
 bool cholesky_in_place(Mat& M) {
   const int n = static_cast<int>(M.rows());
   for (int j = 0; j < n; ++j) {
@@ -153,21 +157,45 @@ bool cholesky_in_place(Mat& M) {
   return true;
 }
 
-// X <- (L L')^{-1} X with L the lower factor stored in M.
-template <typename Derived>
-void cholesky_solve_in_place(const Mat& L, Eigen::MatrixBase<Derived>& X) {
+// Xt <- Xt L^{-T} (column p at a time: contiguous columns, a matrix-vector product each).
+void solve_right_lower_transposed(const Mat& L, Mat& Xt, Vec& tmp) {
   const int n = static_cast<int>(L.rows());
-  for (Eigen::Index c = 0; c < X.cols(); ++c) {
-    for (int i = 0; i < n; ++i) {
-      double v = X(i, c);
-      for (int p = 0; p < i; ++p) v -= L(i, p) * X(p, c);
-      X(i, c) = v / L(i, i);
+  for (int p = 0; p < n; ++p) {
+    if (p > 0) {
+      tmp.noalias() = Xt.leftCols(p) * L.row(p).head(p).transpose();
+      Xt.col(p) -= tmp;
     }
-    for (int i = n - 1; i >= 0; --i) {
-      double v = X(i, c);
-      for (int p = i + 1; p < n; ++p) v -= L(p, i) * X(p, c);
-      X(i, c) = v / L(i, i);
+    Xt.col(p) /= L(p, p);
+  }
+}
+
+// Kt <- Kt L^{-1} (back substitution over columns).
+void solve_right_lower(const Mat& L, Mat& Kt, Vec& tmp) {
+  const int n = static_cast<int>(L.rows());
+  for (int p = n - 1; p >= 0; --p) {
+    if (p < n - 1) {
+      tmp.noalias() = Kt.rightCols(n - 1 - p) * L.col(p).tail(n - 1 - p);
+      Kt.col(p) -= tmp;
     }
+    Kt.col(p) /= L(p, p);
+  }
+}
+
+// w <- L^{-1} w and w <- L^{-T} w for one vector.
+void solve_lower(const Mat& L, Vec& w) {
+  const int n = static_cast<int>(L.rows());
+  for (int i = 0; i < n; ++i) {
+    double v = w(i);
+    for (int p = 0; p < i; ++p) v -= L(i, p) * w(p);
+    w(i) = v / L(i, i);
+  }
+}
+void solve_lower_transposed(const Mat& L, Vec& w) {
+  const int n = static_cast<int>(L.rows());
+  for (int i = n - 1; i >= 0; --i) {
+    double v = w(i);
+    for (int p = i + 1; p < n; ++p) v -= L(p, i) * w(p);
+    w(i) = v / L(i, i);
   }
 }
 
@@ -191,14 +219,18 @@ void IlqrSolver::gather_free(const Mat& full, Mat& compact) const {
       compact.block(r.xc, c.xc, r.n, c.n) = full.block(r.x, c.x, r.n, c.n);
 }
 
-void IlqrSolver::gather_free_columns(const Mat& full, Mat& compact) const {
+void IlqrSolver::gather_free_transposed(const Mat& lux, Mat& compact_xu) const {
   if (all_free_) {
-    compact = full;
+    compact_xu = lux.transpose();
     return;
   }
-  for (const auto& c : blocks_) compact.middleCols(c.xc, c.n) = full.middleCols(c.x, c.n);
+  for (const auto& c : blocks_) compact_xu.middleRows(c.xc, c.n) = lux.middleCols(c.x, c.n).transpose();
 }
 
+// The Riccati recursion in square-root form: with L L' = Quu + reg I and W = L^{-1} [Qux Qu],
+// K = -L^{-T} W_x, d = -L^{-T} w_u, Vxx = Qxx - W_x'W_x and Vx = Qx - W_x'w_u (the value update
+// with the regularised Quu, which damps V as well as the step). Stored transposed (nf x nu),
+// so that every solve and product runs over contiguous columns.
 bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
   gather_free(l_[T_].lx, Vx_);
   gather_free(l_[T_].lxx, Vxx_);
@@ -209,13 +241,13 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     const Mat& B = B_[k];
     const StageDerivatives& l = l_[k];
     // A and B are block diagonal (separable dynamics, one block per agent): multiply block by
-    // block, which is N times cheaper than the dense products for N agents.
+    // block, which is N times cheaper than the dense products for N agents. Their depth is one
+    // agent's state size, so coefficient-based (lazy) products beat GEMM's packing.
     gather_free(l.lx, Qx_);
     gather_free(l.lxx, Qxx_);
-    gather_free_columns(l.lux, Qux_);
+    gather_free_transposed(l.lux, Qxu_);
     Qu_ = l.lu;
     Quu_ = l.luu;
-    // Per-agent blocks are small: coefficient-based (lazy) products avoid GEMM packing.
     for (const auto& b : blocks_) {
       const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
       const auto Bb = B.block(b.xc, b.u, b.n, b.m);
@@ -228,8 +260,8 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
       const auto Bb = B.block(b.xc, b.u, b.n, b.m);
       Qxx_.middleRows(b.xc, b.n).noalias() += Ab.transpose().lazyProduct(VxxA_.middleRows(b.xc, b.n));
+      Qxu_.middleRows(b.xc, b.n).noalias() += Ab.transpose().lazyProduct(VxxB_.middleRows(b.xc, b.n));
       Quu_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxB_.middleRows(b.xc, b.n));
-      Qux_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxA_.middleRows(b.xc, b.n));
     }
     if (options_.second_order_dynamics && current_ != nullptr) {
       // DDP: the costate contraction of the dynamics' second derivatives, per block.
@@ -240,31 +272,36 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
             Vx_.segment(b.xc, b.n), H);
         Qxx_.block(b.xc, b.xc, b.n, b.n) += H.topLeftCorner(b.n, b.n);
         Quu_.block(b.u, b.u, b.m, b.m) += H.bottomRightCorner(b.m, b.m);
-        Qux_.block(b.u, b.xc, b.m, b.n) += H.bottomLeftCorner(b.m, b.n);
+        Qxu_.block(b.xc, b.u, b.n, b.m) += H.topRightCorner(b.n, b.m);
       }
     }
     Quu_.diagonal().array() += reg;
-    // K = -Quu^{-1} Qux, d = -Quu^{-1} Qu by a Cholesky factorisation written out: for the
-    // small blocks of a game (nu ~ 8) Eigen's blocked triangular solves spend more time packing
-    // than computing.
     if (!cholesky_in_place(Quu_)) return false;
-    K_[k] = -Qux_;
-    d_[k] = -Qu_;
-    cholesky_solve_in_place(Quu_, K_[k]);
-    cholesky_solve_in_place(Quu_, d_[k]);
-    if (!K_[k].allFinite() || !d_[k].allFinite()) return false;
-    // Value update with the regularised Quu (which damps V as well as the step): since
-    // (Quu + reg I) K = -Qux, V = Q + K'Quu K + K'Qux + Qux'K reduces to Vxx = Qxx + Qux'K and
-    // Vx = Qx + K'Qu.
-    // d' Quu d = -d' Qu since Quu d = -Qu (Quu_ now holds its factor).
-    dV1 += d_[k].dot(Qu_);
-    dV2 -= 0.5 * d_[k].dot(Qu_);
+    // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
+    solve_right_lower_transposed(Quu_, Qxu_, tmp_nf_);
+    w_ = Qu_;
+    solve_lower(Quu_, w_);
+    Mat& Kt = K_[k];
+    Kt = -Qxu_;
+    solve_right_lower(Quu_, Kt, tmp_nf_);
+    d_[k] = -w_;
+    solve_lower_transposed(Quu_, d_[k]);
+    if (!Kt.allFinite() || !d_[k].allFinite()) return false;
+    // d'Qu = -|w|^2 and d'Quu d = |w|^2.
+    const double ww = w_.squaredNorm();
+    dV1 -= ww;
+    dV2 += 0.5 * ww;
     Vx_ = Qx_;
-    Vx_.noalias() += K_[k].transpose() * Qu_;
+    Vx_.noalias() -= Qxu_ * w_;
     Vxx_ = Qxx_;
-    Vxx_.noalias() += Qux_.transpose().lazyProduct(K_[k]);
-    for (int r = 0; r < nf_; ++r)
-      for (int c = r + 1; c < nf_; ++c) Vxx_(r, c) = Vxx_(c, r) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
+    // The one product of depth nu: coefficient-based while small, blocked GEMM beyond.
+    if (nu_ <= 12)
+      Vxx_.noalias() -= Qxu_.lazyProduct(Qxu_.transpose());
+    else
+      Vxx_.noalias() -= Qxu_ * Qxu_.transpose();
+    // Qxx carries the round-off asymmetry of A'(Vxx A); keep V exactly symmetric.
+    for (int c = 0; c < nf_; ++c)
+      for (int r = c + 1; r < nf_; ++r) Vxx_(c, r) = Vxx_(r, c) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
   }
   return true;
 }
@@ -279,7 +316,7 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
         dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
     }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
-    U_new_.col(k).noalias() += K_[k] * dx_;
+    U_new_.col(k).noalias() += K_[k].transpose() * dx_;
     ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
   }
 }

@@ -101,7 +101,8 @@ class IlqrSolver {
   /// Copies the free blocks' entries of a full-state vector or matrix into compact form.
   void gather_free(const Vec& full, Vec& compact) const;
   void gather_free(const Mat& full, Mat& compact) const;
-  void gather_free_columns(const Mat& full, Mat& compact) const;
+  /// The free blocks' rows of lux' (nf x nu) from the full lux (nu x nx).
+  void gather_free_transposed(const Mat& lux, Mat& compact_xu) const;
 
   const Ocp& ocp_;
   IlqrOptions options_;
@@ -114,11 +115,11 @@ class IlqrSolver {
   };
   std::vector<Block> blocks_;  // the free blocks only
   // workspace
-  std::vector<Mat> A_, B_, K_;
+  std::vector<Mat> A_, B_, K_;  // K_ holds the feedback gains transposed (nf x nu)
   std::vector<Vec> d_;
   std::vector<StageDerivatives> l_;
-  Vec Vx_, Qx_, Qu_, lam_, lam_next_, dx_;
-  Mat Vxx_, Qxx_, Quu_, Qux_, VxxA_, VxxB_;
+  Vec Vx_, Qx_, Qu_, lam_, lam_next_, dx_, w_, tmp_nf_;
+  Mat Vxx_, Qxx_, Quu_, Qxu_, VxxA_, VxxB_;
   Mat X_new_, U_new_, grad_;
   Vec Btl_;
   Mat H_;                             // one block's dynamics Hessian contraction (DDP)
