@@ -52,6 +52,14 @@ QuadraticCost* Ocp::tracking_cost(int block) const {
 void Ocp::set_initial_state(Vec x0) {
   if (x0.size() != nx_) throw std::invalid_argument("ocp: initial state has the wrong size");
   x0_ = std::move(x0);
+  for (auto& b : blocks_) {
+    if (b.control_offset >= 0) continue;
+    const int n = b.dynamics->state_dim();
+    b.fixed_states.resize(n, horizon_ + 1);
+    b.fixed_states.col(0) = x0_.segment(b.state_offset, n);
+    for (int k = 0; k < horizon_; ++k)
+      b.dynamics->step(b.fixed_states.col(k), b.fixed_controls.col(k), b.fixed_states.col(k + 1));
+  }
 }
 
 void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
@@ -60,6 +68,8 @@ void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
     if (b.control_offset >= 0)
       b.dynamics->step(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
                        x_next.segment(b.state_offset, n));
+    else if (b.fixed_states.cols() == horizon_ + 1 && x.segment(b.state_offset, n) == b.fixed_states.col(k))
+      x_next.segment(b.state_offset, n) = b.fixed_states.col(k + 1);
     else
       b.dynamics->step(x.segment(b.state_offset, n), b.fixed_controls.col(k),
                        x_next.segment(b.state_offset, n));

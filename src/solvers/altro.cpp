@@ -28,8 +28,17 @@ void AltroOptions::validate() const {
 }
 
 struct AltroSolver::Projection {
+  struct FreeBlock {
+    int x, xc, n, u, m;  // state offset (full, among the free states), size; control offset, size
+  };
+  std::vector<FreeBlock> blocks;  // the blocks whose controls are variables
+  std::vector<int> compact;       // full state index -> index among the free states, or -1
+  int nf = 0;
   std::vector<Eigen::Triplet<double>> triplets;
+  std::vector<std::pair<int, int>> pattern;  // of the last factorisation (reused when equal)
   std::vector<double> rhs;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
+  bool analysed = false;
   Mat dU;
   Trajectory trial;
 };
@@ -49,6 +58,14 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
   cx_.resize(max_dim_, nx_);
   cu_.resize(max_dim_, nu_);
   projection_ = std::make_unique<Projection>();
+  projection_->compact.assign(static_cast<size_t>(nx_), -1);
+  for (const auto& b : ocp.blocks()) {
+    if (b.control_offset < 0) continue;  // a fixed block's states do not move
+    const int n = b.dynamics->state_dim();
+    projection_->blocks.push_back({b.state_offset, projection_->nf, n, b.control_offset, b.dynamics->control_dim()});
+    for (int i = 0; i < n; ++i) projection_->compact[static_cast<size_t>(b.state_offset + i)] = projection_->nf + i;
+    projection_->nf += n;
+  }
   projection_->dU = Mat::Zero(nu_, T_);
   projection_->trial.U = Mat::Zero(nu_, T_);
   projection_->trial.X = Mat::Zero(nx_, T_ + 1);
@@ -69,39 +86,40 @@ void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty)
 
 // Active-set projection: treat the equalities and the active inequalities as equalities and take
 // minimum-norm Newton steps onto them and the linearised dynamics, in the stacked variables
-// z = (du_0, dx_1, du_1, ..., dx_T): dz = D' (D D')^{-1} r with D sparse and banded, so a step
-// costs O(T). The controls take the step and the states follow by rollout, so the dynamics stay
-// exact; a backtracking search on the violation accepts the step.
+// z = (du_0, dx_1, du_1, ..., dx_T) over the free blocks' states (a fixed block's states do
+// not depend on the controls): dz = D' (D D')^{-1} r with D sparse and banded, so a step costs
+// O(T). The controls take the step and the states follow by rollout, so the dynamics stay
+// exact; a backtracking search on the violation accepts the step. The symbolic factorisation
+// is reused while the active set (the pattern of D) stays the same.
 int AltroSolver::project(Trajectory& t) {
   if (!options_.projection || !ocp_.has_constraints()) return 0;
   const auto& cons = ocp_.constraints();
-  const int stride = nu_ + nx_;
+  Projection& P = *projection_;
+  const int nf = P.nf;
+  const int stride = nu_ + nf;
   auto uvar = [&](int k) { return k * stride; };
   auto xvar = [&](int k) { return (k - 1) * stride + nu_; };  // k >= 1
   const int nz = T_ * stride;
-  auto& triplets_ = projection_->triplets;
-  auto& rhs_ = projection_->rhs;
-  Mat& dU_ = projection_->dU;
-  Trajectory& trial_ = projection_->trial;
   int it = 0;
   double v = violation(t);
   for (; it < options_.max_projection_iterations && v > options_.projection_tolerance; ++it) {
-    triplets_.clear();
-    rhs_.clear();
+    P.triplets.clear();
+    P.rhs.clear();
     int row = 0;
-    auto add = [&](int r, int c, double val) {
-      if (val != 0.0) triplets_.emplace_back(r, c, val);
-    };
-    // Linearised dynamics: dx_{k+1} - A_k dx_k - B_k du_k = 0 (dx_0 = 0).
+    // Structural entries are kept even when zero, so that the pattern depends only on the
+    // active set.
+    auto add = [&](int r, int c, double val) { P.triplets.emplace_back(r, c, val); };
+    // Linearised dynamics per free block: dx_{k+1} - A_k dx_k - B_k du_k = 0 (dx_0 = 0).
     for (int k = 0; k < T_; ++k) {
-      ocp_.linearize(k, t.X.col(k), t.U.col(k), A_, B_);
-      for (int r = 0; r < nx_; ++r) {
-        add(row + r, xvar(k + 1) + r, 1.0);
-        for (int c = 0; c < nx_ && k > 0; ++c) add(row + r, xvar(k) + c, -A_(r, c));
-        for (int c = 0; c < nu_; ++c) add(row + r, uvar(k) + c, -B_(r, c));
-        rhs_.push_back(0.0);
-      }
-      row += nx_;
+      ocp_.linearize_blocks(k, t.X.col(k), t.U.col(k), A_, B_);
+      for (const auto& b : P.blocks)
+        for (int r = 0; r < b.n; ++r) {
+          add(row + b.xc + r, xvar(k + 1) + b.xc + r, 1.0);
+          for (int c = 0; c < b.n && k > 0; ++c) add(row + b.xc + r, xvar(k) + b.xc + c, -A_(b.x + r, b.x + c));
+          for (int c = 0; c < b.m; ++c) add(row + b.xc + r, uvar(k) + b.u + c, -B_(b.x + r, b.u + c));
+        }
+      for (int r = 0; r < nf; ++r) P.rhs.push_back(0.0);
+      row += nf;
     }
     // Active constraints: c + C_x dx_k + C_u du_k = 0.
     for (size_t i = 0; i < cons.size(); ++i) {
@@ -123,31 +141,47 @@ int AltroSolver::project(Trajectory& t) {
         cons[i]->jacobian(t.X.col(k), u, cx, cu);
         for (int r = 0; r < d; ++r) {
           if (!active(r)) continue;
-          for (int col = 0; col < nx_ && k > 0; ++col) add(row, xvar(k) + col, cx(r, col));
-          for (int col = 0; col < nu_ && k < T_; ++col) add(row, uvar(k) + col, cu(r, col));
-          rhs_.push_back(-c(r));
+          for (int col = 0; col < nx_ && k > 0; ++col) {
+            const int cc = P.compact[static_cast<size_t>(col)];
+            if (cc >= 0 && cx(r, col) != 0.0) add(row, xvar(k) + cc, cx(r, col));
+          }
+          for (int col = 0; col < nu_ && k < T_; ++col)
+            if (cu(r, col) != 0.0) add(row, uvar(k) + col, cu(r, col));
+          P.rhs.push_back(-c(r));
           ++row;
         }
       }
     }
     Eigen::SparseMatrix<double> D(row, nz);
-    D.setFromTriplets(triplets_.begin(), triplets_.end());
+    D.setFromTriplets(P.triplets.begin(), P.triplets.end());
     Eigen::SparseMatrix<double> DDt = D * D.transpose();
     // A tiny shift keeps redundant active rows (e.g. a bound met from both sides) solvable.
     for (int r = 0; r < row; ++r) DDt.coeffRef(r, r) += 1e-12;
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(DDt);
-    if (ldlt.info() != Eigen::Success) break;
-    const Vec y = ldlt.solve(Eigen::Map<const Vec>(rhs_.data(), row));
+    bool same = P.analysed && P.pattern.size() == P.triplets.size();
+    for (size_t e = 0; same && e < P.triplets.size(); ++e)
+      same = P.pattern[e].first == P.triplets[e].row() && P.pattern[e].second == P.triplets[e].col();
+    if (!same) {
+      P.pattern.clear();
+      for (const auto& tr : P.triplets) P.pattern.emplace_back(tr.row(), tr.col());
+      P.ldlt.analyzePattern(DDt);
+      P.analysed = true;
+    }
+    P.ldlt.factorize(DDt);
+    if (P.ldlt.info() != Eigen::Success) {
+      P.analysed = false;
+      break;
+    }
+    const Vec y = P.ldlt.solve(Eigen::Map<const Vec>(P.rhs.data(), row));
     const Vec dz = D.transpose() * y;
-    for (int k = 0; k < T_; ++k) dU_.col(k) = dz.segment(uvar(k), nu_);
+    for (int k = 0; k < T_; ++k) P.dU.col(k) = dz.segment(uvar(k), nu_);
     bool improved = false;
     for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
-      trial_.U = t.U + alpha * dU_;
-      ocp_.rollout(trial_.U, trial_.X);
-      const double vn = violation(trial_);
+      P.trial.U = t.U + alpha * P.dU;
+      ocp_.rollout(P.trial.U, P.trial.X);
+      const double vn = violation(P.trial);
       if (std::isfinite(vn) && vn < v) {
-        t.U.swap(trial_.U);
-        t.X.swap(trial_.X);
+        t.U.swap(P.trial.U);
+        t.X.swap(P.trial.X);
         v = vn;
         improved = true;
         break;

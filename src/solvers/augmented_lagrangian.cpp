@@ -10,6 +10,13 @@ AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& l
   c_.resize(max_dim);
   cx_.resize(max_dim, ocp.state_dim());
   cu_.resize(max_dim, ocp.control_dim());
+  // A pair term reads four of a joint state's entries: its updates touch only those (with
+  // N agents the dense outer products would cost (4N)^2 per active row instead of 16).
+  for (const auto& c : ocp.constraints()) {
+    Support sp;
+    sp.known = c->support(sp.states, sp.controls);
+    supports_.push_back(std::move(sp));
+  }
 }
 
 double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
@@ -44,10 +51,26 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
+    const Support& sp = supports_[t];
     for (int r = 0; r < d; ++r) {
       const auto a = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
       dv.value += a.value;
       if (a.gradient == 0.0 && a.curvature == 0.0) continue;
+      if (sp.known) {
+        for (int i : sp.states) {
+          const double ci = cx(r, i);
+          dv.lx(i) += a.gradient * ci;
+          for (int j : sp.states) dv.lxx(i, j) += a.curvature * ci * cx(r, j);
+        }
+        if (terminal) continue;
+        for (int i : sp.controls) {
+          const double ci = cu(r, i);
+          dv.lu(i) += a.gradient * ci;
+          for (int j : sp.controls) dv.luu(i, j) += a.curvature * ci * cu(r, j);
+          for (int j : sp.states) dv.lux(i, j) += a.curvature * ci * cx(r, j);
+        }
+        continue;
+      }
       dv.lx.noalias() += a.gradient * cx.row(r).transpose();
       dv.lxx.noalias() += a.curvature * cx.row(r).transpose() * cx.row(r);
       if (!terminal) {

@@ -63,6 +63,11 @@ class AugmentedObjective final : public StageObjective {
   // Scratch owned by the solver's objective (the solver is not shared between threads).
   mutable Vec c_;
   mutable Mat cx_, cu_;
+  struct Support {
+    bool known = false;  // false: the term may read every entry (dense updates)
+    std::vector<int> states, controls;
+  };
+  std::vector<Support> supports_;  // per constraint term
 };
 
 /// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *

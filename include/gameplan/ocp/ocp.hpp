@@ -18,6 +18,11 @@ struct DynamicsBlock {
   int state_offset = 0;
   int control_offset = -1;
   Mat fixed_controls;
+  /// A fixed block's states along its controls from the initial state (n x (T+1)), filled by
+  /// set_initial_state: step() replays them instead of integrating again when the block's
+  /// state is the replayed one (every rollout from x0), which leaves a best response's
+  /// rollouts the cost of one agent's.
+  Mat fixed_states;
 };
 
 class Ocp {
