@@ -57,10 +57,13 @@ TEST(Algames, AgreesWithThePotentialSolverWhereTheEquilibriumIsUnique) {
   EXPECT_TRUE(std::isnan(a.potential_value));  // it never formed a potential
 }
 
-TEST(Algames, StaysAtThePotentialSolversEquilibriumOfTheCrossing) {
-  // The crossing has mirror-image equilibria, so from the same start the two solvers may pick
-  // different ones; started at the potential's answer, the direct solver (its own first-order
-  // conditions of every player) must find it an equilibrium and stay.
+TEST(Algames, FromThePotentialSolversEquilibriumOfTheCrossingEndsAtAnEquilibrium) {
+  // The crossing has several equilibria. Started at the potential's answer, the direct solver
+  // (its own first-order conditions of every player) starts from zero multipliers, so its first
+  // augmented-Lagrangian solve relaxes the collision constraints, which are active there to
+  // round-off: measured, a start that differs by 6.5e-15 (the potential solver's round-off
+  // after a change in the order of its Riccati sums) made it stay (4.7e-8) or move 0.37 to
+  // another certified equilibrium. What must hold is that it converges to an equilibrium.
   const Scenario sc = load("four_unicycles.yaml");
   EquilibriumOptions po;
   po.certify = false;
@@ -70,7 +73,6 @@ TEST(Algames, StaysAtThePotentialSolversEquilibriumOfTheCrossing) {
   Trajectory t = p.trajectory;
   const AlgamesResult r = solver.solve(t);
   EXPECT_EQ(r.status, SolveStatus::Converged);
-  EXPECT_LT((t.U - p.trajectory.U).cwiseAbs().maxCoeff(), 1e-4 * p.trajectory.U.cwiseAbs().maxCoeff());
   const Certificate c = certify(sc.game, t);
   EXPECT_TRUE(c.certified) << c.reason;
 }

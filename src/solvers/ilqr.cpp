@@ -181,6 +181,61 @@ void solve_right_lower(const Mat& L, Mat& Kt, Vec& tmp) {
   }
 }
 
+// The Riccati recursion's block products, written as plain loops over contiguous columns:
+// their depth is one agent's state size (~4), where Eigen's expression set-up for dynamic
+// blocks costs more than the arithmetic (and GEMM's packing more still).
+
+// out.col(oc + j) = V.middleCols(c0, n) * M.block(c0, mc + j, n, 1) for j < cols.
+void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int cols, Mat& out, int oc) {
+  const Eigen::Index rows = V.rows();
+  for (int j = 0; j < cols; ++j) {
+    double* o = out.data() + (oc + j) * rows;
+    const double* m = M.data() + (mc + j) * M.rows() + c0;
+    for (Eigen::Index i = 0; i < rows; ++i) o[i] = 0.0;
+    for (int p = 0; p < n; ++p) {
+      const double a = m[p];
+      if (a == 0.0) continue;
+      const double* v = V.data() + (c0 + p) * rows;
+      for (Eigen::Index i = 0; i < rows; ++i) o[i] += a * v[i];
+    }
+  }
+}
+void panel_times_block(const Mat& V, int c0, int n, const Mat& A, int ac, Mat& out, int oc) {
+  panel_times_block(V, c0, n, A, ac, n, out, oc);
+}
+
+// out.middleRows(orow, cols) += M.block(r0, mc, n, cols)' * P.middleRows(r0, n).
+void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, const Mat& P, Mat& out,
+                                int orow) {
+  const Eigen::Index pr = P.rows(), outr = out.rows();
+  for (Eigen::Index c = 0; c < P.cols(); ++c) {
+    const double* pc = P.data() + c * pr + r0;
+    double* oc = out.data() + c * outr + orow;
+    for (int i = 0; i < cols; ++i) {
+      const double* mi = M.data() + (mc + i) * M.rows() + r0;
+      double s = 0.0;
+      for (int p = 0; p < n; ++p) s += mi[p] * pc[p];
+      oc[i] += s;
+    }
+  }
+}
+
+// Lower triangle of out = Q - W W' (W is n x m, column-major: axpys down each column).
+void lower_minus_gram(const Mat& Q, const Mat& W, Mat& out) {
+  const Eigen::Index n = Q.rows(), m = W.cols();
+  for (Eigen::Index c = 0; c < n; ++c) {
+    double* o = out.data() + c * n;
+    const double* q = Q.data() + c * n;
+    for (Eigen::Index r = c; r < n; ++r) o[r] = q[r];
+    for (Eigen::Index p = 0; p < m; ++p) {
+      const double* w = W.data() + p * n;
+      const double wc = w[c];
+      if (wc == 0.0) continue;
+      for (Eigen::Index r = c; r < n; ++r) o[r] -= wc * w[r];
+    }
+  }
+}
+
 // w <- L^{-1} w and w <- L^{-T} w for one vector.
 void solve_lower(const Mat& L, Vec& w) {
   const int n = static_cast<int>(L.rows());
@@ -241,8 +296,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     const Mat& B = B_[k];
     const StageDerivatives& l = l_[k];
     // A and B are block diagonal (separable dynamics, one block per agent): multiply block by
-    // block, which is N times cheaper than the dense products for N agents. Their depth is one
-    // agent's state size, so coefficient-based (lazy) products beat GEMM's packing.
+    // block, which is N times cheaper than the dense products for N agents.
     gather_free(l.lx, Qx_);
     gather_free(l.lxx, Qxx_);
     gather_free_transposed(l.lux, Qxu_);
@@ -253,15 +307,15 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       const auto Bb = B.block(b.xc, b.u, b.n, b.m);
       Qx_.segment(b.xc, b.n).noalias() += Ab.transpose() * Vx_.segment(b.xc, b.n);
       Qu_.segment(b.u, b.m).noalias() += Bb.transpose() * Vx_.segment(b.xc, b.n);
-      VxxA_.middleCols(b.xc, b.n).noalias() = Vxx_.middleCols(b.xc, b.n).lazyProduct(Ab);
-      VxxB_.middleCols(b.u, b.m).noalias() = Vxx_.middleCols(b.xc, b.n).lazyProduct(Bb);
+      // VxxA = Vxx blockdiag(A), VxxB = Vxx blockdiag(B): column axpys of Vxx's columns.
+      panel_times_block(Vxx_, b.xc, b.n, A, b.xc, VxxA_, b.xc);
+      panel_times_block(Vxx_, b.xc, b.n, B, b.u, b.m, VxxB_, b.u);
     }
+    // Qxx += A' VxxA, Qxu += A' VxxB, Quu += B' VxxB, block row by block row.
     for (const auto& b : blocks_) {
-      const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
-      const auto Bb = B.block(b.xc, b.u, b.n, b.m);
-      Qxx_.middleRows(b.xc, b.n).noalias() += Ab.transpose().lazyProduct(VxxA_.middleRows(b.xc, b.n));
-      Qxu_.middleRows(b.xc, b.n).noalias() += Ab.transpose().lazyProduct(VxxB_.middleRows(b.xc, b.n));
-      Quu_.middleRows(b.u, b.m).noalias() += Bb.transpose().lazyProduct(VxxB_.middleRows(b.xc, b.n));
+      block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, VxxA_, Qxx_, b.xc);
+      block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, VxxB_, Qxu_, b.xc);
+      block_transpose_times_rows(B, b.xc, b.u, b.n, b.m, VxxB_, Quu_, b.u);
     }
     if (options_.second_order_dynamics && current_ != nullptr) {
       // DDP: the costate contraction of the dynamics' second derivatives, per block.
@@ -293,15 +347,16 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     dV2 += 0.5 * ww;
     Vx_ = Qx_;
     Vx_.noalias() -= Qxu_ * w_;
-    Vxx_ = Qxx_;
-    // The one product of depth nu: coefficient-based while small, blocked GEMM beyond.
-    if (nu_ <= 12)
-      Vxx_.noalias() -= Qxu_.lazyProduct(Qxu_.transpose());
-    else
-      Vxx_.noalias() -= Qxu_ * Qxu_.transpose();
-    // Qxx carries the round-off asymmetry of A'(Vxx A); keep V exactly symmetric.
+    // Vxx = Qxx - Wt Wt', lower triangle only (Qxx's upper one carries the round-off
+    // asymmetry of A'(Vxx A) and is not read), then mirrored: V stays exactly symmetric.
+    if (nu_ <= 16) {
+      lower_minus_gram(Qxx_, Qxu_, Vxx_);
+    } else {
+      Vxx_.triangularView<Eigen::Lower>() = Qxx_;
+      Vxx_.selfadjointView<Eigen::Lower>().rankUpdate(Qxu_, -1.0);
+    }
     for (int c = 0; c < nf_; ++c)
-      for (int r = c + 1; r < nf_; ++r) Vxx_(c, r) = Vxx_(r, c) = 0.5 * (Vxx_(r, c) + Vxx_(c, r));
+      for (int r = c + 1; r < nf_; ++r) Vxx_(c, r) = Vxx_(r, c);
   }
   return true;
 }
