@@ -12,16 +12,48 @@ double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const 
   return factor_ * (k == ocp_.horizon() ? ocp_.terminal_cost(x) : ocp_.stage_cost(k, x, u));
 }
 
+OcpCostObjective::OcpCostObjective(const Ocp& ocp, HessianMode mode, double factor)
+    : ocp_(ocp), mode_(mode), factor_(factor) {
+  // The entries the costs write (the union of their supports): a best response's costs touch
+  // one agent's block of a joint state, so scaling only those saves scaling all of it.
+  std::vector<bool> xs(static_cast<size_t>(ocp.state_dim()), false), us(static_cast<size_t>(ocp.control_dim()), false);
+  std::vector<int> sx, su;
+  for (const auto& c : ocp.costs()) {
+    if (!c->support(sx, su)) {
+      dense_ = true;
+      return;
+    }
+    for (int i : sx) xs[static_cast<size_t>(i)] = true;
+    for (int i : su) us[static_cast<size_t>(i)] = true;
+  }
+  for (size_t i = 0; i < xs.size(); ++i)
+    if (xs[i]) states_.push_back(static_cast<int>(i));
+  for (size_t i = 0; i < us.size(); ++i)
+    if (us[i]) controls_.push_back(static_cast<int>(i));
+  dense_ = 2 * (states_.size() + controls_.size()) > xs.size() + us.size();
+}
+
 void OcpCostObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
                                    StageDerivatives& d) const {
   ocp_.cost_derivatives(k, x, u, mode_, d);
-  if (factor_ != 1.0) {
-    d.value *= factor_;
+  if (factor_ == 1.0) return;
+  d.value *= factor_;
+  if (dense_) {
     d.lx *= factor_;
     d.lu *= factor_;
     d.lxx *= factor_;
     d.luu *= factor_;
     d.lux *= factor_;
+    return;
+  }
+  for (int i : states_) {
+    d.lx(i) *= factor_;
+    for (int j : states_) d.lxx(i, j) *= factor_;
+  }
+  for (int i : controls_) {
+    d.lu(i) *= factor_;
+    for (int j : controls_) d.luu(i, j) *= factor_;
+    for (int j : states_) d.lux(i, j) *= factor_;
   }
 }
 
@@ -54,7 +86,7 @@ void IlqrOptions::validate() const {
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
     : ocp_(ocp), options_(options), nx_(ocp.state_dim()), nu_(ocp.control_dim()),
-      T_(ocp.horizon()) {
+      T_(ocp.horizon()), own_objective_(ocp, options.hessian) {
   options_.validate();
   if (nu_ == 0) throw std::invalid_argument("ilqr: the problem has no decision variables");
   // The Riccati recursion runs over the free blocks' states only: a fixed block's states
@@ -83,7 +115,6 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   Quu_ = Mat::Zero(nu_, nu_);
   Qxu_ = Mat::Zero(nf_, nu_);
   w_ = Vec::Zero(nu_);
-  tmp_nf_ = Vec::Zero(nf_);
   VxxB_ = Mat::Zero(nf_, nu_);
   X_new_ = Mat::Zero(nx_, T_ + 1);
   U_new_ = Mat::Zero(nu_, T_);
@@ -157,27 +188,38 @@ bool cholesky_in_place(Mat& M) {
   return true;
 }
 
-// Xt <- Xt L^{-T} (column p at a time: contiguous columns, a matrix-vector product each).
-void solve_right_lower_transposed(const Mat& L, Mat& Xt, Vec& tmp) {
+// Xt <- Xt L^{-T}: column p minus its multiples of the earlier columns, then scaled (axpys
+// over contiguous columns).
+void solve_right_lower_transposed(const Mat& L, Mat& Xt) {
   const int n = static_cast<int>(L.rows());
+  const Eigen::Index rows = Xt.rows();
   for (int p = 0; p < n; ++p) {
-    if (p > 0) {
-      tmp.noalias() = Xt.leftCols(p) * L.row(p).head(p).transpose();
-      Xt.col(p) -= tmp;
+    double* xp = Xt.data() + p * rows;
+    for (int q = 0; q < p; ++q) {
+      const double l = L(p, q);
+      if (l == 0.0) continue;
+      const double* xq = Xt.data() + q * rows;
+      for (Eigen::Index i = 0; i < rows; ++i) xp[i] -= l * xq[i];
     }
-    Xt.col(p) /= L(p, p);
+    const double inv = 1.0 / L(p, p);
+    for (Eigen::Index i = 0; i < rows; ++i) xp[i] *= inv;
   }
 }
 
 // Kt <- Kt L^{-1} (back substitution over columns).
-void solve_right_lower(const Mat& L, Mat& Kt, Vec& tmp) {
+void solve_right_lower(const Mat& L, Mat& Kt) {
   const int n = static_cast<int>(L.rows());
+  const Eigen::Index rows = Kt.rows();
   for (int p = n - 1; p >= 0; --p) {
-    if (p < n - 1) {
-      tmp.noalias() = Kt.rightCols(n - 1 - p) * L.col(p).tail(n - 1 - p);
-      Kt.col(p) -= tmp;
+    double* kp = Kt.data() + p * rows;
+    for (int q = p + 1; q < n; ++q) {
+      const double l = L(q, p);
+      if (l == 0.0) continue;
+      const double* kq = Kt.data() + q * rows;
+      for (Eigen::Index i = 0; i < rows; ++i) kp[i] -= l * kq[i];
     }
-    Kt.col(p) /= L(p, p);
+    const double inv = 1.0 / L(p, p);
+    for (Eigen::Index i = 0; i < rows; ++i) kp[i] *= inv;
   }
 }
 
@@ -205,7 +247,8 @@ void panel_times_block(const Mat& V, int c0, int n, const Mat& A, int ac, Mat& o
 }
 
 // out.middleRows(orow, cols) += M.block(r0, mc, n, cols)' * P.middleRows(r0, n).
-void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, const Mat& P, Mat& out,
+template <class PM, class OM>
+void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, const PM& P, OM& out,
                                 int orow) {
   const Eigen::Index pr = P.rows(), outr = out.rows();
   for (Eigen::Index c = 0; c < P.cols(); ++c) {
@@ -303,10 +346,9 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     Qu_ = l.lu;
     Quu_ = l.luu;
     for (const auto& b : blocks_) {
-      const auto Ab = A.block(b.xc, b.xc, b.n, b.n);
-      const auto Bb = B.block(b.xc, b.u, b.n, b.m);
-      Qx_.segment(b.xc, b.n).noalias() += Ab.transpose() * Vx_.segment(b.xc, b.n);
-      Qu_.segment(b.u, b.m).noalias() += Bb.transpose() * Vx_.segment(b.xc, b.n);
+      // Qx += A' Vx, Qu += B' Vx (one block each).
+      block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, Vx_, Qx_, b.xc);
+      block_transpose_times_rows(B, b.xc, b.u, b.n, b.m, Vx_, Qu_, b.u);
       // VxxA = Vxx blockdiag(A), VxxB = Vxx blockdiag(B): column axpys of Vxx's columns.
       panel_times_block(Vxx_, b.xc, b.n, A, b.xc, VxxA_, b.xc);
       panel_times_block(Vxx_, b.xc, b.n, B, b.u, b.m, VxxB_, b.u);
@@ -332,12 +374,12 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     Quu_.diagonal().array() += reg;
     if (!cholesky_in_place(Quu_)) return false;
     // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
-    solve_right_lower_transposed(Quu_, Qxu_, tmp_nf_);
+    solve_right_lower_transposed(Quu_, Qxu_);
     w_ = Qu_;
     solve_lower(Quu_, w_);
     Mat& Kt = K_[k];
     Kt = -Qxu_;
-    solve_right_lower(Quu_, Kt, tmp_nf_);
+    solve_right_lower(Quu_, Kt);
     d_[k] = -w_;
     solve_lower_transposed(Quu_, d_[k]);
     if (!Kt.allFinite() || !d_[k].allFinite()) return false;
@@ -378,8 +420,9 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
 
 IlqrResult IlqrSolver::solve(Trajectory& traj) {
   const double scale = cost_scale(ocp_, traj, scratch_);
-  OcpCostObjective obj(ocp_, options_.hessian, 1.0 / scale);
-  IlqrResult r = solve(obj, traj);
+  own_objective_.set_mode(options_.hessian);
+  own_objective_.set_factor(1.0 / scale);
+  IlqrResult r = solve(own_objective_, traj);
   r.cost *= scale;
   return r;
 }

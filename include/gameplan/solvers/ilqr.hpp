@@ -21,16 +21,18 @@ class StageObjective {
 /// its scale so that penalties and step sizes do not depend on the units of the cost).
 class OcpCostObjective final : public StageObjective {
  public:
-  OcpCostObjective(const Ocp& ocp, HessianMode mode, double factor = 1.0)
-      : ocp_(ocp), mode_(mode), factor_(factor) {}
+  OcpCostObjective(const Ocp& ocp, HessianMode mode, double factor = 1.0);
   double value(int k, const CVecRef& x, const CVecRef& u) const override;
   void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& d) const override;
   void set_factor(double f) { factor_ = f; }
+  void set_mode(HessianMode m) { mode_ = m; }
 
  private:
   const Ocp& ocp_;
   HessianMode mode_;
   double factor_;
+  bool dense_ = false;                // the costs' supports cover most entries (or are unknown)
+  std::vector<int> states_, controls_;  // else the entries they write
 };
 
 /// A positive scale of the problem's cost, covariant with it (the cost times c has scale times
@@ -118,13 +120,14 @@ class IlqrSolver {
   std::vector<Mat> A_, B_, K_;  // K_ holds the feedback gains transposed (nf x nu)
   std::vector<Vec> d_;
   std::vector<StageDerivatives> l_;
-  Vec Vx_, Qx_, Qu_, lam_, lam_next_, dx_, w_, tmp_nf_;
+  Vec Vx_, Qx_, Qu_, lam_, lam_next_, dx_, w_;
   Mat Vxx_, Qxx_, Quu_, Qxu_, VxxA_, VxxB_;
   Mat X_new_, U_new_, grad_;
   Vec Btl_;
   Mat H_;                             // one block's dynamics Hessian contraction (DDP)
   const Trajectory* current_ = nullptr;  // the trajectory being linearised (backward pass)
   Trajectory scratch_;  // for the cost scale
+  OcpCostObjective own_objective_;  // the problem's cost, for solve(traj); built once
 };
 
 }  // namespace gameplan
