@@ -17,6 +17,7 @@ void AltroOptions::validate() const {
   if (max_outer_iterations < 1) bad("max_outer_iterations must be >= 1");
   if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
   if (!(constraint_tolerance > 0)) bad("constraint_tolerance must be > 0");
+  if (!(outer_violation_target > 0)) bad("outer_violation_target must be > 0");
   if (!(penalty_initial > 0)) bad("penalty_initial must be > 0");
   if (!(penalty_scaling > 1)) bad("penalty_scaling must be > 1");
   if (!(penalty_max >= penalty_initial)) bad("penalty_max must be >= penalty_initial");
@@ -41,6 +42,7 @@ struct AltroSolver::Projection {
   bool analysed = false;
   Mat dU;
   Trajectory trial;
+  Trajectory before;  // the trajectory before the projection (kept when the polish hurts)
 };
 
 AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
@@ -229,6 +231,10 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     if (options_.time_budget_ms > 0)  // what is left of the budget, at least a little
       inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
                                                                            std::chrono::steady_clock::now() - t0).count());
+    // Newton's model near the solution (see AltroOptions::newton_tail).
+    const bool newton = options_.newton_tail && outer >= 1;
+    objective_->set_constraint_curvature(newton);
+    inner.second_order_dynamics = newton || options_.inner.second_order_dynamics;
     ir = ilqr_.solve(*objective_, traj);
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
@@ -242,7 +248,16 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     res.max_violation = v;
     const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
     converged_at_final = inner_done;
-    if (v <= options_.constraint_tolerance && inner_done) {
+    // Stop below the outer target, so that the final projection moves the trajectory by
+    // round-off only (see AltroOptions::outer_violation_target). Feasible is not enough: an
+    // inequality the augmented Lagrangian still prices (lambda + mu c > 0) while it is slack
+    // (c < 0) is not a KKT point; more multiplier updates drive one of the two to zero.
+    const double target = std::min(options_.outer_violation_target, options_.constraint_tolerance);
+    no_progress = v < 0.9 * v_best ? 0 : no_progress + 1;
+    v_best = std::min(v_best, v);
+    const bool stuck_within_tolerance = no_progress >= 3 && v <= options_.constraint_tolerance;
+    if ((v <= target || stuck_within_tolerance) && inner_done &&
+        detail::complementarity_violation(ocp_, traj, lambda_, penalty_, c_) <= options_.constraint_tolerance) {
       // First-order multiplier estimate at the solution, lambda <- max(0, lambda + mu c), so
       // that multipliers() are those of the KKT conditions it satisfies.
       update_multipliers(traj, false);
@@ -250,11 +265,9 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     }
     if (!ocp_.has_constraints()) break;
     // An infeasible problem: the penalties are at their cap and the violation no longer falls.
-    no_progress = v < 0.9 * v_best ? 0 : no_progress + 1;
-    v_best = std::min(v_best, v);
     if (no_progress >= 3 && max_penalty() >= options_.penalty_max) break;
     // Raise the penalty only where the violation did not drop enough.
-    update_multipliers(traj, v > options_.constraint_tolerance && v > 0.25 * v_prev);
+    update_multipliers(traj, v > target && v > 0.25 * v_prev);
     v_prev = v;
     tol = std::max(final_tol, tol * 0.1);
     if (options_.time_budget_ms > 0 &&
@@ -265,7 +278,26 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     }
   }
   inner.gradient_tolerance = final_tol;
-  if (ir.status != SolveStatus::NonFinite) res.projection_iterations = project(traj);
+  inner.second_order_dynamics = options_.inner.second_order_dynamics;
+  objective_->set_constraint_curvature(false);
+  if (ir.status != SolveStatus::NonFinite) {
+    // The projection is a minimum-norm step onto the active constraints, blind to the cost:
+    // from a point already within the tolerance it can cost more stationarity than it gains in
+    // feasibility (measured on the intersection: violation 9.3e-7 -> 6e-16, the pedestrian's
+    // KKT residual 1.4e-9 -> 8e-4). Such a polish is undone.
+    const double v_before = violation(traj);
+    const bool feasible_before = v_before <= options_.constraint_tolerance && converged_at_final;
+    if (feasible_before) projection_->before = traj;
+    res.projection_iterations = project(traj);
+    if (feasible_before && res.projection_iterations > 0) {
+      const double s_before = ir.gradient_norm;
+      const double s_after = ilqr_.stationarity(*objective_, traj);
+      if (!(s_after <= 10.0 * std::max(s_before, final_tol))) {
+        traj = projection_->before;
+        res.projection_undone = true;
+      }
+    }
+  }
   res.max_violation = violation(traj);
   res.cost = ocp_.total_cost(traj);
   res.cost_scale = cost_scale_;

@@ -8,6 +8,7 @@ AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& l
   int max_dim = 1;
   for (const auto& c : ocp.constraints()) max_dim = std::max(max_dim, c->dim());
   c_.resize(max_dim);
+  w_.resize(max_dim);
   cx_.resize(max_dim, ocp.state_dim());
   cu_.resize(max_dim, ocp.control_dim());
   // A pair term reads four of a joint state's entries: its updates touch only those (with
@@ -51,6 +52,13 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
+    if (constraint_curvature_) {
+      // Exact Hessian of the augmented term: psi'(c) d2c/dx2 besides psi'' c_x' c_x.
+      auto w = w_.head(d);
+      for (int r = 0; r < d; ++r) w(r) = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k)).gradient;
+      cons[t]->add_curvature(x, w, dv.lxx);
+      if (!terminal) cons[t]->add_control_curvature(u, w, dv.luu);
+    }
     const Support& sp = supports_[t];
     for (int r = 0; r < d; ++r) {
       const auto a = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
@@ -98,6 +106,27 @@ void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& l
       }
     }
   }
+}
+
+double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
+                                 const std::vector<Mat>& mu, Vec& scratch) {
+  const auto& cons = ocp.constraints();
+  const int T = ocp.horizon();
+  double worst = 0.0;
+  for (size_t i = 0; i < cons.size(); ++i) {
+    if (cons[i]->kind() != ConstraintKind::Inequality) continue;
+    auto c = scratch.head(cons[i]->dim());
+    for (int k = 0; k <= T; ++k) {
+      if (!cons[i]->active_at(k, T)) continue;
+      cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
+      for (int r = 0; r < c.size(); ++r) {
+        const double m = mu[i](r, k);
+        const double priced = std::max(0.0, lambda[i](r, k) + m * c(r)) / m;
+        worst = std::max(worst, std::abs(std::min(-c(r), priced)));
+      }
+    }
+  }
+  return worst;
 }
 
 }  // namespace gameplan::detail

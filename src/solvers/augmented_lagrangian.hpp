@@ -52,6 +52,9 @@ class AugmentedObjective final : public StageObjective {
                      HessianMode mode);
   /// Set the cost's factor (1 / its scale) before each solve.
   void set_cost_factor(double f) { base_.set_factor(f); }
+  /// Adds the constraints' own curvature weighted by their multipliers (the exact Hessian of
+  /// the augmented terms instead of Gauss-Newton's).
+  void set_constraint_curvature(bool on) { constraint_curvature_ = on; }
   double value(int k, const CVecRef& x, const CVecRef& u) const override;
   void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override;
 
@@ -61,7 +64,8 @@ class AugmentedObjective final : public StageObjective {
   const std::vector<Mat>& mu_;
   OcpCostObjective base_;
   // Scratch owned by the solver's objective (the solver is not shared between threads).
-  mutable Vec c_;
+  bool constraint_curvature_ = false;
+  mutable Vec c_, w_;
   mutable Mat cx_, cu_;
   struct Support {
     bool known = false;  // false: the term may read every entry (dense updates)
@@ -75,5 +79,10 @@ class AugmentedObjective final : public StageObjective {
 /// largest constraint dimension.
 void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
                         std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch);
+
+/// max over inequality rows of |min(-c, max(0, lambda + mu c) / mu)|, in the constraints'
+/// units: 0 at a point that is complementary for the multipliers the next update gives.
+double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
+                                 const std::vector<Mat>& mu, Vec& scratch);
 
 }  // namespace gameplan::detail

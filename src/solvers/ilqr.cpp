@@ -418,6 +418,12 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
   }
 }
 
+double IlqrSolver::stationarity(const StageObjective& objective, const Trajectory& traj) {
+  linearize_all(objective, traj);
+  double scale = 0.0;
+  return adjoint_gradient(scale);
+}
+
 IlqrResult IlqrSolver::solve(Trajectory& traj) {
   const double scale = cost_scale(ocp_, traj, scratch_);
   own_objective_.set_mode(options_.hessian);

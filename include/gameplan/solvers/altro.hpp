@@ -18,10 +18,24 @@ struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
   int max_outer_iterations = 30;
   double constraint_tolerance = 1e-6;      // max violation for convergence
+  /// The outer iterations go on while the violation is above this (or constraint_tolerance if
+  /// smaller) and they, and the penalties, have not run out: the final projection then only
+  /// moves the trajectory by round-off. A minimum-norm projection from 1e-6 is blind to the
+  /// cost and can undo stationarity (measured on the intersection: the pedestrian's KKT
+  /// residual 1.4e-9 -> 8e-4). A solve that cannot get below it still converges at
+  /// constraint_tolerance.
+  double outer_violation_target = 1e-8;
   double penalty_initial = 1.0;             // on the cost divided by its scale (cost_scale)
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
   double inner_tolerance_initial = 1e-3;   // inner gradient tolerance of the first outer iteration
+  /// From the second outer iteration on, the inner iLQR takes the exact Hessian of the
+  /// augmented Lagrangian: the constraints' curvature weighted by their multipliers and the
+  /// dynamics' second derivatives (DDP). Far from the solution Gauss-Newton's convex model
+  /// descends faster (exact from the start: 97 inner iterations on the crossing instead of
+  /// 18); near it Newton's converges quadratically where Gauss-Newton's is linear (60 random
+  /// crossings: 13.5 -> 7.1 inner iterations after the first outer one).
+  bool newton_tail = true;
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
   double projection_tolerance = 1e-10;     // violation the projection aims for
@@ -37,6 +51,7 @@ struct AltroResult {
   int outer_iterations = 0;
   int inner_iterations = 0;
   int projection_iterations = 0;
+  bool projection_undone = false;          // the projection cost stationarity and was undone
   double cost = 0.0;                       // the problem's own cost (no penalty terms)
   double cost_scale = 1.0;                 // the cost was divided by this while solving
   double max_violation = 0.0;

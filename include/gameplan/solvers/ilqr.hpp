@@ -89,6 +89,9 @@ class IlqrSolver {
   IlqrResult solve(const StageObjective& objective, Trajectory& traj);
   const IlqrOptions& options() const { return options_; }
   IlqrOptions& mutable_options() { return options_; }
+  /// The relative stationarity (see gradient_tolerance) of `objective` at `traj` (its states
+  /// consistent with its controls), without a step.
+  double stationarity(const StageObjective& objective, const Trajectory& traj);
   /// Adjoint gradient dJ/du_k of the objective at the last linearisation (nu x T).
   const Mat& last_gradient() const { return grad_; }
 
