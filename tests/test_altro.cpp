@@ -4,6 +4,7 @@
 #include "gameplan/solvers/altro.hpp"
 #include "gameplan/verify/stationarity.hpp"
 #include "gameplan/verify/certificate.hpp"
+#include "solvers/augmented_lagrangian.hpp"
 
 using namespace gameplan;
 
@@ -117,4 +118,42 @@ TEST(Altro, UnconstrainedProblemIsPlainIlqr) {
   EXPECT_EQ(r.outer_iterations, 1);
   // u_k = 100 g / (1 + 100 T) for this problem.
   EXPECT_LT((t.U.array() - 300.0 / 1001.0).abs().maxCoeff(), 1e-9);
+}
+
+// The outer loop's stopping test: a slack inequality that the augmented Lagrangian still
+// prices (lambda + mu c > 0 with c < 0) is not complementary; an active one, or a slack one
+// with no price, is.
+TEST(Altro, ComplementarityViolationOfTheAugmentedLagrangian) {
+  Ocp ocp = scalar_problem(2, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                     Vec::Constant(1, 1.0), "bound"));
+  Trajectory t;
+  t.U = Mat::Constant(1, 2, 0.5);  // c = u - 1 = -0.5: slack
+  ocp.rollout(t.U, t.X);
+  std::vector<Mat> lambda{Mat::Zero(1, 3)}, mu{Mat::Constant(1, 3, 1.0)};
+  Vec scratch(1);
+  EXPECT_EQ(detail::complementarity_violation(ocp, t, lambda, mu, scratch), 0.0);
+  lambda[0].setConstant(0.8);  // priced: max(0, 0.8 - 0.5) / 1 = 0.3 -> min(0.5, 0.3)
+  EXPECT_NEAR(detail::complementarity_violation(ocp, t, lambda, mu, scratch), 0.3, 1e-15);
+  t.U.setConstant(1.0);  // active (c = 0): complementary whatever its price
+  ocp.rollout(t.U, t.X);
+  EXPECT_EQ(detail::complementarity_violation(ocp, t, lambda, mu, scratch), 0.0);
+}
+
+// The Newton tail (exact Hessian of the augmented Lagrangian after the first outer iteration)
+// reaches the Gauss-Newton run's solution, and the outer loop goes on to its 1e-8 target.
+TEST(Altro, NewtonTailReachesTheGaussNewtonSolution) {
+  Ocp ocp = scalar_problem(12, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                     Vec::Constant(1, 4.0), "wall"));
+  AltroOptions gn;
+  gn.newton_tail = false;
+  AltroSolver a(ocp, gn), b(ocp);
+  Trajectory ta, tb;
+  ta.U = tb.U = Mat::Zero(1, 12);
+  const AltroResult ra = a.solve(ta), rb = b.solve(tb);
+  EXPECT_EQ(ra.status, SolveStatus::Converged);
+  EXPECT_EQ(rb.status, SolveStatus::Converged);
+  EXPECT_LT((ta.U - tb.U).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT(rb.max_violation, 1e-8);
 }

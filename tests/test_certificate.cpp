@@ -211,22 +211,29 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 }
 
 // Iteration counts are deterministic (times are not): guards on the solver's convergence on the
-// scenes the solver-core issue names. Measured: the intersection (DDP steps) 242 inner / 11
-// outer, the crossing 18 inner, circle swaps N = 4 / 8: 16 / 101. The issue's goals (100 for
-// the intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
-// regressions from today's figures.
+// scenes the solver-core issue names. Measured (Newton tail, outer target 1e-8): the
+// intersection (DDP steps) 188 inner, certified with no restart; the crossing 16 inner. The
+// issue's goals (100 for the intersection, N = 32 at most twice N = 8) are not reached yet;
+// these bounds catch regressions from today's figures.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   struct Case {
     const char* file;
     int max_inner;
+    bool certify;
   };
-  for (const Case c : {Case{"intersection.yaml", 260}, Case{"four_unicycles.yaml", 22}}) {
+  for (const Case c : {Case{"intersection.yaml", 200, true}, Case{"four_unicycles.yaml", 18, false}}) {
     const Scenario sc = example(c.file);
     EquilibriumOptions o;
-    o.certify = false;
+    o.certify = c.certify;
+    o.max_restarts = 0;
     o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+    o.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
     const EquilibriumResult r = solve_equilibrium(sc.game, o);
     EXPECT_EQ(r.status, SolveStatus::Converged) << c.file;
     EXPECT_LE(r.inner_iterations, c.max_inner) << c.file;
+    if (c.certify) {
+      ASSERT_TRUE(r.certificate) << c.file;
+      EXPECT_TRUE(r.certificate->certified) << c.file << ": " << r.certificate->reason;
+    }
   }
 }
