@@ -231,8 +231,9 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     if (options_.time_budget_ms > 0)  // what is left of the budget, at least a little
       inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
                                                                            std::chrono::steady_clock::now() - t0).count());
-    // Newton's model near the solution (see AltroOptions::newton_tail).
-    const bool newton = options_.newton_tail && outer >= 1;
+    // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
+    // that converged, not after one that ran out of iterations far from any stationary point.
+    const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
     objective_->set_constraint_curvature(newton);
     inner.second_order_dynamics = newton || options_.inner.second_order_dynamics;
     ir = ilqr_.solve(*objective_, traj);

@@ -29,12 +29,14 @@ struct AltroOptions {
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
   double inner_tolerance_initial = 1e-3;   // inner gradient tolerance of the first outer iteration
-  /// From the second outer iteration on, the inner iLQR takes the exact Hessian of the
-  /// augmented Lagrangian: the constraints' curvature weighted by their multipliers and the
-  /// dynamics' second derivatives (DDP). Far from the solution Gauss-Newton's convex model
-  /// descends faster (exact from the start: 97 inner iterations on the crossing instead of
-  /// 18); near it Newton's converges quadratically where Gauss-Newton's is linear (60 random
-  /// crossings: 13.5 -> 7.1 inner iterations after the first outer one).
+  /// After an outer iteration whose inner solve converged, the next inner iLQR takes the exact
+  /// Hessian of the augmented Lagrangian: the constraints' curvature weighted by their
+  /// multipliers and the dynamics' second derivatives (DDP). Far from the solution
+  /// Gauss-Newton's convex model descends faster (exact from the start: 97 inner iterations on
+  /// the crossing instead of 18; after an inner solve that ran out of iterations, one of the
+  /// intersection's best responses took 7 s instead of 1.2 s); near it Newton's converges
+  /// quadratically where Gauss-Newton's is linear (60 random crossings: 13.5 -> 7.1 inner
+  /// iterations after the first outer one).
   bool newton_tail = true;
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
