@@ -15,9 +15,19 @@
 
 namespace gameplan {
 
+/// The receding-horizon solver's defaults: Gauss-Newton throughout (no Newton tail). Warm
+/// started, every outer iteration is near the solution already, and under a time budget the
+/// cheaper, convex model was measured safer: 20 random scenes at 20 ms, 208 flagged steps and
+/// worst violation 2.9e-6 without the Newton tail, 251 and 3.1e-4 with it.
+inline AltroOptions receding_horizon_altro_options() {
+  AltroOptions o;
+  o.newton_tail = false;
+  return o;
+}
+
 struct MpcOptions {
   OcpBackend backend = OcpBackend::Altro;
-  AltroOptions altro;
+  AltroOptions altro = receding_horizon_altro_options();
   IpoptOptions ipopt;
   /// Per-solve budget (0 = none). A solve that runs out returns what it has, flagged.
   double time_budget_ms = 0.0;
