@@ -36,6 +36,19 @@ int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
   return static_cast<int>(blocks_.size()) - 1;
 }
 
+std::vector<FreeBlock> Ocp::free_blocks() const {
+  std::vector<FreeBlock> out;
+  int xc = 0;
+  for (size_t bi = 0; bi < blocks_.size(); ++bi) {
+    const auto& b = blocks_[bi];
+    if (b.control_offset < 0) continue;
+    const int n = b.dynamics->state_dim();
+    out.push_back({b.state_offset, xc, n, b.control_offset, b.dynamics->control_dim(), static_cast<int>(bi)});
+    xc += n;
+  }
+  return out;
+}
+
 void Ocp::set_tracking_cost(int block, std::shared_ptr<QuadraticCost> cost) {
   if (block < 0 || block >= static_cast<int>(blocks_.size()))
     throw std::invalid_argument("set_tracking_cost: no block " + std::to_string(block));

@@ -29,9 +29,6 @@ void AltroOptions::validate() const {
 }
 
 struct AltroSolver::Projection {
-  struct FreeBlock {
-    int x, xc, n, u, m;  // state offset (full, among the free states), size; control offset, size
-  };
   std::vector<FreeBlock> blocks;  // the blocks whose controls are variables
   std::vector<int> compact;       // full state index -> index among the free states, or -1
   int nf = 0;
@@ -60,13 +57,12 @@ AltroSolver::AltroSolver(const Ocp& ocp, AltroOptions options)
   cx_.resize(max_dim_, nx_);
   cu_.resize(max_dim_, nu_);
   projection_ = std::make_unique<Projection>();
+  // A fixed block's states do not move: the projection's variables are the free ones.
+  projection_->blocks = ocp.free_blocks();
   projection_->compact.assign(static_cast<size_t>(nx_), -1);
-  for (const auto& b : ocp.blocks()) {
-    if (b.control_offset < 0) continue;  // a fixed block's states do not move
-    const int n = b.dynamics->state_dim();
-    projection_->blocks.push_back({b.state_offset, projection_->nf, n, b.control_offset, b.dynamics->control_dim()});
-    for (int i = 0; i < n; ++i) projection_->compact[static_cast<size_t>(b.state_offset + i)] = projection_->nf + i;
-    projection_->nf += n;
+  for (const auto& b : projection_->blocks) {
+    for (int i = 0; i < b.n; ++i) projection_->compact[static_cast<size_t>(b.x + i)] = b.xc + i;
+    projection_->nf += b.n;
   }
   projection_->dU = Mat::Zero(nu_, T_);
   projection_->trial.U = Mat::Zero(nu_, T_);
@@ -143,12 +139,13 @@ int AltroSolver::project(Trajectory& t) {
         cons[i]->jacobian(t.X.col(k), u, cx, cu);
         for (int r = 0; r < d; ++r) {
           if (!active(r)) continue;
-          for (int col = 0; col < nx_ && k > 0; ++col) {
+          const detail::TermSupport& sp = objective_->supports()[i];  // the Jacobian's structure
+          for (int col : sp.states) {
             const int cc = P.compact[static_cast<size_t>(col)];
-            if (cc >= 0 && cx(r, col) != 0.0) add(row, xvar(k) + cc, cx(r, col));
+            if (cc >= 0 && k > 0) add(row, xvar(k) + cc, cx(r, col));
           }
-          for (int col = 0; col < nu_ && k < T_; ++col)
-            if (cu(r, col) != 0.0) add(row, uvar(k) + col, cu(r, col));
+          if (k < T_)
+            for (int col : sp.controls) add(row, uvar(k) + col, cu(r, col));
           P.rhs.push_back(-c(r));
           ++row;
         }
@@ -279,8 +276,6 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
     }
   }
   inner.gradient_tolerance = final_tol;
-  inner.second_order_dynamics = options_.inner.second_order_dynamics;
-  objective_->set_constraint_curvature(false);
   if (ir.status != SolveStatus::NonFinite) {
     // The projection is a minimum-norm step onto the active constraints, blind to the cost:
     // from a point already within the tolerance it can cost more stationarity than it gains in

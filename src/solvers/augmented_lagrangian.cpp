@@ -9,15 +9,11 @@ AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& l
   for (const auto& c : ocp.constraints()) max_dim = std::max(max_dim, c->dim());
   c_.resize(max_dim);
   w_.resize(max_dim);
+  rows_.resize(static_cast<size_t>(max_dim));
   cx_.resize(max_dim, ocp.state_dim());
   cu_.resize(max_dim, ocp.control_dim());
-  // A pair term reads four of a joint state's entries: its updates touch only those (with
-  // N agents the dense outer products would cost (4N)^2 per active row instead of 16).
-  for (const auto& c : ocp.constraints()) {
-    Support sp;
-    sp.known = c->support(sp.states, sp.controls);
-    supports_.push_back(std::move(sp));
-  }
+  for (const auto& c : ocp.constraints())
+    supports_.push_back(support_or_all(*c, ocp.state_dim(), ocp.control_dim()));
 }
 
 double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
@@ -52,39 +48,32 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
+    for (int r = 0; r < d; ++r)
+      rows_[static_cast<size_t>(r)] = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
     if (constraint_curvature_) {
       // Exact Hessian of the augmented term: psi'(c) d2c/dx2 besides psi'' c_x' c_x.
       auto w = w_.head(d);
-      for (int r = 0; r < d; ++r) w(r) = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k)).gradient;
+      for (int r = 0; r < d; ++r) w(r) = rows_[static_cast<size_t>(r)].gradient;
       cons[t]->add_curvature(x, w, dv.lxx);
       if (!terminal) cons[t]->add_control_curvature(u, w, dv.luu);
     }
-    const Support& sp = supports_[t];
+    // Rank-one updates on the term's support only (see supports_).
+    const TermSupport& sp = supports_[t];
     for (int r = 0; r < d; ++r) {
-      const auto a = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
+      const AugmentedRow& a = rows_[static_cast<size_t>(r)];
       dv.value += a.value;
       if (a.gradient == 0.0 && a.curvature == 0.0) continue;
-      if (sp.known) {
-        for (int i : sp.states) {
-          const double ci = cx(r, i);
-          dv.lx(i) += a.gradient * ci;
-          for (int j : sp.states) dv.lxx(i, j) += a.curvature * ci * cx(r, j);
-        }
-        if (terminal) continue;
-        for (int i : sp.controls) {
-          const double ci = cu(r, i);
-          dv.lu(i) += a.gradient * ci;
-          for (int j : sp.controls) dv.luu(i, j) += a.curvature * ci * cu(r, j);
-          for (int j : sp.states) dv.lux(i, j) += a.curvature * ci * cx(r, j);
-        }
-        continue;
+      for (int i : sp.states) {
+        const double ci = cx(r, i);
+        dv.lx(i) += a.gradient * ci;
+        for (int j : sp.states) dv.lxx(i, j) += a.curvature * ci * cx(r, j);
       }
-      dv.lx.noalias() += a.gradient * cx.row(r).transpose();
-      dv.lxx.noalias() += a.curvature * cx.row(r).transpose() * cx.row(r);
-      if (!terminal) {
-        dv.lu.noalias() += a.gradient * cu.row(r).transpose();
-        dv.luu.noalias() += a.curvature * cu.row(r).transpose() * cu.row(r);
-        dv.lux.noalias() += a.curvature * cu.row(r).transpose() * cx.row(r);
+      if (terminal) continue;
+      for (int i : sp.controls) {
+        const double ci = cu(r, i);
+        dv.lu(i) += a.gradient * ci;
+        for (int j : sp.controls) dv.luu(i, j) += a.curvature * ci * cu(r, j);
+        for (int j : sp.states) dv.lux(i, j) += a.curvature * ci * cx(r, j);
       }
     }
   }

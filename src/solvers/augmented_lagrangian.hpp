@@ -10,6 +10,7 @@
 
 #include "gameplan/model/constraints.hpp"
 #include "gameplan/solvers/ilqr.hpp"
+#include "../model/support.hpp"
 
 namespace gameplan::detail {
 
@@ -55,6 +56,8 @@ class AugmentedObjective final : public StageObjective {
   /// Adds the constraints' own curvature weighted by their multipliers (the exact Hessian of
   /// the augmented terms instead of Gauss-Newton's).
   void set_constraint_curvature(bool on) { constraint_curvature_ = on; }
+  /// Per constraint term, the entries of x and u it reads.
+  const std::vector<TermSupport>& supports() const { return supports_; }
   double value(int k, const CVecRef& x, const CVecRef& u) const override;
   void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override;
 
@@ -67,11 +70,10 @@ class AugmentedObjective final : public StageObjective {
   bool constraint_curvature_ = false;
   mutable Vec c_, w_;
   mutable Mat cx_, cu_;
-  struct Support {
-    bool known = false;  // false: the term may read every entry (dense updates)
-    std::vector<int> states, controls;
-  };
-  std::vector<Support> supports_;  // per constraint term
+  mutable std::vector<AugmentedRow> rows_;  // the current term's rows
+  // Per constraint term, the entries it reads: a pair term reads four of a joint state's, so
+  // its updates cost 16 per active row instead of (4N)^2 for N agents.
+  std::vector<TermSupport> supports_;
 };
 
 /// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *

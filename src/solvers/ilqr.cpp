@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "../model/support.hpp"
+
 namespace gameplan {
 
 double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
@@ -17,14 +19,10 @@ OcpCostObjective::OcpCostObjective(const Ocp& ocp, HessianMode mode, double fact
   // The entries the costs write (the union of their supports): a best response's costs touch
   // one agent's block of a joint state, so scaling only those saves scaling all of it.
   std::vector<bool> xs(static_cast<size_t>(ocp.state_dim()), false), us(static_cast<size_t>(ocp.control_dim()), false);
-  std::vector<int> sx, su;
   for (const auto& c : ocp.costs()) {
-    if (!c->support(sx, su)) {
-      dense_ = true;
-      return;
-    }
-    for (int i : sx) xs[static_cast<size_t>(i)] = true;
-    for (int i : su) us[static_cast<size_t>(i)] = true;
+    const detail::TermSupport s = detail::support_or_all(*c, ocp.state_dim(), ocp.control_dim());
+    for (int i : s.states) xs[static_cast<size_t>(i)] = true;
+    for (int i : s.controls) us[static_cast<size_t>(i)] = true;
   }
   for (size_t i = 0; i < xs.size(); ++i)
     if (xs[i]) states_.push_back(static_cast<int>(i));
@@ -93,15 +91,10 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   // follow given controls from a given start, so their deviations are zero (a best response
   // carries the other agents as fixed blocks and costs as much as a one-agent problem).
   int largest = 1;
-  const auto& ocp_blocks = ocp.blocks();
-  for (size_t bi = 0; bi < ocp_blocks.size(); ++bi) {
-    const auto& b = ocp_blocks[bi];
-    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
-    largest = std::max(largest, n + m);
-    if (b.control_offset < 0) continue;
-    blocks_.push_back({b.state_offset, nf_, n, b.control_offset, m, static_cast<int>(bi)});
-    nf_ += n;
-  }
+  for (const auto& b : ocp.blocks())
+    largest = std::max(largest, b.dynamics->state_dim() + b.dynamics->control_dim());
+  blocks_ = ocp.free_blocks();
+  for (const auto& b : blocks_) nf_ += b.n;
   all_free_ = nf_ == nx_;
   A_.assign(T_, Mat::Zero(nf_, nf_));
   B_.assign(T_, Mat::Zero(nf_, nu_));
@@ -189,8 +182,9 @@ bool cholesky_in_place(Mat& M) {
 }
 
 // Xt <- Xt L^{-T}: column p minus its multiples of the earlier columns, then scaled (axpys
-// over contiguous columns).
-void solve_right_lower_transposed(const Mat& L, Mat& Xt) {
+// over contiguous columns). A vector w as one row (Xt = w') gives w <- L^{-1} w.
+template <class M>
+void solve_right_lower_transposed(const Mat& L, M&& Xt) {
   const int n = static_cast<int>(L.rows());
   const Eigen::Index rows = Xt.rows();
   for (int p = 0; p < n; ++p) {
@@ -206,8 +200,9 @@ void solve_right_lower_transposed(const Mat& L, Mat& Xt) {
   }
 }
 
-// Kt <- Kt L^{-1} (back substitution over columns).
-void solve_right_lower(const Mat& L, Mat& Kt) {
+// Kt <- Kt L^{-1} (back substitution over columns). A vector as one row gives w <- L^{-T} w.
+template <class M>
+void solve_right_lower(const Mat& L, M&& Kt) {
   const int n = static_cast<int>(L.rows());
   const Eigen::Index rows = Kt.rows();
   for (int p = n - 1; p >= 0; --p) {
@@ -242,9 +237,6 @@ void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int co
     }
   }
 }
-void panel_times_block(const Mat& V, int c0, int n, const Mat& A, int ac, Mat& out, int oc) {
-  panel_times_block(V, c0, n, A, ac, n, out, oc);
-}
 
 // out.middleRows(orow, cols) += M.block(r0, mc, n, cols)' * P.middleRows(r0, n).
 template <class PM, class OM>
@@ -276,24 +268,6 @@ void lower_minus_gram(const Mat& Q, const Mat& W, Mat& out) {
       if (wc == 0.0) continue;
       for (Eigen::Index r = c; r < n; ++r) o[r] -= wc * w[r];
     }
-  }
-}
-
-// w <- L^{-1} w and w <- L^{-T} w for one vector.
-void solve_lower(const Mat& L, Vec& w) {
-  const int n = static_cast<int>(L.rows());
-  for (int i = 0; i < n; ++i) {
-    double v = w(i);
-    for (int p = 0; p < i; ++p) v -= L(i, p) * w(p);
-    w(i) = v / L(i, i);
-  }
-}
-void solve_lower_transposed(const Mat& L, Vec& w) {
-  const int n = static_cast<int>(L.rows());
-  for (int i = n - 1; i >= 0; --i) {
-    double v = w(i);
-    for (int p = i + 1; p < n; ++p) v -= L(p, i) * w(p);
-    w(i) = v / L(i, i);
   }
 }
 
@@ -350,7 +324,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, Vx_, Qx_, b.xc);
       block_transpose_times_rows(B, b.xc, b.u, b.n, b.m, Vx_, Qu_, b.u);
       // VxxA = Vxx blockdiag(A), VxxB = Vxx blockdiag(B): column axpys of Vxx's columns.
-      panel_times_block(Vxx_, b.xc, b.n, A, b.xc, VxxA_, b.xc);
+      panel_times_block(Vxx_, b.xc, b.n, A, b.xc, b.n, VxxA_, b.xc);
       panel_times_block(Vxx_, b.xc, b.n, B, b.u, b.m, VxxB_, b.u);
     }
     // Qxx += A' VxxA, Qxu += A' VxxB, Quu += B' VxxB, block row by block row.
@@ -376,12 +350,12 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
     solve_right_lower_transposed(Quu_, Qxu_);
     w_ = Qu_;
-    solve_lower(Quu_, w_);
+    solve_right_lower_transposed(Quu_, Eigen::Map<Mat>(w_.data(), 1, nu_));
     Mat& Kt = K_[k];
     Kt = -Qxu_;
     solve_right_lower(Quu_, Kt);
     d_[k] = -w_;
-    solve_lower_transposed(Quu_, d_[k]);
+    solve_right_lower(Quu_, Eigen::Map<Mat>(d_[k].data(), 1, nu_));
     if (!Kt.allFinite() || !d_[k].allFinite()) return false;
     // d'Qu = -|w|^2 and d'Quu d = |w|^2.
     const double ww = w_.squaredNorm();

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "gameplan/ocp/ocp.hpp"
+#include "../model/support.hpp"
 
 namespace gameplan::detail {
 
@@ -177,7 +178,7 @@ class Transcription final : public Ipopt::TNLP {
       Mat& cx = cx_[static_cast<size_t>(r.term)];
       Mat& cu = cu_[static_cast<size_t>(r.term)];
       con.jacobian(traj_.X.col(r.k), control_at(r.k), cx, cu);
-      const Support& s = support_[static_cast<size_t>(r.term)];
+      const detail::TermSupport& s = support_[static_cast<size_t>(r.term)];
       for (int d = 0; d < r.dim; ++d) {
         if (r.k > 0)
           for (int c : s.states) values[e++] = cx(d, c);
@@ -254,9 +255,6 @@ class Transcription final : public Ipopt::TNLP {
   struct Row {
     int term, k, dim, offset;
   };
-  struct Support {
-    std::vector<int> states, controls;
-  };
 
   Index u_offset(int k) const { return static_cast<Index>(k) * stride_; }
   Index x_offset(int k) const { return static_cast<Index>(k - 1) * stride_ + nu_; }  // k >= 1
@@ -280,13 +278,7 @@ class Transcription final : public Ipopt::TNLP {
     cx_.resize(cons.size());
     cu_.resize(cons.size());
     for (size_t t = 0; t < cons.size(); ++t) {
-      Support& s = support_[t];
-      if (!cons[t]->support(s.states, s.controls)) {
-        s.states.resize(static_cast<size_t>(nx_));
-        std::iota(s.states.begin(), s.states.end(), 0);
-        s.controls.resize(static_cast<size_t>(nu_));
-        std::iota(s.controls.begin(), s.controls.end(), 0);
-      }
+      support_[t] = detail::support_or_all(*cons[t], nx_, nu_);
       cx_[t] = Mat::Zero(cons[t]->dim(), nx_);
       cu_[t] = Mat::Zero(cons[t]->dim(), nu_);
     }
@@ -324,7 +316,7 @@ class Transcription final : public Ipopt::TNLP {
         }
       }
     for (const Row& r : rows_) {
-      const Support& s = support_[static_cast<size_t>(r.term)];
+      const detail::TermSupport& s = support_[static_cast<size_t>(r.term)];
       for (int d = 0; d < r.dim; ++d) {
         if (r.k > 0)
           for (int c : s.states) push_jac(r.offset + d, x_offset(r.k) + c);
@@ -348,17 +340,11 @@ class Transcription final : public Ipopt::TNLP {
       const int dim = b.dynamics->state_dim() + b.dynamics->control_dim();
       block_h_.push_back(Mat::Zero(dim, dim));
     }
-    std::vector<int> cost_x, cost_u;
     std::vector<std::vector<int>> cost_support;  // per term, local (x then nx + u) indices
     for (const auto& c : ocp_.costs()) {
-      std::vector<int> local;
-      if (c->support(cost_x, cost_u)) {
-        local = cost_x;
-        for (int u : cost_u) local.push_back(nx_ + u);
-      } else {
-        local.resize(static_cast<size_t>(s));
-        std::iota(local.begin(), local.end(), 0);
-      }
+      const detail::TermSupport ts = detail::support_or_all(*c, nx_, nu_);
+      std::vector<int> local = ts.states;
+      for (int u : ts.controls) local.push_back(nx_ + u);
       cost_support.push_back(std::move(local));
     }
     stage_hess_.resize(static_cast<size_t>(T_) + 1);
@@ -405,7 +391,7 @@ class Transcription final : public Ipopt::TNLP {
   std::vector<Row> rows_;
   std::vector<int> next_row_;           // the same term's row at the next step (-1: none)
   std::vector<size_t> stage_rows_begin_;
-  std::vector<Support> support_;
+  std::vector<detail::TermSupport> support_;
   std::vector<Index> jac_row_, jac_col_, hess_row_, hess_col_;
   std::vector<std::vector<std::pair<int, int>>> stage_hess_;
   Vec lambda_;

@@ -25,6 +25,13 @@ struct DynamicsBlock {
   Mat fixed_states;
 };
 
+/// Where a block whose controls are decision variables sits: in the joint state (x), among the
+/// free blocks' states only (xc: the coordinates of a Riccati recursion or of a projection that
+/// leave fixed blocks out), in the joint controls (u), and its index in Ocp::blocks().
+struct FreeBlock {
+  int x, xc, n, u, m, block;
+};
+
 class Ocp {
  public:
   Ocp(int horizon, double dt);
@@ -48,6 +55,8 @@ class Ocp {
   int control_dim() const { return nu_; }
   const Vec& initial_state() const { return x0_; }
   const std::vector<DynamicsBlock>& blocks() const { return blocks_; }
+  /// The blocks whose controls are decision variables, in order.
+  std::vector<FreeBlock> free_blocks() const;
   const std::vector<CostPtr>& costs() const { return costs_; }
   const std::vector<ConstraintPtr>& constraints() const { return constraints_; }
   bool has_constraints() const { return !constraints_.empty(); }

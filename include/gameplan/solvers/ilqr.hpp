@@ -114,11 +114,7 @@ class IlqrSolver {
   int nx_, nu_, T_;
   int nf_ = 0;            // states of the free blocks (the Riccati recursion's dimension)
   bool all_free_ = true;  // no fixed blocks: compact and full coordinates coincide
-  struct Block {
-    int x, xc, n, u, m;  // state offset (full, compact) and size, control offset and size
-    int block;           // index into ocp.blocks()
-  };
-  std::vector<Block> blocks_;  // the free blocks only
+  std::vector<FreeBlock> blocks_;  // the free blocks only (xc: compact state offset)
   // workspace
   std::vector<Mat> A_, B_, K_;  // K_ holds the feedback gains transposed (nf x nu)
   std::vector<Vec> d_;
