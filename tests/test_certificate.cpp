@@ -212,7 +212,7 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 
 // Iteration counts are deterministic (times are not): guards on the solver's convergence on the
 // scenes the solver-core issue names. Measured (Newton tail, outer target 1e-8): the
-// intersection (DDP steps) 188 inner, certified with no restart; the crossing 16 inner. The
+// intersection (DDP steps) 189 inner, certified with no restart; the crossing 16 inner. The
 // issue's goals (100 for the intersection, N = 32 at most twice N = 8) are not reached yet;
 // these bounds catch regressions from today's figures.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
