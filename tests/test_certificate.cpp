@@ -234,6 +234,11 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
     if (c.certify) {
       ASSERT_TRUE(r.certificate) << c.file;
       EXPECT_TRUE(r.certificate->certified) << c.file << ": " << r.certificate->reason;
+      // The perturbed starts stay in the candidate's neighbourhood (perturbation_cost_growth):
+      // drawn at full size, two of car1's started at 200-400 times its cost and took 6468
+      // inner iterations to stall at 15 times it; today every agent takes 222-367.
+      for (const AgentCertificate& ac : r.certificate->agents)
+        EXPECT_LE(ac.inner_iterations, 600) << c.file << ": " << ac.agent;
     }
   }
 }

@@ -49,6 +49,7 @@ json certificate_object(const Certificate& c) {
                       {"stationarity", number(a.stationarity)},
                       {"starts", a.starts},
                       {"feasible_starts", a.feasible_starts},
+                      {"inner_iterations", a.inner_iterations},
                       {"best_start", a.best_start},
                       {"time_ms", a.time_ms}});
   json j = {{"certified", c.certified},

@@ -19,6 +19,7 @@ namespace gameplan {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr int kMaxHalvings = 20;  // of a perturbed start: 1e-6 of the drawn size at most
 
 std::string percent(double v) {
   std::ostringstream os;
@@ -104,6 +105,11 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
                                                  : st.residual / gradient_scale;
 
   // Best responses from several starts; a start counts only when it ends feasible.
+  // The unit of J^i for relative figures: |J^i|, or the cost of one step of a typical control
+  // when J^i ~ 0. No absolute floor, so the same game with every cost times 1e-12 gets the
+  // same verdict.
+  const double cost_unit = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
+
   ac.best_response_cost = ac.cost;
   ac.best_start = "candidate";
   if (std::isfinite(ac.cost)) {
@@ -116,20 +122,31 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
     // test fails, where it measures the gain, or when it is the only start.
     const bool first_order_passed = ac.stationarity <= opt.stationarity_tolerance;
     const int first = first_order_passed && opt.perturbed_starts + solo > 0 ? 1 : 0;
+    Mat draw(own.U.rows(), own.U.cols());
     for (int s = first; s <= opt.perturbed_starts + solo; ++s) {
       Trajectory start = own;
       std::string name = "candidate";
       if (s > 0 && s <= opt.perturbed_starts) {
         name = "perturbed start " + std::to_string(s);
-        for (int r = 0; r < start.U.rows(); ++r)
-          for (int k = 0; k < start.U.cols(); ++k)
-            start.U(r, k) += opt.perturbation * (1.0 + std::abs(start.U(r, k))) * n01(rng);
+        for (int r = 0; r < draw.rows(); ++r)
+          for (int k = 0; k < draw.cols(); ++k)
+            draw(r, k) = opt.perturbation * (1.0 + std::abs(own.U(r, k))) * n01(rng);
+        // Halved until the start stays in the neighbourhood (see perturbation_cost_growth).
+        const double allowed = ac.cost + opt.perturbation_cost_growth * cost_unit;
+        for (int halvings = 0;; ++halvings) {
+          start.U = own.U + draw;
+          br.rollout(start.U, start.X);
+          const double J = br.total_cost(start);
+          if ((std::isfinite(J) && J <= allowed) || halvings == kMaxHalvings) break;
+          draw *= 0.5;
+        }
       } else if (s > opt.perturbed_starts) {
         name = "solo optimum";
         start.U = solo_optimum(game, i, opt.solver);
       }
       const AltroResult res = solver.solve(start);
       ++ac.starts;
+      ac.inner_iterations += res.inner_iterations;
       if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
       if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
       ++ac.feasible_starts;
@@ -141,12 +158,9 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
     }
   }
   ac.improvement = ac.cost - ac.best_response_cost;
-  // Relative to |J^i|, or to the cost of one step of a typical control when J^i ~ 0: no
-  // absolute floor, so the same game with every cost times 1e-12 gets the same verdict.
-  const double denominator = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
   ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
                             : ac.improvement == 0.0       ? 0.0
-                            : denominator > 0             ? ac.improvement / denominator
+                            : cost_unit > 0               ? ac.improvement / cost_unit
                                                           : std::numeric_limits<double>::infinity();
 
   if (!std::isfinite(ac.cost))
@@ -164,7 +178,6 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
                        " of its gradient terms, above " + sci(opt.stationarity_tolerance) +
                        ": the trajectory is not stationary for it");
   ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
-  ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
   return out;
 }
 
@@ -176,6 +189,8 @@ void CertificateOptions::validate() const {
     throw std::invalid_argument("certificate: stationarity_tolerance must be > 0");
   if (perturbed_starts < 0) throw std::invalid_argument("certificate: perturbed_starts must be >= 0");
   if (!(perturbation >= 0)) throw std::invalid_argument("certificate: perturbation must be >= 0");
+  if (!(perturbation_cost_growth > 0))
+    throw std::invalid_argument("certificate: perturbation_cost_growth must be > 0");
   if (!(active_tolerance >= 0)) throw std::invalid_argument("certificate: active_tolerance must be >= 0");
   solver.validate();
 }
@@ -185,7 +200,8 @@ std::string certificate_starts(const CertificateOptions& o) {
   os << "the candidate (when its first-order test fails)";
   if (o.perturbed_starts > 0)
     os << ", " << o.perturbed_starts << " perturbed copies of it (std " << o.perturbation
-       << " x (1 + |u|), seed " << o.seed << ")";
+       << " x (1 + |u|), seed " << o.seed << ", halved while J^i rises by more than "
+       << o.perturbation_cost_growth << " x |J^i|)";
   if (o.solo_start) os << " and the agent's solo optimum (its own cost alone)";
   return os.str();
 }

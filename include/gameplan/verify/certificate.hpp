@@ -31,6 +31,12 @@ struct CertificateOptions {
   double stationarity_tolerance = 1e-5;  // largest relative KKT residual that still certifies
   int perturbed_starts = 3;
   double perturbation = 0.05;          // std. deviation of the perturbed starts, times (1 + |u|)
+  /// A perturbed start probes the candidate's neighbourhood: where the draw raises J^i by more
+  /// than this times |J^i| (or the cost of a typical control step when J^i ~ 0), it is halved
+  /// until it does not. Controls that a model integrates twice (a car's jerk and steering rate)
+  /// otherwise throw the start far away: on the intersection the draws started car1 at 200-400
+  /// times its cost, and those best responses spent 0.9 s stalling at 15 times it.
+  double perturbation_cost_growth = 1.0;
   bool solo_start = true;              // also start from the agent's solo optimum
   unsigned seed = 7;
   double active_tolerance = 1e-5;      // inequalities this close to 0 count as active (KKT)
@@ -54,6 +60,7 @@ struct AgentCertificate {
   double stationarity = 0.0;
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
+  int inner_iterations = 0;          // of its best-response solves (deterministic, unlike time_ms)
   std::string best_start;            // which start found best_response_cost ("candidate", ...)
   Mat best_response_controls;        // the agent's best controls found (empty if none beat the candidate)
   double time_ms = 0.0;
