@@ -222,8 +222,32 @@ void solve_right_lower(const Mat& L, M&& Kt) {
 // their depth is one agent's state size (~4), where Eigen's expression set-up for dynamic
 // blocks costs more than the arithmetic (and GEMM's packing more still).
 
-// out.col(oc + j) = V.middleCols(c0, n) * M.block(c0, mc + j, n, 1) for j < cols.
+// out.col(oc + j) = V.middleCols(c0, n) * M.block(c0, mc + j, n, 1) for j < cols. With the
+// depth N known at compile time the N column axpys fuse into one pass over out.
+template <int N>
+void panel_times_block_n(const Mat& V, int c0, const Mat& M, int mc, int cols, Mat& out, int oc) {
+  const Eigen::Index rows = V.rows();
+  const double* v = V.data() + c0 * rows;
+  for (int j = 0; j < cols; ++j) {
+    double* o = out.data() + (oc + j) * rows;
+    const double* m = M.data() + (mc + j) * M.rows() + c0;
+    for (Eigen::Index i = 0; i < rows; ++i) {
+      double s = 0.0;
+      for (int p = 0; p < N; ++p) s += m[p] * v[p * rows + i];
+      o[i] = s;
+    }
+  }
+}
+
 void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int cols, Mat& out, int oc) {
+  switch (n) {
+    case 2: return panel_times_block_n<2>(V, c0, M, mc, cols, out, oc);
+    case 3: return panel_times_block_n<3>(V, c0, M, mc, cols, out, oc);
+    case 4: return panel_times_block_n<4>(V, c0, M, mc, cols, out, oc);
+    case 5: return panel_times_block_n<5>(V, c0, M, mc, cols, out, oc);
+    case 6: return panel_times_block_n<6>(V, c0, M, mc, cols, out, oc);
+    default: break;
+  }
   const Eigen::Index rows = V.rows();
   for (int j = 0; j < cols; ++j) {
     double* o = out.data() + (oc + j) * rows;
@@ -232,26 +256,43 @@ void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int co
     for (int p = 0; p < n; ++p) {
       const double a = m[p];
       if (a == 0.0) continue;
-      const double* v = V.data() + (c0 + p) * rows;
-      for (Eigen::Index i = 0; i < rows; ++i) o[i] += a * v[i];
+      const double* vp = V.data() + (c0 + p) * rows;
+      for (Eigen::Index i = 0; i < rows; ++i) o[i] += a * vp[i];
     }
   }
 }
 
-// out.middleRows(orow, cols) += M.block(r0, mc, n, cols)' * P.middleRows(r0, n).
-template <class PM, class OM>
-void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, const PM& P, OM& out,
-                                int orow) {
+// out.block(orow, 0, cols, pcols) += M.block(r0, mc, n, cols)' * P.block(r0, 0, n, pcols): dot
+// products of depth n (unrolled when n is known at compile time). pcols < P.cols() computes
+// only the columns left of a symmetric result's diagonal block (its lower triangle).
+template <int N, class PM, class OM>
+void block_transpose_times_rows_n(const Mat& M, int r0, int mc, int n, int cols, const PM& P,
+                                  Eigen::Index pcols, OM& out, int orow) {
+  const int depth = N > 0 ? N : n;
   const Eigen::Index pr = P.rows(), outr = out.rows();
-  for (Eigen::Index c = 0; c < P.cols(); ++c) {
+  for (Eigen::Index c = 0; c < pcols; ++c) {
     const double* pc = P.data() + c * pr + r0;
     double* oc = out.data() + c * outr + orow;
     for (int i = 0; i < cols; ++i) {
       const double* mi = M.data() + (mc + i) * M.rows() + r0;
       double s = 0.0;
-      for (int p = 0; p < n; ++p) s += mi[p] * pc[p];
+      for (int p = 0; p < depth; ++p) s += mi[p] * pc[p];
       oc[i] += s;
     }
+  }
+}
+
+template <class PM, class OM>
+void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, const PM& P, OM& out,
+                                int orow, Eigen::Index pcols = -1) {
+  if (pcols < 0) pcols = P.cols();
+  switch (n) {
+    case 2: return block_transpose_times_rows_n<2>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 3: return block_transpose_times_rows_n<3>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 4: return block_transpose_times_rows_n<4>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 5: return block_transpose_times_rows_n<5>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 6: return block_transpose_times_rows_n<6>(M, r0, mc, n, cols, P, pcols, out, orow);
+    default: return block_transpose_times_rows_n<0>(M, r0, mc, n, cols, P, pcols, out, orow);
   }
 }
 
@@ -327,11 +368,12 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       panel_times_block(Vxx_, b.xc, b.n, A, b.xc, b.n, VxxA_, b.xc);
       panel_times_block(Vxx_, b.xc, b.n, B, b.u, b.m, VxxB_, b.u);
     }
-    // Qxx += A' VxxA, Qxu += A' VxxB, Quu += B' VxxB, block row by block row.
+    // Qxx += A' VxxA, Qxu += A' VxxB, Quu += B' VxxB, block row by block row; of the symmetric
+    // Qxx and Quu only the lower triangle (the columns up to the block's diagonal) is read.
     for (const auto& b : blocks_) {
-      block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, VxxA_, Qxx_, b.xc);
+      block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, VxxA_, Qxx_, b.xc, b.xc + b.n);
       block_transpose_times_rows(A, b.xc, b.xc, b.n, b.n, VxxB_, Qxu_, b.xc);
-      block_transpose_times_rows(B, b.xc, b.u, b.n, b.m, VxxB_, Quu_, b.u);
+      block_transpose_times_rows(B, b.xc, b.u, b.n, b.m, VxxB_, Quu_, b.u, b.u + b.m);
     }
     if (options_.second_order_dynamics && current_ != nullptr) {
       // DDP: the costate contraction of the dynamics' second derivatives, per block.
