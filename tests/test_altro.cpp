@@ -157,3 +157,37 @@ TEST(Altro, NewtonTailReachesTheGaussNewtonSolution) {
   EXPECT_LT((ta.U - tb.U).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT(rb.max_violation, 1e-8);
 }
+
+TEST(Altro, StartsFromGivenMultipliers) {
+  Ocp ocp = scalar_problem(10, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.5),
+                                                     Vec::Constant(1, 0.5), "bound"));
+  AltroSolver s(ocp);
+  Trajectory cold;
+  cold.U = Mat::Zero(1, 10);
+  const AltroResult from_zero = s.solve(cold);
+  ASSERT_EQ(from_zero.status, SolveStatus::Converged);
+  // The first-order test's least-squares multipliers at the solution are the known ones,
+  // 100 (g - x_T) - u on every saturated step, in the problem's own units.
+  const Stationarity st = stationarity(ocp, cold);
+  ASSERT_EQ(st.multipliers.size(), 1u);
+  const double expected = 100.0 * (10.0 - cold.X(0, 10)) - 0.5;
+  for (int k = 0; k < 10; ++k)
+    EXPECT_NEAR(st.multipliers[0].col(k).maxCoeff(), expected, 1e-6 * expected) << "step " << k;
+  // Started from them (and zero controls) it reaches the same solution in fewer outer
+  // iterations than from zero multipliers.
+  Trajectory warm;
+  warm.U = Mat::Zero(1, 10);
+  const AltroResult seeded = s.solve(warm, st.multipliers);
+  EXPECT_EQ(seeded.status, SolveStatus::Converged);
+  EXPECT_LT((warm.U - cold.U).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT(seeded.outer_iterations, from_zero.outer_iterations);
+  // Multipliers of the wrong shape are refused, naming the term.
+  std::vector<Mat> wrong{Mat::Zero(1, 3)};
+  try {
+    s.solve(warm, wrong);
+    FAIL() << "accepted multipliers of the wrong shape";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bound"), std::string::npos) << e.what();
+  }
+}

@@ -203,6 +203,22 @@ void AltroSolver::shift_multipliers() {
 }
 
 AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
+  return run(traj, warm_multipliers, nullptr);
+}
+
+AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers) {
+  const auto& cons = ocp_.constraints();
+  if (initial_multipliers.size() != cons.size())
+    throw std::invalid_argument("altro: " + std::to_string(initial_multipliers.size()) +
+                                " multiplier blocks for " + std::to_string(cons.size()) + " constraint terms");
+  for (size_t t = 0; t < cons.size(); ++t)
+    if (initial_multipliers[t].rows() != cons[t]->dim() || initial_multipliers[t].cols() != T_ + 1)
+      throw std::invalid_argument("altro: the multipliers of '" + cons[t]->describe() + "' must be " +
+                                  std::to_string(cons[t]->dim()) + " x " + std::to_string(T_ + 1));
+  return run(traj, false, &initial_multipliers);
+}
+
+AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std::vector<Mat>* seed) {
   const auto t0 = std::chrono::steady_clock::now();
   AltroResult res;
   if (traj.U.rows() != nu_ || traj.U.cols() != T_)
@@ -213,8 +229,19 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
   cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
   objective_->set_cost_factor(1.0 / cost_scale_);
   if (!warm_multipliers) {
-    for (auto& l : lambda_) l.setZero();
     for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
+    for (size_t t = 0; t < lambda_.size(); ++t) {
+      if (!seed) {
+        lambda_[t].setZero();
+        continue;
+      }
+      // Into the units of the scaled cost; a non-finite seed starts that entry from zero.
+      const bool inequality = ocp_.constraints()[t]->kind() == ConstraintKind::Inequality;
+      for (Eigen::Index k = 0; k < lambda_[t].size(); ++k) {
+        const double l = (*seed)[t].data()[k] / cost_scale_;
+        lambda_[t].data()[k] = !std::isfinite(l) ? 0.0 : inequality ? std::max(0.0, l) : l;
+      }
+    }
   }
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;

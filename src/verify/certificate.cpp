@@ -60,7 +60,9 @@ Mat solo_optimum(const Game& g, int agent, const AltroOptions& options) {
 
 // One agent's half of the certificate. Agents are independent (each holds the others fixed),
 // so certify() runs them on threads; each has its own seeded random stream, so the numbers do
-// not depend on the number of threads.
+// not depend on the number of threads. (Start by start instead of agent by agent was
+// measured slower on the crossing, 12.3 vs 11.0 ms: a solver per agent and thread, and its
+// workspace out of cache.)
 struct AgentOutcome {
   AgentCertificate certificate;
   double violation = 0.0;
@@ -116,7 +118,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
     AltroSolver solver(br, opt.solver);
     const int solo = opt.solo_start ? 1 : 0;
     // The cheap test first: at a candidate that passes it, the local solve started there only
-    // re-converges the augmented Lagrangian from zero multipliers to the same point (measured:
+    // re-converges the augmented Lagrangian to the same point (measured, from zero multipliers:
     // 6 outer / 15 inner iterations per agent on the crossing, a fifth of the certificate,
     // for no gain); the perturbed starts probe its neighbourhood. It runs when the first-order
     // test fails, where it measures the gain, or when it is the only start.
@@ -144,7 +146,11 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
         name = "solo optimum";
         start.U = solo_optimum(game, i, opt.solver);
       }
-      const AltroResult res = solver.solve(start);
+      // A start near the candidate takes the candidate's least-squares multipliers (from the
+      // first-order test): 80 -> 52 inner iterations per agent on the crossing. The solo
+      // optimum, elsewhere, starts from zero.
+      const AltroResult res =
+          s <= opt.perturbed_starts ? solver.solve(start, st.multipliers) : solver.solve(start);
       ++ac.starts;
       ac.inner_iterations += res.inner_iterations;
       if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;

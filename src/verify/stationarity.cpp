@@ -16,6 +16,7 @@ struct Stage {
   Vec lx, lu;
   Mat Cx, Cu;            // the active rows at this step (a dropped row is zeroed)
   std::vector<char> inequality;
+  std::vector<std::pair<int, int>> source;  // per active row: (constraint term, its row)
   Mat K;                 // nu_k = K lambda_{k+1} + kappa (the least-squares fit)
   Vec kappa;
   double rho = 0.0;      // Tikhonov term on nu, relative to the stage's scale
@@ -109,7 +110,8 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
       s.B = restrict_rows(B);
     }
     std::vector<Vec> rx, ru;
-    for (const auto& con : ocp.constraints()) {
+    for (size_t term = 0; term < ocp.constraints().size(); ++term) {
+      const auto& con = ocp.constraints()[term];
       if (!con->active_at(k, T)) continue;
       const int dim = con->dim();
       c.resize(dim);
@@ -129,6 +131,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
         rx.push_back(row_x);
         ru.push_back(k < T ? Vec(cu.row(r).transpose()) : Vec::Zero(nu));
         s.inequality.push_back(ineq);
+        s.source.emplace_back(static_cast<int>(term), r);
       }
     }
     const int rows = static_cast<int>(rx.size());
@@ -146,6 +149,13 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
   // overstate the residual.
   constexpr int kPasses = 12;
   Vec lambda(ns), nu_k, rk(nu), Btl(nu), Ctn(nu), next(ns);
+  for (const auto& con : ocp.constraints()) out.multipliers.push_back(Mat::Zero(con->dim(), T + 1));
+  auto record = [&](const Stage& s, const Vec& nu_v, int k) {
+    for (int r = 0; r < nu_v.size(); ++r) {
+      const auto [term, row] = s.source[static_cast<size_t>(r)];
+      out.multipliers[static_cast<size_t>(term)](row, k) = nu_v(r);
+    }
+  };
   for (int pass = 0; pass < kPasses; ++pass) {
     const bool last = pass + 1 == kPasses;
     fit_multipliers(st, T);
@@ -168,6 +178,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
     if (f.Cx.rows() > 0) {
       nu_k = f.kappa;
       fix_signs(f, nu_k);
+      record(f, nu_k, T);
       lambda += f.Cx.transpose() * nu_k;
     }
     for (int k = T - 1; k >= 0; --k) {
@@ -180,6 +191,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
       if (s.Cx.rows() > 0) {
         nu_k = s.K * lambda + s.kappa;
         fix_signs(s, nu_k);
+        record(s, nu_k, k);
         Ctn.noalias() = s.Cu.transpose() * nu_k;
         rk += Ctn;
         cterm = Ctn.cwiseAbs().maxCoeff();

@@ -70,6 +70,10 @@ class AltroSolver {
   /// multipliers (and penalties) of the previous solve are the start instead of zero (and the
   /// initial penalty): a receding-horizon warm start, after shift_multipliers().
   AltroResult solve(Trajectory& traj, bool warm_multipliers = false);
+  /// Solves from traj.U with the given multipliers (per constraint term, dim x (T+1), in the
+  /// problem's own cost units, as Stationarity::multipliers; inequalities' are clamped at 0) and
+  /// the initial penalty: a start near a point whose multipliers are known.
+  AltroResult solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers);
   /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats).
   void shift_multipliers();
   /// Fixes the cost's scale (> 0) instead of taking it from each solve's initial guess (0):
@@ -83,6 +87,7 @@ class AltroSolver {
   const AltroOptions& options() const { return options_; }
 
  private:
+  AltroResult run(Trajectory& traj, bool warm_multipliers, const std::vector<Mat>* seed);
   double violation(const Trajectory& t);
   void update_multipliers(const Trajectory& t, bool increase_penalty);
   int project(Trajectory& t);

@@ -2,6 +2,8 @@
 // First-order optimality (KKT stationarity) of an optimal-control problem at a trajectory,
 // computed in O(T): the multipliers of the active constraints are fitted by least squares
 // through a Riccati recursion over the costates, never a dense T x T sensitivity matrix.
+#include <vector>
+
 #include "gameplan/ocp/ocp.hpp"
 
 namespace gameplan {
@@ -18,6 +20,10 @@ struct Stationarity {
   /// max_k of the largest diagonal entry of l_uu(k): the cost's direct curvature in the
   /// controls, so that callers can tell how large a gradient a control of a given size makes.
   double curvature = 0.0;
+  /// The fitted multipliers, per constraint term of the problem: dim x (T+1), zero on the rows
+  /// and steps treated as inactive (the problem's own cost units). A best response started
+  /// near the candidate starts from them instead of from zero.
+  std::vector<Mat> multipliers;
 };
 
 /// Stationarity of `ocp` at `t` with respect to its decision variables (the controls of its free
