@@ -1,6 +1,8 @@
 // iLQR against problems with known solutions.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "gameplan/games/lq_nash.hpp"
 #include "gameplan/solvers/ilqr.hpp"
 
@@ -61,6 +63,41 @@ TEST(Ilqr, SolvesLqrExactly) {
   EXPECT_LT((t.U - ref.U).cwiseAbs().maxCoeff(), 1e-10);
   EXPECT_LT((t.X - ref.X).cwiseAbs().maxCoeff(), 1e-10);
   EXPECT_LT(r.gradient_norm, 1e-8);
+}
+
+TEST(Ilqr, SolvesALargeLqrExactly) {
+  // 24 states and 20 controls: the Riccati recursion's blocked path (Eigen's factorisation and
+  // triangular solves above 16 controls) against the stacked KKT solve.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  const int n = 24, m = 20, T = 20;
+  Mat A = Mat::Identity(n, n), B(n, m);
+  for (int r = 0; r < n; ++r) {
+    for (int c = 0; c < n; ++c) A(r, c) += 0.05 * uni(rng);
+    for (int c = 0; c < m; ++c) B(r, c) = 0.1 * uni(rng);
+  }
+  Game g;
+  g.horizon = T;
+  g.dt = 0.1;
+  Agent a;
+  a.name = "big";
+  a.dynamics = std::make_shared<LinearDynamics>(A, B);
+  a.initial_state = Vec::LinSpaced(n, -1.0, 1.0);
+  a.cost.Q = Mat::Identity(n, n);
+  a.cost.Q_terminal = 10 * Mat::Identity(n, n);
+  a.cost.R = 0.5 * Mat::Identity(m, m);
+  a.cost.reference = Vec::Constant(n, 0.3);
+  g.agents.push_back(a);
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  IlqrSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(m, T);
+  const IlqrResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_LE(r.iterations, 2);
+  const Trajectory ref = LqNashSolver(lq_game_from(g)).solve(g.joint_initial_state());
+  EXPECT_LT((t.U - ref.U).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((t.X - ref.X).cwiseAbs().maxCoeff(), 1e-9);
 }
 
 TEST(Ilqr, DrivesAUnicycleToItsGoal) {

@@ -1,5 +1,6 @@
 #include "gameplan/solvers/ilqr.hpp"
 
+#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -135,27 +136,6 @@ void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
     obj.derivatives(k, t.X.col(k), t.U.col(k), l_[k]);
   }
   obj.derivatives(T_, t.X.col(T_), ocp_.no_control(), l_[T_]);
-}
-
-// lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
-// Stationarity is measured against the size of the two terms that cancel at a minimum, so it
-// does not depend on the units of the cost.
-double IlqrSolver::adjoint_gradient(double& scale) {
-  gather_free(l_[T_].lx, lam_next_);
-  double gmax = 0.0;
-  scale = 0.0;
-  for (int k = T_ - 1; k >= 0; --k) {
-    Btl_.noalias() = B_[k].transpose() * lam_next_;
-    grad_.col(k) = l_[k].lu + Btl_;
-    gmax = std::max(gmax, grad_.col(k).cwiseAbs().maxCoeff());
-    scale = std::max({scale, l_[k].lu.cwiseAbs().maxCoeff(), Btl_.cwiseAbs().maxCoeff()});
-    gather_free(l_[k].lx, lam_);
-    lam_.noalias() += A_[k].transpose() * lam_next_;
-    lam_next_.swap(lam_);
-  }
-  if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
-  if (gmax == 0.0) return 0.0;
-  return gmax / std::max(scale, options_.gradient_floor);
 }
 
 namespace {
@@ -314,6 +294,29 @@ void lower_minus_gram(const Mat& Q, const Mat& W, Mat& out) {
 
 }  // namespace
 
+// lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
+// Stationarity is measured against the size of the two terms that cancel at a minimum, so it
+// does not depend on the units of the cost.
+double IlqrSolver::adjoint_gradient(double& scale) {
+  gather_free(l_[T_].lx, lam_next_);
+  double gmax = 0.0;
+  scale = 0.0;
+  for (int k = T_ - 1; k >= 0; --k) {
+    // B and A are block diagonal: one block product per agent, not a dense (nf x nu) GEMV.
+    Btl_.setZero();
+    for (const auto& b : blocks_) block_transpose_times_rows(B_[k], b.xc, b.u, b.n, b.m, lam_next_, Btl_, b.u);
+    grad_.col(k) = l_[k].lu + Btl_;
+    gmax = std::max(gmax, grad_.col(k).cwiseAbs().maxCoeff());
+    scale = std::max({scale, l_[k].lu.cwiseAbs().maxCoeff(), Btl_.cwiseAbs().maxCoeff()});
+    gather_free(l_[k].lx, lam_);
+    for (const auto& b : blocks_) block_transpose_times_rows(A_[k], b.xc, b.xc, b.n, b.n, lam_next_, lam_, b.xc);
+    lam_next_.swap(lam_);
+  }
+  if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
+  if (gmax == 0.0) return 0.0;
+  return gmax / std::max(scale, options_.gradient_floor);
+}
+
 void IlqrSolver::gather_free(const Vec& full, Vec& compact) const {
   if (all_free_) {
     compact = full;
@@ -388,14 +391,25 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       }
     }
     Quu_.diagonal().array() += reg;
-    if (!cholesky_in_place(Quu_)) return false;
+    // Many agents (nu > 16): Eigen's blocked factorisation and triangular solves, whose GEMM
+    // kernels beat the column loops once the panels are large (circle swap N = 32: nf = 128,
+    // nu = 64). A non-finite factor is caught by the finiteness test of the gains below.
+    const bool large = nu_ > 16;
+    if (large) {
+      const Eigen::LLT<Eigen::Ref<Mat>> llt(Quu_);  // in place: the lower triangle becomes L
+      if (llt.info() != Eigen::Success) return false;
+    } else if (!cholesky_in_place(Quu_)) {
+      return false;
+    }
     // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
-    solve_right_lower_transposed(Quu_, Qxu_);
+    if (large) Quu_.triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(Qxu_);
+    else solve_right_lower_transposed(Quu_, Qxu_);
     w_ = Qu_;
     solve_right_lower_transposed(Quu_, Eigen::Map<Mat>(w_.data(), 1, nu_));
     Mat& Kt = K_[k];
     Kt = -Qxu_;
-    solve_right_lower(Quu_, Kt);
+    if (large) Quu_.triangularView<Eigen::Lower>().solveInPlace<Eigen::OnTheRight>(Kt);
+    else solve_right_lower(Quu_, Kt);
     d_[k] = -w_;
     solve_right_lower(Quu_, Eigen::Map<Mat>(d_[k].data(), 1, nu_));
     if (!Kt.allFinite() || !d_[k].allFinite()) return false;
@@ -407,7 +421,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     Vx_.noalias() -= Qxu_ * w_;
     // Vxx = Qxx - Wt Wt', lower triangle only (Qxx's upper one carries the round-off
     // asymmetry of A'(Vxx A) and is not read), then mirrored: V stays exactly symmetric.
-    if (nu_ <= 16) {
+    if (!large) {
       lower_minus_gram(Qxx_, Qxu_, Vxx_);
     } else {
       Vxx_.triangularView<Eigen::Lower>() = Qxx_;
