@@ -259,6 +259,10 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     // that converged, not after one that ran out of iterations far from any stationary point.
     const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
     objective_->set_constraint_curvature(newton);
+    // The costs' indefinite curvature too (proximity costs): with their Gauss-Newton Hessians
+    // the tail converged linearly on the circle swap (N = 16: 17 outer / 251 inner iterations,
+    // exact: 6 / 167).
+    objective_->set_cost_hessian(newton ? HessianMode::Exact : options_.inner.hessian);
     inner.second_order_dynamics = newton || options_.inner.second_order_dynamics;
     ir = ilqr_.solve(*objective_, traj);
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;

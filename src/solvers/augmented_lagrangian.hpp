@@ -56,6 +56,8 @@ class AugmentedObjective final : public StageObjective {
   /// Adds the constraints' own curvature weighted by their multipliers (the exact Hessian of
   /// the augmented terms instead of Gauss-Newton's).
   void set_constraint_curvature(bool on) { constraint_curvature_ = on; }
+  /// The costs' own Hessians: exact, or Gauss-Newton (their indefinite curvature dropped).
+  void set_cost_hessian(HessianMode mode) { base_.set_mode(mode); }
   /// Per constraint term, the entries of x and u it reads.
   const std::vector<TermSupport>& supports() const { return supports_; }
   double value(int k, const CVecRef& x, const CVecRef& u) const override;

@@ -30,8 +30,8 @@ struct AltroOptions {
   double penalty_max = 1e9;
   double inner_tolerance_initial = 1e-3;   // inner gradient tolerance of the first outer iteration
   /// After an outer iteration whose inner solve converged, the next inner iLQR takes the exact
-  /// Hessian of the augmented Lagrangian: the constraints' curvature weighted by their
-  /// multipliers and the dynamics' second derivatives (DDP). Far from the solution
+  /// Hessian of the augmented Lagrangian: the costs' exact Hessians, the constraints'
+  /// curvature weighted by their multipliers and the dynamics' second derivatives (DDP). Far from the solution
   /// Gauss-Newton's convex model descends faster (exact from the start: 97 inner iterations on
   /// the crossing instead of 18; after an inner solve that ran out of iterations, one of the
   /// intersection's best responses took 7 s instead of 1.2 s); near it Newton's converges
