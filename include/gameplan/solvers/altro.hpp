@@ -40,7 +40,10 @@ struct AltroOptions {
   bool newton_tail = true;
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
-  double projection_tolerance = 1e-10;     // violation the projection aims for
+  /// Violation the projection aims for; it runs only above it. At the outer target (1e-8) by
+  /// default: below it the polish cost the crossing 10 % of its solve time (a sparse
+  /// factorisation and a stationarity check) for a violation 100 times inside the tolerance.
+  double projection_tolerance = 1e-8;
   double active_tolerance = 1e-4;          // an inequality with c > -this (or lambda > 0) is active
   /// Wall-clock budget checked after every outer iteration (0 = none): when it runs out the
   /// solve stops with status TimeLimit and returns its current (projected) trajectory.
