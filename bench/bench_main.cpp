@@ -8,6 +8,7 @@
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/receding_horizon.hpp"
+#include "gameplan/verify/certificate.hpp"
 #include "gameplan/verify/lq_check.hpp"
 
 #ifndef GAMEPLAN_EXAMPLES_DIR
@@ -38,6 +39,40 @@ void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc,
 
 void solve_example(benchmark::State& state, const char* file) {
   solve_scenario(state, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + file));
+}
+
+// The Nash certificate of the scene's equilibrium, timed alone (the solve is done once, before
+// the loop): the solver-core issue asks for a certificate that costs no more than the solve,
+// so run it beside the solve's benchmark of the same scene and compare the two in one run.
+void certify_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
+  gameplan::EquilibriumOptions opt;
+  opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  opt.certify = false;
+  const auto r = gameplan::solve_equilibrium(sc.game, opt);
+  gameplan::CertificateOptions co;
+  co.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  bool certified = true;
+  double inner = 0.0;
+  for (auto _ : state) {
+    const auto c = gameplan::certify(sc.game, r.trajectory, co);
+    certified = certified && c.certified;
+    for (const auto& a : c.agents) inner += a.inner_iterations;
+  }
+  if (r.status != gameplan::SolveStatus::Converged || !certified) state.SkipWithError("not certified");
+  state.counters["solve_ms"] = r.solve_time_ms;
+  state.counters["best_response_inner"] = benchmark::Counter(inner / static_cast<double>(state.iterations()));
+}
+
+void BM_FourUnicyclesCertificate(benchmark::State& s) {
+  certify_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml"));
+}
+void BM_IntersectionCertificate(benchmark::State& s) {
+  certify_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/intersection.yaml"));
+}
+void BM_CircleSwapCertificate(benchmark::State& s) {
+  gameplan::CircleSwapSpec spec;
+  spec.agents = static_cast<int>(s.range(0));
+  certify_scenario(s, gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle"));
 }
 
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
@@ -111,6 +146,9 @@ BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
 // N = 64 is left out: with the joint Riccati recursion (dense in the joint state, O(N^3) per
 // stage) it did not finish within 25 minutes (see the solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IntersectionCertificate)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_CircleSwapCertificate)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_FourUnicyclesIpopt)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_QuadrotorsMpc)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
