@@ -144,7 +144,8 @@ BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5)
 BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
 // N = 64 is left out: with the joint Riccati recursion (dense in the joint state, O(N^3) per
-// stage) it did not finish within 25 minutes (see the solver-core issue's notes).
+// stage) it ran 30 outer / 15000 inner iterations in 65 minutes without converging (see the
+// solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_IntersectionCertificate)->Unit(benchmark::kMillisecond)->Iterations(5);

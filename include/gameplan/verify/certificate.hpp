@@ -63,7 +63,7 @@ struct AgentCertificate {
   int inner_iterations = 0;          // of its best-response solves (deterministic, unlike time_ms)
   std::string best_start;            // which start found best_response_cost ("candidate", ...)
   Mat best_response_controls;        // the agent's best controls found (empty if none beat the candidate)
-  double time_ms = 0.0;               // spent on its tests, summed over the threads that ran them
+  double time_ms = 0.0;              // spent on its tests (one thread runs one agent)
 };
 
 struct Certificate {
