@@ -25,14 +25,20 @@ Ocp scalar_problem(int T, double goal) {
   return ocp;
 }
 
+// The same with |u| <= 0.5, which saturates every control (unconstrained u_k ~ 1.0).
+Ocp saturated_problem() {
+  Ocp ocp = scalar_problem(10, 10.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.5),
+                                                     Vec::Constant(1, 0.5), "bound"));
+  return ocp;
+}
+
 }  // namespace
 
 TEST(Altro, SaturatedControlBoundIsExact) {
   // Unconstrained, u_k = 100 g / (1 + 100 T) ~ 1.0 per step; with |u| <= 0.5 every control
   // saturates at the bound.
-  Ocp ocp = scalar_problem(10, 10.0);
-  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.5),
-                                                     Vec::Constant(1, 0.5), "bound"));
+  const Ocp ocp = saturated_problem();
   AltroSolver s(ocp);
   Trajectory t;
   t.U = Mat::Zero(1, 10);
@@ -159,9 +165,7 @@ TEST(Altro, NewtonTailReachesTheGaussNewtonSolution) {
 }
 
 TEST(Altro, StartsFromGivenMultipliers) {
-  Ocp ocp = scalar_problem(10, 10.0);
-  ocp.add_constraint(std::make_shared<BoxConstraint>(true, std::vector<int>{0}, Vec::Constant(1, -0.5),
-                                                     Vec::Constant(1, 0.5), "bound"));
+  const Ocp ocp = saturated_problem();
   AltroSolver s(ocp);
   Trajectory cold;
   cold.U = Mat::Zero(1, 10);

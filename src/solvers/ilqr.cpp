@@ -202,10 +202,11 @@ void solve_right_lower(const Mat& L, M&& Kt) {
 // their depth is one agent's state size (~4), where Eigen's expression set-up for dynamic
 // blocks costs more than the arithmetic (and GEMM's packing more still).
 
-// out.col(oc + j) = V.middleCols(c0, n) * M.block(c0, mc + j, n, 1) for j < cols. With the
-// depth N known at compile time the N column axpys fuse into one pass over out.
+// out.col(oc + j) = V.middleCols(c0, n) * M.block(c0, mc + j, n, 1) for j < cols: the n column
+// axpys fused into one pass over out (unrolled when n is known at compile time, N > 0).
 template <int N>
-void panel_times_block_n(const Mat& V, int c0, const Mat& M, int mc, int cols, Mat& out, int oc) {
+void panel_times_block_n(const Mat& V, int c0, int n, const Mat& M, int mc, int cols, Mat& out, int oc) {
+  const int depth = N > 0 ? N : n;
   const Eigen::Index rows = V.rows();
   const double* v = V.data() + c0 * rows;
   for (int j = 0; j < cols; ++j) {
@@ -213,7 +214,7 @@ void panel_times_block_n(const Mat& V, int c0, const Mat& M, int mc, int cols, M
     const double* m = M.data() + (mc + j) * M.rows() + c0;
     for (Eigen::Index i = 0; i < rows; ++i) {
       double s = 0.0;
-      for (int p = 0; p < N; ++p) s += m[p] * v[p * rows + i];
+      for (int p = 0; p < depth; ++p) s += m[p] * v[p * rows + i];
       o[i] = s;
     }
   }
@@ -221,24 +222,12 @@ void panel_times_block_n(const Mat& V, int c0, const Mat& M, int mc, int cols, M
 
 void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int cols, Mat& out, int oc) {
   switch (n) {
-    case 2: return panel_times_block_n<2>(V, c0, M, mc, cols, out, oc);
-    case 3: return panel_times_block_n<3>(V, c0, M, mc, cols, out, oc);
-    case 4: return panel_times_block_n<4>(V, c0, M, mc, cols, out, oc);
-    case 5: return panel_times_block_n<5>(V, c0, M, mc, cols, out, oc);
-    case 6: return panel_times_block_n<6>(V, c0, M, mc, cols, out, oc);
-    default: break;
-  }
-  const Eigen::Index rows = V.rows();
-  for (int j = 0; j < cols; ++j) {
-    double* o = out.data() + (oc + j) * rows;
-    const double* m = M.data() + (mc + j) * M.rows() + c0;
-    for (Eigen::Index i = 0; i < rows; ++i) o[i] = 0.0;
-    for (int p = 0; p < n; ++p) {
-      const double a = m[p];
-      if (a == 0.0) continue;
-      const double* vp = V.data() + (c0 + p) * rows;
-      for (Eigen::Index i = 0; i < rows; ++i) o[i] += a * vp[i];
-    }
+    case 2: return panel_times_block_n<2>(V, c0, n, M, mc, cols, out, oc);
+    case 3: return panel_times_block_n<3>(V, c0, n, M, mc, cols, out, oc);
+    case 4: return panel_times_block_n<4>(V, c0, n, M, mc, cols, out, oc);
+    case 5: return panel_times_block_n<5>(V, c0, n, M, mc, cols, out, oc);
+    case 6: return panel_times_block_n<6>(V, c0, n, M, mc, cols, out, oc);
+    default: return panel_times_block_n<0>(V, c0, n, M, mc, cols, out, oc);
   }
 }
 
