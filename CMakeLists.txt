@@ -43,6 +43,7 @@ add_library(gameplan
   src/game/weights.cpp
   src/game/potential.cpp
   src/game/lemma1.cpp
+  src/game/decompose.cpp
   src/games/lq_nash.cpp
   src/verify/lq_check.cpp
   src/verify/stationarity.cpp

@@ -1,4 +1,5 @@
-// gameplan generate: scenario files for scaling studies (the circle swap of N unicycles).
+// gameplan generate: scenario files for scaling studies (the circle swap of N unicycles, a grid
+// of independent crossings).
 #include <fmt/format.h>
 
 #include <cmath>
@@ -15,6 +16,21 @@ namespace {
 struct CircleArgs : CircleSwapSpec {
   std::string out;
 };
+
+struct GridArgs : CrossingGridSpec {
+  std::string out;
+};
+
+// Writes a generated scenario after checking that it loads (e.g. a feasible start).
+void emit(const std::string& text, const std::string& out, const char* what) {
+  parse_scenario(text, what);
+  if (out.empty()) {
+    std::fputs(text.c_str(), stdout);
+  } else {
+    write_file_atomically(out, text);
+    fmt::print(stderr, "wrote {}\n", out);
+  }
+}
 
 }  // namespace
 
@@ -37,14 +53,20 @@ void register_generate(CLI::App& app, int& exit_code) {
   c->add_option("-o,--out", args->out, "write the scenario here (default: standard output)");
   c->callback([args, &exit_code] {
     if (!args->out.empty()) check_output_path(args->out, "-o");
-    const std::string text = circle_swap_scenario(*args);
-    parse_scenario(text, "generated circle scenario");  // it must load (e.g. a feasible start)
-    if (args->out.empty()) {
-      std::fputs(text.c_str(), stdout);
-    } else {
-      write_file_atomically(args->out, text);
-      fmt::print(stderr, "wrote {}\n", args->out);
-    }
+    emit(circle_swap_scenario(*args), args->out, "generated circle scenario");
+    exit_code = kOk;
+  });
+  auto grid = std::make_shared<GridArgs>();
+  CLI::App* x = g->add_subcommand(
+      "crossings", "G four-unicycle crossings on a grid, apart (independent interaction groups).");
+  x->add_option("--groups,-g", grid->groups, "number of crossings (4 agents each)")->capture_default_str()
+      ->check(CLI::Range(1, 256));
+  x->add_option("--spacing", grid->spacing, "m between neighbouring crossings")->capture_default_str()
+      ->check(CLI::Range(3.3, 1e6));
+  x->add_option("-o,--out", grid->out, "write the scenario here (default: standard output)");
+  x->callback([grid, &exit_code] {
+    if (!grid->out.empty()) check_output_path(grid->out, "-o");
+    emit(crossing_grid_scenario(*grid), grid->out, "generated crossings scenario");
     exit_code = kOk;
   });
 }

@@ -16,7 +16,7 @@ namespace {
 
 struct SolveArgs {
   std::string scenario, out, csv, plot;
-  bool json = false, no_certify = false;
+  bool json = false, no_certify = false, no_decompose = false;
   int max_iterations = -1;
   double certificate_tolerance = 1e-6;
   double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
@@ -35,6 +35,7 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.seed = a.seed.value_or(sc.solve.seed);
   o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
   o.certify = !a.no_certify;
+  o.decompose = !a.no_decompose;
   const std::string method = a.solver.empty() ? sc.solve.solver : a.solver;
   o.method = method == "potential" ? EquilibriumMethod::Potential
              : method == "algames"  ? EquilibriumMethod::Algames
@@ -113,6 +114,13 @@ int run_solve(const SolveArgs& a) {
     fmt::print("  {:<20}{}: {} after {} iterations ({} inner){}\n", "solver", r.solver,
                to_string(r.status), r.iterations, r.inner_iterations,
                r.restarts ? fmt::format(", {} best-response restart(s)", r.restarts) : "");
+    if (r.groups.size() > 1 || r.group_merges > 0) {
+      std::string sizes;
+      for (const auto& grp : r.groups) sizes += fmt::format("{}{}", sizes.empty() ? "" : ", ", grp.size());
+      fmt::print("  {:<20}{} interaction group(s) solved apart ({} agents){}\n", "groups", r.groups.size(), sizes,
+                 r.group_merges ? fmt::format("; {} contact(s) between groups merged them", r.group_merges)
+                                : "; no contact between groups");
+    }
     fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
     fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);
     std::string costs;
@@ -206,6 +214,8 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--plot", args->plot, "write a figure of the trajectories (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->add_flag("--no-certify", args->no_certify, "skip the Nash certificate");
+  c->add_flag("--no-decompose", args->no_decompose,
+              "solve the whole game as one problem even when its agents split into groups that never meet");
   c->add_option("--max-iterations", args->max_iterations, "outer iterations of the solver (1..1000)")
       ->check(CLI::Range(1, 1000));
   c->add_option("--certificate-tolerance", args->certificate_tolerance,

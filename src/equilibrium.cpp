@@ -1,5 +1,8 @@
 #include "gameplan/equilibrium.hpp"
 
+#include "gameplan/game/decompose.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -49,6 +52,39 @@ std::string initial_state_violations(const Game& g) {
   }
   return os.str();
 }
+
+namespace {
+
+// One interaction group's own game and potential solver (see game/decompose.hpp).
+struct GroupSolve {
+  std::vector<int> members;
+  Game game;
+  std::unique_ptr<Ocp> ocp;
+  std::unique_ptr<AltroSolver> solver;
+  Trajectory traj;
+  SolveStatus status = SolveStatus::MaxIterations;  // of its last solve
+  bool solved = false;                              // in this round of solve_groups
+};
+
+// The groups' games and solvers; empty when a group's game is not a WCPDG by itself (then the
+// game is solved whole).
+std::vector<GroupSolve> group_solvers(const Game& game, const std::vector<std::vector<int>>& groups,
+                                      const AltroOptions& options) {
+  std::vector<GroupSolve> out;
+  for (const auto& members : groups) {
+    GroupSolve g;
+    g.members = members;
+    g.game = subgame(game, members);
+    const PotentialAnalysis a = analyze_potential(g.game);
+    if (!a.is_potential) return {};
+    g.ocp = std::make_unique<Ocp>(make_potential_ocp(g.game, a));
+    g.solver = std::make_unique<AltroSolver>(*g.ocp, options);
+    out.push_back(std::move(g));
+  }
+  return out;
+}
+
+}  // namespace
 
 std::string to_string(OcpBackend b) { return b == OcpBackend::Ipopt ? "ipopt" : "altro"; }
 
@@ -109,6 +145,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   std::unique_ptr<IpoptSolver> ipopt;
   std::unique_ptr<AlgamesSolver> algames;
   std::unique_ptr<McpSolver> mcp;
+  std::vector<GroupSolve> group_solves;
   if (complementarity) {
     mcp = std::make_unique<McpSolver>(game, opt.mcp);
     res.solver = "mcp";
@@ -121,9 +158,23 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       ipopt = std::make_unique<IpoptSolver>(*ocp, opt.ipopt);
       res.solver = "ipopt";
     } else {
-      potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
       res.solver = ocp->has_constraints() ? "altro" : "ilqr";
+      // Interaction groups, guessed from the initial guess's rollout and the goals.
+      if (opt.decompose && game.num_agents() > 1) {
+        t.X = Mat::Zero(ocp->state_dim(), game.horizon + 1);
+        ocp->rollout(t.U, t.X);
+        const auto groups = interaction_groups(game, t, opt.decomposition_margin);
+        if (groups.size() > 1) group_solves = group_solvers(game, groups, opt.solver);
+        if (!group_solves.empty()) res.groups = groups;
+      }
+      // The joint solver only when the game is solved whole (its workspace is dense in the
+      // joint state).
+      if (group_solves.empty()) potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
     }
+  }
+  if (res.groups.empty()) {
+    res.groups.emplace_back();
+    for (int i = 0; i < game.num_agents(); ++i) res.groups[0].push_back(i);
   }
   auto record = [&](SolveStatus status, int iterations, int inner, double ms, double value,
                     double violation) {
@@ -133,6 +184,71 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     res.solve_time_ms += ms;
     res.potential_value = value;
     res.max_violation = violation;
+  };
+  // The groups one by one, then the check that no two met; those that did are merged and
+  // solved again from where they are (until none meet, or all are one group: the whole game).
+  auto solve_groups = [&]() {
+    int outer = 0, inner = 0;
+    double ms = 0.0;
+    auto add = [&](const AltroResult& r) {
+      outer += r.outer_iterations;
+      inner += r.inner_iterations;
+      ms += r.solve_time_ms;
+    };
+    for (GroupSolve& gs : group_solves) gs.solved = false;
+    SolveStatus status = SolveStatus::Converged;
+    while (true) {
+      for (GroupSolve& gs : group_solves) {
+        if (gs.solved) continue;
+        extract_group(game, gs.members, t, gs.traj);
+        const AltroResult r = gs.solver->solve(gs.traj);
+        insert_group(game, gs.members, gs.traj, t);
+        add(r);
+        gs.status = r.status;
+        gs.solved = true;
+      }
+      const auto contacts = cross_group_contacts(game, res.groups, t);
+      if (contacts.empty()) {
+        for (const GroupSolve& gs : group_solves)
+          if (gs.status != SolveStatus::Converged) {
+            status = gs.status;
+            break;
+          }
+        break;
+      }
+      res.group_merges += static_cast<int>(contacts.size());
+      res.groups = merge_groups(res.groups, contacts);
+      // Keep the groups that did not change (solved); build the merged ones.
+      std::vector<GroupSolve> next;
+      for (const auto& members : res.groups) {
+        auto same = std::find_if(group_solves.begin(), group_solves.end(),
+                                 [&](const GroupSolve& gs) { return gs.members == members; });
+        if (same != group_solves.end()) {
+          next.push_back(std::move(*same));
+          continue;
+        }
+        auto built = group_solvers(game, {members}, opt.solver);
+        if (built.empty()) break;  // not a WCPDG alone (cannot happen: a subgame of one is one)
+        next.push_back(std::move(built.front()));
+      }
+      if (next.size() != res.groups.size() || next.size() <= 1) {
+        // One group: the whole game, by the joint solver.
+        group_solves.clear();
+        res.groups = {std::vector<int>()};
+        for (int i = 0; i < game.num_agents(); ++i) res.groups[0].push_back(i);
+        potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
+        const AltroResult r = potential->solve(t);
+        add(r);
+        status = r.status;
+        break;
+      }
+      group_solves = std::move(next);
+    }
+    // The whole game's constraints, those between groups included (no contact: satisfied).
+    const double violation = ocp->max_violation(t);
+    if (status == SolveStatus::Converged && !(violation <= opt.solver.constraint_tolerance))
+      status = SolveStatus::ConstraintsNotSatisfied;
+    record(status, outer, inner, ms, ocp->total_cost(t), violation);
   };
   constexpr double kNoPotential = std::numeric_limits<double>::quiet_NaN();
   for (int attempt = 0;; ++attempt) {
@@ -146,13 +262,15 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     } else if (ipopt) {
       const IpoptResult r = ipopt->solve(t);
       record(r.status, r.iterations, r.iterations, r.solve_time_ms, r.cost, r.max_violation);
+    } else if (!group_solves.empty()) {
+      solve_groups();
     } else {
       const AltroResult r = potential->solve(t);
       record(r.status, ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,
              r.inner_iterations, r.solve_time_ms, r.cost, r.max_violation);
     }
     if (!opt.certify) break;
-    res.certificate = certify(game, t, opt.certificate);
+    res.certificate = certify_groups(game, res.groups, t, opt.certificate);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {
       // Best responses can fail to improve on a trajectory the solver never finished; a
       // non-converged answer is never passed off as an equilibrium.

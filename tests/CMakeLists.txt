@@ -15,7 +15,8 @@ add_executable(gameplan_tests
   test_properties.cpp
   test_scenario.cpp
   test_ipopt.cpp
-  test_mpc.cpp)
+  test_mpc.cpp
+  test_decompose.cpp)
 
 # Counts heap allocations through its own operator new, so it is a binary of its own.
 add_executable(gameplan_alloc_tests test_allocations.cpp)

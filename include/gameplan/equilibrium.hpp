@@ -47,6 +47,14 @@ struct EquilibriumOptions {
   /// (it is a potential game), so the solve restarts from the candidate with that agent's best
   /// response in place, at most this many times.
   int max_restarts = 3;
+  /// Agents that cannot come within range of each other's pair terms are solved as separate
+  /// games (game/decompose.hpp), one potential solve per interaction group, and the answer is
+  /// checked for contacts between groups (groups that met are merged and solved again). The
+  /// ALTRO-style backend only; the certificate always judges the whole game.
+  bool decompose = true;
+  /// Added to every pair term's range when grouping (m): how far an agent may stray from the
+  /// box around its start, its initial guess and its goal before the check merges its group.
+  double decomposition_margin = 1.0;
 };
 
 struct EquilibriumResult {
@@ -66,6 +74,10 @@ struct EquilibriumResult {
   std::vector<double> goal_distances;
   Trajectory trajectory;
   std::string initial_guess;   // how the solve was started
+  /// The interaction groups solved apart (agent indices), one group when the game was solved
+  /// whole; `group_merges` counts the contacts between groups that made the solver merge them.
+  std::vector<std::vector<int>> groups;
+  int group_merges = 0;
   std::optional<Certificate> certificate;
   /// Converged and (when asked) certified.
   bool ok() const;

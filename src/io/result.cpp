@@ -86,6 +86,13 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
       goals[name] = std::isfinite(d) ? json(d) : json(nullptr);
     }
   }
+  // The interaction groups solved apart, by agent name (one group: solved whole).
+  json group_names = json::array();
+  for (const auto& grp : r.groups) {
+    json names = json::array();
+    for (int i : grp) names.push_back(g.agents[static_cast<size_t>(i)].name);
+    group_names.push_back(names);
+  }
   json j = analysis_object(g, r.analysis);
   j.update({{"scenario", sc.source},
             {"name", g.name},
@@ -101,7 +108,9 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"max_violation", number(r.max_violation)},
             {"min_distance", std::isfinite(r.min_distance) ? json(r.min_distance) : json(nullptr)},
             {"goal_distances", goals},
-            {"initial_guess", r.initial_guess}});
+            {"initial_guess", r.initial_guess},
+            {"groups", group_names},
+            {"group_merges", r.group_merges}});
   j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
   return j;
 }

@@ -303,7 +303,7 @@ double IlqrSolver::adjoint_gradient(double& scale) {
   }
   if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
   if (gmax == 0.0) return 0.0;
-  return gmax / std::max(scale, options_.gradient_floor);
+  return gmax / std::max({scale, options_.gradient_floor, scale_floor_});
 }
 
 void IlqrSolver::gather_free(const Vec& full, Vec& compact) const {
@@ -438,6 +438,7 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
 }
 
 double IlqrSolver::stationarity(const StageObjective& objective, const Trajectory& traj) {
+  scale_floor_ = 0.0;
   linearize_all(objective, traj);
   double scale = 0.0;
   return adjoint_gradient(scale);
@@ -461,6 +462,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   ocp_.rollout(traj.U, traj.X);
   double J = evaluate(objective, traj.X, traj.U);
   double reg = options_.regularization_initial;
+  scale_floor_ = 0.0;
   auto finish = [&](SolveStatus s) {
     res.status = s;
     res.cost = J;
@@ -487,6 +489,16 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     if (need_linearization) {
       linearize_all(objective, traj);
       res.gradient_norm = adjoint_gradient(res.gradient_scale);
+      // At an optimum where every term vanishes (an agent at rest at its goal: cost ~1e-30)
+      // the gradient and the terms it is measured against are both round-off, their ratio ~1
+      // for ever; measured against at least their round-off at this solve's start (1e-13 of
+      // them) instead, such a solve converges (11 iterations; it stalled after 165). 1e-9 of
+      // them was too loose: unstable LQ games start with huge costate terms and then ended
+      // 1e-6 from their Riccati solution.
+      if (it == 0) {
+        scale_floor_ = kStartScaleFloor * res.gradient_scale;
+        res.gradient_norm = adjoint_gradient(res.gradient_scale);
+      }
       if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
       if (res.gradient_norm <= options_.gradient_tolerance) {
         res.iterations = it;

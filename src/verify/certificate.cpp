@@ -1,6 +1,7 @@
 #include "gameplan/verify/certificate.hpp"
 
 #include <atomic>
+#include <optional>
 #include <chrono>
 #include <exception>
 #include <cmath>
@@ -11,6 +12,7 @@
 #include <mutex>
 #include <thread>
 
+#include "gameplan/game/decompose.hpp"
 #include "../game/game_terms.hpp"
 #include "gameplan/verify/stationarity.hpp"
 
@@ -212,7 +214,12 @@ std::string certificate_starts(const CertificateOptions& o) {
   return os.str();
 }
 
-Certificate certify(const Game& game, const Trajectory& candidate, const CertificateOptions& opt) {
+namespace {
+
+// `largest_control` sets the typical control of the relative measures: the whole candidate's,
+// also when one interaction group is judged alone (the verdicts then match the whole game's).
+Certificate certify_with(const Game& game, const Trajectory& candidate, const CertificateOptions& opt,
+                         std::optional<double> largest_control_of_whole) {
   opt.validate();
   const auto t0 = std::chrono::steady_clock::now();
   Certificate cert;
@@ -229,7 +236,8 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
     cert.max_relative_improvement = cert.max_stationarity = cert.max_kkt_residual = kNaN;
     return finish();
   }
-  const double largest_control = candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0;
+  const double largest_control = largest_control_of_whole.value_or(
+      candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0);
   const int N = game.num_agents();
   std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
   const int threads = std::max(1, std::min<int>(N, static_cast<int>(std::thread::hardware_concurrency())));
@@ -268,6 +276,41 @@ Certificate certify(const Game& game, const Trajectory& candidate, const Certifi
   cert.certified = failures.empty();
   for (size_t f = 0; f < failures.size(); ++f) cert.reason += (f ? "; " : "") + failures[f];
   return finish();
+}
+
+}  // namespace
+
+Certificate certify(const Game& game, const Trajectory& candidate, const CertificateOptions& opt) {
+  return certify_with(game, candidate, opt, std::nullopt);
+}
+
+Certificate certify_groups(const Game& game, const std::vector<std::vector<int>>& groups,
+                           const Trajectory& candidate, const CertificateOptions& opt) {
+  if (groups.size() <= 1 || candidate.X.rows() != game.joint_state_dim() ||
+      candidate.X.cols() != game.horizon + 1 || candidate.U.rows() != game.joint_control_dim() ||
+      candidate.U.cols() != game.horizon || !cross_group_contacts(game, groups, candidate).empty())
+    return certify(game, candidate, opt);  // (which refuses a trajectory of the wrong size)
+  const double largest_control = candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0;
+  const auto t0 = std::chrono::steady_clock::now();
+  Certificate cert;
+  std::vector<AgentCertificate> agents(static_cast<size_t>(game.num_agents()));
+  std::vector<std::string> failures;
+  Trajectory part;
+  for (const auto& members : groups) {
+    extract_group(game, members, candidate, part);
+    const Certificate c = certify_with(subgame(game, members), part, opt, largest_control);
+    cert.max_violation = max_keep_nan(cert.max_violation, c.max_violation);
+    cert.max_relative_improvement = max_keep_nan(cert.max_relative_improvement, c.max_relative_improvement);
+    cert.max_stationarity = max_keep_nan(cert.max_stationarity, c.max_stationarity);
+    cert.max_kkt_residual = max_keep_nan(cert.max_kkt_residual, c.max_kkt_residual);
+    if (!c.certified) failures.push_back(c.reason);
+    for (size_t n = 0; n < members.size(); ++n) agents[static_cast<size_t>(members[n])] = c.agents.at(n);
+  }
+  cert.agents = std::move(agents);
+  cert.certified = failures.empty();
+  for (size_t f = 0; f < failures.size(); ++f) cert.reason += (f ? "; " : "") + failures[f];
+  cert.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return cert;
 }
 
 }  // namespace gameplan

@@ -16,4 +16,14 @@ struct CircleSwapSpec {
 /// N unicycles evenly on a circle, each driving to the antipode, as scenario YAML text.
 std::string circle_swap_scenario(const CircleSwapSpec& spec);
 
+/// G copies of the paper's four-unicycle crossing (examples/four_unicycles.yaml: corners of a
+/// 3 m square to the opposite corners, 5 s, every pair >= 0.3 m apart, |omega|, |alpha| <= 3)
+/// on a square grid `spacing` m apart: 4G agents whose groups never meet (a warehouse of
+/// independent crossings), the many-agent scene that interaction groups split.
+struct CrossingGridSpec {
+  int groups = 4;
+  double spacing = 10.0;  // m between neighbouring crossings' corners
+};
+std::string crossing_grid_scenario(const CrossingGridSpec& spec);
+
 }  // namespace gameplan

@@ -125,6 +125,8 @@ class IlqrSolver {
   Vec Btl_;
   Mat H_;                             // one block's dynamics Hessian contraction (DDP)
   const Trajectory* current_ = nullptr;  // the trajectory being linearised (backward pass)
+  static constexpr double kStartScaleFloor = 1e-13;  // ~500 x machine epsilon
+  double scale_floor_ = 0.0;  // kStartScaleFloor x the gradient terms at the solve's start
   Trajectory scratch_;  // for the cost scale
   OcpCostObjective own_objective_;  // the problem's cost, for solve(traj); built once
 };

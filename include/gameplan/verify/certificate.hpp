@@ -80,6 +80,15 @@ struct Certificate {
 Certificate certify(const Game& game, const Trajectory& candidate,
                     const CertificateOptions& options = {});
 
+/// The certificate of a candidate whose agents split into interaction groups that never come
+/// within range of each other's pair terms (game/decompose.hpp): every agent is judged in its
+/// group's game, the others' agents left out. Sound for the whole game: the pair terms left out
+/// are costs >= 0 that vanish at the candidate and constraints satisfied there, so a group's
+/// best-response problem is a relaxation of the whole game's (never a higher optimum, the same
+/// KKT conditions at the candidate): no gain found in it means none in the whole game either.
+/// When two groups do meet on the candidate, the whole game is certified instead.
+Certificate certify_groups(const Game& game, const std::vector<std::vector<int>>& groups,
+                           const Trajectory& candidate, const CertificateOptions& options = {});
 /// The starts the certificate tries, in words (for reports).
 std::string certificate_starts(const CertificateOptions& options);
 

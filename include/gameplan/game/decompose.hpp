@@ -1,0 +1,50 @@
+#pragma once
+// Interaction groups: agents that cannot interact need not share one problem. Every pair term of
+// a game (a proximity cost within d_m, a minimum distance) is identically zero, with a zero
+// gradient, while the pair is farther apart than its range. When the agents split into groups
+// whose members never come within range of another group's, the joint problem is the sum of the
+// groups' problems: each group is a game of its own (a WCPDG's subgame is one, with the same
+// weights), solved alone, and the joint trajectory of the group solutions is a solution of the
+// whole game. The grouping is a guess from where the agents start and where they are going;
+// cross_group_contacts() checks the answer, and a group that met another is merged with it and
+// solved again.
+#include <utility>
+#include <vector>
+
+#include "gameplan/game/game.hpp"
+
+namespace gameplan {
+
+/// Agents (indices into game.agents, ascending) of each group; groups ordered by their first
+/// agent. Two agents share a group when they share a pair term whose range, plus `margin` (m),
+/// reaches from the box around one agent's path to the other's. An agent's path is bounded by
+/// its positions along `guess` (its states must be a rollout of its controls), its goal position
+/// (the last column of its reference, when its cost weights its position) and nothing else: an
+/// agent without a goal position, a pair term without a range (a rod: a distance equality; a
+/// cylinder clearance) and a game with joint-state costs (LQ games) put everyone concerned in one
+/// group.
+std::vector<std::vector<int>> interaction_groups(const Game& game, const Trajectory& guess,
+                                                 double margin);
+
+/// Pairs of agents (i < j) in different groups that some pair term joins and that come within
+/// its range at some step of `joint`: empty when the groups' solutions make one solution of the
+/// whole game.
+std::vector<std::pair<int, int>> cross_group_contacts(const Game& game,
+                                                      const std::vector<std::vector<int>>& groups,
+                                                      const Trajectory& joint);
+
+/// Merges the groups that contain the two agents of each contact.
+std::vector<std::vector<int>> merge_groups(const std::vector<std::vector<int>>& groups,
+                                           const std::vector<std::pair<int, int>>& contacts);
+
+/// The game of the agents `members` (ascending) alone: their dynamics, costs, the interactions
+/// and shared constraints among them; the rest do not exist.
+Game subgame(const Game& game, const std::vector<int>& members);
+
+/// Copies between a joint trajectory of the whole game and the joint trajectory of a subgame.
+void extract_group(const Game& game, const std::vector<int>& members, const Trajectory& joint,
+                   Trajectory& group);
+void insert_group(const Game& game, const std::vector<int>& members, const Trajectory& group,
+                  Trajectory& joint);
+
+}  // namespace gameplan
