@@ -19,10 +19,12 @@ namespace {
 
 void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc,
                     gameplan::EquilibriumMethod method = gameplan::EquilibriumMethod::Potential,
-                    gameplan::OcpBackend backend = gameplan::OcpBackend::Altro) {
+                    gameplan::OcpBackend backend = gameplan::OcpBackend::Altro,
+                    bool decompose = true) {
   gameplan::EquilibriumOptions opt;
   opt.method = method;
   opt.backend = backend;
+  opt.decompose = decompose;
   opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certify = false;
   double solve_ms = 0.0, inner = 0.0;
@@ -53,8 +55,8 @@ void certify_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
   co.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   bool certified = true;
   double inner = 0.0;
-  for (auto _ : state) {
-    const auto c = gameplan::certify(sc.game, r.trajectory, co);
+  for (auto _ : state) {  // group by group where the solve split the game (as solve_equilibrium)
+    const auto c = gameplan::certify_groups(sc.game, r.groups, r.trajectory, co);
     certified = certified && c.certified;
     for (const auto& a : c.agents) inner += a.inner_iterations;
   }
@@ -138,6 +140,18 @@ void BM_CircleSwap(benchmark::State& s) {
   spec.agents = static_cast<int>(s.range(0));
   solve_scenario(s, gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle"));
 }
+// G four-unicycle crossings 10 m apart (gameplan generate crossings --groups G): solved as G
+// interaction groups, and (Whole) as one game, for the ratio in one run.
+gameplan::Scenario crossing_grid(benchmark::State& s) {
+  gameplan::CrossingGridSpec spec;
+  spec.groups = static_cast<int>(s.range(0));
+  return gameplan::parse_scenario(gameplan::crossing_grid_scenario(spec), "crossings");
+}
+void BM_CrossingGrid(benchmark::State& s) { solve_scenario(s, crossing_grid(s)); }
+void BM_CrossingGridWhole(benchmark::State& s) {
+  solve_scenario(s, crossing_grid(s), gameplan::EquilibriumMethod::Potential, gameplan::OcpBackend::Altro, false);
+}
+void BM_CrossingGridCertificate(benchmark::State& s) { certify_scenario(s, crossing_grid(s)); }
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
@@ -148,6 +162,10 @@ BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
 // solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
+// 64 agents whole took 25 s (252 inner iterations, dense in the joint state): left out.
+BENCHMARK(BM_CrossingGrid)->Arg(4)->Arg(16)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CrossingGridWhole)->Arg(4)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_CrossingGridCertificate)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_IntersectionCertificate)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_CircleSwapCertificate)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_FourUnicyclesIpopt)->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -1,8 +1,10 @@
 #include "gameplan/equilibrium.hpp"
 
 #include "gameplan/game/decompose.hpp"
+#include "parallel.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -189,23 +191,30 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   // solved again from where they are (until none meet, or all are one group: the whole game).
   auto solve_groups = [&]() {
     int outer = 0, inner = 0;
-    double ms = 0.0;
     auto add = [&](const AltroResult& r) {
       outer += r.outer_iterations;
       inner += r.inner_iterations;
-      ms += r.solve_time_ms;
     };
+    const auto t0 = std::chrono::steady_clock::now();
     for (GroupSolve& gs : group_solves) gs.solved = false;
     SolveStatus status = SolveStatus::Converged;
     while (true) {
-      for (GroupSolve& gs : group_solves) {
-        if (gs.solved) continue;
-        extract_group(game, gs.members, t, gs.traj);
-        const AltroResult r = gs.solver->solve(gs.traj);
-        insert_group(game, gs.members, gs.traj, t);
-        add(r);
-        gs.status = r.status;
-        gs.solved = true;
+      // The groups are independent problems: solved on threads, each by its own solver.
+      std::vector<GroupSolve*> todo;
+      for (GroupSolve& gs : group_solves)
+        if (!gs.solved) {
+          extract_group(game, gs.members, t, gs.traj);
+          todo.push_back(&gs);
+        }
+      std::vector<AltroResult> results(todo.size());
+      detail::run_parallel(static_cast<int>(todo.size()), [&](int n) {
+        results[static_cast<size_t>(n)] = todo[static_cast<size_t>(n)]->solver->solve(todo[static_cast<size_t>(n)]->traj);
+      });
+      for (size_t n = 0; n < todo.size(); ++n) {
+        insert_group(game, todo[n]->members, todo[n]->traj, t);
+        add(results[n]);
+        todo[n]->status = results[n].status;
+        todo[n]->solved = true;
       }
       const auto contacts = cross_group_contacts(game, res.groups, t);
       if (contacts.empty()) {
@@ -248,7 +257,10 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     const double violation = ocp->max_violation(t);
     if (status == SolveStatus::Converged && !(violation <= opt.solver.constraint_tolerance))
       status = SolveStatus::ConstraintsNotSatisfied;
-    record(status, outer, inner, ms, ocp->total_cost(t), violation);
+    // The time the user waited (the groups ran side by side), not the sum of their times.
+    record(status, outer, inner,
+           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count(),
+           ocp->total_cost(t), violation);
   };
   constexpr double kNoPotential = std::numeric_limits<double>::quiet_NaN();
   for (int attempt = 0;; ++attempt) {

@@ -113,6 +113,23 @@ expect(0 "wrote" generate circle --agents 6 -o "${WORK}/circle6.yaml")
 expect(0 "CERTIFIED" solve "${WORK}/circle6.yaml")
 expect(0 "u5" generate circle --agents 6)
 expect(2 "" generate circle --agents 1)
+# generate crossings: four crossings apart, solved as four interaction groups and certified;
+# and as one game (test Decompose.SolvesTheGridAsTheWholeGameDoes compares the two answers).
+expect(0 "wrote" generate crossings --groups 4 -o "${WORK}/grid4.yaml")
+expect(0 "" solve "${WORK}/grid4.yaml" --json)
+string(JSON ngroups LENGTH "${OUT}" groups)
+string(JSON certified GET "${OUT}" certificate certified)
+string(JSON merges GET "${OUT}" group_merges)
+if(NOT ngroups EQUAL 4 OR NOT certified OR NOT merges EQUAL 0)
+  message(FATAL_ERROR "crossings: ${ngroups} groups, certified ${certified}, ${merges} merges")
+endif()
+expect(0 "CERTIFIED" solve "${WORK}/grid4.yaml" --no-decompose)
+expect(0 "" solve "${WORK}/grid4.yaml" --no-decompose --no-certify --json)
+string(JSON whole_groups LENGTH "${OUT}" groups)
+if(NOT whole_groups EQUAL 1)
+  message(FATAL_ERROR "crossings --no-decompose: ${whole_groups} groups")
+endif()
+expect(2 "" generate crossings --groups 0)
 
 # Bad input: clear messages, non-zero exits, nothing written.
 expect(2 "must end in" solve "${EXAMPLES}/four_unicycles.yaml" --plot "${WORK}/figure")

@@ -1,19 +1,16 @@
 #include "gameplan/verify/certificate.hpp"
 
-#include <atomic>
-#include <optional>
 #include <chrono>
-#include <exception>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
-#include <mutex>
-#include <thread>
 
-#include "gameplan/game/decompose.hpp"
 #include "../game/game_terms.hpp"
+#include "../parallel.hpp"
+#include "gameplan/game/decompose.hpp"
 #include "gameplan/verify/stationarity.hpp"
 
 namespace gameplan {
@@ -240,25 +237,9 @@ Certificate certify_with(const Game& game, const Trajectory& candidate, const Ce
       candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0);
   const int N = game.num_agents();
   std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
-  const int threads = std::max(1, std::min<int>(N, static_cast<int>(std::thread::hardware_concurrency())));
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto worker = [&] {
-    for (int i = next++; i < N; i = next++) {
-      try {
-        outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control);
-      } catch (...) {
-        const std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  detail::run_parallel(N, [&](int i) {
+    outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control);
+  });
 
   std::vector<std::string> failures;
   for (const AgentOutcome& o : outcomes) {
