@@ -196,7 +196,14 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       inner += r.inner_iterations;
     };
     const auto t0 = std::chrono::steady_clock::now();
-    for (GroupSolve& gs : group_solves) gs.solved = false;
+    // After a best-response restart only the group whose agent moved has a new start; the
+    // others are still at their converged solutions and keep them.
+    for (GroupSolve& gs : group_solves) {
+      const bool had = gs.status == SolveStatus::Converged && gs.traj.U.size() > 0;
+      const Mat previous = had ? gs.traj.U : Mat();
+      extract_group(game, gs.members, t, gs.traj);
+      gs.solved = had && gs.traj.U == previous;
+    }
     SolveStatus status = SolveStatus::Converged;
     while (true) {
       // The groups are independent problems: solved on threads, each by its own solver.
