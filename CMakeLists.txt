@@ -25,6 +25,28 @@ pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 
 set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
 
+# Instruction set: with AVX2 and FMA (x86-64-v3) Eigen's kernels and ours ran 1.06-1.4x faster
+# (crossing 3.0 -> 2.8 ms, circle swap N = 32 5.4 -> 3.9 s). Every translation unit that passes
+# Eigen objects to or from gameplan must be built for the same instruction set (Eigen's
+# alignment), so the flag is PUBLIC: it reaches this project's tools and tests and the users of
+# find_package(gameplan). auto: x86-64-v3 when this machine runs it, else the compiler default.
+set(GAMEPLAN_ARCH "auto" CACHE STRING "-march for gameplan and its users: auto, none, or a -march value")
+set(GAMEPLAN_MARCH "")
+if(GAMEPLAN_ARCH STREQUAL "auto")
+  include(CheckCXXSourceRuns)
+  set(CMAKE_REQUIRED_FLAGS "-march=x86-64-v3")
+  check_cxx_source_runs("int main() { __builtin_cpu_init();
+    return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") ? 0 : 1; }"
+    GAMEPLAN_HOST_RUNS_X86_64_V3)
+  unset(CMAKE_REQUIRED_FLAGS)
+  if(GAMEPLAN_HOST_RUNS_X86_64_V3)
+    set(GAMEPLAN_MARCH "x86-64-v3")
+  endif()
+elseif(NOT GAMEPLAN_ARCH STREQUAL "none")
+  set(GAMEPLAN_MARCH "${GAMEPLAN_ARCH}")
+endif()
+message(STATUS "gameplan: -march=${GAMEPLAN_MARCH} (GAMEPLAN_ARCH=${GAMEPLAN_ARCH})")
+
 # ---- library -------------------------------------------------------------
 add_library(gameplan
   src/model/dynamics.cpp
@@ -62,6 +84,9 @@ target_include_directories(gameplan PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT)
 target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
+if(GAMEPLAN_MARCH)
+  target_compile_options(gameplan PUBLIC -march=${GAMEPLAN_MARCH})
+endif()
 set_target_properties(gameplan PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # ---- command-line tool ---------------------------------------------------
