@@ -187,7 +187,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     res.potential_value = value;
     res.max_violation = violation;
   };
-  // The groups one by one, then the check that no two met; those that did are merged and
+  // The groups side by side, then the check that no two met; those that did are merged and
   // solved again from where they are (until none meet, or all are one group: the whole game).
   auto solve_groups = [&]() {
     int outer = 0, inner = 0;
