@@ -8,6 +8,7 @@
 
 #include "cli_common.hpp"
 #include "gameplan/equilibrium.hpp"
+#include "gameplan/game/decompose.hpp"
 #include "gameplan/io/result.hpp"
 
 namespace gameplan::cli {
@@ -184,7 +185,10 @@ int run_verify(const VerifyArgs& a) {
   Mat X;
   check.rollout(t.U, X);
   const double dynamics_gap = (X - t.X).cwiseAbs().maxCoeff();
-  Certificate c = certify(sc.game, t, co);
+  // Agents that never come within a pair term's range (+ 1 m) of each other are judged in
+  // their groups' games (a relaxation of the whole game's best responses: see certify_groups).
+  const auto groups = trajectory_groups(sc.game, t, EquilibriumOptions{}.decomposition_margin);
+  Certificate c = certify_groups(sc.game, groups, t, co);
   if (!(dynamics_gap <= 1e-6 * (1.0 + t.X.cwiseAbs().maxCoeff()))) {
     c.certified = false;
     c.reason = fmt::format("the states do not follow from the controls and initial states (gap {:.2e})",

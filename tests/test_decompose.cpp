@@ -182,3 +182,17 @@ TEST(Decompose, GroupCertificateRejectsWhatTheWholeOneRejects) {
   off.X(0, 3) = std::nan("");
   EXPECT_FALSE(certify_groups(g, r.groups, off).certified);
 }
+
+TEST(Decompose, TrajectoryGroupsFollowTheAnswer) {
+  const Game g = grid(2);
+  const EquilibriumResult r = solve_equilibrium(g, EquilibriumOptions{});
+  ASSERT_TRUE(r.ok());
+  // The crossings' agents meet within their own crossing only.
+  EXPECT_EQ(trajectory_groups(g, r.trajectory, 1.0), r.groups);
+  // With a margin that reaches across the 10 m gap (7 m between corners): one group.
+  EXPECT_EQ(trajectory_groups(g, r.trajectory, 7.0).size(), 1u);
+  Trajectory bad = r.trajectory;
+  bad.X(0, 5) = std::nan("");  // unknown: linked to everyone it has a term with
+  EXPECT_EQ(trajectory_groups(g, bad, 1.0).size(), 1u);
+  EXPECT_THROW(trajectory_groups(g, r.trajectory, -1.0), std::invalid_argument);
+}

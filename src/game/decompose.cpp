@@ -125,6 +125,29 @@ std::vector<std::vector<int>> interaction_groups(const Game& game, const Traject
   return groups_of(parent);
 }
 
+namespace {
+
+// Whether agents i and j come within `reach` of each other at some step of `joint` (a
+// non-finite position counts: nothing is known there). At the range itself the terms vanish
+// too; counting it keeps the test on the safe side of round-off.
+bool comes_within(const Game& game, const std::vector<int>& xoff, int i, int j, double reach,
+                  const Trajectory& joint) {
+  if (!std::isfinite(reach)) return true;
+  const auto& pi = game.agents[static_cast<size_t>(i)].dynamics->position_indices();
+  const auto& pj = game.agents[static_cast<size_t>(j)].dynamics->position_indices();
+  for (Eigen::Index k = 0; k < joint.X.cols(); ++k) {
+    double s = 0.0;
+    for (size_t r = 0; r < pi.size(); ++r) {
+      const double e = joint.X(xoff[static_cast<size_t>(i)] + pi[r], k) - joint.X(xoff[static_cast<size_t>(j)] + pj[r], k);
+      s += e * e;
+    }
+    if (!(std::sqrt(s) > reach)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 std::vector<std::pair<int, int>> cross_group_contacts(const Game& game,
                                                       const std::vector<std::vector<int>>& groups,
                                                       const Trajectory& joint) {
@@ -136,22 +159,26 @@ std::vector<std::pair<int, int>> cross_group_contacts(const Game& game,
   for (const auto& [pair, range] : pair_ranges(game)) {
     const auto [i, j] = pair;
     if (group_of[static_cast<size_t>(i)] == group_of[static_cast<size_t>(j)]) continue;
-    bool contact = !std::isfinite(range);
-    const auto& pi = game.agents[static_cast<size_t>(i)].dynamics->position_indices();
-    const auto& pj = game.agents[static_cast<size_t>(j)].dynamics->position_indices();
-    for (Eigen::Index k = 0; !contact && k < joint.X.cols(); ++k) {
-      double s = 0.0;
-      for (size_t r = 0; r < pi.size(); ++r) {
-        const double e = joint.X(xoff[static_cast<size_t>(i)] + pi[r], k) - joint.X(xoff[static_cast<size_t>(j)] + pj[r], k);
-        s += e * e;
-      }
-      // At the range itself the terms vanish too; merging there as well keeps the check
-      // on the safe side of round-off. A non-finite state is a contact (nothing is known).
-      contact = !(std::sqrt(s) > range);
-    }
-    if (contact) contacts.emplace_back(i, j);
+    if (comes_within(game, xoff, i, j, range, joint)) contacts.emplace_back(i, j);
   }
   return contacts;
+}
+
+std::vector<std::vector<int>> trajectory_groups(const Game& game, const Trajectory& joint, double margin) {
+  if (!(margin >= 0) || !std::isfinite(margin))
+    throw std::invalid_argument("interaction groups: the margin must be a finite number >= 0");
+  const int N = game.num_agents();
+  std::vector<int> parent(static_cast<size_t>(N));
+  std::iota(parent.begin(), parent.end(), 0);
+  if (!game.joint_costs.empty()) {
+    for (int i = 1; i < N; ++i) unite(parent, 0, i);
+    return groups_of(parent);
+  }
+  const auto xoff = game.state_offsets();
+  for (const auto& [pair, range] : pair_ranges(game))
+    if (comes_within(game, xoff, pair.first, pair.second, range + margin, joint))
+      unite(parent, pair.first, pair.second);
+  return groups_of(parent);
 }
 
 std::vector<std::vector<int>> merge_groups(const std::vector<std::vector<int>>& groups,

@@ -33,6 +33,11 @@ std::vector<std::pair<int, int>> cross_group_contacts(const Game& game,
                                                       const std::vector<std::vector<int>>& groups,
                                                       const Trajectory& joint);
 
+/// The groups of a given joint trajectory (e.g. a result to verify): two agents share a group
+/// when a pair term joins them and they come within its range + `margin` (m) at some step.
+std::vector<std::vector<int>> trajectory_groups(const Game& game, const Trajectory& joint,
+                                                double margin);
+
 /// Merges the groups that contain the two agents of each contact.
 std::vector<std::vector<int>> merge_groups(const std::vector<std::vector<int>>& groups,
                                            const std::vector<std::pair<int, int>>& contacts);
