@@ -39,8 +39,8 @@ std::map<std::pair<int, int>, double> pair_ranges(const Game& game) {
 }
 
 // Axis-aligned box around where an agent can be expected: its positions along the guess and
-// its reference positions, when its cost pulls its position there. Empty (lo > hi) is never
-// returned; `bounded` is false when the agent has no goal position.
+// its reference positions, when its cost pulls its position there. `bounded` is false (and
+// the box meaningless) when the agent has no goal position or the guess is not finite.
 struct Box {
   Vec lo, hi;
   bool bounded = false;
