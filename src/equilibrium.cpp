@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <random>
 #include <sstream>
@@ -174,10 +175,9 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       if (group_solves.empty()) potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
     }
   }
-  if (res.groups.empty()) {
-    res.groups.emplace_back();
-    for (int i = 0; i < game.num_agents(); ++i) res.groups[0].push_back(i);
-  }
+  std::vector<int> all_agents(static_cast<size_t>(game.num_agents()));
+  std::iota(all_agents.begin(), all_agents.end(), 0);
+  if (res.groups.empty()) res.groups = {all_agents};
   auto record = [&](SolveStatus status, int iterations, int inner, double ms, double value,
                     double violation) {
     res.status = status;
@@ -207,12 +207,9 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     SolveStatus status = SolveStatus::Converged;
     while (true) {
       // The groups are independent problems: solved on threads, each by its own solver.
-      std::vector<GroupSolve*> todo;
+      std::vector<GroupSolve*> todo;  // their starts are in gs.traj
       for (GroupSolve& gs : group_solves)
-        if (!gs.solved) {
-          extract_group(game, gs.members, t, gs.traj);
-          todo.push_back(&gs);
-        }
+        if (!gs.solved) todo.push_back(&gs);
       std::vector<AltroResult> results(todo.size());
       detail::run_parallel(static_cast<int>(todo.size()), [&](int n) {
         results[static_cast<size_t>(n)] = todo[static_cast<size_t>(n)]->solver->solve(todo[static_cast<size_t>(n)]->traj);
@@ -245,13 +242,13 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
         }
         auto built = group_solvers(game, {members}, opt.solver);
         if (built.empty()) break;  // not a WCPDG alone (cannot happen: a subgame of one is one)
+        extract_group(game, members, t, built.front().traj);
         next.push_back(std::move(built.front()));
       }
       if (next.size() != res.groups.size() || next.size() <= 1) {
         // One group: the whole game, by the joint solver.
         group_solves.clear();
-        res.groups = {std::vector<int>()};
-        for (int i = 0; i < game.num_agents(); ++i) res.groups[0].push_back(i);
+        res.groups = {all_agents};
         potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
         const AltroResult r = potential->solve(t);
         add(r);

@@ -286,7 +286,7 @@ void lower_minus_gram(const Mat& Q, const Mat& W, Mat& out) {
 // lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
 // Stationarity is measured against the size of the two terms that cancel at a minimum, so it
 // does not depend on the units of the cost.
-double IlqrSolver::adjoint_gradient(double& scale) {
+double IlqrSolver::adjoint_gradient(double& scale, bool at_start) {
   gather_free(l_[T_].lx, lam_next_);
   double gmax = 0.0;
   scale = 0.0;
@@ -302,6 +302,13 @@ double IlqrSolver::adjoint_gradient(double& scale) {
     lam_next_.swap(lam_);
   }
   if (!grad_.allFinite() || !std::isfinite(scale)) return std::numeric_limits<double>::quiet_NaN();
+  // At an optimum where every term vanishes (an agent at rest at its goal: cost ~1e-30) the
+  // gradient and the terms it is measured against are both round-off, their ratio ~1 for
+  // ever; measured against at least their round-off at the solve's start (1e-13 of them)
+  // instead, such a solve converges (11 iterations; it stalled after 165). 1e-9 of them was
+  // too loose: unstable LQ games start with huge costate terms and then ended 1e-6 from their
+  // Riccati solution.
+  if (at_start) scale_floor_ = kStartScaleFloor * scale;
   if (gmax == 0.0) return 0.0;
   return gmax / std::max({scale, options_.gradient_floor, scale_floor_});
 }
@@ -462,7 +469,6 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   ocp_.rollout(traj.U, traj.X);
   double J = evaluate(objective, traj.X, traj.U);
   double reg = options_.regularization_initial;
-  scale_floor_ = 0.0;
   auto finish = [&](SolveStatus s) {
     res.status = s;
     res.cost = J;
@@ -488,17 +494,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     }
     if (need_linearization) {
       linearize_all(objective, traj);
-      res.gradient_norm = adjoint_gradient(res.gradient_scale);
-      // At an optimum where every term vanishes (an agent at rest at its goal: cost ~1e-30)
-      // the gradient and the terms it is measured against are both round-off, their ratio ~1
-      // for ever; measured against at least their round-off at this solve's start (1e-13 of
-      // them) instead, such a solve converges (11 iterations; it stalled after 165). 1e-9 of
-      // them was too loose: unstable LQ games start with huge costate terms and then ended
-      // 1e-6 from their Riccati solution.
-      if (it == 0) {
-        scale_floor_ = kStartScaleFloor * res.gradient_scale;
-        res.gradient_norm = adjoint_gradient(res.gradient_scale);
-      }
+      res.gradient_norm = adjoint_gradient(res.gradient_scale, it == 0);
       if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
       if (res.gradient_norm <= options_.gradient_tolerance) {
         res.iterations = it;

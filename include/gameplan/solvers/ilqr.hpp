@@ -98,8 +98,9 @@ class IlqrSolver {
  private:
   double evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const;
   void linearize_all(const StageObjective& obj, const Trajectory& t);
-  /// Fills grad_ and returns the relative stationarity; `scale` gets the term size.
-  double adjoint_gradient(double& scale);
+  /// Fills grad_ and returns the relative stationarity; `scale` gets the term size. At a
+  /// solve's start it also sets the floor of the term size (scale_floor_).
+  double adjoint_gradient(double& scale, bool at_start = false);
   bool backward_pass(double reg, double& dV1, double& dV2);
   void forward_pass(double alpha, const Trajectory& t);
 
