@@ -1,6 +1,7 @@
 // gameplan solve / gameplan verify: the equilibrium of a scenario, and its Nash certificate.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -59,22 +60,26 @@ nlohmann::json certificate_summary(const Certificate& c) {
 }
 
 std::string certificate_line(const Certificate& c, double tol) {
-  if (c.certified)
+  if (c.certified) {
+    const auto strict = std::count_if(c.agents.begin(), c.agents.end(),
+                                      [](const AgentCertificate& a) { return a.second_order_sufficient; });
     return fmt::format("CERTIFIED local equilibrium: no agent gains more than {:.0e} alone from "
                        "the starts tried (max relative gain {:.1e}, max relative KKT residual "
-                       "{:.1e}; took {:.0f} ms)",
-                       tol, c.max_relative_improvement, c.max_stationarity, c.time_ms);
+                       "{:.1e}; a strict local minimum for {} of {} agents by the second-order "
+                       "test; took {:.0f} ms)",
+                       tol, c.max_relative_improvement, c.max_stationarity, strict, c.agents.size(), c.time_ms);
+  }
   return fmt::format("NOT CERTIFIED: {} (max relative gain {:.1e}, max relative KKT residual {:.1e})",
                      c.reason, c.max_relative_improvement, c.max_stationarity);
 }
 
 void print_certificate_table(const Certificate& c) {
-  fmt::print("  {:<14}{:>14}{:>14}{:>12}{:>12}{:>10}\n", "agent", "J^i", "best response",
-             "rel. gain", "rel. KKT", "feasible");
+  fmt::print("  {:<14}{:>14}{:>14}{:>12}{:>12}{:>11}{:>10}\n", "agent", "J^i", "best response",
+             "rel. gain", "rel. KKT", "2nd order", "feasible");
   for (const auto& a : c.agents)
-    fmt::print("  {:<14}{:>14.6g}{:>14.6g}{:>12.1e}{:>12.1e}{:>7}/{}\n", a.agent, a.cost,
-               a.best_response_cost, a.relative_improvement, a.stationarity, a.feasible_starts,
-               a.starts);
+    fmt::print("  {:<14}{:>14.6g}{:>14.6g}{:>12.1e}{:>12.1e}{:>11}{:>7}/{}\n", a.agent, a.cost,
+               a.best_response_cost, a.relative_improvement, a.stationarity,
+               a.second_order_sufficient ? "holds" : "-", a.feasible_starts, a.starts);
 }
 
 int run_solve(const SolveArgs& a) {

@@ -249,3 +249,44 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
     }
   }
 }
+
+TEST(Certificate, SecondOrderTestTellsALocalMinimumFromASaddle) {
+  // At the head-on saddle the agent that can gain passes the first-order test (the solve
+  // converged there) but not the second-order one, so its perturbed starts run and find the
+  // gain; at the crossing's equilibrium every agent's Lagrangian is positive definite on its
+  // active constraints, the perturbed starts are skipped and the verdict is the one they give.
+  const Game g = head_on_game();
+  EquilibriumOptions no_restart;
+  no_restart.max_restarts = 0;
+  no_restart.certify = false;
+  const EquilibriumResult stuck = solve_equilibrium(g, no_restart);
+  ASSERT_EQ(stuck.status, SolveStatus::Converged);
+  const Certificate at_saddle = certify(g, stuck.trajectory);
+  EXPECT_FALSE(at_saddle.certified);
+  int gaining = 0;
+  for (const AgentCertificate& a : at_saddle.agents)
+    if (a.relative_improvement > 1e-2) {
+      ++gaining;
+      EXPECT_LE(a.stationarity, CertificateOptions{}.stationarity_tolerance) << a.agent;
+      EXPECT_FALSE(a.second_order_sufficient) << a.agent;
+      EXPECT_NE(a.best_start.find("perturbed"), std::string::npos) << a.agent << ": " << a.best_start;
+    }
+  EXPECT_GE(gaining, 1);
+
+  const Scenario sc = example("four_unicycles.yaml");
+  EquilibriumOptions o;
+  o.certify = false;
+  const EquilibriumResult r = solve_equilibrium(sc.game, o);
+  const Certificate with = certify(sc.game, r.trajectory);
+  CertificateOptions off;
+  off.second_order_test = false;
+  const Certificate without = certify(sc.game, r.trajectory, off);
+  ASSERT_TRUE(with.certified) << with.reason;
+  EXPECT_TRUE(without.certified) << without.reason;
+  for (size_t i = 0; i < with.agents.size(); ++i) {
+    EXPECT_TRUE(with.agents[i].second_order_sufficient) << with.agents[i].agent;
+    EXPECT_EQ(with.agents[i].starts, 1) << with.agents[i].agent;  // the solo optimum only
+    EXPECT_FALSE(without.agents[i].second_order_sufficient);
+    EXPECT_EQ(without.agents[i].starts, 4);
+  }
+}

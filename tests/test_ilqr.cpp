@@ -1,6 +1,7 @@
 // iLQR against problems with known solutions.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <random>
 
 #include "gameplan/games/lq_nash.hpp"
@@ -149,4 +150,43 @@ TEST(Ilqr, OptionsAreValidated) {
   o = IlqrOptions{};
   o.max_iterations = 0;
   EXPECT_THROW(o.validate(), std::invalid_argument);
+}
+
+TEST(Ilqr, PositiveDefiniteAgreesWithTheHessiansEigenvalues) {
+  // Linear dynamics and a quadratic cost with an indefinite state weight: the Hessian in the
+  // controls is R + S' Q S exactly (S the rollout's sensitivities), and the backward pass's test
+  // must agree with its smallest eigenvalue, on both sides of the boundary.
+  const int T = 20;
+  Mat A(2, 2), B(2, 1);
+  A << 1, 0.1, 0, 1;
+  B << 0.005, 0.1;
+  int definite = 0, indefinite = 0;
+  for (const double r : {1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 1e-3}) {
+    Ocp ocp(T, 0.1);
+    ocp.add_free_block(std::make_shared<LinearDynamics>(A, B));
+    ocp.set_initial_state((Vec(2) << 1.0, 0.0).finished());
+    QuadraticCostSpec spec;
+    spec.state_indices = {0, 1};
+    spec.Q = (Mat(2, 2) << -0.02, 0.0, 0.0, 0.01).finished();
+    spec.Q_terminal = spec.Q;
+    spec.control_indices = {0};
+    spec.R = Mat::Constant(1, 1, r);
+    ocp.add_cost(std::make_shared<QuadraticCost>(spec));
+    Trajectory t;
+    t.U = Mat::Constant(1, T, 0.3);
+    ocp.rollout(t.U, t.X);
+    Mat S, As, Bs;
+    rollout_sensitivities(ocp, t, S, As, Bs);
+    Mat Qbig = Mat::Zero(2 * (T + 1), 2 * (T + 1));
+    for (int k = 0; k <= T; ++k) Qbig.block(2 * k, 2 * k, 2, 2) = spec.Q;
+    const Mat H = r * Mat::Identity(T, T) + S.transpose() * Qbig * S;
+    const double lowest = Eigen::SelfAdjointEigenSolver<Mat>(H).eigenvalues().minCoeff();
+    ASSERT_GT(std::abs(lowest), 1e-6 * H.norm()) << "r = " << r << ": too close to the boundary to test";
+    IlqrSolver s(ocp);
+    const OcpCostObjective exact(ocp, HessianMode::Exact);
+    EXPECT_EQ(s.positive_definite(exact, t, 1e-12), lowest > 0) << "r = " << r << ", lowest " << lowest;
+    (lowest > 0 ? definite : indefinite) += 1;
+  }
+  EXPECT_GT(definite, 0);
+  EXPECT_GT(indefinite, 0);
 }

@@ -47,6 +47,7 @@ json certificate_object(const Certificate& c) {
                       {"relative_improvement", number(a.relative_improvement)},
                       {"kkt_residual", number(a.kkt_residual)},
                       {"stationarity", number(a.stationarity)},
+                      {"second_order_sufficient", a.second_order_sufficient},
                       {"starts", a.starts},
                       {"feasible_starts", a.feasible_starts},
                       {"inner_iterations", a.inner_iterations},

@@ -206,15 +206,34 @@ AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
   return run(traj, warm_multipliers, nullptr);
 }
 
-AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers) {
+void AltroSolver::check_multipliers(const std::vector<Mat>& multipliers) const {
   const auto& cons = ocp_.constraints();
-  if (initial_multipliers.size() != cons.size())
-    throw std::invalid_argument("altro: " + std::to_string(initial_multipliers.size()) +
+  if (multipliers.size() != cons.size())
+    throw std::invalid_argument("altro: " + std::to_string(multipliers.size()) +
                                 " multiplier blocks for " + std::to_string(cons.size()) + " constraint terms");
   for (size_t t = 0; t < cons.size(); ++t)
-    if (initial_multipliers[t].rows() != cons[t]->dim() || initial_multipliers[t].cols() != T_ + 1)
+    if (multipliers[t].rows() != cons[t]->dim() || multipliers[t].cols() != T_ + 1)
       throw std::invalid_argument("altro: the multipliers of '" + cons[t]->describe() + "' must be " +
                                   std::to_string(cons[t]->dim()) + " x " + std::to_string(T_ + 1));
+}
+
+void AltroSolver::set_multipliers(const std::vector<Mat>* seed) {
+  for (size_t t = 0; t < lambda_.size(); ++t) {
+    if (!seed) {
+      lambda_[t].setZero();
+      continue;
+    }
+    // Into the units of the scaled cost; a non-finite seed starts that entry from zero.
+    const bool inequality = ocp_.constraints()[t]->kind() == ConstraintKind::Inequality;
+    for (Eigen::Index k = 0; k < lambda_[t].size(); ++k) {
+      const double l = (*seed)[t].data()[k] / cost_scale_;
+      lambda_[t].data()[k] = !std::isfinite(l) ? 0.0 : inequality ? std::max(0.0, l) : l;
+    }
+  }
+}
+
+AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers) {
+  check_multipliers(initial_multipliers);
   return run(traj, false, &initial_multipliers);
 }
 
@@ -230,18 +249,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   objective_->set_cost_factor(1.0 / cost_scale_);
   if (!warm_multipliers) {
     for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
-    for (size_t t = 0; t < lambda_.size(); ++t) {
-      if (!seed) {
-        lambda_[t].setZero();
-        continue;
-      }
-      // Into the units of the scaled cost; a non-finite seed starts that entry from zero.
-      const bool inequality = ocp_.constraints()[t]->kind() == ConstraintKind::Inequality;
-      for (Eigen::Index k = 0; k < lambda_[t].size(); ++k) {
-        const double l = (*seed)[t].data()[k] / cost_scale_;
-        lambda_[t].data()[k] = !std::isfinite(l) ? 0.0 : inequality ? std::max(0.0, l) : l;
-      }
-    }
+    set_multipliers(seed);
   }
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;
@@ -341,6 +349,26 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   res.solve_time_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return res;
+}
+
+bool AltroSolver::second_order_sufficient(const Trajectory& traj, const std::vector<Mat>& multipliers,
+                                          double penalty, double min_relative_pivot) {
+  if (traj.U.rows() != nu_ || traj.U.cols() != T_ || traj.X.rows() != nx_ || traj.X.cols() != T_ + 1)
+    throw std::invalid_argument("altro: second_order_sufficient needs a trajectory of the problem's size");
+  if (!(penalty > 0)) throw std::invalid_argument("altro: second_order_sufficient needs a penalty > 0");
+  check_multipliers(multipliers);
+  cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
+  objective_->set_cost_factor(1.0 / cost_scale_);
+  for (auto& p : penalty_) p.setConstant(penalty);
+  set_multipliers(&multipliers);
+  objective_->set_constraint_curvature(true);
+  objective_->set_cost_hessian(HessianMode::Exact);
+  IlqrOptions& inner = ilqr_.mutable_options();
+  const bool second_order = inner.second_order_dynamics;
+  inner.second_order_dynamics = true;
+  const bool pd = ilqr_.positive_definite(*objective_, traj, min_relative_pivot);
+  inner.second_order_dynamics = second_order;
+  return pd;
 }
 
 double AltroSolver::max_penalty() const {

@@ -343,7 +343,7 @@ void IlqrSolver::gather_free_transposed(const Mat& lux, Mat& compact_xu) const {
 // K = -L^{-T} W_x, d = -L^{-T} w_u, Vxx = Qxx - W_x'W_x and Vx = Qx - W_x'w_u (the value update
 // with the regularised Quu, which damps V as well as the step). Stored transposed (nf x nu),
 // so that every solve and product runs over contiguous columns.
-bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
+bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_relative_pivot) {
   gather_free(l_[T_].lx, Vx_);
   gather_free(l_[T_].lxx, Vxx_);
   dV1 = dV2 = 0.0;
@@ -387,6 +387,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
       }
     }
     Quu_.diagonal().array() += reg;
+    const double largest_diagonal = min_relative_pivot > 0 ? Quu_.diagonal().maxCoeff() : 0.0;
     // Many agents (nu > 16): Eigen's blocked factorisation and triangular solves, whose GEMM
     // kernels beat the column loops once the panels are large (circle swap N = 32: nf = 128,
     // nu = 64). A non-finite factor is caught by the finiteness test of the gains below.
@@ -397,6 +398,9 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2) {
     } else if (!cholesky_in_place(Quu_)) {
       return false;
     }
+    if (min_relative_pivot > 0 &&
+        !(Quu_.diagonal().array().square().minCoeff() > min_relative_pivot * largest_diagonal))
+      return false;
     // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
     if (large) Quu_.triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(Qxu_);
     else solve_right_lower_transposed(Quu_, Qxu_);
@@ -449,6 +453,16 @@ double IlqrSolver::stationarity(const StageObjective& objective, const Trajector
   linearize_all(objective, traj);
   double scale = 0.0;
   return adjoint_gradient(scale);
+}
+
+bool IlqrSolver::positive_definite(const StageObjective& objective, const Trajectory& traj,
+                                   double min_relative_pivot) {
+  linearize_all(objective, traj);
+  double dV1 = 0, dV2 = 0;
+  current_ = &traj;
+  const bool pd = backward_pass(0.0, dV1, dV2, min_relative_pivot);
+  current_ = nullptr;
+  return pd;
 }
 
 IlqrResult IlqrSolver::solve(Trajectory& traj) {

@@ -123,11 +123,20 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
     // test fails, where it measures the gain, or when it is the only start.
     const bool first_order_passed = ac.stationarity <= opt.stationarity_tolerance;
     const int first = first_order_passed && opt.perturbed_starts + solo > 0 ? 1 : 0;
+    // Second order: at a KKT point whose Lagrangian Hessian is positive definite on the priced
+    // constraints' tangent space the candidate is a strict local minimiser of the agent's
+    // problem, which is what the perturbed starts probe for; they run only where that is not
+    // shown (a saddle, a flat direction, a penalty too small to tell).
+    ac.second_order_sufficient = first_order_passed && opt.second_order_test &&
+                                 solver.second_order_sufficient(own, st.multipliers, opt.second_order_penalty);
+    const int perturbed = ac.second_order_sufficient
+                              ? std::min(opt.perturbed_starts, opt.perturbed_starts_at_minimum)
+                              : opt.perturbed_starts;
     Mat draw(own.U.rows(), own.U.cols());
-    for (int s = first; s <= opt.perturbed_starts + solo; ++s) {
+    for (int s = first; s <= perturbed + solo; ++s) {
       Trajectory start = own;
       std::string name = "candidate";
-      if (s > 0 && s <= opt.perturbed_starts) {
+      if (s > 0 && s <= perturbed) {
         name = "perturbed start " + std::to_string(s);
         for (int r = 0; r < draw.rows(); ++r)
           for (int k = 0; k < draw.cols(); ++k)
@@ -141,7 +150,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
           if ((std::isfinite(J) && J <= allowed) || halvings == kMaxHalvings) break;
           draw *= 0.5;
         }
-      } else if (s > opt.perturbed_starts) {
+      } else if (s > perturbed) {
         name = "solo optimum";
         start.U = solo_optimum(game, i, opt.solver);
       }
@@ -149,7 +158,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
       // first-order test): 80 -> 52 inner iterations per agent on the crossing. The solo
       // optimum, elsewhere, starts from zero.
       const AltroResult res =
-          s <= opt.perturbed_starts ? solver.solve(start, st.multipliers) : solver.solve(start);
+          s <= perturbed ? solver.solve(start, st.multipliers) : solver.solve(start);
       ++ac.starts;
       ac.inner_iterations += res.inner_iterations;
       if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
@@ -172,7 +181,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
     out.failure = std::string(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");
   else if (!std::isfinite(ac.stationarity))
     out.failure = std::string(who + ": its KKT residual is not finite");
-  else if (ac.feasible_starts == 0)
+  else if (ac.feasible_starts == 0 && !ac.second_order_sufficient)  // (a proven minimum is one)
     out.failure = std::string(who + ": none of its " + std::to_string(ac.starts) +
                        " best-response solves ended feasible, so its gain is not bounded");
   else if (!(ac.relative_improvement <= opt.relative_tolerance))
@@ -196,6 +205,10 @@ void CertificateOptions::validate() const {
   if (!(perturbation >= 0)) throw std::invalid_argument("certificate: perturbation must be >= 0");
   if (!(perturbation_cost_growth > 0))
     throw std::invalid_argument("certificate: perturbation_cost_growth must be > 0");
+  if (perturbed_starts_at_minimum < 0)
+    throw std::invalid_argument("certificate: perturbed_starts_at_minimum must be >= 0");
+  if (!(second_order_penalty > 0))
+    throw std::invalid_argument("certificate: second_order_penalty must be > 0");
   if (!(active_tolerance >= 0)) throw std::invalid_argument("certificate: active_tolerance must be >= 0");
   solver.validate();
 }
@@ -207,6 +220,9 @@ std::string certificate_starts(const CertificateOptions& o) {
     os << ", " << o.perturbed_starts << " perturbed copies of it (std " << o.perturbation
        << " x (1 + |u|), seed " << o.seed << ", halved while J^i rises by more than "
        << o.perturbation_cost_growth << " x |J^i|)";
+  if (o.perturbed_starts > 0 && o.second_order_test)
+    os << " (" << std::min(o.perturbed_starts, o.perturbed_starts_at_minimum)
+       << " where the second-order test proves a strict local minimum)";
   if (o.solo_start) os << " and the agent's solo optimum (its own cost alone)";
   return os.str();
 }

@@ -77,6 +77,16 @@ class AltroSolver {
   /// problem's own cost units, as Stationarity::multipliers; inequalities' are clamped at 0) and
   /// the initial penalty: a start near a point whose multipliers are known.
   AltroResult solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers);
+  /// The second-order sufficient conditions at a KKT point `traj` with the given multipliers
+  /// (as above): the exact Hessian of the augmented Lagrangian with penalty `penalty` (on the
+  /// cost divided by its scale) on the constraints it prices, the dynamics' curvature included,
+  /// is positive definite in the controls (IlqrSolver::positive_definite). On the directions
+  /// that keep the priced constraints at zero the penalty adds nothing, so the Lagrangian's
+  /// Hessian is positive definite there: with the first-order conditions, traj is a strict local
+  /// minimiser. A false answer proves nothing (the penalty may be too small, a direction may be
+  /// flat).
+  bool second_order_sufficient(const Trajectory& traj, const std::vector<Mat>& multipliers,
+                               double penalty, double min_relative_pivot = 1e-10);
   /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats).
   void shift_multipliers();
   /// Fixes the cost's scale (> 0) instead of taking it from each solve's initial guess (0):
@@ -91,6 +101,9 @@ class AltroSolver {
 
  private:
   AltroResult run(Trajectory& traj, bool warm_multipliers, const std::vector<Mat>* seed);
+  void check_multipliers(const std::vector<Mat>& multipliers) const;  // throws on a size mismatch
+  /// lambda_ from the given multipliers (own cost units; inequalities clamped at 0), or zero.
+  void set_multipliers(const std::vector<Mat>* seed);
   double violation(const Trajectory& t);
   void update_multipliers(const Trajectory& t, bool increase_penalty);
   int project(Trajectory& t);

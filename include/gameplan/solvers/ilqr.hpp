@@ -94,6 +94,13 @@ class IlqrSolver {
   double stationarity(const StageObjective& objective, const Trajectory& traj);
   /// Adjoint gradient dJ/du_k of the objective at the last linearisation (nu x T).
   const Mat& last_gradient() const { return grad_; }
+  /// Whether the Hessian of `objective` in the controls (the states eliminated through the
+  /// dynamics) is positive definite at `traj`: the backward pass's Quu_k are the pivots of a
+  /// block factorisation of it, so it is iff every Quu_k factors without regularisation, here
+  /// with every pivot above `min_relative_pivot` times the largest diagonal entry of its Quu_k.
+  /// Exact only with the objective's exact Hessians and second_order_dynamics on.
+  bool positive_definite(const StageObjective& objective, const Trajectory& traj,
+                         double min_relative_pivot);
 
  private:
   double evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const;
@@ -101,7 +108,9 @@ class IlqrSolver {
   /// Fills grad_ and returns the relative stationarity; `scale` gets the term size. At a
   /// solve's start it also sets the floor of the term size (scale_floor_).
   double adjoint_gradient(double& scale, bool at_start = false);
-  bool backward_pass(double reg, double& dV1, double& dV2);
+  /// false when a Quu_k is not positive definite, or has a pivot below min_relative_pivot x
+  /// its largest diagonal entry.
+  bool backward_pass(double reg, double& dV1, double& dV2, double min_relative_pivot = 0.0);
   void forward_pass(double alpha, const Trajectory& t);
 
   /// Copies the free blocks' entries of a full-state vector or matrix into compact form.

@@ -4,14 +4,19 @@
 //    constraints with fitted multipliers) relative to the size of the terms that cancel in it.
 //    This sees a trajectory a distance eps from an equilibrium as eps, where a cost gain sees
 //    only eps^2;
+//  - second order, where the first-order test passed: the Hessian of the agent's Lagrangian
+//    (exact costs, constraint curvature, the dynamics' curvature) is positive definite on the
+//    tangent space of its priced active constraints. With the first-order conditions this
+//    proves the candidate a strict local minimiser of the agent's problem;
 //  - best response: the agent's own constrained problem solved from the candidate (when the
 //    first-order test fails: a stationary candidate's local solve returns to it), from
-//    perturbed starts and from its solo optimum (its own cost alone, ignoring the others), and
-//    the largest relative gain found.
+//    perturbed starts (where the second-order test did not pass) and from its solo optimum
+//    (its own cost alone, ignoring the others), and the largest relative gain found.
 // A candidate is certified only when it is finite and feasible, every agent's cost and residual
-// are finite, every agent has at least one feasible best-response start, and both tests pass
-// for every agent. What that proves: a local open-loop generalized Nash equilibrium, as far as
-// the starts that were tried can tell; a better response far from all of them is not excluded.
+// are finite, every agent has at least one feasible best-response start or a proven local
+// minimum, and the tests pass for every agent. What that proves: a local open-loop generalized
+// Nash equilibrium (strict, for the agents that passed the second-order test); a better
+// response far from the candidate and from the starts that were tried is not excluded.
 #include <string>
 #include <vector>
 
@@ -37,6 +42,17 @@ struct CertificateOptions {
   /// otherwise throw the start far away: on the intersection the draws started car1 at 200-400
   /// times its cost, and those best responses spent 0.9 s stalling at 15 times it.
   double perturbation_cost_growth = 1.0;
+  /// Before the perturbed starts, the second-order sufficient conditions at a candidate that
+  /// passed the first-order test (AltroSolver::second_order_sufficient): where they hold the
+  /// candidate is a strict local minimiser of the agent's problem and the perturbed starts are
+  /// skipped.
+  bool second_order_test = true;
+  double second_order_penalty = 1e4;   // on the constraints it prices, in the scaled cost's units
+  /// Perturbed starts that still run where the second-order conditions hold. They look for a
+  /// better minimum away from the candidate (measured on 200 random crossings: at 2 proven
+  /// minima the third of three perturbed starts found one 0.04 % and 0.6 % lower, 0.09 away
+  /// in controls; the solo optimum found the second too). 0: the solo optimum alone does.
+  int perturbed_starts_at_minimum = 0;
   bool solo_start = true;              // also start from the agent's solo optimum
   unsigned seed = 7;
   double active_tolerance = 1e-5;      // inequalities this close to 0 count as active (KKT)
@@ -58,6 +74,9 @@ struct AgentCertificate {
   /// kkt_residual / the agent's gradient scale: max(size of the terms that cancel in it,
   /// curvature x typical control); scale-free in the agent's own cost
   double stationarity = 0.0;
+  /// The second-order sufficient conditions held (a strict local minimiser): the perturbed
+  /// starts were skipped.
+  bool second_order_sufficient = false;
   int starts = 0;
   int feasible_starts = 0;           // best-response solves that ended feasible
   int inner_iterations = 0;          // of its best-response solves (deterministic, unlike time_ms)
