@@ -154,11 +154,13 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
         name = "solo optimum";
         start.U = solo_optimum(game, i, opt.solver);
       }
-      // A start near the candidate takes the candidate's least-squares multipliers (from the
-      // first-order test): 80 -> 52 inner iterations per agent on the crossing. The solo
-      // optimum, elsewhere, starts from zero.
-      const AltroResult res =
-          s <= perturbed ? solver.solve(start, st.multipliers) : solver.solve(start);
+      // Every start takes the candidate's least-squares multipliers (from the first-order
+      // test): near the candidate, 80 -> 52 inner iterations per agent on the crossing; from
+      // the solo optimum too, which most often ends at the candidate (crossing: 21 -> 12 per
+      // agent; the intersection 359 -> 404 in all, the circle N = 16 3206 -> 3189; the
+      // verdicts on 200 random crossings unchanged). The multipliers only start the
+      // augmented Lagrangian's updates: they do not fix which side of another agent it ends on.
+      const AltroResult res = solver.solve(start, st.multipliers);
       ++ac.starts;
       ac.inner_iterations += res.inner_iterations;
       if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
