@@ -359,8 +359,16 @@ bool AltroSolver::second_order_sufficient(const Trajectory& traj, const std::vec
   check_multipliers(multipliers);
   cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
   objective_->set_cost_factor(1.0 / cost_scale_);
-  for (auto& p : penalty_) p.setConstant(penalty);
   set_multipliers(&multipliers);
+  // Only the rows with a positive multiplier (and equalities) are priced: a weakly active
+  // inequality (multiplier 0, c ~ 0, maybe +1e-9) allows moves into its interior, and a penalty
+  // on it would hide negative curvature there. Its penalty is ~0 instead (the augmented term
+  // needs mu > 0), which tests a larger subspace: stricter, never wrong.
+  for (size_t t = 0; t < penalty_.size(); ++t) {
+    const bool equality = ocp_.constraints()[t]->kind() == ConstraintKind::Equality;
+    for (Eigen::Index k = 0; k < penalty_[t].size(); ++k)
+      penalty_[t].data()[k] = equality || lambda_[t].data()[k] > 0 ? penalty : 1e-12 * penalty;
+  }
   objective_->set_constraint_curvature(true);
   objective_->set_cost_hessian(HessianMode::Exact);
   IlqrOptions& inner = ilqr_.mutable_options();

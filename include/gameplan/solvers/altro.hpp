@@ -79,12 +79,12 @@ class AltroSolver {
   AltroResult solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers);
   /// The second-order sufficient conditions at a KKT point `traj` with the given multipliers
   /// (as above): the exact Hessian of the augmented Lagrangian with penalty `penalty` (on the
-  /// cost divided by its scale) on the constraints it prices, the dynamics' curvature included,
-  /// is positive definite in the controls (IlqrSolver::positive_definite). On the directions
-  /// that keep the priced constraints at zero the penalty adds nothing, so the Lagrangian's
-  /// Hessian is positive definite there: with the first-order conditions, traj is a strict local
-  /// minimiser. A false answer proves nothing (the penalty may be too small, a direction may be
-  /// flat).
+  /// cost divided by its scale) on the equalities and the inequality rows with a positive
+  /// multiplier, the dynamics' curvature included, is positive definite in the controls
+  /// (IlqrSolver::positive_definite). On the directions that keep those rows at zero the
+  /// penalty adds nothing, so the Lagrangian's Hessian is positive definite there, a superset
+  /// of the critical cone: with the first-order conditions, traj is a strict local minimiser.
+  /// A false answer proves nothing (the penalty may be too small, a direction may be flat).
   bool second_order_sufficient(const Trajectory& traj, const std::vector<Mat>& multipliers,
                                double penalty, double min_relative_pivot = 1e-10);
   /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats).
