@@ -116,18 +116,25 @@ TEST(Properties, AnEquilibriumMovedByARelative1e4IsNotCertified) {
 }
 
 TEST(Properties, CostsScaledBy1e12Or1eMinus12GiveTheSameSolutionAndVerdict) {
+  int strict = 0;  // agents whose second-order test passed (so that its comparison means something)
   for (const Game& g : random_games()) {
     const EquilibriumResult base = solve_equilibrium(g);
+    if (base.certificate)
+      for (const AgentCertificate& a : base.certificate->agents) strict += a.second_order_sufficient;
     for (double s : {1e-12, 1e12}) {
       const EquilibriumResult r = solve_equilibrium(scaled(g, s));
       EXPECT_EQ(r.status, base.status) << g.name << " x " << s;
       ASSERT_TRUE(r.certificate && base.certificate);
       EXPECT_EQ(r.certificate->certified, base.certificate->certified) << g.name << " x " << s << ": "
                                                                        << r.certificate->reason;
+      for (size_t i = 0; i < r.certificate->agents.size(); ++i)  // the second-order test too
+        EXPECT_EQ(r.certificate->agents[i].second_order_sufficient,
+                  base.certificate->agents[i].second_order_sufficient) << g.name << " x " << s << ", agent " << i;
       const double dx = (r.trajectory.X - base.trajectory.X).cwiseAbs().maxCoeff();
       EXPECT_LT(dx, 1e-6 * (1.0 + base.trajectory.X.cwiseAbs().maxCoeff())) << g.name << " x " << s;
       for (size_t i = 0; i < r.agent_costs.size(); ++i)
         EXPECT_NEAR(r.agent_costs[i] / s, base.agent_costs[i], 1e-6 * std::abs(base.agent_costs[i]));
     }
   }
+  EXPECT_GT(strict, 0);
 }
