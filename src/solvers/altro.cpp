@@ -283,7 +283,11 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
       break;
     }
     res.max_violation = v;
-    const bool inner_done = ir.status == SolveStatus::Converged && tol <= final_tol;
+    // Done at the final tolerance when the schedule has reached it, or when the inner solve
+    // already got there (a Newton step lands far below a loose tolerance): the schedule then
+    // only bought more outer iterations (crossing 6 -> 4, circle N = 8 6 -> 3).
+    const bool inner_done = ir.status == SolveStatus::Converged &&
+                            (tol <= final_tol || ir.gradient_norm <= final_tol);
     converged_at_final = inner_done;
     // Stop below the outer target, so that the final projection moves the trajectory by
     // round-off only (see AltroOptions::outer_violation_target). Feasible is not enough: an
