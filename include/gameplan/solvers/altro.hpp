@@ -28,7 +28,11 @@ struct AltroOptions {
   double penalty_initial = 1.0;             // on the cost divided by its scale (cost_scale)
   double penalty_scaling = 10.0;
   double penalty_max = 1e9;
-  double inner_tolerance_initial = 1e-3;   // inner gradient tolerance of the first outer iteration
+  /// Inner gradient tolerance of the first outer iteration (x 0.1 per outer iteration down to
+  /// the final one). 1e-2 rather than 1e-3 since an inner solve that lands below the final
+  /// tolerance ends the schedule (measured, inner iterations: crossing 15 -> 14, 100 random
+  /// crossings 26.2 -> 24.8, intersection 197 -> 178, circle N = 8 73 -> 69, rod 59 -> 57).
+  double inner_tolerance_initial = 1e-2;
   /// After an outer iteration whose inner solve converged, the next inner iLQR takes the exact
   /// Hessian of the augmented Lagrangian: the costs' exact Hessians, the constraints'
   /// curvature weighted by their multipliers and the dynamics' second derivatives (DDP). Far from the solution
