@@ -212,11 +212,12 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 }
 
 // Iteration counts are deterministic (times are not): guards on the solver's convergence on the
-// scenes the solver-core issue names. Measured (Newton tail, outer target 1e-8): the
-// intersection (DDP steps) 189 inner, certified with no restart; the crossing 16 inner; the
-// circle swap N = 8 75 inner (101 while the tail kept the costs' Gauss-Newton Hessians). The
-// issue's goals (100 for the intersection, N = 32 at most twice N = 8) are not reached yet;
-// these bounds catch regressions from today's figures.
+// scenes the solver-core issue names. Measured (Newton tail, outer target 1e-8, first inner
+// tolerance 1e-2 with the schedule's early end): the intersection (DDP steps) 178 inner,
+// certified with no restart; the crossing 14 inner; the circle swap N = 8 69 inner (101 while
+// the tail kept the costs' Gauss-Newton Hessians). The issue's goals (100 for the
+// intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
+// regressions from today's figures.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   struct Case {
     const char* file;
@@ -226,8 +227,8 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   CircleSwapSpec circle;
   circle.agents = 8;
   const std::string circle8 = circle_swap_scenario(circle);
-  for (const Case c : {Case{"intersection.yaml", 200, true}, Case{"four_unicycles.yaml", 18, false},
-                       Case{"circle swap N = 8", 85, true}}) {
+  for (const Case c : {Case{"intersection.yaml", 188, true}, Case{"four_unicycles.yaml", 15, false},
+                       Case{"circle swap N = 8", 75, true}}) {
     const bool generated = std::string(c.file).rfind("circle", 0) == 0;
     const Scenario sc = generated ? parse_scenario(circle8, c.file) : example(c.file);
     EquilibriumOptions o;
