@@ -1,6 +1,6 @@
 #pragma once
-// Internal: the augmented-Lagrangian term of one constraint row, shared by the joint solver
-// (altro.cpp) and the agent-by-agent sweeps (sweeps.cpp). Powell-Hestenes-Rockafellar form,
+// Internal: the augmented-Lagrangian term of one constraint row, used by the ALTRO-style solver
+// (altro.cpp) and the ALGAMES-style one (algames.cpp). Powell-Hestenes-Rockafellar form,
 // continuously differentiable, with Gauss-Newton curvature mu on the active rows as ALTRO has:
 //   equality   c = 0:  lambda c + mu/2 c^2
 //   inequality c <= 0: (max(0, lambda + mu c)^2 - lambda^2) / (2 mu)
