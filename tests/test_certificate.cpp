@@ -286,7 +286,7 @@ TEST(Certificate, SecondOrderTestTellsALocalMinimumFromASaddle) {
   EXPECT_TRUE(without.certified) << without.reason;
   int inner = 0;
   for (const AgentCertificate& a : with.agents) inner += a.inner_iterations;
-  EXPECT_LE(inner, 60);  // measured 48 (the solo starts, seeded with the candidate's multipliers)
+  EXPECT_LE(inner, 60);  // measured 44 (the solo starts, seeded with the candidate's multipliers)
   for (size_t i = 0; i < with.agents.size(); ++i) {
     EXPECT_TRUE(with.agents[i].second_order_sufficient) << with.agents[i].agent;
     EXPECT_EQ(with.agents[i].starts, 1) << with.agents[i].agent;  // the solo optimum only
