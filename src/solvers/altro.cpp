@@ -243,10 +243,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   if (traj.U.rows() != nu_ || traj.U.cols() != T_)
     throw std::invalid_argument("altro: initial controls must be " + std::to_string(nu_) + " x " +
                                 std::to_string(T_));
-  // The cost is divided by its scale: penalties and tolerances then mean the same for a game
-  // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
-  cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
-  objective_->set_cost_factor(1.0 / cost_scale_);
+  scale_cost_at(traj);
   if (!warm_multipliers) {
     for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
     set_multipliers(seed);
@@ -265,13 +262,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
                                                                            std::chrono::steady_clock::now() - t0).count());
     // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
     // that converged, not after one that ran out of iterations far from any stationary point.
-    const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
-    objective_->set_constraint_curvature(newton);
-    // The costs' indefinite curvature too (proximity costs): with their Gauss-Newton Hessians
-    // the tail converged linearly on the circle swap (N = 16: 17 outer / 251 inner iterations,
-    // exact: 6 / 167).
-    objective_->set_cost_hessian(newton ? HessianMode::Exact : options_.inner.hessian);
-    inner.second_order_dynamics = newton || options_.inner.second_order_dynamics;
+    use_newton_model(options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged);
     ir = ilqr_.solve(*objective_, traj);
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
@@ -361,8 +352,7 @@ bool AltroSolver::second_order_sufficient(const Trajectory& traj, const std::vec
     throw std::invalid_argument("altro: second_order_sufficient needs a trajectory of the problem's size");
   if (!(penalty > 0)) throw std::invalid_argument("altro: second_order_sufficient needs a penalty > 0");
   check_multipliers(multipliers);
-  cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
-  objective_->set_cost_factor(1.0 / cost_scale_);
+  scale_cost_at(traj);
   set_multipliers(&multipliers);
   // Only the rows with a positive multiplier (and equalities) are priced: a weakly active
   // inequality (multiplier 0, c ~ 0, maybe +1e-9) allows moves into its interior, and a penalty
@@ -373,14 +363,24 @@ bool AltroSolver::second_order_sufficient(const Trajectory& traj, const std::vec
     for (Eigen::Index k = 0; k < penalty_[t].size(); ++k)
       penalty_[t].data()[k] = equality || lambda_[t].data()[k] > 0 ? penalty : 1e-12 * penalty;
   }
-  objective_->set_constraint_curvature(true);
-  objective_->set_cost_hessian(HessianMode::Exact);
-  IlqrOptions& inner = ilqr_.mutable_options();
-  const bool second_order = inner.second_order_dynamics;
-  inner.second_order_dynamics = true;
-  const bool pd = ilqr_.positive_definite(*objective_, traj, min_relative_pivot);
-  inner.second_order_dynamics = second_order;
-  return pd;
+  use_newton_model(true);  // (a solve sets its model again every outer iteration)
+  return ilqr_.positive_definite(*objective_, traj, min_relative_pivot);
+}
+
+void AltroSolver::scale_cost_at(const Trajectory& traj) {
+  // The cost is divided by its scale: penalties and tolerances then mean the same for a game
+  // whatever the units of its costs (the same game times 1e-12 takes the same iterates).
+  cost_scale_ = fixed_cost_scale_ > 0 ? fixed_cost_scale_ : gameplan::cost_scale(ocp_, traj, scratch_);
+  objective_->set_cost_factor(1.0 / cost_scale_);
+}
+
+void AltroSolver::use_newton_model(bool newton) {
+  objective_->set_constraint_curvature(newton);
+  // The costs' indefinite curvature too (proximity costs): with their Gauss-Newton Hessians
+  // the tail converged linearly on the circle swap (N = 16: 17 outer / 251 inner iterations,
+  // exact: 6 / 167).
+  objective_->set_cost_hessian(newton ? HessianMode::Exact : options_.inner.hessian);
+  ilqr_.mutable_options().second_order_dynamics = newton || options_.inner.second_order_dynamics;
 }
 
 double AltroSolver::max_penalty() const {

@@ -108,6 +108,10 @@ class AltroSolver {
   void check_multipliers(const std::vector<Mat>& multipliers) const;  // throws on a size mismatch
   /// lambda_ from the given multipliers (own cost units; inequalities clamped at 0), or zero.
   void set_multipliers(const std::vector<Mat>* seed);
+  void scale_cost_at(const Trajectory& traj);  // cost_scale_ (fixed, or from traj's cost)
+  /// Newton's model of the augmented Lagrangian (exact cost Hessians, constraint and dynamics
+  /// curvature) or Gauss-Newton's (the inner options' own).
+  void use_newton_model(bool newton);
   double violation(const Trajectory& t);
   void update_multipliers(const Trajectory& t, bool increase_penalty);
   int project(Trajectory& t);
