@@ -42,6 +42,8 @@ using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, Continuous
                            ContinuousDynamics::kMaxStates>;
 using SMatU = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, ContinuousDynamics::kMaxStates,
                             ContinuousDynamics::kMaxControls>;
+constexpr int kMaxZ = ContinuousDynamics::kMaxStates + ContinuousDynamics::kMaxControls;
+using SMatZ = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxZ, kMaxZ>;
 }  // namespace
 
 ContinuousDynamics::ContinuousDynamics(double dt, Integrator integrator)
@@ -115,28 +117,52 @@ void ContinuousDynamics::second_order(const CVecRef& x, const CVecRef& u, const 
     H *= dt_;
     return;
   }
-  // d/dz ([A B]' lambda) by central differences of the exact Jacobians, symmetrised.
-  SVec z(n + m), gp(n + m), gm(n + m);
-  z << x, u;
-  SMat A(n, n);
-  SMatU B(n, m);
-  auto grad = [&](const SVec& zz, SVec& g) {
-    linearize(zz.head(n), zz.tail(m), A, B);
-    g.head(n) = A.transpose() * lambda;
-    g.tail(m) = B.transpose() * lambda;
-  };
-  for (int j = 0; j < n + m; ++j) {
-    const double e = 1e-6 * (1.0 + std::abs(z(j)));
-    SVec zp = z, zm = z;
-    zp(j) += e;
-    zm(j) -= e;
-    grad(zp, gp);
-    grad(zm, gm);
-    H.col(j) = (gp - gm) / (2.0 * e);
+  // Exact, by the second-order adjoint of the RK4 stages: the step is linear in the stage
+  // slopes k_s = f(y_s, u), so with a_s = d(lambda' x_next)/dk_s (the stage adjoints, a
+  // backward sweep through the stages) and Z_s = d(y_s, u)/d(x, u) (the stage tangents, a
+  // forward sweep), H = sum_s Z_s' [sum_r a_s,r d^2 f_r(y_s, u)] Z_s.
+  const double h = dt_;
+  const int nz = n + m;
+  SVec y[4] = {SVec(n), SVec(n), SVec(n), SVec(n)}, k(n), a[4] = {SVec(n), SVec(n), SVec(n), SVec(n)};
+  SMat fx[4] = {SMat(n, n), SMat(n, n), SMat(n, n), SMat(n, n)};
+  SMatU fu(n, m);
+  SMatZ Y[4] = {SMatZ(n, nz), SMatZ(n, nz), SMatZ(n, nz), SMatZ(n, nz)};  // dy_s/d(x, u)
+  SMatZ K(n, nz), Z(nz, nz), Hs(nz, nz), HZ(nz, nz);
+  const double c[4] = {0.0, 0.5, 0.5, 1.0};  // y_s = x + c_s h k_{s-1}
+  for (int st = 0; st < 4; ++st) {
+    if (st == 0) {
+      y[0] = x;
+      Y[0].setZero();
+      Y[0].leftCols(n).setIdentity();
+    } else {
+      y[st] = x + c[st] * h * k;
+      Y[st] = c[st] * h * K;
+      Y[st].leftCols(n).diagonal().array() += 1.0;
+    }
+    flow_jacobian(y[st], u, fx[st], fu);
+    flow(y[st], u, k);
+    K.noalias() = fx[st] * Y[st];
+    K.rightCols(m) += fu;
   }
-  // Symmetrise in place: DDP calls this inside solver iterations, which must not allocate.
-  for (int r = 0; r < n + m; ++r)
-    for (int c = r + 1; c < n + m; ++c) H(r, c) = H(c, r) = 0.5 * (H(r, c) + H(c, r));
+  // x_next = x + h/6 (k_1 + 2 k_2 + 2 k_3 + k_4), and k_s feeds y_{s+1} with weight c_{s+1} h.
+  const double w[4] = {h / 6.0, h / 3.0, h / 3.0, h / 6.0};
+  a[3] = w[3] * lambda;
+  for (int st = 2; st >= 0; --st) {
+    a[st] = w[st] * lambda;
+    a[st].noalias() += c[st + 1] * h * (fx[st + 1].transpose() * a[st + 1]);
+  }
+  H.setZero();
+  Z.setZero();
+  Z.bottomRightCorner(m, m).setIdentity();
+  for (int st = 0; st < 4; ++st) {
+    flow_hessian(y[st], u, a[st], Hs);
+    Z.topRows(n) = Y[st];
+    HZ.noalias() = Hs * Z;
+    H.noalias() += Z.transpose() * HZ;
+  }
+  // Exactly symmetric (Z' (Hs Z) is up to round-off).
+  for (int r = 0; r < nz; ++r)
+    for (int col = r + 1; col < nz; ++col) H(r, col) = H(col, r) = 0.5 * (H(r, col) + H(col, r));
 }
 
 UnicycleDynamics::UnicycleDynamics(double dt, Integrator integrator)

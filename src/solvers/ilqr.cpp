@@ -231,23 +231,53 @@ void panel_times_block(const Mat& V, int c0, int n, const Mat& M, int mc, int co
   }
 }
 
-// out.block(orow, 0, cols, pcols) += M.block(r0, mc, n, cols)' * P.block(r0, 0, n, pcols): dot
-// products of depth n (unrolled when n is known at compile time). pcols < P.cols() computes
-// only the columns left of a symmetric result's diagonal block (its lower triangle).
+// out.block(orow, 0, cols, pcols) += M.block(r0, mc, n, cols)' * P.block(r0, 0, n, pcols).
+// pcols < P.cols() computes only the columns left of a symmetric result's diagonal block (its
+// lower triangle). With the block's size known at compile time (N x C > 0) the block is held
+// transposed in registers and each column of the result is C-wide multiply-adds (one vector
+// for an agent's 4 states); otherwise dot products of depth n.
+template <int N, int C, class PM, class OM>
+void block_transpose_times_rows_nc(const Mat& M, int r0, int mc, int n, int cols, const PM& P,
+                                   Eigen::Index pcols, OM& out, int orow) {
+  const Eigen::Index pr = P.rows(), outr = out.rows();
+  if constexpr (N > 0 && C > 0) {
+    double mt[N][C];
+    for (int p = 0; p < N; ++p)
+      for (int i = 0; i < C; ++i) mt[p][i] = M(r0 + p, mc + i);
+    for (Eigen::Index c = 0; c < pcols; ++c) {
+      const double* pc = P.data() + c * pr + r0;
+      double* oc = out.data() + c * outr + orow;
+      double acc[C] = {};
+      for (int p = 0; p < N; ++p) {
+        const double v = pc[p];
+        for (int i = 0; i < C; ++i) acc[i] += mt[p][i] * v;
+      }
+      for (int i = 0; i < C; ++i) oc[i] += acc[i];
+    }
+  } else {
+    for (Eigen::Index c = 0; c < pcols; ++c) {
+      const double* pc = P.data() + c * pr + r0;
+      double* oc = out.data() + c * outr + orow;
+      for (int i = 0; i < cols; ++i) {
+        const double* mi = M.data() + (mc + i) * M.rows() + r0;
+        double s = 0.0;
+        for (int p = 0; p < n; ++p) s += mi[p] * pc[p];
+        oc[i] += s;
+      }
+    }
+  }
+}
+
+// The block sizes of the dynamics gameplan has (states 2..6, controls 1..3 or a square block).
 template <int N, class PM, class OM>
 void block_transpose_times_rows_n(const Mat& M, int r0, int mc, int n, int cols, const PM& P,
                                   Eigen::Index pcols, OM& out, int orow) {
-  const int depth = N > 0 ? N : n;
-  const Eigen::Index pr = P.rows(), outr = out.rows();
-  for (Eigen::Index c = 0; c < pcols; ++c) {
-    const double* pc = P.data() + c * pr + r0;
-    double* oc = out.data() + c * outr + orow;
-    for (int i = 0; i < cols; ++i) {
-      const double* mi = M.data() + (mc + i) * M.rows() + r0;
-      double s = 0.0;
-      for (int p = 0; p < depth; ++p) s += mi[p] * pc[p];
-      oc[i] += s;
-    }
+  switch (cols) {
+    case 1: return block_transpose_times_rows_nc<N, 1>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 2: return block_transpose_times_rows_nc<N, 2>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case 3: return block_transpose_times_rows_nc<N, 3>(M, r0, mc, n, cols, P, pcols, out, orow);
+    case N: return block_transpose_times_rows_nc<N, N>(M, r0, mc, n, cols, P, pcols, out, orow);
+    default: return block_transpose_times_rows_nc<0, 0>(M, r0, mc, n, cols, P, pcols, out, orow);
   }
 }
 
@@ -256,12 +286,10 @@ void block_transpose_times_rows(const Mat& M, int r0, int mc, int n, int cols, c
                                 int orow, Eigen::Index pcols = -1) {
   if (pcols < 0) pcols = P.cols();
   switch (n) {
-    case 2: return block_transpose_times_rows_n<2>(M, r0, mc, n, cols, P, pcols, out, orow);
-    case 3: return block_transpose_times_rows_n<3>(M, r0, mc, n, cols, P, pcols, out, orow);
     case 4: return block_transpose_times_rows_n<4>(M, r0, mc, n, cols, P, pcols, out, orow);
     case 5: return block_transpose_times_rows_n<5>(M, r0, mc, n, cols, P, pcols, out, orow);
     case 6: return block_transpose_times_rows_n<6>(M, r0, mc, n, cols, P, pcols, out, orow);
-    default: return block_transpose_times_rows_n<0>(M, r0, mc, n, cols, P, pcols, out, orow);
+    default: return block_transpose_times_rows_nc<0, 0>(M, r0, mc, n, cols, P, pcols, out, orow);
   }
 }
 

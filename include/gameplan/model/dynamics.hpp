@@ -57,9 +57,8 @@ enum class Integrator { Euler, RK4 };
 std::string to_string(Integrator i);
 
 /// A continuous-time model xdot = f(x, u) discretised with step dt. The step's Jacobians are
-/// exact for both integrators (the chain rule through the RK4 stages). The costate contraction
-/// of the second derivatives is exact for Euler; for RK4 it is a central difference of the exact
-/// Jacobians (no solver uses it; it is there for Newton-type methods and tests).
+/// exact for both integrators (the chain rule through the RK4 stages), and so is the costate
+/// contraction of the second derivatives (for RK4 the second-order adjoint of the stages).
 /// At most kMaxStates states and kMaxControls controls, so that steps never allocate.
 class ContinuousDynamics : public Dynamics {
  public:
