@@ -21,6 +21,7 @@ namespace {
 
 struct BenchArgs {
   std::string scenario, out, csv, plot, solvers = "potential,algames,algames-tight,mcp";
+  std::string initial_guess;  // empty: the scenario's solve.initial_guess
   bool json = false;
   BenchSpec spec;
 };
@@ -43,6 +44,9 @@ void print_table(const BenchReport& r, const Scenario& sc) {
              s.ranks > 1  ? fmt::format("sharded over {} MPI processes (times share cores where they share a machine)", s.ranks)
              : s.jobs == 1 ? "one solve at a time"
                            : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
+  fmt::print("  cold start: {}\n", s.initial_guess == InitialGuess::Solo
+                                        ? "every agent's solo optimum (its time counted in the solve's)"
+                                        : "zero controls");
   fmt::print("  solve time only (every restart counted; the certificate is timed apart), over all "
              "samples, in ms\n\n");
   fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>23}{:>10}{:>10}{:>10}{:>10}\n", "solver", "converged",
@@ -135,6 +139,9 @@ int run_bench_command(BenchArgs& a) {
   const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank == 0;
   BenchSpec spec = a.spec;
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
+  spec.initial_guess = (a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess) == "solo"
+                           ? InitialGuess::Solo
+                           : InitialGuess::Zero;
   BenchReport r = run_bench(sc.game, spec, [&](int done, int total) {
     if (!bar) return;
     const int width = 40, filled = width * done / total;
@@ -192,6 +199,10 @@ void register_bench(CLI::App& app, int& exit_code) {
               "also solve each sample warm-started from the previous sample's solution (reported apart)");
   c->add_option("--jobs,-j", a->spec.jobs, "samples in parallel (throughput; times then share cores)")
       ->capture_default_str()->check(CLI::Range(1, 256));
+  c->add_option("--initial-guess", a->initial_guess,
+                "every solver's cold start: zero or solo (every agent's optimum alone); overrides the "
+                "scenario's solve.initial_guess")
+      ->check(CLI::IsMember({"zero", "solo"}));
   c->add_flag("--json", a->json, "print the report as one JSON object");
   c->add_option("--out,-o", a->out, "write the report (JSON, with every run)");
   c->add_option("--csv", a->csv, "write every run (CSV)");

@@ -27,6 +27,7 @@ struct SolveArgs {
   std::optional<double> perturbation;
   std::string solver;  // empty: the scenario's solve.solver
   std::string backend;  // empty: the scenario's solve.backend
+  std::string initial_guess;  // empty: the scenario's solve.initial_guess
 };
 
 EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
@@ -45,6 +46,9 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
                                     : EquilibriumMethod::Auto;
   o.backend = (a.backend.empty() ? sc.solve.backend : a.backend) == "ipopt" ? OcpBackend::Ipopt
                                                                              : OcpBackend::Altro;
+  o.initial_guess = (a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess) == "solo"
+                        ? InitialGuess::Solo
+                        : InitialGuess::Zero;
   if (sc.solve.constraint_tolerance > 0) o.ipopt.constraint_tolerance = sc.solve.constraint_tolerance;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
@@ -247,6 +251,10 @@ void register_solve(CLI::App& app, int& exit_code) {
                 "the potential's solver: altro (augmented-Lagrangian iLQR) or ipopt (IPOPT on a "
                 "sparse transcription, exact Hessian); overrides the scenario's solve.backend")
       ->check(CLI::IsMember({"altro", "ipopt"}));
+  c->add_option("--initial-guess", args->initial_guess,
+                "the cold start: zero (zero controls) or solo (every agent's optimum alone, the others "
+                "ignored); overrides the scenario's solve.initial_guess")
+      ->check(CLI::IsMember({"zero", "solo"}));
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();

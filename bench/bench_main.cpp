@@ -17,16 +17,24 @@
 
 namespace {
 
+// The scenario's own solve settings, as `gameplan solve` applies them (DDP steps, cold start).
+gameplan::EquilibriumOptions scenario_options(const gameplan::Scenario& sc) {
+  gameplan::EquilibriumOptions opt;
+  opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  opt.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  opt.initial_guess = sc.solve.initial_guess == "solo" ? gameplan::InitialGuess::Solo : gameplan::InitialGuess::Zero;
+  opt.certify = false;
+  return opt;
+}
+
 void solve_scenario(benchmark::State& state, const gameplan::Scenario& sc,
                     gameplan::EquilibriumMethod method = gameplan::EquilibriumMethod::Potential,
                     gameplan::OcpBackend backend = gameplan::OcpBackend::Altro,
                     bool decompose = true) {
-  gameplan::EquilibriumOptions opt;
+  gameplan::EquilibriumOptions opt = scenario_options(sc);
   opt.method = method;
   opt.backend = backend;
   opt.decompose = decompose;
-  opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  opt.certify = false;
   double solve_ms = 0.0, inner = 0.0;
   for (auto _ : state) {
     const auto r = gameplan::solve_equilibrium(sc.game, opt);
@@ -47,12 +55,9 @@ void solve_example(benchmark::State& state, const char* file) {
 // the loop): the solver-core issue asks for a certificate that costs no more than the solve,
 // so run it beside the solve's benchmark of the same scene and compare the two in one run.
 void certify_scenario(benchmark::State& state, const gameplan::Scenario& sc) {
-  gameplan::EquilibriumOptions opt;
-  opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  opt.certify = false;
+  const gameplan::EquilibriumOptions opt = scenario_options(sc);
   const auto r = gameplan::solve_equilibrium(sc.game, opt);
-  gameplan::CertificateOptions co;
-  co.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  const gameplan::CertificateOptions& co = opt.certificate;
   bool certified = true;
   double inner = 0.0;
   for (auto _ : state) {  // group by group where the solve split the game (as solve_equilibrium)
@@ -134,12 +139,23 @@ void BM_LqGame(benchmark::State& s) { solve_example(s, "lq_game.yaml"); }
 void BM_RodTransport(benchmark::State& s) { solve_example(s, "rod_transport.yaml"); }
 
 void BM_Intersection(benchmark::State& s) { solve_example(s, "intersection.yaml"); }
-// The circle swap of N unicycles (gameplan generate circle --agents N).
-void BM_CircleSwap(benchmark::State& s) {
+// The same scene from zero controls instead of the file's solve.initial_guess: solo.
+void BM_IntersectionZeroStart(benchmark::State& s) {
+  gameplan::Scenario sc = gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/intersection.yaml");
+  sc.solve.initial_guess = "zero";
+  solve_scenario(s, sc);
+}
+// The circle swap of N unicycles (gameplan generate circle --agents N), from zero controls
+// (the generated file's start) and (SoloStart) from every agent's solo optimum.
+gameplan::Scenario circle_swap(benchmark::State& s, const char* initial_guess) {
   gameplan::CircleSwapSpec spec;
   spec.agents = static_cast<int>(s.range(0));
-  solve_scenario(s, gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle"));
+  gameplan::Scenario sc = gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle");
+  sc.solve.initial_guess = initial_guess;
+  return sc;
 }
+void BM_CircleSwap(benchmark::State& s) { solve_scenario(s, circle_swap(s, "zero")); }
+void BM_CircleSwapSoloStart(benchmark::State& s) { solve_scenario(s, circle_swap(s, "solo")); }
 // G four-unicycle crossings 10 m apart (gameplan generate crossings --groups G): solved as G
 // interaction groups, and (Whole) as one game, for the ratio in one run.
 gameplan::Scenario crossing_grid(benchmark::State& s) {
@@ -161,6 +177,8 @@ BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
 // stage) it ran 30 outer / 15000 inner iterations in 65 minutes without converging (see the
 // solver-core issue's notes).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CircleSwapSoloStart)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_IntersectionZeroStart)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
 // 64 agents whole took 25 s (252 inner iterations, dense in the joint state): left out.
 BENCHMARK(BM_CrossingGrid)->Arg(4)->Arg(16)->Unit(benchmark::kMillisecond);

@@ -101,6 +101,8 @@ std::string to_string(EquilibriumMethod m) {
   return "?";
 }
 
+std::string to_string(InitialGuess g) { return g == InitialGuess::Solo ? "solo" : "zero"; }
+
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
   EquilibriumResult res;
   res.analysis = analyze_potential(game);
@@ -129,17 +131,42 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
                                   " x " + std::to_string(t.U.cols()) + " (joint controls x horizon)");
     t.U = opt.initial_controls;
     res.initial_guess = "the given initial controls (warm start)";
-  } else if (opt.perturbation > 0) {
-    std::mt19937 rng(opt.seed);
-    std::normal_distribution<double> n01(0.0, 1.0);
-    for (int k = 0; k < t.U.cols(); ++k)
-      for (int r = 0; r < t.U.rows(); ++r) t.U(r, k) = opt.perturbation * n01(rng);
-    std::ostringstream os;
-    os << "zero controls plus a seeded perturbation (std " << opt.perturbation << ", seed "
-       << opt.seed << ") to break symmetric ties";
-    res.initial_guess = os.str();
   } else {
-    res.initial_guess = "zero controls";
+    std::string start = "zero controls";
+    if (opt.initial_guess == InitialGuess::Solo) {
+      // Every agent's optimum alone, on threads (independent problems); the user waits for
+      // them, so their time and iterations count as the solve's.
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto uoff = game.control_offsets();
+      std::vector<AltroResult> solo(game.agents.size());
+      std::vector<Mat> controls(game.agents.size());
+      detail::run_parallel(game.num_agents(), [&](int i) {
+        controls[static_cast<size_t>(i)] = solo_optimum(game, i, opt.solver, &solo[static_cast<size_t>(i)]);
+      });
+      int converged = 0;
+      for (int i = 0; i < game.num_agents(); ++i) {
+        const Mat& u = controls[static_cast<size_t>(i)];
+        t.U.middleRows(uoff[static_cast<size_t>(i)], u.rows()) = u;
+        res.inner_iterations += solo[static_cast<size_t>(i)].inner_iterations;
+        converged += solo[static_cast<size_t>(i)].status == SolveStatus::Converged;
+      }
+      res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      if (!t.U.allFinite()) t.U.setZero();  // a solo solve that blew up: start from zero instead
+      start = "every agent's solo optimum (" + std::to_string(converged) + " of " +
+              std::to_string(game.num_agents()) + " converged)";
+    }
+    if (opt.perturbation > 0) {
+      std::mt19937 rng(opt.seed);
+      std::normal_distribution<double> n01(0.0, 1.0);
+      for (int k = 0; k < t.U.cols(); ++k)
+        for (int r = 0; r < t.U.rows(); ++r) t.U(r, k) += opt.perturbation * n01(rng);
+      std::ostringstream os;
+      os << start << " plus a seeded perturbation (std " << opt.perturbation << ", seed " << opt.seed
+         << ") to break symmetric ties";
+      res.initial_guess = os.str();
+    } else {
+      res.initial_guess = start;
+    }
   }
   // One solver object for every attempt: the workspace is sized once. Without constraints the
   // ALTRO-style solver is plain iLQR (one outer iteration, no projection).

@@ -217,28 +217,33 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 // certified with no restart; the crossing 14 inner; the circle swap N = 8 69 inner (101 while
 // the tail kept the costs' Gauss-Newton Hessians). The goals (100 for the
 // intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
-// regressions from today's figures.
+// regressions from today's figures. From every agent's solo optimum (the solo solves'
+// iterations counted): the intersection 160, the circle N = 8 19.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   struct Case {
     const char* file;
     int max_inner;
     bool certify;
+    InitialGuess start = InitialGuess::Zero;
   };
   CircleSwapSpec circle;
   circle.agents = 8;
   const std::string circle8 = circle_swap_scenario(circle);
   for (const Case c : {Case{"intersection.yaml", 188, true}, Case{"four_unicycles.yaml", 15, false},
-                       Case{"circle swap N = 8", 75, true}}) {
+                       Case{"circle swap N = 8", 75, true},
+                       Case{"intersection.yaml", 170, true, InitialGuess::Solo},
+                       Case{"circle swap N = 8", 25, true, InitialGuess::Solo}}) {
     const bool generated = std::string(c.file).rfind("circle", 0) == 0;
     const Scenario sc = generated ? parse_scenario(circle8, c.file) : example(c.file);
     EquilibriumOptions o;
     o.certify = c.certify;
     o.max_restarts = 0;
+    o.initial_guess = c.start;
     o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
     o.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
     const EquilibriumResult r = solve_equilibrium(sc.game, o);
-    EXPECT_EQ(r.status, SolveStatus::Converged) << c.file;
-    EXPECT_LE(r.inner_iterations, c.max_inner) << c.file;
+    EXPECT_EQ(r.status, SolveStatus::Converged) << c.file << " from " << to_string(c.start);
+    EXPECT_LE(r.inner_iterations, c.max_inner) << c.file << " from " << to_string(c.start);
     if (c.certify) {
       ASSERT_TRUE(r.certificate) << c.file;
       EXPECT_TRUE(r.certificate->certified) << c.file << ": " << r.certificate->reason;

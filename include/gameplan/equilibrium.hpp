@@ -26,6 +26,15 @@ std::string to_string(EquilibriumMethod m);
 enum class OcpBackend { Altro, Ipopt };
 std::string to_string(OcpBackend b);
 
+/// Where a cold solve starts: zero controls, or every agent's solo optimum (its own cost and
+/// bounds, the others ignored; see solo_optimum). Both get the seeded tie-breaking perturbation.
+/// Measured (inner iterations of the potential solve, zero -> solo; the solo solves add
+/// ~10 % of the time): circle swap N = 8 69 -> 13, N = 16 153 -> 127, N = 32 296 -> 145;
+/// intersection 178 -> 140 and a lower potential (910 vs 1721); but the crossing 14 -> 23, the
+/// rod transport 57 -> 177, four crossings 51 -> 101. Neither start is better everywhere.
+enum class InitialGuess { Zero, Solo };
+std::string to_string(InitialGuess g);
+
 struct EquilibriumOptions {
   EquilibriumMethod method = EquilibriumMethod::Auto;
   OcpBackend backend = OcpBackend::Altro;
@@ -40,6 +49,8 @@ struct EquilibriumOptions {
   /// A warm start: joint controls (nu x T) to start from instead of the perturbed zeros, e.g. a
   /// neighbouring problem's solution. Empty: cold start.
   Mat initial_controls;
+  /// The cold start (ignored when initial_controls is given).
+  InitialGuess initial_guess = InitialGuess::Zero;
   bool certify = true;
   CertificateOptions certificate;
   /// A local solver can stop on a saddle of the potential where an agent could still gain.

@@ -151,6 +151,7 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
           EquilibriumOptions o = bench_solver_options(name);
           o.solver.inner.second_order_dynamics = spec.second_order_dynamics;
           o.certificate.solver.inner.second_order_dynamics = spec.second_order_dynamics;
+          o.initial_guess = spec.initial_guess;
           if (it.warm) {
             const Mat& previous = solution[static_cast<size_t>((it.sample - 1) * K + it.solver)];
             if (previous.size() && previous.allFinite()) o.initial_controls = previous;
@@ -276,6 +277,7 @@ std::string bench_json(const BenchReport& r) {
             {"seed", r.spec.seed},
             {"spread_m", r.spec.spread},
             {"heading_rad", r.spec.heading},
+            {"initial_guess", to_string(r.spec.initial_guess)},
             {"jobs", r.spec.jobs},
             {"processes", r.spec.ranks},
             {"timing", r.spec.ranks > 1 ? "samples sharded over " + std::to_string(r.spec.ranks) +

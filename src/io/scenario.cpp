@@ -663,7 +663,12 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   if (root["solve"].IsDefined()) {
     const YAML::Node s = root["solve"];
     rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                               "second_order_dynamics", "solver", "backend"});
+                               "second_order_dynamics", "solver", "backend", "initial_guess"});
+    if (s["initial_guess"].IsDefined()) {
+      sc.solve.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
+      if (sc.solve.initial_guess != "zero" && sc.solve.initial_guess != "solo")
+        rd.fail(s["initial_guess"], "solve.initial_guess", "expected zero or solo");
+    }
     if (s["backend"].IsDefined()) {
       sc.solve.backend = rd.string(s["backend"], "solve.backend");
       if (sc.solve.backend != "altro" && sc.solve.backend != "ipopt")

@@ -34,28 +34,6 @@ std::string sci(double v) {
   return os.str();
 }
 
-// The agent's solo optimum: its own cost L^ii alone, its dynamics, and the constraints that
-// involve only itself (bounds); the other agents do not exist for it.
-Mat solo_optimum(const Game& g, int agent, const AltroOptions& options) {
-  const Agent& a = g.agents[static_cast<size_t>(agent)];
-  Ocp ocp(g.horizon, g.dt);
-  ocp.add_free_block(a.dynamics);
-  ocp.set_initial_state(a.initial_state);
-  // Laid out alone: its state at 0, its controls at 0, nobody else's variables exist.
-  AgentLayout layout{std::vector<int>(g.agents.size(), 0), std::vector<int>(g.agents.size(), -1)};
-  layout.control_offset[static_cast<size_t>(agent)] = 0;
-  detail::add_own_cost(g, layout, agent, {}, ocp);
-  Game own_bounds = g;
-  own_bounds.constraints.clear();
-  for (const auto& sc : g.constraints)
-    if (sc.agents.size() == 1 && sc.agents[0] == agent) own_bounds.constraints.push_back(sc);
-  add_shared_constraints(own_bounds, layout, agent, ocp);
-  Trajectory t;
-  t.U = Mat::Zero(a.dynamics->control_dim(), g.horizon);
-  AltroSolver solver(ocp, options);
-  solver.solve(t);
-  return t.U;
-}
 
 // One agent's half of the certificate. Agents are independent (each holds the others fixed),
 // so certify() runs them on threads; each has its own seeded random stream, so the numbers do
@@ -198,6 +176,30 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
 }
 
 }  // namespace
+
+// The agent's solo optimum: its own cost L^ii alone, its dynamics, and the constraints that
+// involve only itself (bounds); the other agents do not exist for it.
+Mat solo_optimum(const Game& g, int agent, const AltroOptions& options, AltroResult* result) {
+  const Agent& a = g.agents[static_cast<size_t>(agent)];
+  Ocp ocp(g.horizon, g.dt);
+  ocp.add_free_block(a.dynamics);
+  ocp.set_initial_state(a.initial_state);
+  // Laid out alone: its state at 0, its controls at 0, nobody else's variables exist.
+  AgentLayout layout{std::vector<int>(g.agents.size(), 0), std::vector<int>(g.agents.size(), -1)};
+  layout.control_offset[static_cast<size_t>(agent)] = 0;
+  detail::add_own_cost(g, layout, agent, {}, ocp);
+  Game own_bounds = g;
+  own_bounds.constraints.clear();
+  for (const auto& sc : g.constraints)
+    if (sc.agents.size() == 1 && sc.agents[0] == agent) own_bounds.constraints.push_back(sc);
+  add_shared_constraints(own_bounds, layout, agent, ocp);
+  Trajectory t;
+  t.U = Mat::Zero(a.dynamics->control_dim(), g.horizon);
+  AltroSolver solver(ocp, options);
+  const AltroResult r = solver.solve(t);
+  if (result) *result = r;
+  return t.U;
+}
 
 void CertificateOptions::validate() const {
   if (!(relative_tolerance > 0)) throw std::invalid_argument("certificate: tolerance must be > 0");

@@ -22,6 +22,8 @@ struct BenchSpec {
   /// The scenario's solve.second_order_dynamics (DDP steps for the potential solver and the
   /// certificate's best responses), as `gameplan solve` applies it.
   bool second_order_dynamics = false;
+  /// The cold start of every solver (the scenario's solve.initial_guess, or --initial-guess).
+  InitialGuess initial_guess = InitialGuess::Zero;
   /// Sharding over processes (MPI ranks): this process solves the samples s with
   /// s % ranks == rank; merge_runs() on the gathered runs gives the whole report.
   int rank = 0, ranks = 1;

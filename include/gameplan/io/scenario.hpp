@@ -22,6 +22,7 @@ struct SolveSettings {
   bool second_order_dynamics = false; // DDP steps (the dynamics' curvature) instead of iLQR
   std::string solver = "auto";        // potential, algames, mcp or auto (EquilibriumMethod)
   std::string backend = "altro";      // the potential's solver: altro or ipopt (OcpBackend)
+  std::string initial_guess = "zero"; // the cold start: zero or solo (InitialGuess)
 };
 
 /// A person of a receding-horizon run: moved by the world's social-force model.

@@ -96,6 +96,11 @@ struct Certificate {
   double time_ms = 0.0;
 };
 
+/// Agent `agent`'s solo optimum: its own cost alone, its dynamics and the constraints on it alone
+/// (bounds), as if the other agents did not exist; its controls (m x T), from zero controls.
+/// `result` (optional) gets the solve's status, iterations and time.
+Mat solo_optimum(const Game& game, int agent, const AltroOptions& options, AltroResult* result = nullptr);
+
 Certificate certify(const Game& game, const Trajectory& candidate,
                     const CertificateOptions& options = {});
 
