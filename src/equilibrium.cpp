@@ -151,9 +151,12 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
         converged += solo[static_cast<size_t>(i)].status == SolveStatus::Converged;
       }
       res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      if (!t.U.allFinite()) t.U.setZero();  // a solo solve that blew up: start from zero instead
       start = "every agent's solo optimum (" + std::to_string(converged) + " of " +
               std::to_string(game.num_agents()) + " converged)";
+      if (!t.U.allFinite()) {  // a solo solve that blew up: start from zero instead
+        t.U.setZero();
+        start = "zero controls (a solo optimum was not finite)";
+      }
     }
     if (opt.perturbation > 0) {
       std::mt19937 rng(opt.seed);

@@ -97,7 +97,11 @@ expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.j
 expect(0 "\"figure\"" plot "${WORK}/rod.json" -o "${WORK}/rod.png" --json)
 expect_file("${WORK}/rod.png")
 
-# ilqgames' intersection: converged and certified with the 6 m separation held.
+# ilqgames' intersection (its file starts from the solo optima): converged and certified with
+# the 6 m separation held, from either cold start.
+expect(0 "solo optimum" solve "${EXAMPLES}/intersection.yaml")
+expect(0 "CERTIFIED" solve "${EXAMPLES}/intersection.yaml" --initial-guess zero)
+expect(2 "initial-guess" solve "${EXAMPLES}/intersection.yaml" --initial-guess random)
 expect(0 "" solve "${EXAMPLES}/intersection.yaml" --json)
 string(JSON certified GET "${OUT}" certificate certified)
 if(NOT certified)

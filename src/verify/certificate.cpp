@@ -34,7 +34,6 @@ std::string sci(double v) {
   return os.str();
 }
 
-
 // One agent's half of the certificate. Agents are independent (each holds the others fixed),
 // so certify() runs them on threads; each has its own seeded random stream, so the numbers do
 // not depend on the number of threads. (Start by start instead of agent by agent was
