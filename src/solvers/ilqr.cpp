@@ -268,7 +268,8 @@ void block_transpose_times_rows_nc(const Mat& M, int r0, int mc, int n, int cols
   }
 }
 
-// The block sizes of the dynamics gameplan has (states 2..6, controls 1..3 or a square block).
+// Fixed sizes for the blocks gameplan's models have (4..6 states: unicycles, cars, 6-DOF
+// integrators; 1..3 controls, or the square A block); others take the depth-n loops.
 template <int N, class PM, class OM>
 void block_transpose_times_rows_n(const Mat& M, int r0, int mc, int n, int cols, const PM& P,
                                   Eigen::Index pcols, OM& out, int orow) {
