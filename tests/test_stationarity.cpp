@@ -157,3 +157,61 @@ TEST(Stationarity, LongHorizonsNeedLinearMemory) {
   EXPECT_EQ(st.active_rows, 8000);
   EXPECT_TRUE(std::isfinite(st.relative));
 }
+
+namespace {
+
+// c = N u <= 0 on a 2-D control: three rows, so they are dependent.
+class ThreeLinearRows final : public ConstraintTerm {
+ public:
+  explicit ThreeLinearRows(Mat N) : N_(std::move(N)) {}
+  int dim() const override { return 3; }
+  ConstraintKind kind() const override { return ConstraintKind::Inequality; }
+  bool on_controls() const override { return true; }
+  void evaluate(const CVecRef&, const CVecRef& u, VecRef c) const override { c = N_ * u; }
+  void jacobian(const CVecRef&, const CVecRef&, MatRef cx, MatRef cu) const override {
+    cx.setZero();
+    cu = N_;
+  }
+  std::string describe() const override { return "three linear rows"; }
+
+ private:
+  Mat N_;
+};
+
+}  // namespace
+
+// A KKT point whose active rows are dependent (three rows on a 2-D control, as when several
+// neighbours press on an agent at the same step): the multipliers (11, 0, 6) >= 0 balance the
+// gradient exactly, but the least-squares fit's minimum-norm multipliers are (0.18, -0.35,
+// -0.28), and dropping the negative rows leaves row 1 alone, 0.95 of the gradient unexplained
+// (a case found with SciPy's nnls; the circle swap at N = 64 had four agents so, at relative
+// residuals up to 0.24). The non-negative fit finds multipliers that explain it.
+TEST(Stationarity, DependentActiveRowsGetNonNegativeMultipliersThatFit) {
+  Ocp ocp(1, 0.1);
+  ocp.add_free_block(std::make_shared<SingleIntegratorDynamics>(2, 0.1, 2));
+  ocp.set_initial_state(Vec::Zero(2));
+  QuadraticCostSpec cost;
+  cost.state_indices = {0, 1};
+  cost.Q_terminal = 10.0 * Mat::Identity(2, 2);
+  cost.reference = (Mat(2, 1) << 1.5, -0.5).finished();  // dJ/du at u = 0: (-1.5, 0.5)
+  ocp.add_cost(std::make_shared<QuadraticCost>(cost));
+  Mat N(3, 2);
+  N << 1.5, 0.5, -1.5, 2.5, -2.5, -1.0;
+  ocp.add_constraint(std::make_shared<ThreeLinearRows>(N));
+  Trajectory t;
+  t.U = Mat::Zero(2, 1);
+  ocp.rollout(t.U, t.X);
+  const Stationarity s = stationarity(ocp, t);
+  EXPECT_EQ(s.active_rows, 3);
+  EXPECT_LT(s.relative, 1e-9);
+  const Mat& nu = s.multipliers.at(0);
+  EXPECT_GE(nu.minCoeff(), 0.0);
+  // The multipliers are what balances the gradient: N' nu = (1.5, -0.5).
+  EXPECT_LT((N.transpose() * nu.col(0) - Eigen::Vector2d(1.5, -0.5)).cwiseAbs().maxCoeff(), 1e-9);
+  // Off the optimum (u = (-0.01, 0): rows 2 and 3 violated, row 1 slack) no non-negative
+  // multipliers balance the gradient.
+  Trajectory off = t;
+  off.U(0, 0) = -1e-2;
+  ocp.rollout(off.U, off.X);
+  EXPECT_GT(stationarity(ocp, off).relative, 1e-4);
+}

@@ -69,6 +69,156 @@ void fit_multipliers(std::vector<Stage>& st, int T) {
   }
 }
 
+// One backward sweep of the control conditions: the multipliers are the fit's (nu_k = K_k
+// lambda_{k+1} + kappa_k, with `clamp` the negative inequality ones set to 0 and their rows
+// listed in `negative`) or, without `fit`, the given ones. Fills nus and, if asked, the control
+// residuals R[k]; returns false on a non-finite value.
+struct SweepResult {
+  double residual = 0.0, scale = 0.0;
+  bool finite = true;
+};
+
+SweepResult sweep(std::vector<Stage>& st, int T, bool fit, bool clamp, std::vector<Vec>& nus,
+                  std::vector<Vec>* R, std::vector<std::pair<int, int>>* negative) {
+  SweepResult out;
+  auto fix = [&](const Stage& s, Vec& v, int k) {
+    if (!clamp) return;
+    for (int r = 0; r < v.size(); ++r)
+      if (s.inequality[static_cast<size_t>(r)] && v(r) < 0) {
+        if (negative && s.Cx.row(r).squaredNorm() + s.Cu.row(r).squaredNorm() > 0) negative->emplace_back(k, r);
+        v(r) = 0.0;
+      }
+  };
+  Stage& f = st[static_cast<size_t>(T)];
+  Vec lambda = f.lx, next;
+  if (f.Cx.rows() > 0) {
+    if (fit) nus[static_cast<size_t>(T)] = f.kappa;
+    fix(f, nus[static_cast<size_t>(T)], T);
+    lambda += f.Cx.transpose() * nus[static_cast<size_t>(T)];
+  }
+  for (int k = T - 1; k >= 0; --k) {
+    Stage& s = st[static_cast<size_t>(k)];
+    const Vec Btl = s.B.transpose() * lambda;
+    Vec rk = s.lu + Btl;
+    next = s.lx;
+    next.noalias() += s.A.transpose() * lambda;
+    double cterm = 0.0;
+    if (s.Cx.rows() > 0) {
+      Vec& v = nus[static_cast<size_t>(k)];
+      if (fit) v = s.K * lambda + s.kappa;
+      fix(s, v, k);
+      const Vec Ctn = s.Cu.transpose() * v;
+      rk += Ctn;
+      cterm = Ctn.cwiseAbs().maxCoeff();
+      next.noalias() += s.Cx.transpose() * v;
+    }
+    out.finite = out.finite && rk.allFinite() && Btl.allFinite() && std::isfinite(cterm);
+    if (!out.finite) return out;
+    out.residual = std::max(out.residual, rk.cwiseAbs().maxCoeff());
+    out.scale = std::max({out.scale, s.lu.cwiseAbs().maxCoeff(), Btl.cwiseAbs().maxCoeff(), cterm});
+    if (R) (*R)[static_cast<size_t>(k)] = rk;
+    lambda.swap(next);
+  }
+  return out;
+}
+
+// Lawson and Hanson's active-set method for the same least squares with the inequalities'
+// multipliers >= 0 (the equalities' free): rows enter one at a time by the gradient of
+// 1/2 sum_k |r_k|^2, and a fit that makes an entered multiplier negative is cut back to the
+// boundary, so it finds the non-negative fit where dropping every negative row of the plain
+// fit loses a row that is needed (several neighbours pressing on an agent at the same steps:
+// their rows are dependent and the plain fit's minimum-norm multipliers come out of sign).
+// Cx0, Cu0: the stages' rows; nus gets the multipliers (>= 0 on inequalities).
+constexpr int kMaxEntered = 400, kMaxCutBacks = 50;  // bounds on the method's work
+
+SweepResult nonnegative_fit(std::vector<Stage>& st, int T, const std::vector<Mat>& Cx0,
+                            const std::vector<Mat>& Cu0, std::vector<Vec>& nus) {
+  const int ns = static_cast<int>(st[static_cast<size_t>(T)].lx.size());
+  std::vector<std::vector<char>> in(static_cast<size_t>(T + 1));
+  int candidates = 0;
+  for (int k = 0; k <= T; ++k) {
+    Stage& s = st[static_cast<size_t>(k)];
+    const int rows = static_cast<int>(Cx0[static_cast<size_t>(k)].rows());
+    in[static_cast<size_t>(k)].assign(static_cast<size_t>(rows), 0);
+    for (int r = 0; r < rows; ++r) {
+      in[static_cast<size_t>(k)][static_cast<size_t>(r)] = s.inequality[static_cast<size_t>(r)] ? 0 : 1;
+      candidates += s.inequality[static_cast<size_t>(r)] ? 1 : 0;
+    }
+    nus[static_cast<size_t>(k)] = Vec::Zero(rows);
+  }
+  auto apply_set = [&]() {
+    for (int k = 0; k <= T; ++k) {
+      Stage& s = st[static_cast<size_t>(k)];
+      s.Cx = Cx0[static_cast<size_t>(k)];
+      s.Cu = Cu0[static_cast<size_t>(k)];
+      for (int r = 0; r < s.Cx.rows(); ++r)
+        if (!in[static_cast<size_t>(k)][static_cast<size_t>(r)]) {
+          s.Cx.row(r).setZero();
+          s.Cu.row(r).setZero();
+        }
+    }
+  };
+  std::vector<Vec> R(static_cast<size_t>(T)), z(static_cast<size_t>(T + 1));
+  SweepResult at;
+  // The equalities first (always in the set), then one inequality per outer iteration.
+  apply_set();
+  fit_multipliers(st, T);
+  at = sweep(st, T, true, false, nus, &R, nullptr);
+  double first_gain = -1.0;
+  const int max_outer = std::min(3 * candidates + 10, kMaxEntered);
+  for (int outer = 0; outer <= max_outer && at.finite; ++outer) {
+    // w = -d/dnu (1/2 sum |r_k|^2) per row: -(Cu r_k + Cx dx_k), dx the linearised rollout of R.
+    Vec dx = Vec::Zero(ns);
+    int bk = -1, br = -1;
+    double best = 0.0;
+    for (int k = 0; k <= T; ++k) {
+      const Mat& Cx = Cx0[static_cast<size_t>(k)];
+      for (int r = 0; r < Cx.rows(); ++r) {
+        if (in[static_cast<size_t>(k)][static_cast<size_t>(r)]) continue;
+        double w = -Cx.row(r).dot(dx);
+        if (k < T) w -= Cu0[static_cast<size_t>(k)].row(r).dot(R[static_cast<size_t>(k)]);
+        if (w > best) {
+          best = w;
+          bk = k;
+          br = r;
+        }
+      }
+      if (k < T) {
+        const Stage& s = st[static_cast<size_t>(k)];
+        dx = s.A * dx + s.B * R[static_cast<size_t>(k)];
+      }
+    }
+    if (first_gain < 0) first_gain = best;
+    if (bk < 0 || !(best > 1e-14 * first_gain)) break;
+    in[static_cast<size_t>(bk)][static_cast<size_t>(br)] = 1;
+    for (int inner = 0; inner < kMaxCutBacks; ++inner) {
+      apply_set();
+      fit_multipliers(st, T);
+      if (!sweep(st, T, true, false, z, nullptr, nullptr).finite) return SweepResult{0, 0, false};
+      // The largest step from nus towards the fit z that keeps every entered multiplier >= 0.
+      double alpha = 1.0;
+      for (int k = 0; k <= T; ++k)
+        for (int r = 0; r < z[static_cast<size_t>(k)].size(); ++r) {
+          const Stage& s = st[static_cast<size_t>(k)];
+          if (!s.inequality[static_cast<size_t>(r)] || !in[static_cast<size_t>(k)][static_cast<size_t>(r)]) continue;
+          const double zn = z[static_cast<size_t>(k)](r), cur = nus[static_cast<size_t>(k)](r);
+          if (zn <= 0) alpha = std::min(alpha, cur / (cur - zn));
+        }
+      for (int k = 0; k <= T; ++k) nus[static_cast<size_t>(k)] += alpha * (z[static_cast<size_t>(k)] - nus[static_cast<size_t>(k)]);
+      if (alpha >= 1.0) break;
+      for (int k = 0; k <= T; ++k)
+        for (int r = 0; r < nus[static_cast<size_t>(k)].size(); ++r)
+          if (st[static_cast<size_t>(k)].inequality[static_cast<size_t>(r)] && nus[static_cast<size_t>(k)](r) <= 0) {
+            nus[static_cast<size_t>(k)](r) = 0.0;
+            in[static_cast<size_t>(k)][static_cast<size_t>(r)] = 0;
+          }
+    }
+    apply_set();
+    at = sweep(st, T, false, true, nus, &R, nullptr);
+  }
+  return at;
+}
+
 }  // namespace
 
 Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tolerance) {
@@ -148,67 +298,50 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
   // be active in a KKT point) and fit again. The last pass clamps instead, which can only
   // overstate the residual.
   constexpr int kPasses = 12;
-  Vec lambda(ns), nu_k, rk(nu), Btl(nu), Ctn(nu), next(ns);
-  for (const auto& con : ocp.constraints()) out.multipliers.push_back(Mat::Zero(con->dim(), T + 1));
-  auto record = [&](const Stage& s, const Vec& nu_v, int k) {
-    for (int r = 0; r < nu_v.size(); ++r) {
-      const auto [term, row] = s.source[static_cast<size_t>(r)];
-      out.multipliers[static_cast<size_t>(term)](row, k) = nu_v(r);
-    }
-  };
-  for (int pass = 0; pass < kPasses; ++pass) {
-    const bool last = pass + 1 == kPasses;
-    fit_multipliers(st, T);
-    out.residual = out.scale = 0.0;
-    bool finite = true, dropped = false;
-    auto fix_signs = [&](Stage& s, Vec& nu_v) {
-      for (int r = 0; r < nu_v.size(); ++r) {
-        if (!s.inequality[static_cast<size_t>(r)] || !(nu_v(r) < 0)) continue;
-        if (last) {
-          nu_v(r) = 0.0;
-        } else if (s.Cx.row(r).squaredNorm() + s.Cu.row(r).squaredNorm() > 0) {
-          s.Cx.row(r).setZero();
-          s.Cu.row(r).setZero();
-          dropped = true;
-        }
-      }
-    };
-    Stage& f = st[static_cast<size_t>(T)];
-    lambda = f.lx;
-    if (f.Cx.rows() > 0) {
-      nu_k = f.kappa;
-      fix_signs(f, nu_k);
-      record(f, nu_k, T);
-      lambda += f.Cx.transpose() * nu_k;
-    }
-    for (int k = T - 1; k >= 0; --k) {
-      Stage& s = st[static_cast<size_t>(k)];
-      Btl.noalias() = s.B.transpose() * lambda;
-      rk = s.lu + Btl;
-      next = s.lx;
-      next.noalias() += s.A.transpose() * lambda;
-      double cterm = 0.0;
-      if (s.Cx.rows() > 0) {
-        nu_k = s.K * lambda + s.kappa;
-        fix_signs(s, nu_k);
-        record(s, nu_k, k);
-        Ctn.noalias() = s.Cu.transpose() * nu_k;
-        rk += Ctn;
-        cterm = Ctn.cwiseAbs().maxCoeff();
-        next.noalias() += s.Cx.transpose() * nu_k;
-      }
-      finite = finite && rk.allFinite() && Btl.allFinite() && std::isfinite(cterm);
-      if (!finite) break;
-      out.residual = std::max(out.residual, rk.cwiseAbs().maxCoeff());
-      out.scale = std::max({out.scale, s.lu.cwiseAbs().maxCoeff(), Btl.cwiseAbs().maxCoeff(), cterm});
-      lambda.swap(next);
-    }
-    if (!finite) {
-      out.residual = out.scale = out.relative = std::numeric_limits<double>::quiet_NaN();
-      return out;
-    }
-    if (!dropped) break;
+  std::vector<Mat> Cx0, Cu0;  // the active rows before any is dropped
+  for (const Stage& s : st) {
+    Cx0.push_back(s.Cx);
+    Cu0.push_back(s.Cu);
   }
+  std::vector<Vec> nus(static_cast<size_t>(T + 1));
+  SweepResult fit;
+  bool signs_fixed = false;
+  for (int pass = 0; pass < kPasses; ++pass) {
+    fit_multipliers(st, T);
+    std::vector<std::pair<int, int>> negative;
+    fit = sweep(st, T, true, true, nus, nullptr, &negative);
+    signs_fixed = signs_fixed || !negative.empty();
+    if (!fit.finite || negative.empty() || pass + 1 == kPasses) break;
+    for (const auto& [k, r] : negative) {
+      st[static_cast<size_t>(k)].Cx.row(r).setZero();
+      st[static_cast<size_t>(k)].Cu.row(r).setZero();
+    }
+  }
+  if (!fit.finite) {
+    out.residual = out.scale = out.relative = std::numeric_limits<double>::quiet_NaN();
+    return out;
+  }
+  // Not an exact fit and an inequality dropped or clamped: the non-negative least squares
+  // proper, kept where it fits better (both residuals are honest: multipliers >= 0).
+  const double plain = fit.residual == 0.0 ? 0.0 : fit.residual / fit.scale;
+  if (plain > 1e-9 && signs_fixed) {
+    std::vector<Vec> nn(static_cast<size_t>(T + 1));
+    const SweepResult lh = nonnegative_fit(st, T, Cx0, Cu0, nn);
+    if (lh.finite && lh.residual / lh.scale < plain) {
+      fit = lh;
+      nus = nn;
+    }
+  }
+  for (const auto& con : ocp.constraints()) out.multipliers.push_back(Mat::Zero(con->dim(), T + 1));
+  for (int k = 0; k <= T; ++k) {
+    const Stage& s = st[static_cast<size_t>(k)];
+    for (int r = 0; r < nus[static_cast<size_t>(k)].size(); ++r) {
+      const auto [term, row] = s.source[static_cast<size_t>(r)];
+      out.multipliers[static_cast<size_t>(term)](row, k) = nus[static_cast<size_t>(k)](r);
+    }
+  }
+  out.residual = fit.residual;
+  out.scale = fit.scale;
   out.relative = out.residual == 0.0 ? 0.0 : out.residual / out.scale;
   return out;
 }
