@@ -71,8 +71,9 @@ void fit_multipliers(std::vector<Stage>& st, int T) {
 
 // One backward sweep of the control conditions: the multipliers are the fit's (nu_k = K_k
 // lambda_{k+1} + kappa_k, with `clamp` the negative inequality ones set to 0 and their rows
-// listed in `negative`) or, without `fit`, the given ones. Fills nus and, if asked, the control
-// residuals R[k]; returns false on a non-finite value.
+// listed in `negative`) or, without `fit`, the given ones (nus sized for every stage with
+// rows). Fills nus and, if asked, the control residuals R[k]; `finite` false on a non-finite
+// value.
 struct SweepResult {
   double residual = 0.0, scale = 0.0;
   bool finite = true;
