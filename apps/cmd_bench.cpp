@@ -139,9 +139,7 @@ int run_bench_command(BenchArgs& a) {
   const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank == 0;
   BenchSpec spec = a.spec;
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
-  spec.initial_guess = (a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess) == "solo"
-                           ? InitialGuess::Solo
-                           : InitialGuess::Zero;
+  spec.initial_guess = initial_guess_named(a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess);
   BenchReport r = run_bench(sc.game, spec, [&](int done, int total) {
     if (!bar) return;
     const int width = 40, filled = width * done / total;

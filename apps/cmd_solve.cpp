@@ -46,9 +46,7 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
                                     : EquilibriumMethod::Auto;
   o.backend = (a.backend.empty() ? sc.solve.backend : a.backend) == "ipopt" ? OcpBackend::Ipopt
                                                                              : OcpBackend::Altro;
-  o.initial_guess = (a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess) == "solo"
-                        ? InitialGuess::Solo
-                        : InitialGuess::Zero;
+  o.initial_guess = initial_guess_named(a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess);
   if (sc.solve.constraint_tolerance > 0) o.ipopt.constraint_tolerance = sc.solve.constraint_tolerance;
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;

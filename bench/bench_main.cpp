@@ -22,7 +22,7 @@ gameplan::EquilibriumOptions scenario_options(const gameplan::Scenario& sc) {
   gameplan::EquilibriumOptions opt;
   opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  opt.initial_guess = sc.solve.initial_guess == "solo" ? gameplan::InitialGuess::Solo : gameplan::InitialGuess::Zero;
+  opt.initial_guess = gameplan::initial_guess_named(sc.solve.initial_guess);
   opt.certify = false;
   return opt;
 }

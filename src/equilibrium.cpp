@@ -87,6 +87,31 @@ std::vector<GroupSolve> group_solvers(const Game& game, const std::vector<std::v
   return out;
 }
 
+// Every agent's optimum alone into U, on threads (independent problems); the user waits for
+// them, so their time and inner iterations count as the solve's. Returns how the start reads.
+std::string solo_start(const Game& game, const AltroOptions& options, Mat& U, EquilibriumResult& res) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto uoff = game.control_offsets();
+  std::vector<AltroResult> solo(game.agents.size());
+  std::vector<Mat> controls(game.agents.size());
+  detail::run_parallel(game.num_agents(), [&](int i) {
+    controls[static_cast<size_t>(i)] = solo_optimum(game, i, options, &solo[static_cast<size_t>(i)]);
+  });
+  int converged = 0;
+  for (size_t i = 0; i < game.agents.size(); ++i) {
+    U.middleRows(uoff[i], controls[i].rows()) = controls[i];
+    res.inner_iterations += solo[i].inner_iterations;
+    converged += solo[i].status == SolveStatus::Converged;
+  }
+  res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (!U.allFinite()) {  // a solo solve that blew up: start from zero instead
+    U.setZero();
+    return "zero controls (a solo optimum was not finite)";
+  }
+  return "every agent's solo optimum (" + std::to_string(converged) + " of " +
+         std::to_string(game.num_agents()) + " converged)";
+}
+
 }  // namespace
 
 std::string to_string(OcpBackend b) { return b == OcpBackend::Ipopt ? "ipopt" : "altro"; }
@@ -102,6 +127,9 @@ std::string to_string(EquilibriumMethod m) {
 }
 
 std::string to_string(InitialGuess g) { return g == InitialGuess::Solo ? "solo" : "zero"; }
+InitialGuess initial_guess_named(const std::string& name) {
+  return name == "solo" ? InitialGuess::Solo : InitialGuess::Zero;
+}
 
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
   EquilibriumResult res;
@@ -133,31 +161,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     res.initial_guess = "the given initial controls (warm start)";
   } else {
     std::string start = "zero controls";
-    if (opt.initial_guess == InitialGuess::Solo) {
-      // Every agent's optimum alone, on threads (independent problems); the user waits for
-      // them, so their time and iterations count as the solve's.
-      const auto t0 = std::chrono::steady_clock::now();
-      const auto uoff = game.control_offsets();
-      std::vector<AltroResult> solo(game.agents.size());
-      std::vector<Mat> controls(game.agents.size());
-      detail::run_parallel(game.num_agents(), [&](int i) {
-        controls[static_cast<size_t>(i)] = solo_optimum(game, i, opt.solver, &solo[static_cast<size_t>(i)]);
-      });
-      int converged = 0;
-      for (int i = 0; i < game.num_agents(); ++i) {
-        const Mat& u = controls[static_cast<size_t>(i)];
-        t.U.middleRows(uoff[static_cast<size_t>(i)], u.rows()) = u;
-        res.inner_iterations += solo[static_cast<size_t>(i)].inner_iterations;
-        converged += solo[static_cast<size_t>(i)].status == SolveStatus::Converged;
-      }
-      res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      start = "every agent's solo optimum (" + std::to_string(converged) + " of " +
-              std::to_string(game.num_agents()) + " converged)";
-      if (!t.U.allFinite()) {  // a solo solve that blew up: start from zero instead
-        t.U.setZero();
-        start = "zero controls (a solo optimum was not finite)";
-      }
-    }
+    if (opt.initial_guess == InitialGuess::Solo) start = solo_start(game, opt.solver, t.U, res);
     if (opt.perturbation > 0) {
       std::mt19937 rng(opt.seed);
       std::normal_distribution<double> n01(0.0, 1.0);

@@ -34,6 +34,8 @@ std::string to_string(OcpBackend b);
 /// rod transport 57 -> 177, four crossings 51 -> 101. Neither start is better everywhere.
 enum class InitialGuess { Zero, Solo };
 std::string to_string(InitialGuess g);
+/// "solo" -> Solo, anything else -> Zero (callers pass names already checked: zero or solo).
+InitialGuess initial_guess_named(const std::string& name);
 
 struct EquilibriumOptions {
   EquilibriumMethod method = EquilibriumMethod::Auto;

@@ -91,7 +91,7 @@ SweepResult sweep(std::vector<Stage>& st, int T, bool fit, bool clamp, std::vect
       }
   };
   Stage& f = st[static_cast<size_t>(T)];
-  Vec lambda = f.lx, next;
+  Vec lambda = f.lx, next, Btl, rk, Ctn;  // sized once, reused at every step
   if (f.Cx.rows() > 0) {
     if (fit) nus[static_cast<size_t>(T)] = f.kappa;
     fix(f, nus[static_cast<size_t>(T)], T);
@@ -99,8 +99,8 @@ SweepResult sweep(std::vector<Stage>& st, int T, bool fit, bool clamp, std::vect
   }
   for (int k = T - 1; k >= 0; --k) {
     Stage& s = st[static_cast<size_t>(k)];
-    const Vec Btl = s.B.transpose() * lambda;
-    Vec rk = s.lu + Btl;
+    Btl.noalias() = s.B.transpose() * lambda;
+    rk = s.lu + Btl;
     next = s.lx;
     next.noalias() += s.A.transpose() * lambda;
     double cterm = 0.0;
@@ -108,7 +108,7 @@ SweepResult sweep(std::vector<Stage>& st, int T, bool fit, bool clamp, std::vect
       Vec& v = nus[static_cast<size_t>(k)];
       if (fit) v = s.K * lambda + s.kappa;
       fix(s, v, k);
-      const Vec Ctn = s.Cu.transpose() * v;
+      Ctn.noalias() = s.Cu.transpose() * v;
       rk += Ctn;
       cterm = Ctn.cwiseAbs().maxCoeff();
       next.noalias() += s.Cx.transpose() * v;
@@ -299,20 +299,19 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
   // be active in a KKT point) and fit again. The last pass clamps instead, which can only
   // overstate the residual.
   constexpr int kPasses = 12;
-  std::vector<Mat> Cx0, Cu0;  // the active rows before any is dropped
-  for (const Stage& s : st) {
-    Cx0.push_back(s.Cx);
-    Cu0.push_back(s.Cu);
-  }
+  std::vector<Mat> Cx0, Cu0;  // the active rows, kept before the first is dropped
   std::vector<Vec> nus(static_cast<size_t>(T + 1));
   SweepResult fit;
-  bool signs_fixed = false;
   for (int pass = 0; pass < kPasses; ++pass) {
     fit_multipliers(st, T);
     std::vector<std::pair<int, int>> negative;
     fit = sweep(st, T, true, true, nus, nullptr, &negative);
-    signs_fixed = signs_fixed || !negative.empty();
     if (!fit.finite || negative.empty() || pass + 1 == kPasses) break;
+    if (Cx0.empty())
+      for (const Stage& s : st) {
+        Cx0.push_back(s.Cx);
+        Cu0.push_back(s.Cu);
+      }
     for (const auto& [k, r] : negative) {
       st[static_cast<size_t>(k)].Cx.row(r).setZero();
       st[static_cast<size_t>(k)].Cu.row(r).setZero();
@@ -322,10 +321,10 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
     out.residual = out.scale = out.relative = std::numeric_limits<double>::quiet_NaN();
     return out;
   }
-  // Not an exact fit and an inequality dropped or clamped: the non-negative least squares
-  // proper, kept where it fits better (both residuals are honest: multipliers >= 0).
+  // Not an exact fit and an inequality dropped: the non-negative least squares proper, kept
+  // where it fits better (both residuals are honest: multipliers >= 0).
   const double plain = fit.residual == 0.0 ? 0.0 : fit.residual / fit.scale;
-  if (plain > 1e-9 && signs_fixed) {
+  if (plain > 1e-9 && !Cx0.empty()) {
     std::vector<Vec> nn(static_cast<size_t>(T + 1));
     const SweepResult lh = nonnegative_fit(st, T, Cx0, Cu0, nn);
     if (lh.finite && lh.residual / lh.scale < plain) {
