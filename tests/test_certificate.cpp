@@ -218,7 +218,8 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 // the tail kept the costs' Gauss-Newton Hessians). The goals (100 for the
 // intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
 // regressions from today's figures. From every agent's solo optimum (the solo solves'
-// iterations counted): the intersection 160, the circle N = 8 19.
+// iterations counted): the intersection 160 (148 with Newton's model on linear rates), the
+// circle N = 8 19.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   struct Case {
     const char* file;
@@ -231,7 +232,7 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   const std::string circle8 = circle_swap_scenario(circle);
   for (const Case c : {Case{"intersection.yaml", 188, true}, Case{"four_unicycles.yaml", 15, false},
                        Case{"circle swap N = 8", 75, true},
-                       Case{"intersection.yaml", 170, true, InitialGuess::Solo},
+                       Case{"intersection.yaml", 155, true, InitialGuess::Solo},
                        Case{"circle swap N = 8", 25, true, InitialGuess::Solo}}) {
     const bool generated = std::string(c.file).rfind("circle", 0) == 0;
     const Scenario sc = generated ? parse_scenario(circle8, c.file) : example(c.file);
@@ -254,6 +255,24 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
         EXPECT_LE(ac.inner_iterations, 600) << c.file << ": " << ac.agent;
     }
   }
+}
+
+// Gauss-Newton's model converges linearly where the costs' curvature matters (the
+// intersection's first outer iteration: ~20 full steps, each cutting the stationarity by
+// ~0.76); AltroOptions::newton_on_linear_rate hands such a solve to Newton's model.
+TEST(Equilibrium, NewtonModelOnLinearRatesSavesIterations) {
+  const Scenario sc = example("intersection.yaml");
+  EquilibriumOptions o;
+  o.certify = false;
+  o.initial_guess = InitialGuess::Solo;
+  o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  const EquilibriumResult on = solve_equilibrium(sc.game, o);
+  o.solver.newton_on_linear_rate = 0;
+  const EquilibriumResult off = solve_equilibrium(sc.game, o);
+  ASSERT_EQ(on.status, SolveStatus::Converged);
+  ASSERT_EQ(off.status, SolveStatus::Converged);
+  EXPECT_LT(on.inner_iterations, off.inner_iterations);  // measured 148 against 160
+  EXPECT_NEAR(on.potential_value, off.potential_value, 1e-6 * std::abs(off.potential_value));
 }
 
 TEST(Certificate, SecondOrderTestTellsALocalMinimumFromASaddle) {

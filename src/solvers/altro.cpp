@@ -24,6 +24,7 @@ void AltroOptions::validate() const {
   if (!(inner_tolerance_initial >= inner.gradient_tolerance))
     bad("inner_tolerance_initial must be >= inner.gradient_tolerance");
   if (max_projection_iterations < 0) bad("max_projection_iterations must be >= 0");
+  if (newton_on_linear_rate < 0) bad("newton_on_linear_rate must be >= 0");
   if (!(projection_tolerance > 0)) bad("projection_tolerance must be > 0");
   if (!(active_tolerance >= 0)) bad("active_tolerance must be >= 0");
 }
@@ -262,11 +263,24 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
                                                                            std::chrono::steady_clock::now() - t0).count());
     // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
     // that converged, not after one that ran out of iterations far from any stationary point.
-    use_newton_model(options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged);
+    const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
+    use_newton_model(newton);
+    inner.linear_rate_exit = newton ? 0 : options_.newton_on_linear_rate;
     ir = ilqr_.solve(*objective_, traj);
+    res.inner_iterations += ir.iterations;
+    if (ir.linear_rate) {
+      // Gauss-Newton converging linearly with full steps: the rest of this inner solve takes
+      // Newton's model (see AltroOptions::newton_on_linear_rate).
+      use_newton_model(true);
+      inner.linear_rate_exit = 0;
+      if (options_.time_budget_ms > 0)
+        inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
+                                                                             std::chrono::steady_clock::now() - t0).count());
+      ir = ilqr_.solve(*objective_, traj);
+      res.inner_iterations += ir.iterations;
+    }
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
-    res.inner_iterations += ir.iterations;
     if (ir.status == SolveStatus::NonFinite) break;
     const double v = violation(traj);
     if (out_of_time) {

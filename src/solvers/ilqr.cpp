@@ -81,6 +81,7 @@ void IlqrOptions::validate() const {
   if (max_line_search < 1) bad("max_line_search must be >= 1");
   if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
   if (!(gradient_floor >= 0)) bad("gradient_floor must be >= 0");
+  if (linear_rate_exit < 0) bad("linear_rate_exit must be >= 0");
 }
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
@@ -525,8 +526,9 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   // A decrease too small to see in J (below its round-off) cannot be checked by the line
   // search; such a step is taken only while it keeps shrinking the gradient.
   const double roundoff = 64.0 * std::numeric_limits<double>::epsilon();
-  bool need_linearization = true, roundoff_step = false;
+  bool need_linearization = true, roundoff_step = false, full_step = false;
   double last_gradient = INFINITY;
+  int slow_steps = 0;
   for (int it = 0; it < options_.max_iterations; ++it) {
     res.iterations = it + 1;
     if (options_.time_budget_ms > 0 && it > 0 &&
@@ -545,6 +547,12 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       }
       if (roundoff_step && !(res.gradient_norm < 0.5 * last_gradient)) {
         res.iterations = it;
+        return finish(SolveStatus::Stalled);
+      }
+      slow_steps = full_step && res.gradient_norm > 0.5 * last_gradient ? slow_steps + 1 : 0;
+      if (options_.linear_rate_exit > 0 && slow_steps >= options_.linear_rate_exit) {
+        res.iterations = it;
+        res.linear_rate = true;
         return finish(SolveStatus::Stalled);
       }
       last_gradient = res.gradient_norm;
@@ -579,6 +587,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
         break;
       }
     }
+    full_step = accepted && alpha == 1.0 && reg == 0.0;
     if (accepted) {
       need_linearization = true;
       // Levenberg-Marquardt style: a full step trusts the model more, a heavily cut one less.

@@ -42,6 +42,15 @@ struct AltroOptions {
   /// quadratically where Gauss-Newton's is linear (60 random crossings: 13.5 -> 7.1 inner
   /// iterations after the first outer one).
   bool newton_tail = true;
+  /// Within an inner solve on Gauss-Newton's model: after this many consecutive full undamped
+  /// steps that each cut the stationarity by less than half (linear convergence: the model's
+  /// missing curvature sets the rate, not the line search) the solve goes on with Newton's
+  /// model. 0: never. Measured at 5 (3 and 2 cost the crossing 14 -> 34 / 48 inner
+  /// iterations, switching where Gauss-Newton was still descending): the intersection from the
+  /// solo start 160 -> 148 inner, 30 random intersections 246 -> 222 on average (43.7 -> 38.6 ms),
+  /// circle swap N = 16 from the solo start 95 -> 80, the rod 85 -> 81; the crossing (nominal
+  /// and 200 random starts), circle N = 8 and N = 32 unchanged.
+  int newton_on_linear_rate = 5;
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
   /// Violation the projection aims for; it runs only above it. At the outer target (1e-8) by

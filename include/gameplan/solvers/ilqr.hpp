@@ -63,6 +63,10 @@ struct IlqrOptions {
   bool second_order_dynamics = false;
   /// Wall-clock budget checked every iteration (0 = none); running out ends with TimeLimit.
   double time_budget_ms = 0.0;
+  /// Ends the solve (status Stalled, IlqrResult::linear_rate) after this many consecutive full
+  /// undamped steps that each cut the stationarity by less than half: the model's missing
+  /// curvature, not the line search, limits the rate. 0: never.
+  int linear_rate_exit = 0;
   /// Throws std::invalid_argument naming the first bad option.
   void validate() const;
 };
@@ -77,6 +81,7 @@ struct IlqrResult {
   double gradient_scale = 0.0;
   double regularization = 0.0;
   double solve_time_ms = 0.0;
+  bool linear_rate = false;  // ended by linear_rate_exit
 };
 
 class IlqrSolver {
