@@ -311,6 +311,22 @@ void lower_minus_gram(const Mat& Q, const Mat& W, Mat& out) {
   }
 }
 
+// The upper triangle from the lower, in square tiles: copying column by column writes a row,
+// one cache line per element, which at N = 32 agents (nf = 128) was half of the backward pass's
+// own time. A tile's source and destination both stay in the L1 cache.
+void mirror_lower_to_upper(Mat& V) {
+  constexpr Eigen::Index kTile = 16;
+  const Eigen::Index n = V.rows();
+  for (Eigen::Index cb = 0; cb < n; cb += kTile) {
+    const Eigen::Index ce = std::min(cb + kTile, n);
+    for (Eigen::Index rb = cb; rb < n; rb += kTile) {
+      const Eigen::Index re = std::min(rb + kTile, n);
+      for (Eigen::Index c = cb; c < ce; ++c)
+        for (Eigen::Index r = std::max(rb, c + 1); r < re; ++r) V(c, r) = V(r, c);
+    }
+  }
+}
+
 }  // namespace
 
 // lambda_T = l_x(T), lambda_k = l_x(k) + A_k' lambda_{k+1}, dJ/du_k = l_u(k) + B_k' lambda_{k+1}.
@@ -457,8 +473,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
       Vxx_.triangularView<Eigen::Lower>() = Qxx_;
       Vxx_.selfadjointView<Eigen::Lower>().rankUpdate(Qxu_, -1.0);
     }
-    for (int c = 0; c < nf_; ++c)
-      for (int r = c + 1; r < nf_; ++r) Vxx_(c, r) = Vxx_(r, c);
+    mirror_lower_to_upper(Vxx_);
   }
   return true;
 }
