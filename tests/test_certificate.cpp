@@ -218,7 +218,7 @@ TEST(Equilibrium, NonConvergedSolveIsNeverCertified) {
 // the tail kept the costs' Gauss-Newton Hessians). The goals (100 for the
 // intersection, N = 32 at most twice N = 8) are not reached yet; these bounds catch
 // regressions from today's figures. From every agent's solo optimum (the solo solves'
-// iterations counted): the intersection 160 (148 with Newton's model on linear rates), the
+// iterations counted): the intersection 160 (152 with Newton's model on linear rates), the
 // circle N = 8 19.
 TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   struct Case {
@@ -232,7 +232,7 @@ TEST(Equilibrium, IterationCountsOnTheBenchmarkScenes) {
   const std::string circle8 = circle_swap_scenario(circle);
   for (const Case c : {Case{"intersection.yaml", 188, true}, Case{"four_unicycles.yaml", 15, false},
                        Case{"circle swap N = 8", 75, true},
-                       Case{"intersection.yaml", 155, true, InitialGuess::Solo},
+                       Case{"intersection.yaml", 160, true, InitialGuess::Solo},
                        Case{"circle swap N = 8", 25, true, InitialGuess::Solo}}) {
     const bool generated = std::string(c.file).rfind("circle", 0) == 0;
     const Scenario sc = generated ? parse_scenario(circle8, c.file) : example(c.file);
@@ -271,7 +271,7 @@ TEST(Equilibrium, NewtonModelOnLinearRatesSavesIterations) {
   const EquilibriumResult off = solve_equilibrium(sc.game, o);
   ASSERT_EQ(on.status, SolveStatus::Converged);
   ASSERT_EQ(off.status, SolveStatus::Converged);
-  EXPECT_LT(on.inner_iterations, off.inner_iterations);  // measured 148 against 160
+  EXPECT_LT(on.inner_iterations, off.inner_iterations);  // measured 152 against 160
   EXPECT_NEAR(on.potential_value, off.potential_value, 1e-6 * std::abs(off.potential_value));
 }
 

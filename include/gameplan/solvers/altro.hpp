@@ -45,12 +45,14 @@ struct AltroOptions {
   /// Within an inner solve on Gauss-Newton's model: after this many consecutive full undamped
   /// steps that each cut the stationarity by less than half (linear convergence: the model's
   /// missing curvature sets the rate, not the line search) the solve goes on with Newton's
-  /// model. 0: never. Measured at 5 (3 and 2 cost the crossing 14 -> 34 / 48 inner
-  /// iterations, switching where Gauss-Newton was still descending): the intersection from the
-  /// solo start 160 -> 148 inner, 30 random intersections 246 -> 222 on average (43.7 -> 38.6 ms),
-  /// circle swap N = 16 from the solo start 95 -> 80, the rod 85 -> 81; the crossing (nominal
-  /// and 200 random starts), circle N = 8 and N = 32 unchanged.
-  int newton_on_linear_rate = 5;
+  /// model. 0: never. Measured, inner iterations (off / 10): the intersection from the solo
+  /// start 160 / 152, 30 random intersections from their solo optima 269 / 244 on average,
+  /// circle swap N = 16 from the solo start 95 / 79, N = 64 434 / 435; the crossing (nominal
+  /// and 200 random starts), circle N = 8 and N = 32 and the rod unchanged. Sooner is not
+  /// better everywhere: 5 gave the intersection 148 but N = 64 1071 (another equilibrium,
+  /// 2 x the time); 2 and 3 cost the crossing 14 -> 48 / 34, switching while Gauss-Newton
+  /// still descended.
+  int newton_on_linear_rate = 10;
   bool projection = true;                  // active-set projection at the end
   int max_projection_iterations = 10;
   /// Violation the projection aims for; it runs only above it. At the outer target (1e-8) by
