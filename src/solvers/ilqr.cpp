@@ -118,6 +118,8 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   scratch_.U = Mat::Zero(nu_, T_);
   scratch_.X = Mat::Zero(nx_, T_ + 1);
   H_ = Mat::Zero(largest, largest);
+  factored_gains_ = nu_ > kFactoredGainsFrom;
+  if (factored_gains_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
 }
 
 double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
@@ -453,9 +455,15 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
     w_ = Qu_;
     solve_right_lower_transposed(Quu_, Eigen::Map<Mat>(w_.data(), 1, nu_));
     Mat& Kt = K_[k];
-    Kt = -Qxu_;
-    if (large) Quu_.triangularView<Eigen::Lower>().solveInPlace<Eigen::OnTheRight>(Kt);
-    else solve_right_lower(Quu_, Kt);
+    if (factored_gains_) {
+      // K = -L^{-T} Wt': kept as Wt and L, applied in the forward pass (see factored_gains_).
+      Kt = Qxu_;
+      gain_factors_[k] = Quu_;
+    } else {
+      Kt = -Qxu_;
+      if (large) Quu_.triangularView<Eigen::Lower>().solveInPlace<Eigen::OnTheRight>(Kt);
+      else solve_right_lower(Quu_, Kt);
+    }
     d_[k] = -w_;
     solve_right_lower(Quu_, Eigen::Map<Mat>(d_[k].data(), 1, nu_));
     if (!Kt.allFinite() || !d_[k].allFinite()) return false;
@@ -488,7 +496,14 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
         dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
     }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
-    U_new_.col(k).noalias() += K_[k].transpose() * dx_;
+    if (factored_gains_) {
+      // K dx = -L^{-T} (Wt' dx)
+      w_.noalias() = K_[k].transpose() * dx_;
+      gain_factors_[k].triangularView<Eigen::Lower>().transpose().solveInPlace(w_);
+      U_new_.col(k) -= w_;
+    } else {
+      U_new_.col(k).noalias() += K_[k].transpose() * dx_;
+    }
     ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
   }
 }
