@@ -12,20 +12,22 @@ AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& l
   rows_.resize(static_cast<size_t>(max_dim));
   cx_.resize(max_dim, ocp.state_dim());
   cu_.resize(max_dim, ocp.control_dim());
-  for (const auto& c : ocp.constraints())
+  for (const auto& c : ocp.constraints()) {
     supports_.push_back(support_or_all(*c, ocp.state_dim(), ocp.control_dim()));
+    shapes_.push_back({c->kind(), c->dim(), c->on_controls()});
+  }
 }
 
 double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
   double v = base_.value(k, x, u);
   const auto& cons = ocp_.constraints();
+  const int T = ocp_.horizon();
   for (size_t t = 0; t < cons.size(); ++t) {
-    if (!cons[t]->active_at(k, ocp_.horizon())) continue;
-    const int d = cons[t]->dim();
-    auto c = c_.head(d);
+    const TermShape& sh = shapes_[t];
+    if (!sh.active_at(k, T)) continue;
+    auto c = c_.head(sh.dim);
     cons[t]->evaluate(x, u, c);
-    for (int r = 0; r < d; ++r)
-      v += augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k)).value;
+    for (int r = 0; r < sh.dim; ++r) v += augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k)).value;
   }
   return v;
 }
@@ -36,20 +38,21 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
   const auto& cons = ocp_.constraints();
   const bool terminal = k == ocp_.horizon();
   for (size_t t = 0; t < cons.size(); ++t) {
-    if (!cons[t]->active_at(k, ocp_.horizon())) continue;
-    const int d = cons[t]->dim();
+    const TermShape& sh = shapes_[t];
+    if (!sh.active_at(k, ocp_.horizon())) continue;
+    const int d = sh.dim;
     auto c = c_.head(d);
     auto cx = cx_.topRows(d);
     auto cu = cu_.topRows(d);
     cons[t]->evaluate(x, u, c);
     // Inactive inequalities (lambda + mu c <= 0 on every row) contribute nothing: skip their
     // Jacobian, which for far-apart pairs is most of them.
-    bool active = cons[t]->kind() == ConstraintKind::Equality;
+    bool active = sh.kind == ConstraintKind::Equality;
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
     for (int r = 0; r < d; ++r)
-      rows_[static_cast<size_t>(r)] = augmented_row(cons[t]->kind(), c(r), lambda_[t](r, k), mu_[t](r, k));
+      rows_[static_cast<size_t>(r)] = augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k));
     if (constraint_curvature_) {
       // Exact Hessian of the augmented term: psi'(c) d2c/dx2 besides psi'' c_x' c_x.
       auto w = w_.head(d);

@@ -76,6 +76,15 @@ class AugmentedObjective final : public StageObjective {
   // Per constraint term, the entries it reads: a pair term reads four of a joint state's, so
   // its updates cost 16 per active row instead of (4N)^2 for N agents.
   std::vector<TermSupport> supports_;
+  // Per constraint term, what the stage loops ask of it at every step and row, read once
+  // (virtual calls that were ~3 % of a crossing solve's time).
+  struct TermShape {
+    ConstraintKind kind;
+    int dim;
+    bool on_controls;
+    bool active_at(int k, int horizon) const { return on_controls ? k < horizon : k >= 1 && k <= horizon; }
+  };
+  std::vector<TermShape> shapes_;
 };
 
 /// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *
