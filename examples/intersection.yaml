@@ -60,8 +60,9 @@ solve:
   # this scene: 242 inner iterations with it, stalled after 2088 without.
   second_order_dynamics: true
   # Start from every agent's optimum alone (its lane and speed, the others ignored) instead of
-  # zero controls. Measured (gameplan bench, 30 random starts): 30/30 certified with 1 restart,
-  # 43 +- 14 ms, against 28/30 certified with 4 restarts, 84 +- 40 ms from zero controls; the
-  # nominal scene 160 inner iterations, ~31 ms (178, ~51 ms), and another equilibrium, the cars'
+  # zero controls. Measured (gameplan bench, 30 random starts, one run each): 30/30 certified
+  # with 1 restart, 36 +- 10 ms, against 28/30 certified with 4 restarts, 80 +- 31 ms from zero
+  # controls; the nominal scene 152 inner iterations, ~27-38 ms (178, ~51-70 ms: the machine's
+  # load moved every figure), and another equilibrium, the cars'
   # costs 308 / 351 and the pedestrian's 252 (732 / 807 / 182): the pedestrian waits.
   initial_guess: solo
