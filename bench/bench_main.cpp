@@ -175,7 +175,7 @@ BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
 // N = 64 is left out: with the joint Riccati recursion (dense in the joint state, O(N^3) per
 // stage) it ran 30 outer / 15000 inner iterations in 65 minutes without converging from zero
-// controls; from the solo optima it converges in 434 inner iterations, 23 s, certified (`gameplan
+// controls; from the solo optima it converges in 435 inner iterations, ~18 s, certified (`gameplan
 // generate circle --agents 64` and `gameplan solve --initial-guess solo`).
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_CircleSwapSoloStart)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);

@@ -28,10 +28,10 @@ std::string to_string(OcpBackend b);
 
 /// Where a cold solve starts: zero controls, or every agent's solo optimum (its own cost and
 /// bounds, the others ignored; see solo_optimum). Both get the seeded tie-breaking perturbation.
-/// Measured (inner iterations of the potential solve, zero -> solo; the solo solves add
-/// ~10 % of the time): circle swap N = 8 69 -> 13, N = 16 153 -> 127, N = 32 296 -> 145;
-/// intersection 178 -> 140 and a lower potential (910 vs 1721); but the crossing 14 -> 23, the
-/// rod transport 57 -> 177, four crossings 51 -> 101. Neither start is better everywhere.
+/// Measured (inner iterations, the solo solves' included, zero -> solo): circle swap N = 8
+/// 69 -> 19, N = 16 153 -> 79, N = 32 296 -> 177; intersection 178 -> 152 and a lower potential
+/// (910 vs 1721); but the crossing 14 -> 28, the rod transport 57 -> 85, four crossings
+/// 51 -> 101. Neither start is better everywhere.
 enum class InitialGuess { Zero, Solo };
 std::string to_string(InitialGuess g);
 /// "solo" -> Solo, anything else -> Zero (callers pass names already checked: zero or solo).

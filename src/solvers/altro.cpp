@@ -256,11 +256,14 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   int no_progress = 0;
   bool converged_at_final = false, out_of_time = false;
   IlqrResult ir;
-  for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
-    inner.gradient_tolerance = tol;
-    if (options_.time_budget_ms > 0)  // what is left of the budget, at least a little
+  auto pass_on_budget = [&] {  // what is left of the budget to the inner solve, at least a little
+    if (options_.time_budget_ms > 0)
       inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
                                                                            std::chrono::steady_clock::now() - t0).count());
+  };
+  for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
+    inner.gradient_tolerance = tol;
+    pass_on_budget();
     // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
     // that converged, not after one that ran out of iterations far from any stationary point.
     const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
@@ -273,9 +276,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
       // Newton's model (see AltroOptions::newton_on_linear_rate).
       use_newton_model(true);
       inner.linear_rate_exit = 0;
-      if (options_.time_budget_ms > 0)
-        inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
-                                                                             std::chrono::steady_clock::now() - t0).count());
+      pass_on_budget();
       ir = ilqr_.solve(*objective_, traj);
       res.inner_iterations += ir.iterations;
     }

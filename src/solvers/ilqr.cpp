@@ -118,8 +118,8 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   scratch_.U = Mat::Zero(nu_, T_);
   scratch_.X = Mat::Zero(nx_, T_ + 1);
   H_ = Mat::Zero(largest, largest);
-  factored_gains_ = nu_ > kFactoredGainsFrom;
-  if (factored_gains_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
+  many_controls_ = nu_ > kManyControls;
+  if (many_controls_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
 }
 
 double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
@@ -436,10 +436,10 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
     }
     Quu_.diagonal().array() += reg;
     const double largest_diagonal = min_relative_pivot > 0 ? Quu_.diagonal().maxCoeff() : 0.0;
-    // Many agents (nu > 16): Eigen's blocked factorisation and triangular solves, whose GEMM
-    // kernels beat the column loops once the panels are large (circle swap N = 32: nf = 128,
-    // nu = 64). A non-finite factor is caught by the finiteness test of the gains below.
-    const bool large = nu_ > 16;
+    // Many agents: Eigen's blocked factorisation and triangular solves, whose GEMM kernels
+    // beat the column loops once the panels are large (circle swap N = 32: nf = 128, nu = 64).
+    // A non-finite factor is caught by the finiteness test of the gains below.
+    const bool large = many_controls_;
     if (large) {
       const Eigen::LLT<Eigen::Ref<Mat>> llt(Quu_);  // in place: the lower triangle becomes L
       if (llt.info() != Eigen::Success) return false;
@@ -455,14 +455,13 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
     w_ = Qu_;
     solve_right_lower_transposed(Quu_, Eigen::Map<Mat>(w_.data(), 1, nu_));
     Mat& Kt = K_[k];
-    if (factored_gains_) {
-      // K = -L^{-T} Wt': kept as Wt and L, applied in the forward pass (see factored_gains_).
+    if (large) {
+      // K = -L^{-T} Wt': kept as Wt and L, applied in the forward pass (see many_controls_).
       Kt = Qxu_;
       gain_factors_[k] = Quu_;
     } else {
       Kt = -Qxu_;
-      if (large) Quu_.triangularView<Eigen::Lower>().solveInPlace<Eigen::OnTheRight>(Kt);
-      else solve_right_lower(Quu_, Kt);
+      solve_right_lower(Quu_, Kt);
     }
     d_[k] = -w_;
     solve_right_lower(Quu_, Eigen::Map<Mat>(d_[k].data(), 1, nu_));
@@ -496,7 +495,7 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
         dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
     }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
-    if (factored_gains_) {
+    if (many_controls_) {
       // K dx = -L^{-T} (Wt' dx)
       w_.noalias() = K_[k].transpose() * dx_;
       gain_factors_[k].triangularView<Eigen::Lower>().transpose().solveInPlace(w_);

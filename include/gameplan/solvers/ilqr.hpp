@@ -132,14 +132,15 @@ class IlqrSolver {
   std::vector<FreeBlock> blocks_;  // the free blocks only (xc: compact state offset)
   // workspace
   std::vector<Mat> A_, B_, K_;  // K_ holds the feedback gains transposed (nf x nu)
-  // Many agents: K_ holds Wt = Qxu L^{-T} and gain_factors_ the Cholesky factors L, and the
-  // forward pass applies K dx = -L^{-T} (Wt' dx). That saves the solve K = -Wt L^{-1}
-  // (nf nu^2 / 2 per stage) for nu^2 / 2 per stage and trial. Measured (same iterates): circle
-  // swap N = 16 403 -> 372 ms, N = 32 3.62 -> 3.03 s, N = 64 (solo start) 20.0 -> 17.0 s; below
-  // 16 controls the forward pass's extra solve costs more than it saves (crossing 2.23 -> 2.32
-  // ms, circle N = 8 39 -> 42 ms).
-  static constexpr int kFactoredGainsFrom = 16;  // controls
-  bool factored_gains_ = false;
+  // Many agents (more than kManyControls controls): the backward pass uses Eigen's blocked
+  // factorisation and triangular solves, and the gains stay factored: K_ holds Wt = Qxu L^{-T}
+  // and gain_factors_ the Cholesky factors L, and the forward pass applies K dx =
+  // -L^{-T} (Wt' dx). That saves the solve K = -Wt L^{-1} (nf nu^2 / 2 per stage) for nu^2 / 2
+  // per stage and trial. Measured (same iterates): circle swap N = 16 403 -> 372 ms, N = 32
+  // 3.62 -> 3.03 s, N = 64 (solo start) 20.0 -> 17.0 s; with fewer controls the forward pass's
+  // extra solve costs more than it saves (crossing 2.23 -> 2.32 ms, circle N = 8 39 -> 42 ms).
+  static constexpr int kManyControls = 16;
+  bool many_controls_ = false;
   std::vector<Mat> gain_factors_;
   std::vector<Vec> d_;
   std::vector<StageDerivatives> l_;
