@@ -1,6 +1,8 @@
 // The Nash certificate, and the paper's unicycle scenarios end to end.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
@@ -317,4 +319,53 @@ TEST(Certificate, SecondOrderTestTellsALocalMinimumFromASaddle) {
     EXPECT_FALSE(without.agents[i].second_order_sufficient);
     EXPECT_EQ(without.agents[i].starts, 4);
   }
+}
+
+// A best response's derivatives: its pair terms write only the free agent's entries, and a
+// buffer the problem reuses (zeroed only where its terms write) holds exactly what a fresh one
+// does; the free agent's entries equal those of its cost with every agent free.
+TEST(Certificate, BestResponseDerivativesOnReusedBuffersAreExact) {
+  CircleSwapSpec circle;
+  circle.agents = 6;
+  const Scenario sc = parse_scenario(circle_swap_scenario(circle), "circle swap N = 6");
+  const Game& g = sc.game;
+  std::mt19937 rng(4);
+  std::normal_distribution<double> n01;
+  Trajectory joint;
+  joint.U = Mat::NullaryExpr(g.joint_control_dim(), g.horizon, [&] { return 0.5 * n01(rng); });
+  const int agent = 2;
+  const Ocp br = make_best_response_ocp(g, agent, joint);
+  Ocp all = make_agent_cost_ocp(g, agent);
+  all.set_initial_state(g.joint_initial_state());
+  all.rollout(joint.U, joint.X);
+  const int x0 = g.state_offsets()[agent], n = g.agents[agent].dynamics->state_dim();
+  const int u0 = g.control_offsets()[agent], m = g.agents[agent].dynamics->control_dim();
+  StageDerivatives reused;
+  reused.resize(br.state_dim(), br.control_dim());
+  int compared = 0;
+  for (int k : {20, 3, 25, 50, 24, 20}) {  // the crowd meets mid-horizon: pair terms act there
+    const Vec u_br = k < g.horizon ? Vec(joint.U.col(k).segment(u0, m)) : Vec(br.no_control());
+    const Vec u_all = k < g.horizon ? Vec(joint.U.col(k)) : Vec(all.no_control());
+    StageDerivatives fresh, whole;
+    fresh.resize(br.state_dim(), br.control_dim());
+    whole.resize(all.state_dim(), all.control_dim());
+    br.cost_derivatives(k, joint.X.col(k), u_br, HessianMode::Exact, reused);
+    br.cost_derivatives(k, joint.X.col(k), u_br, HessianMode::Exact, fresh);
+    all.cost_derivatives(k, joint.X.col(k), u_all, HessianMode::Exact, whole);
+    EXPECT_EQ(reused.value, fresh.value);
+    EXPECT_EQ(reused.lx, fresh.lx);
+    EXPECT_EQ(reused.lxx, fresh.lxx);
+    EXPECT_EQ(reused.lu, fresh.lu);
+    EXPECT_EQ(reused.luu, fresh.luu);
+    EXPECT_EQ(reused.lux, fresh.lux);
+    EXPECT_NEAR(fresh.value, whole.value, 1e-12 * (1 + std::abs(whole.value)));
+    EXPECT_LT((fresh.lx.segment(x0, n) - whole.lx.segment(x0, n)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_LT((fresh.lxx.block(x0, x0, n, n) - whole.lxx.block(x0, x0, n, n)).cwiseAbs().maxCoeff(), 1e-12);
+    // Nothing outside the free agent's block is written.
+    Vec outside = fresh.lx;
+    outside.segment(x0, n).setZero();
+    EXPECT_EQ(outside.cwiseAbs().maxCoeff(), 0.0);
+    compared += whole.lxx.block(x0, x0, n, n).cwiseAbs().maxCoeff() > 0;
+  }
+  EXPECT_GT(compared, 0);
 }

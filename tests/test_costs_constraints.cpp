@@ -268,3 +268,65 @@ TEST(Costs, LaneCostDerivatives) {
   EXPECT_NEAR(c.value(0, false, x, u), 0.5 * 25.0 * 1.0, 1e-12);
   EXPECT_THROW(PolylineCost({1, 4}, Mat::Zero(2, 1), 1.0, {}), std::invalid_argument);
 }
+
+// A pair term whose partner is replayed data (a best response's) has exactly the two-sided
+// term's derivatives in the free position, none in the partner's, and declares only the free
+// entries.
+TEST(PairTerms, OneSidedDerivativesAreTheFreeSidesOfTheTwoSidedOnes) {
+  std::mt19937 rng(9);
+  const std::vector<int> a{0, 1, 2}, b{3, 4, 5};
+  for (PairDerivatives which : {PairDerivatives::FirstOnly, PairDerivatives::SecondOnly}) {
+    const std::vector<int>& free = which == PairDerivatives::FirstOnly ? a : b;
+    const std::vector<int>& fixed = which == PairDerivatives::FirstOnly ? b : a;
+    const ProximityCost both_cost({0, 1}, {3, 4}, 2.0, {}), one_cost({0, 1}, {3, 4}, 2.0, {}, "p", which);
+    const MinDistanceConstraint md2({0, 1}, {3, 4}, 0.9, "md"), md1({0, 1}, {3, 4}, 0.9, "md", which);
+    const DistanceEqualityConstraint de2(a, b, 0.5, "rod"), de1(a, b, 0.5, "rod", which);
+    const CylinderClearanceConstraint cy2(a, b, 0.8, 2.0, "cyl"), cy1(a, b, 0.8, 2.0, "cyl", which);
+    for (int t = 0; t < 6; ++t) {
+      const Vec x = 0.3 * random_vec(rng, kNx), u = random_vec(rng, kNu);
+      StageDerivatives d2, d1;
+      d2.resize(kNx, kNu);
+      d1.resize(kNx, kNu);
+      both_cost.accumulate(2, false, x, u, HessianMode::Exact, d2);
+      one_cost.accumulate(2, false, x, u, HessianMode::Exact, d1);
+      ASSERT_GT(d2.value, 0.0);  // inside d_m: derivatives to compare
+      EXPECT_EQ(d1.value, d2.value);
+      for (size_t r = 0; r < 2; ++r) {
+        EXPECT_EQ(d1.lx(free[r]), d2.lx(free[r]));
+        EXPECT_EQ(d1.lx(fixed[r]), 0.0);
+        for (size_t q = 0; q < 2; ++q) {
+          EXPECT_EQ(d1.lxx(free[r], free[q]), d2.lxx(free[r], free[q]));
+          EXPECT_EQ(d1.lxx(fixed[r], fixed[q]), 0.0);
+          EXPECT_EQ(d1.lxx(free[r], fixed[q]), 0.0);
+        }
+      }
+      for (const auto& [two, one] : {std::pair<const ConstraintTerm*, const ConstraintTerm*>{&md2, &md1},
+                                     {&de2, &de1}, {&cy2, &cy1}}) {
+        Vec c2(1), c1(1);
+        two->evaluate(x, u, c2);
+        one->evaluate(x, u, c1);
+        EXPECT_EQ(c1(0), c2(0)) << one->describe();
+        Mat cx2(1, kNx), cu2(1, kNu), cx1(1, kNx), cu1(1, kNu);
+        two->jacobian(x, u, cx2, cu2);
+        one->jacobian(x, u, cx1, cu1);
+        Mat H2 = Mat::Zero(kNx, kNx), H1 = Mat::Zero(kNx, kNx);
+        two->add_curvature(x, Vec::Constant(1, 0.7), H2);
+        one->add_curvature(x, Vec::Constant(1, 0.7), H1);
+        std::vector<int> sx, su;
+        ASSERT_TRUE(one->support(sx, su));
+        for (int q : sx) EXPECT_TRUE(std::find(free.begin(), free.end(), q) != free.end()) << one->describe();
+        for (int q : one->curvature_indices())
+          EXPECT_TRUE(std::find(free.begin(), free.end(), q) != free.end()) << one->describe();
+        for (size_t r = 0; r < free.size(); ++r) {
+          EXPECT_EQ(cx1(0, free[r]), cx2(0, free[r])) << one->describe();
+          EXPECT_EQ(cx1(0, fixed[r]), 0.0) << one->describe();
+          for (size_t q = 0; q < free.size(); ++q) {
+            EXPECT_EQ(H1(free[r], free[q]), H2(free[r], free[q])) << one->describe();
+            EXPECT_EQ(H1(fixed[r], fixed[q]), 0.0) << one->describe();
+            EXPECT_EQ(H1(free[r], fixed[q]), 0.0) << one->describe();
+          }
+        }
+      }
+    }
+  }
+}

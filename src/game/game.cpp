@@ -255,12 +255,20 @@ void add_own_cost(const Game& g, const AgentLayout& l, int agent, TimeScale scal
                                                 "lane " + std::to_string(ln) + " of " + a.name));
 }
 
+PairDerivatives pair_derivatives(const AgentLayout& l, int a, int b) {
+  const bool fixed_a = l.control_offset[static_cast<size_t>(a)] < 0;
+  const bool fixed_b = l.control_offset[static_cast<size_t>(b)] < 0;
+  if (fixed_a == fixed_b) return PairDerivatives::Both;
+  return fixed_a ? PairDerivatives::SecondOnly : PairDerivatives::FirstOnly;
+}
+
 void add_proximity(const Game& g, const AgentLayout& l, const Interaction& in, TimeScale scale,
                    Ocp& ocp) {
   ocp.add_cost(std::make_shared<ProximityCost>(
       position_indices(g, l, in.i), position_indices(g, l, in.j), in.d_m, std::move(scale),
       "proximity " + g.agents[static_cast<size_t>(in.i)].name + "-" +
-          g.agents[static_cast<size_t>(in.j)].name));
+          g.agents[static_cast<size_t>(in.j)].name,
+      pair_derivatives(l, in.i, in.j)));
 }
 
 void add_agent_cost(const Game& g, const AgentLayout& l, int agent, Ocp& ocp) {
@@ -302,17 +310,17 @@ void add_shared_constraints(const Game& g, const AgentLayout& l, int only_agent,
       case K::MinDistance:
         ocp.add_constraint(std::make_shared<MinDistanceConstraint>(
             detail::position_indices(g, l, sc.agents[0]), detail::position_indices(g, l, sc.agents[1]),
-            sc.distance, label));
+            sc.distance, label, detail::pair_derivatives(l, sc.agents[0], sc.agents[1])));
         break;
       case K::DistanceEquality:
         ocp.add_constraint(std::make_shared<DistanceEqualityConstraint>(
             detail::position_indices(g, l, sc.agents[0]), detail::position_indices(g, l, sc.agents[1]),
-            sc.distance, label));
+            sc.distance, label, detail::pair_derivatives(l, sc.agents[0], sc.agents[1])));
         break;
       case K::CylinderClearance:
         ocp.add_constraint(std::make_shared<CylinderClearanceConstraint>(
             detail::position_indices(g, l, sc.agents[0]), detail::position_indices(g, l, sc.agents[1]),
-            sc.distance, sc.height, label));
+            sc.distance, sc.height, label, detail::pair_derivatives(l, sc.agents[0], sc.agents[1])));
         break;
       case K::SpeedLimit: {
         const auto idx = sc.on_controls ? detail::control_indices(g, l, sc.agents[0])

@@ -6,6 +6,9 @@ namespace gameplan::detail {
 
 std::vector<int> state_indices(const Game& g, const AgentLayout& l, int agent);
 std::vector<int> position_indices(const Game& g, const AgentLayout& l, int agent);
+/// Which positions of a pair term get derivatives: those of agents whose controls are free in
+/// the layout (a best response's partner is replayed data).
+PairDerivatives pair_derivatives(const AgentLayout& l, int a, int b);
 std::vector<int> control_indices(const Game& g, const AgentLayout& l, int agent);
 
 /// L^ii of `agent`, multiplied by scale[k].

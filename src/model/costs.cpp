@@ -17,6 +17,7 @@ void StageDerivatives::resize(int nx, int nu) {
 
 void StageDerivatives::set_zero() {
   value = 0.0;
+  zero_outside_stamp = 0;
   lx.setZero();
   lu.setZero();
   lxx.setZero();
@@ -130,9 +131,10 @@ void QuadraticCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
 }
 
 ProximityCost::ProximityCost(std::vector<int> position_a, std::vector<int> position_b, double d_m,
-                             TimeScale scale, std::string label)
+                             TimeScale scale, std::string label, PairDerivatives which)
     : CostTerm(std::move(scale)), a_(std::move(position_a)), b_(std::move(position_b)), d_m_(d_m),
-      label_(std::move(label)) {
+      label_(std::move(label)), da_(which != PairDerivatives::SecondOnly),
+      db_(which != PairDerivatives::FirstOnly) {
   if (a_.size() != b_.size() || a_.empty() || a_.size() > 3)
     throw std::invalid_argument("proximity cost: positions must have the same dimension (1 to 3)");
   if (!(d_m > 0) || !std::isfinite(d_m))
@@ -176,14 +178,16 @@ void ProximityCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
   const double curv =
       (mode == HessianMode::Exact && dist > floor) ? 2.0 * s * (dist - d_m_) / dist : 0.0;
   for (int r = 0; r < dim; ++r) {
-    d.lx(a_[r]) += gscale * n[r];
-    d.lx(b_[r]) -= gscale * n[r];
+    if (da_) d.lx(a_[r]) += gscale * n[r];
+    if (db_) d.lx(b_[r]) -= gscale * n[r];
     for (int c = 0; c < dim; ++c) {
       const double h = 2.0 * s * n[r] * n[c] + curv * ((r == c ? 1.0 : 0.0) - n[r] * n[c]);
-      d.lxx(a_[r], a_[c]) += h;
-      d.lxx(b_[r], b_[c]) += h;
-      d.lxx(a_[r], b_[c]) -= h;
-      d.lxx(b_[r], a_[c]) -= h;
+      if (da_) d.lxx(a_[r], a_[c]) += h;
+      if (db_) d.lxx(b_[r], b_[c]) += h;
+      if (da_ && db_) {
+        d.lxx(a_[r], b_[c]) -= h;
+        d.lxx(b_[r], a_[c]) -= h;
+      }
     }
   }
 }
@@ -277,8 +281,9 @@ void QuadraticCost::set_reference(const Mat& reference) {
 }
 
 bool ProximityCost::support(std::vector<int>& states, std::vector<int>& controls) const {
-  states = a_;
-  states.insert(states.end(), b_.begin(), b_.end());
+  states.clear();
+  if (da_) states = a_;
+  if (db_) states.insert(states.end(), b_.begin(), b_.end());
   controls.clear();
   return true;
 }

@@ -1,14 +1,56 @@
 #include "gameplan/ocp/ocp.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <stdexcept>
 
 namespace gameplan {
 
-Ocp::Ocp(int horizon, double dt) : horizon_(horizon), dt_(dt) {
+namespace {
+// Stamps tell a derivative buffer which problem's terms wrote it last; never 0 (unknown).
+std::uint64_t new_stamp() {
+  static std::atomic<std::uint64_t> next{1};
+  return next.fetch_add(1, std::memory_order_relaxed);
+}
+
+void merge_sorted(std::vector<int>& into, const std::vector<int>& more) {
+  into.insert(into.end(), more.begin(), more.end());
+  std::sort(into.begin(), into.end());
+  into.erase(std::unique(into.begin(), into.end()), into.end());
+}
+}  // namespace
+
+Ocp::Ocp(int horizon, double dt) : horizon_(horizon), dt_(dt), stamp_(new_stamp()) {
   if (horizon < 1) throw std::invalid_argument("ocp: horizon must be >= 1");
 }
 
+void Ocp::add_written(const std::vector<int>& states, const std::vector<int>& controls, bool known) {
+  stamp_ = new_stamp();
+  if (!known) written_all_ = true;
+  if (written_all_) return;
+  merge_sorted(written_x_, states);
+  merge_sorted(written_u_, controls);
+}
+
+void Ocp::add_cost(CostPtr cost) {
+  std::vector<int> xs, us;
+  const bool known = cost->support(xs, us);
+  add_written(xs, us, known);
+  costs_.push_back(std::move(cost));
+}
+
+void Ocp::add_constraint(ConstraintPtr c) {
+  std::vector<int> xs, us;
+  const bool known = c->support(xs, us);
+  // A Newton method adds the constraint's curvature on these entries (AugmentedObjective).
+  merge_sorted(xs, c->curvature_indices());
+  merge_sorted(us, c->control_curvature_indices());
+  add_written(xs, us, known);
+  constraints_.push_back(std::move(c));
+}
+
 int Ocp::add_free_block(DynamicsPtr dynamics) {
+  stamp_ = new_stamp();  // the buffers' sizes change
   DynamicsBlock b;
   b.state_offset = nx_;
   b.control_offset = nu_;
@@ -22,6 +64,7 @@ int Ocp::add_free_block(DynamicsPtr dynamics) {
 }
 
 int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
+  stamp_ = new_stamp();  // the buffers' sizes change
   if (controls.rows() != dynamics->control_dim() || controls.cols() != horizon_)
     throw std::invalid_argument("ocp: fixed controls must be m x T");
   DynamicsBlock b;
@@ -140,7 +183,27 @@ double Ocp::terminal_cost(const CVecRef& x) const {
 
 void Ocp::cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
                            StageDerivatives& d) const {
-  d.set_zero();
+  // Zeroing the written entries one by one pays when they are under a third of lxx's (memset
+  // clears a buffer ~8 entries per cycle): a best response's terms touch one agent and its
+  // partners' positions (circle swap N = 32: 66 of 128 states, 26 % of lxx); a potential's
+  // touch every agent's.
+  const size_t nw = written_x_.size(), nx = static_cast<size_t>(nx_);
+  const bool sparse = !written_all_ && 3 * nw * nw <= nx * nx;
+  if (sparse && d.zero_outside_stamp == stamp_ && d.lx.size() == nx_ && d.lu.size() == nu_) {
+    d.value = 0.0;
+    for (int j : written_x_) {
+      d.lx(j) = 0.0;
+      for (int i : written_x_) d.lxx(i, j) = 0.0;
+      for (int c : written_u_) d.lux(c, j) = 0.0;
+    }
+    for (int j : written_u_) {
+      d.lu(j) = 0.0;
+      for (int i : written_u_) d.luu(i, j) = 0.0;
+    }
+  } else {
+    d.set_zero();
+    if (sparse) d.zero_outside_stamp = stamp_;
+  }
   const bool terminal = k == horizon_;
   for (const auto& c : costs_) {
     if (terminal) c->accumulate(k, true, x, zero_u_, mode, d);

@@ -17,12 +17,18 @@ double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const 
 
 OcpCostObjective::OcpCostObjective(const Ocp& ocp, HessianMode mode, double factor)
     : ocp_(ocp), mode_(mode), factor_(factor) {
-  // The entries the costs write (the union of their supports): a best response's costs touch
-  // one agent's block of a joint state, so scaling only those saves scaling all of it.
+  // The entries the costs write (the union of their supports) of the free blocks' states: a
+  // best response's costs touch one agent's block and its partners' positions, and only the
+  // free block's entries are read (the Riccati recursion's coordinates), so scaling only those
+  // saves scaling all of it. Entries of fixed blocks are left unscaled.
+  std::vector<bool> free(static_cast<size_t>(ocp.state_dim()), false);
+  for (const FreeBlock& b : ocp.free_blocks())
+    for (int i = b.x; i < b.x + b.n; ++i) free[static_cast<size_t>(i)] = true;
   std::vector<bool> xs(static_cast<size_t>(ocp.state_dim()), false), us(static_cast<size_t>(ocp.control_dim()), false);
   for (const auto& c : ocp.costs()) {
     const detail::TermSupport s = detail::support_or_all(*c, ocp.state_dim(), ocp.control_dim());
-    for (int i : s.states) xs[static_cast<size_t>(i)] = true;
+    for (int i : s.states)
+      if (free[static_cast<size_t>(i)]) xs[static_cast<size_t>(i)] = true;
     for (int i : s.controls) us[static_cast<size_t>(i)] = true;
   }
   for (size_t i = 0; i < xs.size(); ++i)

@@ -52,7 +52,8 @@ using ConstraintPtr = std::shared_ptr<const ConstraintTerm>;
 /// (d_min^2 - |p_a - p_b|^2) / (2 d_min) <= 0, which is d_min - d to first order.
 class MinDistanceConstraint final : public ConstraintTerm {
  public:
-  MinDistanceConstraint(std::vector<int> a, std::vector<int> b, double d_min, std::string label);
+  MinDistanceConstraint(std::vector<int> a, std::vector<int> b, double d_min, std::string label,
+                        PairDerivatives which = PairDerivatives::Both);
   int dim() const override { return 1; }
   ConstraintKind kind() const override { return ConstraintKind::Inequality; }
   bool on_controls() const override { return false; }
@@ -67,13 +68,14 @@ class MinDistanceConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double d_min_;
   std::string label_;
+  bool da_, db_;  // derivatives in a's / b's position
 };
 
 /// A rod of fixed length between two agents: (|p_a - p_b|^2 - L^2) / (2 L) = 0, ~ d - L.
 class DistanceEqualityConstraint final : public ConstraintTerm {
  public:
   DistanceEqualityConstraint(std::vector<int> a, std::vector<int> b, double length,
-                             std::string label);
+                             std::string label, PairDerivatives which = PairDerivatives::Both);
   int dim() const override { return 1; }
   ConstraintKind kind() const override { return ConstraintKind::Equality; }
   bool on_controls() const override { return false; }
@@ -88,6 +90,7 @@ class DistanceEqualityConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double length_;
   std::string label_;
+  bool da_, db_;
 };
 
 /// lower <= v_I <= upper on controls (on_controls = true) or states; infinite bounds are skipped.
@@ -147,7 +150,7 @@ class SpeedLimitConstraint final : public ConstraintTerm {
 class CylinderClearanceConstraint final : public ConstraintTerm {
  public:
   CylinderClearanceConstraint(std::vector<int> a, std::vector<int> b, double radius, double height,
-                              std::string label);
+                              std::string label, PairDerivatives which = PairDerivatives::Both);
   int dim() const override { return 1; }
   ConstraintKind kind() const override { return ConstraintKind::Inequality; }
   bool on_controls() const override { return false; }
@@ -164,6 +167,7 @@ class CylinderClearanceConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double radius_, height_;
   std::string label_;
+  bool da_, db_;
 };
 
 /// Violation of one constraint value: max(c, 0) for inequalities, |c| for equalities.

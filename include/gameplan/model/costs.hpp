@@ -2,6 +2,7 @@
 // Cost terms of an optimal-control problem. A term reads the joint state and control of the
 // problem it belongs to through index lists, so the same description serves the potential OCP
 // (all agents free) and a best-response OCP (one agent free, the others fixed).
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -15,6 +16,10 @@ struct StageDerivatives {
   double value = 0.0;
   Vec lx, lu;
   Mat lxx, luu, lux;
+  /// Non-zero: every entry outside the written support of the problem with this stamp is zero
+  /// (Ocp::cost_derivatives then zeroes only that support). resize() and set_zero() reset it;
+  /// code that writes other entries must call set_zero() before reusing the buffer.
+  std::uint64_t zero_outside_stamp = 0;
   void resize(int nx, int nu);
   void set_zero();
 };
@@ -86,7 +91,8 @@ class QuadraticCost final : public CostTerm {
 class ProximityCost final : public CostTerm {
  public:
   ProximityCost(std::vector<int> position_a, std::vector<int> position_b, double d_m,
-                TimeScale scale, std::string label = "proximity");
+                TimeScale scale, std::string label = "proximity",
+                PairDerivatives which = PairDerivatives::Both);
   double value(int k, bool terminal, const CVecRef& x, const CVecRef& u) const override;
   void accumulate(int k, bool terminal, const CVecRef& x, const CVecRef& u, HessianMode mode,
                   StageDerivatives& d) const override;
@@ -98,6 +104,7 @@ class ProximityCost final : public CostTerm {
   std::vector<int> a_, b_;
   double d_m_;
   std::string label_;
+  bool da_, db_;  // derivatives in a's / b's position
 };
 
 /// A lane-centre cost (ilqgames' QuadraticPolyline2Cost): s_k * w/2 * dist(p, polyline)^2 with

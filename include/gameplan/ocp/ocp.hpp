@@ -40,8 +40,8 @@ class Ocp {
   int add_free_block(DynamicsPtr dynamics);
   /// Appends a block driven by the given controls (m x T).
   int add_fixed_block(DynamicsPtr dynamics, Mat controls);
-  void add_cost(CostPtr cost) { costs_.push_back(std::move(cost)); }
-  void add_constraint(ConstraintPtr c) { constraints_.push_back(std::move(c)); }
+  void add_cost(CostPtr cost);
+  void add_constraint(ConstraintPtr c);
   void set_initial_state(Vec x0);
   /// Records block b's own tracking term, so that its reference can be moved between solves
   /// (receding horizon) without rebuilding the problem. The term must also be one of costs().
@@ -72,7 +72,9 @@ class Ocp {
 
   double stage_cost(int k, const CVecRef& x, const CVecRef& u) const;
   double terminal_cost(const CVecRef& x) const;
-  /// d is overwritten with the stage (k < T) or terminal (k == T) model.
+  /// d is overwritten with the stage (k < T) or terminal (k == T) model. When the problem wrote
+  /// d last (StageDerivatives::zero_outside_stamp), only the entries its terms write are zeroed:
+  /// most of a best response's joint-size buffer is entries no term writes.
   void cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
                         StageDerivatives& d) const;
   double total_cost(const Trajectory& t) const;
@@ -93,6 +95,12 @@ class Ocp {
   std::vector<CostPtr> costs_;
   std::vector<ConstraintPtr> constraints_;
   std::vector<std::shared_ptr<QuadraticCost>> tracking_;
+  // The entries of x and u any term writes derivatives into (union of the costs' and the
+  // constraints' supports), sorted; all of them when a term declares no support.
+  void add_written(const std::vector<int>& states, const std::vector<int>& controls, bool known);
+  bool written_all_ = false;
+  std::vector<int> written_x_, written_u_;
+  std::uint64_t stamp_;  // unique to this problem's terms (a new one whenever they change)
 };
 
 /// Control sensitivities of the rollout, S = d(x_0..x_T)/d(u_0..u_{T-1}), stacked as
