@@ -132,6 +132,15 @@ void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
   }
 }
 
+void Ocp::step_free(int, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
+  for (const auto& b : blocks_) {
+    if (b.control_offset < 0) continue;
+    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
+    b.dynamics->step(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
+                     x_next.segment(b.state_offset, n));
+  }
+}
+
 void Ocp::linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const {
   A.setZero();
   B.setZero();

@@ -509,7 +509,11 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
     } else {
       U_new_.col(k).noalias() += K_[k].transpose() * dx_;
     }
-    ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
+    // A fixed block's states do not depend on the controls: X_new_ keeps the replayed ones
+    // it got from the solve's first rollout (a best response's 31 partners at N = 32 were
+    // ~10 % of its time, compared and copied at every step of every trial).
+    if (all_free_) ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
+    else ocp_.step_free(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
   }
 }
 
@@ -546,6 +550,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     throw std::invalid_argument("ilqr: initial controls must be " + std::to_string(nu_) + " x " +
                                 std::to_string(T_));
   ocp_.rollout(traj.U, traj.X);
+  if (!all_free_) X_new_ = traj.X;  // the fixed blocks' rows, which forward_pass leaves alone
   double J = evaluate(objective, traj.X, traj.U);
   double reg = options_.regularization_initial;
   auto finish = [&](SolveStatus s) {

@@ -62,6 +62,9 @@ class Ocp {
   bool has_constraints() const { return !constraints_.empty(); }
 
   void step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const;
+  /// The free blocks' part of step(); the fixed blocks' entries of x_next are left as they are.
+  /// For a caller whose rollouts all start at x0, which holds them at the replayed states.
+  void step_free(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const;
   /// Block-diagonal Jacobians; A is nx x nx, B is nx x nu (overwritten).
   void linearize(int k, const CVecRef& x, const CVecRef& u, MatRef A, MatRef B) const;
   /// The same, writing only the agents' diagonal blocks: for callers that keep A and B per
