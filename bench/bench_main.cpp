@@ -81,6 +81,14 @@ void BM_CircleSwapCertificate(benchmark::State& s) {
   spec.agents = static_cast<int>(s.range(0));
   certify_scenario(s, gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle"));
 }
+// The certificate of the solo-start answer: the start with which N = 64 converges.
+void BM_CircleSwapSoloStartCertificate(benchmark::State& s) {
+  gameplan::CircleSwapSpec spec;
+  spec.agents = static_cast<int>(s.range(0));
+  gameplan::Scenario sc = gameplan::parse_scenario(gameplan::circle_swap_scenario(spec), "circle");
+  sc.solve.initial_guess = "solo";
+  certify_scenario(s, sc);
+}
 
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
 // The same crossing by the direct solvers (ratios to BM_FourUnicycles in one run).
@@ -173,12 +181,11 @@ BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
-// N = 64 is left out: with the joint Riccati recursion (dense in the joint state, O(N^3) per
-// stage) it ran 30 outer / 15000 inner iterations in 65 minutes without converging from zero
-// controls; from the solo optima it converges in 435 inner iterations, ~18 s, certified (`gameplan
-// generate circle --agents 64` and `gameplan solve --initial-guess solo`).
+// N = 64 from zero controls is left out: with the joint Riccati recursion (dense in the joint
+// state, O(N^3) per stage) it ran 30 outer / 15000 inner iterations in 65 minutes without
+// converging; from the solo optima it converges in 435 inner iterations, ~19 s, certified.
 BENCHMARK(BM_CircleSwap)->Arg(4)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
-BENCHMARK(BM_CircleSwapSoloStart)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CircleSwapSoloStart)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_IntersectionZeroStart)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
 // 64 agents whole took 25 s (252 inner iterations, dense in the joint state): left out.
@@ -187,6 +194,7 @@ BENCHMARK(BM_CrossingGridWhole)->Arg(4)->Unit(benchmark::kMillisecond)->Iteratio
 BENCHMARK(BM_CrossingGridCertificate)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_IntersectionCertificate)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_CircleSwapCertificate)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_CircleSwapSoloStartCertificate)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_FourUnicyclesIpopt)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_QuadrotorsMpc)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_ThreeUnicycles)->Unit(benchmark::kMillisecond);
