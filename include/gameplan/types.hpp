@@ -16,8 +16,8 @@ using CMatRef = Eigen::Ref<const Mat>;
 
 /// Which of a pair term's two positions are decision variables and get derivatives. In a best
 /// response the partner is replayed data: its entries of the joint-size derivative buffers are
-/// never read, and writing (and so zeroing) them was most of a best response's iteration at
-/// N = 32. Values read both positions either way.
+/// never read, and writing, zeroing and scaling them was about half of a best response's time at
+/// N = 32 (perf). Values read both positions either way.
 enum class PairDerivatives { Both, FirstOnly, SecondOnly };
 
 /// A state-control trajectory: X is nx x (T+1), U is nu x T.
