@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace gameplan {
 
@@ -19,6 +20,21 @@ using CMatRef = Eigen::Ref<const Mat>;
 /// never read, and writing, zeroing and scaling them was about half of a best response's time at
 /// N = 32 (perf). Values read both positions either way.
 enum class PairDerivatives { Both, FirstOnly, SecondOnly };
+
+/// The two sides of a PairDerivatives choice, as a pair term tests them.
+struct PairSides {
+  bool first = true, second = true;
+  PairSides() = default;
+  explicit PairSides(PairDerivatives w)
+      : first(w != PairDerivatives::SecondOnly), second(w != PairDerivatives::FirstOnly) {}
+  /// The entries of positions a and b that get derivatives.
+  std::vector<int> entries(const std::vector<int>& a, const std::vector<int>& b) const {
+    std::vector<int> out;
+    if (first) out = a;
+    if (second) out.insert(out.end(), b.begin(), b.end());
+    return out;
+  }
+};
 
 /// A state-control trajectory: X is nx x (T+1), U is nu x T.
 struct Trajectory {

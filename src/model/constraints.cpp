@@ -17,33 +17,26 @@ double squared_distance(const CVecRef& x, const std::vector<int>& a, const std::
   return d2;
 }
 // Jacobian of s * |p_a - p_b|^2 written into row 0 of cx (the columns of the positions with
-// derivatives: da, db).
+// derivatives).
 void squared_distance_jacobian(const CVecRef& x, const std::vector<int>& a,
-                               const std::vector<int>& b, double s, bool da, bool db, MatRef cx) {
+                               const std::vector<int>& b, double s, PairSides sides, MatRef cx) {
   for (size_t r = 0; r < a.size(); ++r) {
     const double e = x(a[r]) - x(b[r]);
-    if (da) cx(0, a[r]) += 2.0 * s * e;
-    if (db) cx(0, b[r]) -= 2.0 * s * e;
+    if (sides.first) cx(0, a[r]) += 2.0 * s * e;
+    if (sides.second) cx(0, b[r]) -= 2.0 * s * e;
   }
 }
 // Hxx += s * d^2 |p_a - p_b|^2 = 2 s [I -I; -I I] on the position entries with derivatives.
 void add_squared_distance_curvature(const std::vector<int>& a, const std::vector<int>& b, double s,
-                                    bool da, bool db, MatRef Hxx) {
+                                    PairSides sides, MatRef Hxx) {
   for (size_t r = 0; r < a.size(); ++r) {
-    if (da) Hxx(a[r], a[r]) += 2.0 * s;
-    if (db) Hxx(b[r], b[r]) += 2.0 * s;
-    if (da && db) {
+    if (sides.first) Hxx(a[r], a[r]) += 2.0 * s;
+    if (sides.second) Hxx(b[r], b[r]) += 2.0 * s;
+    if (sides.first && sides.second) {
       Hxx(a[r], b[r]) -= 2.0 * s;
       Hxx(b[r], a[r]) -= 2.0 * s;
     }
   }
-}
-// The entries of a and b that get derivatives.
-std::vector<int> joined(const std::vector<int>& a, const std::vector<int>& b, bool da, bool db) {
-  std::vector<int> out;
-  if (da) out = a;
-  if (db) out.insert(out.end(), b.begin(), b.end());
-  return out;
 }
 }  // namespace
 
@@ -54,7 +47,7 @@ double violation(ConstraintKind kind, double c) {
 MinDistanceConstraint::MinDistanceConstraint(std::vector<int> a, std::vector<int> b, double d_min,
                                              std::string label, PairDerivatives which)
     : a_(std::move(a)), b_(std::move(b)), d_min_(d_min), label_(std::move(label)),
-      da_(which != PairDerivatives::SecondOnly), db_(which != PairDerivatives::FirstOnly) {
+      sides_(which) {
   check_positions(a_, b_, label_);
   if (!(d_min > 0) || !std::isfinite(d_min))
     throw std::invalid_argument(label_ + ": minimum distance must be positive");
@@ -71,14 +64,14 @@ void MinDistanceConstraint::jacobian(const CVecRef& x, const CVecRef&, MatRef cx
                                      MatRef cu) const {
   cx.setZero();
   cu.setZero();
-  squared_distance_jacobian(x, a_, b_, -1.0 / (2.0 * d_min_), da_, db_, cx);
+  squared_distance_jacobian(x, a_, b_, -1.0 / (2.0 * d_min_), sides_, cx);
 }
 
 DistanceEqualityConstraint::DistanceEqualityConstraint(std::vector<int> a, std::vector<int> b,
                                                        double length, std::string label,
                                                        PairDerivatives which)
     : a_(std::move(a)), b_(std::move(b)), length_(length), label_(std::move(label)),
-      da_(which != PairDerivatives::SecondOnly), db_(which != PairDerivatives::FirstOnly) {
+      sides_(which) {
   check_positions(a_, b_, label_);
   if (!(length > 0) || !std::isfinite(length))
     throw std::invalid_argument(label_ + ": length must be positive");
@@ -92,26 +85,26 @@ void DistanceEqualityConstraint::jacobian(const CVecRef& x, const CVecRef&, MatR
                                           MatRef cu) const {
   cx.setZero();
   cu.setZero();
-  squared_distance_jacobian(x, a_, b_, 1.0 / (2.0 * length_), da_, db_, cx);
+  squared_distance_jacobian(x, a_, b_, 1.0 / (2.0 * length_), sides_, cx);
 }
 
 void MinDistanceConstraint::add_curvature(const CVecRef&, const CVecRef& w, MatRef Hxx) const {
-  add_squared_distance_curvature(a_, b_, -w(0) / (2.0 * d_min_), da_, db_, Hxx);
+  add_squared_distance_curvature(a_, b_, -w(0) / (2.0 * d_min_), sides_, Hxx);
 }
-std::vector<int> MinDistanceConstraint::curvature_indices() const { return joined(a_, b_, da_, db_); }
+std::vector<int> MinDistanceConstraint::curvature_indices() const { return sides_.entries(a_, b_); }
 
 void DistanceEqualityConstraint::add_curvature(const CVecRef&, const CVecRef& w, MatRef Hxx) const {
-  add_squared_distance_curvature(a_, b_, w(0) / (2.0 * length_), da_, db_, Hxx);
+  add_squared_distance_curvature(a_, b_, w(0) / (2.0 * length_), sides_, Hxx);
 }
-std::vector<int> DistanceEqualityConstraint::curvature_indices() const { return joined(a_, b_, da_, db_); }
+std::vector<int> DistanceEqualityConstraint::curvature_indices() const { return sides_.entries(a_, b_); }
 
 bool MinDistanceConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
-  states = joined(a_, b_, da_, db_);
+  states = sides_.entries(a_, b_);
   controls.clear();
   return true;
 }
 bool DistanceEqualityConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
-  states = joined(a_, b_, da_, db_);
+  states = sides_.entries(a_, b_);
   controls.clear();
   return true;
 }
@@ -201,7 +194,7 @@ CylinderClearanceConstraint::CylinderClearanceConstraint(std::vector<int> a, std
                                                          double radius, double height,
                                                          std::string label, PairDerivatives which)
     : a_(std::move(a)), b_(std::move(b)), radius_(radius), height_(height), label_(std::move(label)),
-      da_(which != PairDerivatives::SecondOnly), db_(which != PairDerivatives::FirstOnly) {
+      sides_(which) {
   if (a_.size() != 3 || b_.size() != 3)
     throw std::invalid_argument(label_ + ": a cylinder clearance needs 3-D positions (x, y, z) for both agents");
   if (!(radius > 0) || !std::isfinite(radius))
@@ -229,26 +222,26 @@ void CylinderClearanceConstraint::jacobian(const CVecRef& x, const CVecRef&, Mat
   if (horizontal(x) <= vertical(x)) {
     for (int r = 0; r < 2; ++r) {
       const double e = x(a_[static_cast<size_t>(r)]) - x(b_[static_cast<size_t>(r)]);
-      if (da_) cx(0, a_[static_cast<size_t>(r)]) = -e / radius_;
-      if (db_) cx(0, b_[static_cast<size_t>(r)]) = e / radius_;
+      if (sides_.first) cx(0, a_[static_cast<size_t>(r)]) = -e / radius_;
+      if (sides_.second) cx(0, b_[static_cast<size_t>(r)]) = e / radius_;
     }
   } else {
     const double s = x(a_[2]) - x(b_[2]) >= 0 ? 1.0 : -1.0;
-    if (da_) cx(0, a_[2]) = -s;
-    if (db_) cx(0, b_[2]) = s;
+    if (sides_.first) cx(0, a_[2]) = -s;
+    if (sides_.second) cx(0, b_[2]) = s;
   }
 }
 
 void CylinderClearanceConstraint::add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const {
   if (horizontal(x) > vertical(x)) return;  // the vertical piece is linear
   const std::vector<int> ha{a_[0], a_[1]}, hb{b_[0], b_[1]};
-  add_squared_distance_curvature(ha, hb, -w(0) / (2.0 * radius_), da_, db_, Hxx);
+  add_squared_distance_curvature(ha, hb, -w(0) / (2.0 * radius_), sides_, Hxx);
 }
 std::vector<int> CylinderClearanceConstraint::curvature_indices() const {
-  return joined({a_[0], a_[1]}, {b_[0], b_[1]}, da_, db_);
+  return sides_.entries({a_[0], a_[1]}, {b_[0], b_[1]});
 }
 bool CylinderClearanceConstraint::support(std::vector<int>& states, std::vector<int>& controls) const {
-  states = joined(a_, b_, da_, db_);
+  states = sides_.entries(a_, b_);
   controls.clear();
   return true;
 }

@@ -133,8 +133,7 @@ void QuadraticCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
 ProximityCost::ProximityCost(std::vector<int> position_a, std::vector<int> position_b, double d_m,
                              TimeScale scale, std::string label, PairDerivatives which)
     : CostTerm(std::move(scale)), a_(std::move(position_a)), b_(std::move(position_b)), d_m_(d_m),
-      label_(std::move(label)), da_(which != PairDerivatives::SecondOnly),
-      db_(which != PairDerivatives::FirstOnly) {
+      label_(std::move(label)), sides_(which) {
   if (a_.size() != b_.size() || a_.empty() || a_.size() > 3)
     throw std::invalid_argument("proximity cost: positions must have the same dimension (1 to 3)");
   if (!(d_m > 0) || !std::isfinite(d_m))
@@ -178,13 +177,13 @@ void ProximityCost::accumulate(int k, bool terminal, const CVecRef& x, const CVe
   const double curv =
       (mode == HessianMode::Exact && dist > floor) ? 2.0 * s * (dist - d_m_) / dist : 0.0;
   for (int r = 0; r < dim; ++r) {
-    if (da_) d.lx(a_[r]) += gscale * n[r];
-    if (db_) d.lx(b_[r]) -= gscale * n[r];
+    if (sides_.first) d.lx(a_[r]) += gscale * n[r];
+    if (sides_.second) d.lx(b_[r]) -= gscale * n[r];
     for (int c = 0; c < dim; ++c) {
       const double h = 2.0 * s * n[r] * n[c] + curv * ((r == c ? 1.0 : 0.0) - n[r] * n[c]);
-      if (da_) d.lxx(a_[r], a_[c]) += h;
-      if (db_) d.lxx(b_[r], b_[c]) += h;
-      if (da_ && db_) {
+      if (sides_.first) d.lxx(a_[r], a_[c]) += h;
+      if (sides_.second) d.lxx(b_[r], b_[c]) += h;
+      if (sides_.first && sides_.second) {
         d.lxx(a_[r], b_[c]) -= h;
         d.lxx(b_[r], a_[c]) -= h;
       }
@@ -281,9 +280,7 @@ void QuadraticCost::set_reference(const Mat& reference) {
 }
 
 bool ProximityCost::support(std::vector<int>& states, std::vector<int>& controls) const {
-  states.clear();
-  if (da_) states = a_;
-  if (db_) states.insert(states.end(), b_.begin(), b_.end());
+  states = sides_.entries(a_, b_);
   controls.clear();
   return true;
 }

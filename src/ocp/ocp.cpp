@@ -50,7 +50,6 @@ void Ocp::add_constraint(ConstraintPtr c) {
 }
 
 int Ocp::add_free_block(DynamicsPtr dynamics) {
-  stamp_ = new_stamp();  // the buffers' sizes change
   DynamicsBlock b;
   b.state_offset = nx_;
   b.control_offset = nu_;
@@ -64,7 +63,6 @@ int Ocp::add_free_block(DynamicsPtr dynamics) {
 }
 
 int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
-  stamp_ = new_stamp();  // the buffers' sizes change
   if (controls.rows() != dynamics->control_dim() || controls.cols() != horizon_)
     throw std::invalid_argument("ocp: fixed controls must be m x T");
   DynamicsBlock b;
@@ -119,12 +117,11 @@ void Ocp::set_initial_state(Vec x0) {
 }
 
 void Ocp::step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const {
+  step_free(k, x, u, x_next);
   for (const auto& b : blocks_) {
-    const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
-    if (b.control_offset >= 0)
-      b.dynamics->step(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
-                       x_next.segment(b.state_offset, n));
-    else if (b.fixed_states.cols() == horizon_ + 1 && x.segment(b.state_offset, n) == b.fixed_states.col(k))
+    if (b.control_offset >= 0) continue;
+    const int n = b.dynamics->state_dim();
+    if (b.fixed_states.cols() == horizon_ + 1 && x.segment(b.state_offset, n) == b.fixed_states.col(k))
       x_next.segment(b.state_offset, n) = b.fixed_states.col(k + 1);
     else
       b.dynamics->step(x.segment(b.state_offset, n), b.fixed_controls.col(k),

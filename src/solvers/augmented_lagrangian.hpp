@@ -82,7 +82,7 @@ class AugmentedObjective final : public StageObjective {
     ConstraintKind kind;
     int dim;
     bool on_controls;
-    bool active_at(int k, int horizon) const { return on_controls ? k < horizon : k >= 1 && k <= horizon; }
+    bool active_at(int k, int horizon) const { return constraint_acts_at(on_controls, k, horizon); }
   };
   std::vector<TermShape> shapes_;
 };

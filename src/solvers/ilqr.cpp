@@ -445,8 +445,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
     // Many agents: Eigen's blocked factorisation and triangular solves, whose GEMM kernels
     // beat the column loops once the panels are large (circle swap N = 32: nf = 128, nu = 64).
     // A non-finite factor is caught by the finiteness test of the gains below.
-    const bool large = many_controls_;
-    if (large) {
+    if (many_controls_) {
       const Eigen::LLT<Eigen::Ref<Mat>> llt(Quu_);  // in place: the lower triangle becomes L
       if (llt.info() != Eigen::Success) return false;
     } else if (!cholesky_in_place(Quu_)) {
@@ -456,12 +455,12 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
         !(Quu_.diagonal().array().square().minCoeff() > min_relative_pivot * largest_diagonal))
       return false;
     // Wt = Qxu L^{-T} (= W_x'), w = L^{-1} Qu.
-    if (large) Quu_.triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(Qxu_);
+    if (many_controls_) Quu_.triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(Qxu_);
     else solve_right_lower_transposed(Quu_, Qxu_);
     w_ = Qu_;
     solve_right_lower_transposed(Quu_, Eigen::Map<Mat>(w_.data(), 1, nu_));
     Mat& Kt = K_[k];
-    if (large) {
+    if (many_controls_) {
       // K = -L^{-T} Wt': kept as Wt and L, applied in the forward pass (see many_controls_).
       Kt = Qxu_;
       gain_factors_[k] = Quu_;
@@ -480,7 +479,7 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
     Vx_.noalias() -= Qxu_ * w_;
     // Vxx = Qxx - Wt Wt', lower triangle only (Qxx's upper one carries the round-off
     // asymmetry of A'(Vxx A) and is not read), then mirrored: V stays exactly symmetric.
-    if (!large) {
+    if (!many_controls_) {
       lower_minus_gram(Qxx_, Qxu_, Vxx_);
     } else {
       Vxx_.triangularView<Eigen::Lower>() = Qxx_;

@@ -11,6 +11,11 @@ namespace gameplan {
 
 enum class ConstraintKind { Inequality, Equality };
 
+/// Control constraints act at k = 0..T-1; state constraints at k = 1..T (x_0 is given).
+inline bool constraint_acts_at(bool on_controls, int k, int horizon) {
+  return on_controls ? k < horizon : k >= 1 && k <= horizon;
+}
+
 class ConstraintTerm {
  public:
   virtual ~ConstraintTerm() = default;
@@ -18,9 +23,7 @@ class ConstraintTerm {
   virtual ConstraintKind kind() const = 0;
   /// Control constraints act at k = 0..T-1; state constraints at k = 1..T (x_0 is given).
   virtual bool on_controls() const = 0;
-  bool active_at(int k, int horizon) const {
-    return on_controls() ? k < horizon : k >= 1 && k <= horizon;
-  }
+  bool active_at(int k, int horizon) const { return constraint_acts_at(on_controls(), k, horizon); }
   virtual void evaluate(const CVecRef& x, const CVecRef& u, VecRef c) const = 0;
   /// cx is dim x nx, cu is dim x nu of the whole problem; both are overwritten.
   virtual void jacobian(const CVecRef& x, const CVecRef& u, MatRef cx, MatRef cu) const = 0;
@@ -68,7 +71,7 @@ class MinDistanceConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double d_min_;
   std::string label_;
-  bool da_, db_;  // derivatives in a's / b's position
+  PairSides sides_;  // which positions get derivatives
 };
 
 /// A rod of fixed length between two agents: (|p_a - p_b|^2 - L^2) / (2 L) = 0, ~ d - L.
@@ -90,7 +93,7 @@ class DistanceEqualityConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double length_;
   std::string label_;
-  bool da_, db_;
+  PairSides sides_;
 };
 
 /// lower <= v_I <= upper on controls (on_controls = true) or states; infinite bounds are skipped.
@@ -167,7 +170,7 @@ class CylinderClearanceConstraint final : public ConstraintTerm {
   std::vector<int> a_, b_;
   double radius_, height_;
   std::string label_;
-  bool da_, db_;
+  PairSides sides_;
 };
 
 /// Violation of one constraint value: max(c, 0) for inequalities, |c| for equalities.

@@ -104,7 +104,7 @@ class ProximityCost final : public CostTerm {
   std::vector<int> a_, b_;
   double d_m_;
   std::string label_;
-  bool da_, db_;  // derivatives in a's / b's position
+  PairSides sides_;  // which positions get derivatives
 };
 
 /// A lane-centre cost (ilqgames' QuadraticPolyline2Cost): s_k * w/2 * dist(p, polyline)^2 with

@@ -103,7 +103,7 @@ class Ocp {
   void add_written(const std::vector<int>& states, const std::vector<int>& controls, bool known);
   bool written_all_ = false;
   std::vector<int> written_x_, written_u_;
-  std::uint64_t stamp_;  // unique to this problem's terms (a new one whenever they change)
+  std::uint64_t stamp_;  // unique to this problem's terms (a new one whenever one is added)
 };
 
 /// Control sensitivities of the rollout, S = d(x_0..x_T)/d(u_0..u_{T-1}), stacked as
