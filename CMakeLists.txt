@@ -22,6 +22,8 @@ find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+find_package(CHOLMOD REQUIRED)
 
 set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
 
@@ -55,6 +57,7 @@ add_library(gameplan
   src/ocp/ocp.cpp
   src/solvers/status.cpp
   src/solvers/ilqr.cpp
+  src/solvers/sparse_kkt.cpp
   src/solvers/altro.cpp
   src/solvers/augmented_lagrangian.cpp
   src/solvers/algames.cpp
@@ -82,7 +85,7 @@ add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT)
+target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT SuiteSparse::CHOLMOD)
 target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
 if(GAMEPLAN_MARCH)
   target_compile_options(gameplan PUBLIC -march=${GAMEPLAN_MARCH})
@@ -132,6 +135,7 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gameplanConfigVersi
   COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/gameplanConfigVersion.cmake
+              cmake/FindCHOLMOD.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gameplan)
 
 # ---- tests and benchmarks ------------------------------------------------

@@ -140,6 +140,7 @@ int run_bench_command(BenchArgs& a) {
   BenchSpec spec = a.spec;
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
   spec.initial_guess = initial_guess_named(a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess);
+  spec.linear_solver = linear_solver_named(sc.solve.linear_solver);
   BenchReport r = run_bench(sc.game, spec, [&](int done, int total) {
     if (!bar) return;
     const int width = 40, filled = width * done / total;

@@ -21,6 +21,10 @@ struct GridArgs : CrossingGridSpec {
   std::string out;
 };
 
+struct CrowdArgs : CrowdSpec {
+  std::string out;
+};
+
 // Writes a generated scenario after checking that it loads (e.g. a feasible start).
 void emit(const std::string& text, const std::string& out, const char* what) {
   parse_scenario(text, what);
@@ -67,6 +71,21 @@ void register_generate(CLI::App& app, int& exit_code) {
   x->callback([grid, &exit_code] {
     if (!grid->out.empty()) check_output_path(grid->out, "-o");
     emit(crossing_grid_scenario(*grid), grid->out, "generated crossings scenario");
+    exit_code = kOk;
+  });
+  auto crowd = std::make_shared<CrowdArgs>();
+  CLI::App* w = g->add_subcommand(
+      "crowd", "A random crowd at constant density: starts and goals uniform in a square.");
+  w->add_option("--agents,-n", crowd->agents, "number of agents")->capture_default_str()
+      ->check(CLI::Range(2, 4096));
+  w->add_option("--seed", crowd->seed, "random seed (the same seed, the same scene)")->capture_default_str();
+  w->add_option("--density", crowd->density, "agents per m^2 (default 1/9: a 3 sqrt(N) m square)")
+      ->check(CLI::PositiveNumber);
+  w->add_option("--horizon", crowd->horizon, "steps")->capture_default_str()->check(CLI::Range(1, 20000));
+  w->add_option("-o,--out", crowd->out, "write the scenario here (default: standard output)");
+  w->callback([crowd, &exit_code] {
+    if (!crowd->out.empty()) check_output_path(crowd->out, "-o");
+    emit(crowd_scenario(*crowd), crowd->out, "generated crowd scenario");
     exit_code = kOk;
   });
 }

@@ -28,6 +28,7 @@ struct SolveArgs {
   std::string solver;  // empty: the scenario's solve.solver
   std::string backend;  // empty: the scenario's solve.backend
   std::string initial_guess;  // empty: the scenario's solve.initial_guess
+  std::string linear_solver;  // empty: the scenario's solve.linear_solver
 };
 
 EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
@@ -51,6 +52,7 @@ EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
   o.certificate.relative_tolerance = a.certificate_tolerance;
   o.certificate.stationarity_tolerance = a.kkt_tolerance;
   o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
+  o.solver.inner.linear_solver = linear_solver_named(a.linear_solver.empty() ? sc.solve.linear_solver : a.linear_solver);
   o.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   o.certificate.solver.constraint_tolerance = o.solver.constraint_tolerance;
   o.certificate.solver.max_outer_iterations = o.solver.max_outer_iterations;
@@ -128,6 +130,16 @@ int run_solve(const SolveArgs& a) {
       fmt::print("  {:<20}{} interaction group(s) solved apart ({} agents){}\n", "groups", r.groups.size(), sizes,
                  r.group_merges ? fmt::format("; {} contact(s) between groups merged them", r.group_merges)
                                 : "; no contact between groups");
+    }
+    if (r.solver == "altro" || r.solver == "ilqr") {
+      const LinearSolveStats& ls = r.linear_solve;
+      if (ls.used == LinearSolver::Sparse)
+        fmt::print("  {:<20}sparse KKT (CHOLMOD LDL', {} ordering): {:.3g} nonzeros, factor {:.3g} "
+                   "({:.3g} flops; the Riccati: {:.3g}), {} symbolic analyses\n", "Newton step",
+                   ls.ordering, ls.matrix_nonzeros, ls.factor_nonzeros, ls.factor_flops,
+                   ls.riccati_flops, ls.analyses);
+      else
+        fmt::print("  {:<20}Riccati recursion ({:.3g} flops per pass)\n", "Newton step", ls.riccati_flops);
     }
     fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
     fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);
@@ -253,6 +265,11 @@ void register_solve(CLI::App& app, int& exit_code) {
                 "the cold start: zero (zero controls) or solo (every agent's optimum alone, the others "
                 "ignored); overrides the scenario's solve.initial_guess")
       ->check(CLI::IsMember({"zero", "solo"}));
+  c->add_option("--linear-solver", args->linear_solver,
+                "the potential solver's Newton step: riccati (the dense recursion), sparse (one "
+                "CHOLMOD LDL' of the whole-horizon KKT system) or auto (by their flop counts); "
+                "overrides the scenario's solve.linear_solver")
+      ->check(CLI::IsMember({"auto", "riccati", "sparse"}));
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();

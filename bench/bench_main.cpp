@@ -23,6 +23,7 @@ gameplan::EquilibriumOptions scenario_options(const gameplan::Scenario& sc) {
   opt.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
   opt.initial_guess = gameplan::initial_guess_named(sc.solve.initial_guess);
+  opt.solver.inner.linear_solver = gameplan::linear_solver_named(sc.solve.linear_solver);
   opt.certify = false;
   return opt;
 }
@@ -176,6 +177,17 @@ void BM_CrossingGridWhole(benchmark::State& s) {
   solve_scenario(s, crossing_grid(s), gameplan::EquilibriumMethod::Potential, gameplan::OcpBackend::Altro, false);
 }
 void BM_CrossingGridCertificate(benchmark::State& s) { certify_scenario(s, crossing_grid(s)); }
+// Random crowds at constant density (gameplan generate crowd --agents N --seed 1), with the
+// Newton step's default choice (auto) and (Sparse) forced to the sparse KKT factorisation.
+gameplan::Scenario crowd(benchmark::State& s, const char* linear_solver) {
+  gameplan::CrowdSpec spec;
+  spec.agents = static_cast<int>(s.range(0));
+  gameplan::Scenario sc = gameplan::parse_scenario(gameplan::crowd_scenario(spec), "crowd");
+  sc.solve.linear_solver = linear_solver;
+  return sc;
+}
+void BM_Crowd(benchmark::State& s) { solve_scenario(s, crowd(s, "auto")); }
+void BM_CrowdSparse(benchmark::State& s) { solve_scenario(s, crowd(s, "sparse")); }
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
@@ -189,7 +201,9 @@ BENCHMARK(BM_CircleSwapSoloStart)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(bench
 BENCHMARK(BM_IntersectionZeroStart)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
 // 64 agents whole took 25 s (252 inner iterations, dense in the joint state): left out.
-BENCHMARK(BM_CrossingGrid)->Arg(4)->Arg(16)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CrossingGrid)->Arg(4)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Crowd)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CrowdSparse)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_CrossingGridWhole)->Arg(4)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_CrossingGridCertificate)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_IntersectionCertificate)->Unit(benchmark::kMillisecond)->Iterations(5);

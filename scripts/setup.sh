@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 
 packages=(g++ cmake make pkg-config libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev python3 python3-matplotlib python3-numpy
-          python3-pil libopenmpi-dev openmpi-bin coinor-libipopt-dev
+          python3-pil libopenmpi-dev openmpi-bin coinor-libipopt-dev libsuitesparse-dev libmetis-dev
           liblapack-dev libblas-dev libgfortran-12-dev)  # the last three: IPOPT's pkg-config link line
 [ "$mode" = fuzz ] && packages+=(clang libclang-rt-14-dev)
 missing=()

@@ -58,6 +58,22 @@ std::string initial_state_violations(const Game& g) {
 
 namespace {
 
+// The dense per-step blocks a joint potential solver keeps (A, B, K, cost Hessians): about
+// (nx^2 + 3 nx nu + 2 nu^2) doubles per step, a few copies of each, for the agents it solves
+// together (one interaction group, or the whole game).
+constexpr double kMaxWorkspaceBytes = 4e9;
+
+void check_workspace(const Game& g) {
+  const double nx = g.joint_state_dim(), nu = g.joint_control_dim();
+  const double bytes = 8.0 * 4.0 * (g.horizon + 1.0) * (nx * nx + 3.0 * nx * nu + 2.0 * nu * nu);
+  if (bytes > kMaxWorkspaceBytes)
+    throw std::invalid_argument(
+        "the potential solver would need about " + std::to_string(static_cast<long long>(bytes / 1e9)) +
+        " GB for " + std::to_string(g.num_agents()) + " agents solved together (" +
+        std::to_string(g.joint_state_dim()) + " joint states over " + std::to_string(g.horizon) +
+        " steps); shorten the horizon, or split the scene into groups that do not meet");
+}
+
 // One interaction group's own game and potential solver (see game/decompose.hpp).
 struct GroupSolve {
   std::vector<int> members;
@@ -81,6 +97,7 @@ std::vector<GroupSolve> group_solvers(const Game& game, const std::vector<std::v
     const PotentialAnalysis a = analyze_potential(g.game);
     if (!a.is_potential) return {};
     g.ocp = std::make_unique<Ocp>(make_potential_ocp(g.game, a));
+    check_workspace(g.game);
     g.solver = std::make_unique<AltroSolver>(*g.ocp, options);
     out.push_back(std::move(g));
   }
@@ -206,7 +223,10 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       }
       // The joint solver only when the game is solved whole (its workspace is dense in the
       // joint state).
-      if (group_solves.empty()) potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
+      if (group_solves.empty()) {
+        check_workspace(game);
+        potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
+      }
     }
   }
   std::vector<int> all_agents(static_cast<size_t>(game.num_agents()));
@@ -230,6 +250,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       inner += r.inner_iterations;
     };
     const auto t0 = std::chrono::steady_clock::now();
+    size_t largest_group = 0;
     // After a best-response restart only the group whose agent moved has a new start; the
     // others are still at their converged solutions and keep them.
     for (GroupSolve& gs : group_solves) {
@@ -251,6 +272,10 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       for (size_t n = 0; n < todo.size(); ++n) {
         insert_group(game, todo[n]->members, todo[n]->traj, t);
         add(results[n]);
+        if (todo[n]->members.size() >= largest_group) {
+          largest_group = todo[n]->members.size();
+          res.linear_solve = results[n].linear_solve;
+        }
         todo[n]->status = results[n].status;
         todo[n]->solved = true;
       }
@@ -283,9 +308,11 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
         // One group: the whole game, by the joint solver.
         group_solves.clear();
         res.groups = {all_agents};
+        check_workspace(game);
         potential = std::make_unique<AltroSolver>(*ocp, opt.solver);
         const AltroResult r = potential->solve(t);
         add(r);
+        res.linear_solve = r.linear_solve;
         status = r.status;
         break;
       }
@@ -316,6 +343,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
       solve_groups();
     } else {
       const AltroResult r = potential->solve(t);
+      res.linear_solve = r.linear_solve;
       record(r.status, ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,
              r.inner_iterations, r.solve_time_ms, r.cost, r.max_violation);
     }

@@ -16,7 +16,8 @@ add_executable(gameplan_tests
   test_scenario.cpp
   test_ipopt.cpp
   test_mpc.cpp
-  test_decompose.cpp)
+  test_decompose.cpp
+  test_sparse_kkt.cpp)
 
 # Counts heap allocations through its own operator new, so it is a binary of its own.
 add_executable(gameplan_alloc_tests test_allocations.cpp)

@@ -65,8 +65,8 @@ struct EquilibriumOptions {
   /// checked for contacts between groups (groups that met are merged and solved again). The
   /// ALTRO-style backend only; the certificate always judges the whole game.
   bool decompose = true;
-  /// Added to every pair term's range when grouping (m): how far an agent may stray from the
-  /// box around its start, its initial guess and its goal before the check merges its group.
+  /// Added to every pair term's range when grouping (m): how far an agent may stray from its
+  /// initial guess and its straight path to its goal before the check merges its group.
   double decomposition_margin = 1.0;
 };
 
@@ -91,6 +91,9 @@ struct EquilibriumResult {
   /// whole; `group_merges` counts the contacts between groups that made the solver merge them.
   std::vector<std::vector<int>> groups;
   int group_merges = 0;
+  /// The potential solver's linear algebra in its last inner solve (the largest group's when
+  /// groups were solved apart): Riccati or sparse KKT, and the sparse factor's size and flops.
+  LinearSolveStats linear_solve;
   std::optional<Certificate> certificate;
   /// Converged and (when asked) certified.
   bool ok() const;

@@ -152,6 +152,7 @@ BenchReport run_bench(const Game& game, const BenchSpec& spec,
           o.solver.inner.second_order_dynamics = spec.second_order_dynamics;
           o.certificate.solver.inner.second_order_dynamics = spec.second_order_dynamics;
           o.initial_guess = spec.initial_guess;
+          o.solver.inner.linear_solver = spec.linear_solver;
           if (it.warm) {
             const Mat& previous = solution[static_cast<size_t>((it.sample - 1) * K + it.solver)];
             if (previous.size() && previous.allFinite()) o.initial_controls = previous;

@@ -38,44 +38,32 @@ std::map<std::pair<int, int>, double> pair_ranges(const Game& game) {
   return r;
 }
 
-// Axis-aligned box around where an agent can be expected: its positions along the guess and
-// its reference positions, when its cost pulls its position there. `bounded` is false (and
-// the box meaningless) when the agent has no goal position or the guess is not finite.
-struct Box {
-  Vec lo, hi;
-  bool bounded = false;
-};
-
-Box path_box(const Game& game, int agent, int state_offset, const Trajectory& guess) {
+// Where an agent is expected at each step when it goes straight to its goal: its start position
+// moved uniformly to the last column of its reference (d x (T+1)). Empty when the agent has no
+// goal position (its cost does not pull its position to a reference) or it is not finite.
+Mat straight_path(const Game& game, int agent, int horizon) {
   const Agent& a = game.agents[static_cast<size_t>(agent)];
   const auto& pos = a.dynamics->position_indices();
-  Box b;
-  const int d = static_cast<int>(pos.size());
-  b.lo = Vec::Constant(d, kUnbounded);
-  b.hi = Vec::Constant(d, -kUnbounded);
   bool weighted = false;
   for (int p : pos)
     for (const Mat* M : {&a.cost.Q, &a.cost.Q_terminal})
       weighted = weighted || (M->size() && M->row(p).cwiseAbs().maxCoeff() > 0);
-  if (pos.empty() || !weighted || a.cost.reference.size() == 0) return b;
+  if (pos.empty() || !weighted || a.cost.reference.size() == 0) return Mat();
+  const int d = static_cast<int>(pos.size());
+  Mat path(d, horizon + 1);
   for (int r = 0; r < d; ++r) {
     const int p = pos[static_cast<size_t>(r)];
-    const auto path = guess.X.row(state_offset + p);
-    const auto ref = a.cost.reference.row(p);
-    b.lo(r) = std::min(path.minCoeff(), ref.minCoeff());
-    b.hi(r) = std::max(path.maxCoeff(), ref.maxCoeff());
+    const double from = a.initial_state(p), to = a.cost.reference(p, a.cost.reference.cols() - 1);
+    for (int k = 0; k <= horizon; ++k) path(r, k) = from + (to - from) * k / std::max(horizon, 1);
   }
-  b.bounded = b.lo.allFinite() && b.hi.allFinite();
-  return b;
+  return path.allFinite() ? path : Mat();
 }
 
-double box_gap(const Box& a, const Box& b) {
-  double s = 0.0;
-  for (Eigen::Index r = 0; r < a.lo.size(); ++r) {
-    const double g = std::max({0.0, a.lo(r) - b.hi(r), b.lo(r) - a.hi(r)});
-    s += g * g;
-  }
-  return std::sqrt(s);
+// Whether two paths (d x (T+1) each) come within `reach` at the same step.
+bool paths_within(const Mat& a, const Mat& b, double reach) {
+  for (Eigen::Index k = 0; k < a.cols(); ++k)
+    if (!((a.col(k) - b.col(k)).norm() > reach)) return true;
+  return false;
 }
 
 // Union-find over agent indices (the groups are few and small: no ranks needed).
@@ -100,31 +88,6 @@ std::vector<std::vector<int>> groups_of(const std::vector<int>& parent) {
 
 }  // namespace
 
-std::vector<std::vector<int>> interaction_groups(const Game& game, const Trajectory& guess,
-                                                 double margin) {
-  const int N = game.num_agents();
-  if (!(margin >= 0) || !std::isfinite(margin))
-    throw std::invalid_argument("interaction groups: the margin must be a finite number >= 0");
-  if (guess.X.rows() != game.joint_state_dim() || guess.X.cols() != game.horizon + 1)
-    throw std::invalid_argument("interaction groups: the guess's states must be " +
-                                std::to_string(game.joint_state_dim()) + " x " + std::to_string(game.horizon + 1));
-  std::vector<int> parent(static_cast<size_t>(N));
-  std::iota(parent.begin(), parent.end(), 0);
-  if (!game.joint_costs.empty()) {  // a cost on the joint state couples everyone
-    for (int i = 1; i < N; ++i) unite(parent, 0, i);
-    return groups_of(parent);
-  }
-  const auto xoff = game.state_offsets();
-  std::vector<Box> boxes;
-  for (int i = 0; i < N; ++i) boxes.push_back(path_box(game, i, xoff[static_cast<size_t>(i)], guess));
-  for (const auto& [pair, range] : pair_ranges(game)) {
-    const Box& a = boxes[static_cast<size_t>(pair.first)];
-    const Box& b = boxes[static_cast<size_t>(pair.second)];
-    if (!a.bounded || !b.bounded || !(box_gap(a, b) > range + margin)) unite(parent, pair.first, pair.second);
-  }
-  return groups_of(parent);
-}
-
 namespace {
 
 // Whether agents i and j come within `reach` of each other at some step of `joint` (a
@@ -147,6 +110,37 @@ bool comes_within(const Game& game, const std::vector<int>& xoff, int i, int j, 
 }
 
 }  // namespace
+
+std::vector<std::vector<int>> interaction_groups(const Game& game, const Trajectory& guess,
+                                                 double margin) {
+  const int N = game.num_agents();
+  if (!(margin >= 0) || !std::isfinite(margin))
+    throw std::invalid_argument("interaction groups: the margin must be a finite number >= 0");
+  if (guess.X.rows() != game.joint_state_dim() || guess.X.cols() != game.horizon + 1)
+    throw std::invalid_argument("interaction groups: the guess's states must be " +
+                                std::to_string(game.joint_state_dim()) + " x " + std::to_string(game.horizon + 1));
+  std::vector<int> parent(static_cast<size_t>(N));
+  std::iota(parent.begin(), parent.end(), 0);
+  if (!game.joint_costs.empty()) {  // a cost on the joint state couples everyone
+    for (int i = 1; i < N; ++i) unite(parent, 0, i);
+    return groups_of(parent);
+  }
+  const auto xoff = game.state_offsets();
+  std::vector<Mat> straight;
+  for (int i = 0; i < N; ++i) straight.push_back(straight_path(game, i, game.horizon));
+  for (const auto& [pair, range] : pair_ranges(game)) {
+    const auto [i, j] = pair;
+    const Mat& a = straight[static_cast<size_t>(i)];
+    const Mat& b = straight[static_cast<size_t>(j)];
+    // Same step, not boxes: in a crowd every box around start and goal overlaps another, while
+    // two agents crossing the square meet only if they are there at the same time.
+    if (a.size() == 0 || b.size() == 0 || !std::isfinite(range) || paths_within(a, b, range + margin) ||
+        comes_within(game, xoff, i, j, range + margin, guess))
+      unite(parent, i, j);
+  }
+  return groups_of(parent);
+}
+
 
 std::vector<std::pair<int, int>> cross_group_contacts(const Game& game,
                                                       const std::vector<std::vector<int>>& groups,

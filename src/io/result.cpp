@@ -112,6 +112,16 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"initial_guess", r.initial_guess},
             {"groups", group_names},
             {"group_merges", r.group_merges}});
+  if (r.solver == "altro" || r.solver == "ilqr") {
+    const LinearSolveStats& ls = r.linear_solve;
+    j["linear_solver"] = {{"used", to_string(ls.used)},
+                          {"riccati_flops", ls.riccati_flops},
+                          {"kkt_nonzeros", ls.matrix_nonzeros},
+                          {"factor_nonzeros", ls.factor_nonzeros},
+                          {"factor_flops", ls.factor_flops},
+                          {"analyses", ls.analyses},
+                          {"ordering", ls.ordering}};
+  }
   j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
   return j;
 }

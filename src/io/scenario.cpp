@@ -20,14 +20,6 @@ namespace {
 
 constexpr int kMaxHorizon = 20000;
 constexpr int kMaxOuterIterations = 1000;
-constexpr double kMaxWorkspaceBytes = 4e9;
-
-// The dense per-step blocks the solvers keep (A, B, K, cost Hessians): about
-// (nx^2 + 3 nx nu + 2 nu^2) doubles per step, a few copies of each.
-double estimated_workspace_bytes(const Game& g) {
-  const double nx = g.joint_state_dim(), nu = g.joint_control_dim();
-  return 8.0 * 4.0 * (g.horizon + 1.0) * (nx * nx + 3.0 * nx * nu + 2.0 * nu * nu);
-}
 
 /// The rows and columns [offset, offset + size) of a matrix; size -1 means all of it.
 struct Block {
@@ -663,7 +655,14 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   if (root["solve"].IsDefined()) {
     const YAML::Node s = root["solve"];
     rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                               "second_order_dynamics", "solver", "backend", "initial_guess"});
+                               "second_order_dynamics", "solver", "backend", "initial_guess",
+                               "linear_solver"});
+    if (s["linear_solver"].IsDefined()) {
+      sc.solve.linear_solver = rd.string(s["linear_solver"], "solve.linear_solver");
+      if (sc.solve.linear_solver != "auto" && sc.solve.linear_solver != "riccati" &&
+          sc.solve.linear_solver != "sparse")
+        rd.fail(s["linear_solver"], "solve.linear_solver", "expected riccati, sparse or auto");
+    }
     if (s["initial_guess"].IsDefined()) {
       sc.solve.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
       if (sc.solve.initial_guess != "zero" && sc.solve.initial_guess != "solo")
@@ -807,12 +806,6 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   } catch (const std::invalid_argument& e) {
     throw ScenarioError(source + ": " + e.what());
   }
-  const double workspace = estimated_workspace_bytes(g);
-  if (workspace > kMaxWorkspaceBytes)
-    rd.fail(root["horizon"], "horizon",
-            "the solver would need about " + std::to_string(static_cast<long long>(workspace / 1e9)) +
-                " GB for " + std::to_string(g.joint_state_dim()) + " joint states over " +
-                std::to_string(g.horizon) + " steps; shorten the horizon or split the scene");
   const std::string bad_start = initial_state_violations(g);
   if (!bad_start.empty()) throw ScenarioError(source + ": infeasible start: " + bad_start);
   return sc;

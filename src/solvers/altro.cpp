@@ -271,6 +271,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     inner.linear_rate_exit = newton ? 0 : options_.newton_on_linear_rate;
     ir = ilqr_.solve(*objective_, traj);
     res.inner_iterations += ir.iterations;
+    res.linear_solve = ir.linear_solve;
     if (ir.linear_rate) {
       // Gauss-Newton converging linearly with full steps: the rest of this inner solve takes
       // Newton's model (see AltroOptions::newton_on_linear_rate).
@@ -279,6 +280,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
       pass_on_budget();
       ir = ilqr_.solve(*objective_, traj);
       res.inner_iterations += ir.iterations;
+      res.linear_solve = ir.linear_solve;
     }
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;

@@ -8,8 +8,22 @@
 #include <string>
 
 #include "../model/support.hpp"
+#include "sparse_kkt.hpp"
 
 namespace gameplan {
+
+std::string to_string(LinearSolver s) {
+  switch (s) {
+    case LinearSolver::Auto: return "auto";
+    case LinearSolver::Riccati: return "riccati";
+    case LinearSolver::Sparse: return "sparse";
+  }
+  return "?";
+}
+
+LinearSolver linear_solver_named(const std::string& name) {
+  return name == "riccati" ? LinearSolver::Riccati : name == "sparse" ? LinearSolver::Sparse : LinearSolver::Auto;
+}
 
 double OcpCostObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
   return factor_ * (k == ocp_.horizon() ? ocp_.terminal_cost(x) : ocp_.stage_cost(k, x, u));
@@ -126,6 +140,102 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   H_ = Mat::Zero(largest, largest);
   many_controls_ = nu_ > kManyControls;
   if (many_controls_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
+  if (all_free_ && options_.linear_solver != LinearSolver::Riccati &&
+      (options_.linear_solver == LinearSolver::Sparse || many_controls_)) {
+    kkt_ = std::make_unique<detail::SparseKkt>(T_, blocks_, nx_, nu_);
+    du_ = Mat::Zero(nu_, T_);
+    dx_step_ = Mat::Zero(nx_, T_ + 1);
+    costates_ = Mat::Zero(nx_, T_ + 1);
+    int n = 1, m = 1;
+    for (const auto& b : blocks_) n = std::max(n, b.n), m = std::max(m, b.m);
+    feedback_.assign(T_, Mat::Zero(m, nx_));
+    fb_V_ = fb_Qxx_ = fb_VA_ = Mat::Zero(n, n);
+    fb_Quu_ = Mat::Zero(m, m);
+    fb_Qux_ = Mat::Zero(m, n);
+    fb_VB_ = Mat::Zero(n, m);
+  }
+}
+
+IlqrSolver::~IlqrSolver() = default;
+
+// One backward pass's multiply-adds, counted from its products (see backward_pass): the
+// A' Vxx A and B' Vxx B block products (depth n per agent), the Cholesky factor of Quu, the
+// solves with it and the rank update of Vxx.
+double IlqrSolver::riccati_flops() const {
+  const double nf = nf_, nu = nu_;
+  const double depth = blocks_.empty() ? 0.0 : nf / static_cast<double>(blocks_.size());
+  return 2.0 * T_ * (nf * nf * (nu + 4.0 * depth) + nf * nu * nu + nu * nu * nu / 3.0);
+}
+
+bool IlqrSolver::choose_sparse() {
+  if (!kkt_) return false;
+  kkt_->update_pattern(l_, A_, B_);
+  if (options_.linear_solver == LinearSolver::Sparse) return true;
+  // CHOLMOD's simplicial LDL' runs at a fraction of the Riccati's rate per flop (scalar
+  // column updates against register-blocked products): measured on random crowds, 0.3 GFlop/s
+  // at N = 16 (2 MFlop factors) and 0.9 at N = 32 (62 MFlop) against the Riccati's 2.7-4;
+  // counted kSparseFlopCost times, with a solve and a refinement step (4 lnz each).
+  constexpr double kSparseFlopCost = 10.0;
+  const auto& st = kkt_->stats();
+  return kSparseFlopCost * (st.factor_flops + 8.0 * st.factor_nonzeros) < riccati_flops();
+}
+
+bool IlqrSolver::sparse_step(double reg, double& dV1, double& dV2) {
+  const bool curvature = options_.second_order_dynamics && current_ != nullptr;
+  if (curvature) {
+    const auto& dyn = ocp_.blocks();
+    for (int k = 0; k < T_; ++k)
+      for (size_t b = 0; b < blocks_.size(); ++b) {
+        const FreeBlock& fb = blocks_[b];
+        auto H = kkt_->dynamics_hessian(k, static_cast<int>(b));
+        dyn[static_cast<size_t>(fb.block)].dynamics->second_order(
+            current_->X.col(k).segment(fb.x, fb.n), current_->U.col(k).segment(fb.u, fb.m),
+            costates_.col(k + 1).segment(fb.x, fb.n), H);
+      }
+  }
+  if (!kkt_->solve(reg, curvature, du_, dx_step_, dV1)) return false;
+  dV2 = -0.5 * dV1;
+  if (!(dV1 <= 0.0)) return false;
+  block_feedback(reg);
+  return true;
+}
+
+void IlqrSolver::block_feedback(double reg) {
+  for (const auto& b : blocks_) {
+    auto V = fb_V_.topLeftCorner(b.n, b.n);
+    auto Qxx = fb_Qxx_.topLeftCorner(b.n, b.n);
+    auto Quu = fb_Quu_.topLeftCorner(b.m, b.m);
+    auto Qux = fb_Qux_.topLeftCorner(b.m, b.n);
+    auto VA = fb_VA_.topLeftCorner(b.n, b.n);
+    auto VB = fb_VB_.topLeftCorner(b.n, b.m);
+    V = l_[T_].lxx.block(b.x, b.x, b.n, b.n).selfadjointView<Eigen::Lower>();
+    for (int k = T_ - 1; k >= 0; --k) {
+      const auto A = A_[k].block(b.x, b.x, b.n, b.n);
+      const auto B = B_[k].block(b.x, b.u, b.n, b.m);
+      const StageDerivatives& l = l_[k];
+      VA.noalias() = V * A;
+      VB.noalias() = V * B;
+      Qxx = l.lxx.block(b.x, b.x, b.n, b.n).selfadjointView<Eigen::Lower>();
+      Qxx.noalias() += A.transpose() * VA;
+      Quu = l.luu.block(b.u, b.u, b.m, b.m).selfadjointView<Eigen::Lower>();
+      Quu.noalias() += B.transpose() * VB;
+      Quu.diagonal().array() += reg;
+      Qux = l.lux.block(b.u, b.x, b.m, b.n);
+      Qux.noalias() += B.transpose() * VA;
+      auto K = feedback_[k].block(0, b.x, b.m, b.n);
+      Eigen::LLT<Eigen::Ref<Mat>> llt(Quu);
+      if (llt.info() != Eigen::Success) {
+        K.setZero();
+        V = Qxx;
+        continue;
+      }
+      K = -Qux;
+      llt.solveInPlace(K);
+      V = Qxx;
+      V.noalias() += Qux.transpose() * K;
+      V = (0.5 * (V + V.transpose())).eval();
+    }
+  }
 }
 
 double IlqrSolver::evaluate(const StageObjective& obj, const Mat& X, const Mat& U) const {
@@ -499,6 +609,16 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
       for (const auto& b : blocks_)
         dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
     }
+    if (sparse_) {
+      // u + alpha du, corrected by each agent's own gains for where the rollout leaves
+      // x + alpha dx (with linear dynamics it does not: the Riccati's trial points).
+      U_new_.col(k) = t.U.col(k) + alpha * du_.col(k);
+      dx_ = X_new_.col(k) - t.X.col(k) - alpha * dx_step_.col(k);
+      for (const auto& b : blocks_)
+        U_new_.col(k).segment(b.u, b.m).noalias() += feedback_[k].block(0, b.x, b.m, b.n) * dx_.segment(b.x, b.n);
+      ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
+      continue;
+    }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
     if (many_controls_) {
       // K dx = -L^{-T} (Wt' dx)
@@ -550,10 +670,21 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
                                 std::to_string(T_));
   ocp_.rollout(traj.U, traj.X);
   if (!all_free_) X_new_ = traj.X;  // the fixed blocks' rows, which forward_pass leaves alone
+  sparse_ = false;
+  store_costates_ = false;
   double J = evaluate(objective, traj.X, traj.U);
   double reg = options_.regularization_initial;
   auto finish = [&](SolveStatus s) {
     res.status = s;
+    if (sparse_) {
+      const auto& st = kkt_->stats();
+      res.linear_solve.used = LinearSolver::Sparse;
+      res.linear_solve.matrix_nonzeros = st.matrix_nonzeros;
+      res.linear_solve.factor_nonzeros = st.factor_nonzeros;
+      res.linear_solve.factor_flops = st.factor_flops;
+      res.linear_solve.analyses = st.analyses;
+      res.linear_solve.ordering = st.ordering;
+    }
     res.cost = J;
     res.regularization = reg;
     res.solve_time_ms =
@@ -561,6 +692,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     return res;
   };
   if (!std::isfinite(J) || !traj.X.allFinite()) return finish(SolveStatus::NonFinite);
+  res.linear_solve.riccati_flops = riccati_flops();
 
   // A decrease too small to see in J (below its round-off) cannot be checked by the line
   // search; such a step is taken only while it keeps shrinking the gradient.
@@ -578,6 +710,12 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     }
     if (need_linearization) {
       linearize_all(objective, traj);
+      if (it == 0) {
+        sparse_ = choose_sparse();
+        store_costates_ = sparse_ && options_.second_order_dynamics;
+      } else if (sparse_) {
+        kkt_->update_pattern(l_, A_, B_);
+      }
       res.gradient_norm = adjoint_gradient(res.gradient_scale, it == 0);
       if (!std::isfinite(res.gradient_norm)) return finish(SolveStatus::NonFinite);
       if (res.gradient_norm <= options_.gradient_tolerance) {
@@ -599,7 +737,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     }
     double dV1 = 0, dV2 = 0;
     current_ = &traj;
-    const bool factored = backward_pass(reg, dV1, dV2);
+    const bool factored = sparse_ ? sparse_step(reg, dV1, dV2) : backward_pass(reg, dV1, dV2);
     current_ = nullptr;
     if (!factored) {
       reg = std::max(reg * options_.regularization_factor, options_.regularization_min);

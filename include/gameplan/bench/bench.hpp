@@ -24,6 +24,8 @@ struct BenchSpec {
   bool second_order_dynamics = false;
   /// The cold start of every solver (the scenario's solve.initial_guess, or --initial-guess).
   InitialGuess initial_guess = InitialGuess::Zero;
+  /// The potential solver's Newton step (the scenario's solve.linear_solver).
+  LinearSolver linear_solver = LinearSolver::Auto;
   /// Sharding over processes (MPI ranks): this process solves the samples s with
   /// s % ranks == rank; merge_runs() on the gathered runs gives the whole report.
   int rank = 0, ranks = 1;

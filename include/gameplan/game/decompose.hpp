@@ -5,7 +5,7 @@
 // whose members never come within range of another group's, the joint problem is the sum of the
 // groups' problems: each group is a game of its own (a WCPDG's subgame is one, with the same
 // weights), solved alone, and the joint trajectory of the group solutions is a solution of the
-// whole game. The grouping is a guess from where the agents start and where they are going;
+// whole game. The grouping is a guess from the agents' initial guess and their straight paths to their goals;
 // cross_group_contacts() checks the answer, and a group that met another is merged with it and
 // solved again.
 #include <utility>
@@ -16,13 +16,13 @@
 namespace gameplan {
 
 /// Agents (indices into game.agents, ascending) of each group; groups ordered by their first
-/// agent. Two agents share a group when they share a pair term whose range, plus `margin` (m),
-/// reaches from the box around one agent's path to the other's. An agent's path is bounded by
-/// its positions along `guess` (its states must be a rollout of its controls), its goal position
-/// (the last column of its reference, when its cost weights its position) and nothing else: an
-/// agent without a goal position, a pair term without a range (a rod: a distance equality; a
-/// cylinder clearance) and a game with joint-state costs (LQ games) put everyone concerned in one
-/// group.
+/// agent. Two agents share a group when they share a pair term and, at the same step, come within
+/// its range plus `margin` (m) along `guess` (its states must be a rollout of its controls) or
+/// along their straight paths (start position moved uniformly to the goal position over the
+/// horizon, the last column of the reference when the cost weights the position). Paths that
+/// cross at different times do not join. An agent without a goal position, a pair term without
+/// a range (a rod: a distance equality; a cylinder clearance) and a game with joint-state costs
+/// (LQ games) put everyone concerned in one group.
 std::vector<std::vector<int>> interaction_groups(const Game& game, const Trajectory& guess,
                                                  double margin);
 

@@ -26,4 +26,23 @@ struct CrossingGridSpec {
 };
 std::string crossing_grid_scenario(const CrossingGridSpec& spec);
 
+/// A random crowd at constant density: N unicycles whose starts and goals are uniform in a
+/// square of area N / density (side 3 sqrt(N) m at the default 1/9 agent per m^2), starts at
+/// least `separation` m apart and goals likewise, each heading for its goal; a proximity cost
+/// within d_m with equal coefficients, a minimum distance between every pair and |u| <= 3.
+/// The same seed gives the same scene on every platform (its own uniform mapping of mt19937_64).
+struct CrowdSpec {
+  int agents = 16;
+  unsigned seed = 1;
+  double density = 1.0 / 9.0;  // agents per m^2
+  double separation = 0.5;     // m between starts, and between goals
+  double d_m = 1.0;
+  double min_distance = 0.3;
+  double control_bound = 3.0;
+  int horizon = 50;
+  double dt = 0.1;
+};
+/// Throws std::invalid_argument when the separation cannot be met in the square.
+std::string crowd_scenario(const CrowdSpec& spec);
+
 }  // namespace gameplan

@@ -23,6 +23,7 @@ struct SolveSettings {
   std::string solver = "auto";        // potential, algames, mcp or auto (EquilibriumMethod)
   std::string backend = "altro";      // the potential's solver: altro or ipopt (OcpBackend)
   std::string initial_guess = "zero"; // the cold start: zero or solo (InitialGuess)
+  std::string linear_solver = "auto"; // the potential solver's Newton step: riccati, sparse or auto
 };
 
 /// A person of a receding-horizon run: moved by the world's social-force model.

@@ -78,6 +78,7 @@ struct AltroResult {
   double gradient_norm = 0.0;              // relative stationarity of the last inner solve
   double max_penalty = 0.0;
   double solve_time_ms = 0.0;
+  LinearSolveStats linear_solve;           // of the last inner solve
 };
 
 class AltroSolver {

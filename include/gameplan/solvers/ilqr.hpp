@@ -1,6 +1,8 @@
 #pragma once
 // Iterative LQR (Li & Todorov 2004) with Armijo line search and adaptive regularisation.
 // The workspace is sized once in the constructor; iterations allocate nothing.
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "gameplan/ocp/ocp.hpp"
@@ -8,6 +10,32 @@
 
 
 namespace gameplan {
+
+namespace detail {
+class SparseKkt;
+}
+
+/// How the Newton step of each iteration's linear-quadratic subproblem is computed: the Riccati
+/// recursion (time first, dense in the free agents' joint state: O(nf^3) per stage), one sparse
+/// LDL' factorisation of the whole-horizon KKT system (CHOLMOD with a fill-reducing ordering:
+/// cost grows with the pairs that interact, not with N^3), or auto: the sparse one when the
+/// problem has many controls and its symbolic factor's flop count beats the Riccati's.
+enum class LinearSolver { Auto, Riccati, Sparse };
+std::string to_string(LinearSolver s);
+/// "riccati" -> Riccati, "sparse" -> Sparse, anything else -> Auto (names already checked).
+LinearSolver linear_solver_named(const std::string& name);
+
+/// What the last solve's linear algebra was and cost (the sparse factor's figures are zero when
+/// the Riccati recursion ran).
+struct LinearSolveStats {
+  LinearSolver used = LinearSolver::Riccati;
+  double riccati_flops = 0;     // estimated flops of one Riccati backward pass
+  double matrix_nonzeros = 0;   // the KKT matrix's upper triangle
+  double factor_nonzeros = 0;   // of its LDL' factor
+  double factor_flops = 0;      // of one numeric factorisation
+  long long analyses = 0;       // symbolic analyses (the pattern grew), over the solver's life
+  std::string ordering;         // the fill-reducing ordering CHOLMOD chose
+};
 
 /// What iLQR minimises: sum_{k<T} l_k(x_k, u_k) + l_T(x_T) along the problem's dynamics.
 class StageObjective {
@@ -67,6 +95,13 @@ struct IlqrOptions {
   /// undamped steps that each cut the stationarity by less than half: the model's missing
   /// curvature, not the line search, limits the rate. 0: never.
   int linear_rate_exit = 0;
+  /// Riccati, sparse KKT or auto (see LinearSolver). The sparse step needs every block free
+  /// (a best response, with the other agents replayed, always takes the Riccati recursion).
+  /// With linear dynamics both give the same iterates up to round-off; with nonlinear dynamics
+  /// the sparse step's line search is open-loop (u + alpha du) where the Riccati's is closed-loop,
+  /// and its second-order dynamics term is weighted by the costates (Newton's method) where the
+  /// Riccati's is weighted by the value gradient (DDP).
+  LinearSolver linear_solver = LinearSolver::Auto;
   /// Throws std::invalid_argument naming the first bad option.
   void validate() const;
 };
@@ -82,11 +117,13 @@ struct IlqrResult {
   double regularization = 0.0;
   double solve_time_ms = 0.0;
   bool linear_rate = false;  // ended by linear_rate_exit
+  LinearSolveStats linear_solve;
 };
 
 class IlqrSolver {
  public:
   explicit IlqrSolver(const Ocp& ocp, IlqrOptions options = {});
+  ~IlqrSolver();
   /// Minimises the problem's cost starting from traj.U; traj.X is recomputed by rollout and
   /// traj holds the result on return.
   IlqrResult solve(Trajectory& traj);
@@ -116,6 +153,11 @@ class IlqrSolver {
   /// false when a Quu_k is not positive definite, or has a pivot below min_relative_pivot x
   /// its largest diagonal entry.
   bool backward_pass(double reg, double& dV1, double& dV2, double min_relative_pivot = 0.0);
+  /// The same step by the sparse KKT system (sparse_kkt.hpp); dV2 = -dV1 / 2 (exact solve).
+  bool sparse_step(double reg, double& dV1, double& dV2);
+  /// Whether this solve takes the sparse step (options and, for auto, the flop counts).
+  bool choose_sparse();
+  double riccati_flops() const;
   void forward_pass(double alpha, const Trajectory& t);
 
   /// Copies the free blocks' entries of a full-state vector or matrix into compact form.
@@ -152,6 +194,18 @@ class IlqrSolver {
   const Trajectory* current_ = nullptr;  // the trajectory being linearised (backward pass)
   static constexpr double kStartScaleFloor = 1e-13;  // ~500 x machine epsilon
   double scale_floor_ = 0.0;  // kStartScaleFloor x the gradient terms at the solve's start
+  // The sparse KKT step (all blocks free only): its factorisation, the step and the costates.
+  std::unique_ptr<detail::SparseKkt> kkt_;
+  bool sparse_ = false;  // this solve's steps are sparse KKT solves
+  bool store_costates_ = false;
+  Mat du_, dx_step_, costates_;
+  // The trial rollouts' feedback with the sparse step: per agent, the gains of a Riccati
+  // recursion over its own blocks only (m x n at the block's columns; zero where its own Quu
+  // is not positive definite). They only correct the rollout's nonlinearity: with linear
+  // dynamics the trial points are u + alpha du whatever the gains.
+  void block_feedback(double reg);
+  std::vector<Mat> feedback_;
+  Mat fb_V_, fb_Qxx_, fb_Quu_, fb_Qux_, fb_VA_, fb_VB_;
   Trajectory scratch_;  // for the cost scale
   OcpCostObjective own_objective_;  // the problem's cost, for solve(traj); built once
 };

@@ -1,0 +1,194 @@
+// The sparse Newton step (one LDL' of the whole-horizon KKT system) against the Riccati
+// recursion and against subproblems with a known answer; crowds, their groups and the workspace
+// bound per group.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/game/decompose.hpp"
+#include "gameplan/io/generate.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/solvers/altro.hpp"
+#include "solvers/sparse_kkt.hpp"
+
+using namespace gameplan;
+
+namespace {
+
+std::string example(const std::string& name) { return std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + name; }
+
+struct Solved {
+  AltroResult result;
+  Trajectory traj;
+};
+
+Solved solve_potential(const Game& g, LinearSolver ls) {
+  const PotentialAnalysis a = analyze_potential(g);
+  const Ocp ocp = make_potential_ocp(g, a);
+  AltroOptions o;
+  o.inner.linear_solver = ls;
+  AltroSolver s(ocp, o);
+  Solved out;
+  out.traj.U = Mat::Zero(ocp.control_dim(), ocp.horizon());
+  // The examples' own tie-breaking start (a seeded perturbation of zero controls).
+  for (int k = 0; k < out.traj.U.cols(); ++k)
+    for (int r = 0; r < out.traj.U.rows(); ++r) out.traj.U(r, k) = 1e-3 * std::sin(1.0 + 7.0 * r + 3.0 * k);
+  out.result = s.solve(out.traj);
+  return out;
+}
+
+}  // namespace
+
+// One stage, one scalar integrator x_1 = 2 u_0: the reduced Hessian in u_0 is
+// luu + B' lxx_1 B, the step -(lu + B' lx_1) / that. A negative one must be refused (the
+// inertia), as the Riccati refuses a Quu that is not positive definite.
+TEST(SparseKkt, NewtonStepAndInertiaOfAScalarSubproblem) {
+  std::vector<FreeBlock> blocks = {FreeBlock{0, 0, 1, 0, 1, 0}};
+  detail::SparseKkt kkt(1, blocks, 1, 1);
+  std::vector<StageDerivatives> l(2);
+  for (auto& d : l) d.resize(1, 1);
+  std::vector<Mat> A = {Mat::Constant(1, 1, 1.0)}, B = {Mat::Constant(1, 1, 2.0)};
+  l[0].lu(0) = 0.3;
+  l[0].luu(0, 0) = -1.0;
+  l[1].lx(0) = 0.2;
+  l[1].lxx(0, 0) = 0.5;  // reduced Hessian -1 + 4 * 0.5 = 1
+  kkt.update_pattern(l, A, B);
+  Mat du = Mat::Zero(1, 1), dx = Mat::Zero(1, 2);
+  double dV1 = 0;
+  ASSERT_TRUE(kkt.solve(0.0, false, du, dx, dV1));
+  EXPECT_NEAR(du(0, 0), -0.7, 1e-13);
+  EXPECT_NEAR(dx(0, 1), -1.4, 1e-13);
+  EXPECT_NEAR(dV1, (0.3 + 2 * 0.2) * -0.7, 1e-13);
+  l[0].luu(0, 0) = -3.0;  // reduced Hessian -1: not a descent model
+  EXPECT_FALSE(kkt.solve(0.0, false, du, dx, dV1));
+  ASSERT_TRUE(kkt.solve(2.0, false, du, dx, dV1));  // regularised back to 1
+  EXPECT_NEAR(du(0, 0), -0.7, 1e-13);
+  l[0].lu(0) = std::nan("");
+  EXPECT_FALSE(kkt.solve(2.0, false, du, dx, dV1));
+}
+
+// Linear dynamics (the rod transport: 6-DOF single integrators, a rod of fixed length and
+// collision constraints): the sparse step's trial points are the Riccati's, so the whole
+// augmented-Lagrangian solve takes the same iterations to the same trajectory.
+TEST(SparseKkt, SameIteratesAsTheRiccatiWithLinearDynamics) {
+  const Game g = load_scenario(example("rod_transport.yaml")).game;
+  const Solved riccati = solve_potential(g, LinearSolver::Riccati);
+  const Solved sparse = solve_potential(g, LinearSolver::Sparse);
+  ASSERT_EQ(riccati.result.status, SolveStatus::Converged);
+  ASSERT_EQ(sparse.result.status, SolveStatus::Converged);
+  EXPECT_EQ(sparse.result.linear_solve.used, LinearSolver::Sparse);
+  EXPECT_EQ(riccati.result.linear_solve.used, LinearSolver::Riccati);
+  EXPECT_EQ(sparse.result.inner_iterations, riccati.result.inner_iterations);
+  EXPECT_EQ(sparse.result.outer_iterations, riccati.result.outer_iterations);
+  EXPECT_LT((sparse.traj.U - riccati.traj.U).cwiseAbs().maxCoeff(), 1e-7);
+  EXPECT_NEAR(sparse.result.cost, riccati.result.cost, 1e-9 * std::abs(riccati.result.cost));
+  EXPECT_GT(sparse.result.linear_solve.factor_nonzeros, 0);
+}
+
+// The LQ game (joint-state costs: every agent's states coupled at every stage): one Newton
+// step is the exact minimiser, so iLQR converges after one step with either linear solver.
+TEST(SparseKkt, OneNewtonStepSolvesTheLqGame) {
+  const Game g = load_scenario(example("lq_game.yaml")).game;
+  const Solved riccati = solve_potential(g, LinearSolver::Riccati);
+  const Solved sparse = solve_potential(g, LinearSolver::Sparse);
+  ASSERT_EQ(sparse.result.status, SolveStatus::Converged);
+  EXPECT_LE(sparse.result.inner_iterations, 2);
+  EXPECT_EQ(sparse.result.inner_iterations, riccati.result.inner_iterations);
+  EXPECT_LT((sparse.traj.U - riccati.traj.U).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+// Nonlinear dynamics: the sparse step's line search differs from the Riccati's (its feedback is
+// each agent's own), so the iterates differ, but the crossing still converges to a certified
+// equilibrium at the same potential.
+TEST(SparseKkt, CrossingConvergesAndIsCertifiedWithTheSparseStep) {
+  const Scenario sc = load_scenario(example("four_unicycles.yaml"));
+  EquilibriumOptions o;
+  o.solver.inner.linear_solver = LinearSolver::Sparse;
+  const EquilibriumResult sparse = solve_equilibrium(sc.game, o);
+  o.solver.inner.linear_solver = LinearSolver::Riccati;
+  const EquilibriumResult riccati = solve_equilibrium(sc.game, o);
+  ASSERT_TRUE(sparse.ok()) << (sparse.certificate ? sparse.certificate->reason : "");
+  EXPECT_EQ(sparse.linear_solve.used, LinearSolver::Sparse);
+  EXPECT_NEAR(sparse.potential_value, riccati.potential_value, 1e-6 * std::abs(riccati.potential_value));
+}
+
+// auto keeps the Riccati recursion on small scenes (its flops are far fewer than the sparse
+// factor's, weighted by their measured rates).
+TEST(SparseKkt, AutoKeepsTheRiccatiOnTheCrossing) {
+  const Scenario sc = load_scenario(example("four_unicycles.yaml"));
+  const EquilibriumResult r = solve_equilibrium(sc.game, EquilibriumOptions{});
+  EXPECT_EQ(r.linear_solve.used, LinearSolver::Riccati);
+  EXPECT_GT(r.linear_solve.riccati_flops, 0);
+}
+
+TEST(Crowd, GeneratedScenesAreSeededSeparatedAndLoad) {
+  CrowdSpec spec;
+  spec.agents = 12;
+  spec.seed = 3;
+  const std::string a = crowd_scenario(spec), b = crowd_scenario(spec);
+  EXPECT_EQ(a, b);
+  spec.seed = 4;
+  EXPECT_NE(a, crowd_scenario(spec));
+  const Game g = parse_scenario(a, "crowd").game;
+  ASSERT_EQ(g.num_agents(), 12);
+  const double side = std::sqrt(12 * 9.0);
+  for (int i = 0; i < 12; ++i) {
+    const Vec& x = g.agents[static_cast<size_t>(i)].initial_state;
+    EXPECT_GE(x(0), 0.0);
+    EXPECT_LE(x(0), side);
+    for (int j = 0; j < i; ++j) {
+      const Vec& y = g.agents[static_cast<size_t>(j)].initial_state;
+      EXPECT_GE(std::hypot(x(0) - y(0), x(1) - y(1)), 0.5);
+      const Mat& gi = g.agents[static_cast<size_t>(i)].cost.reference;
+      const Mat& gj = g.agents[static_cast<size_t>(j)].cost.reference;
+      EXPECT_GE(std::hypot(gi(0, gi.cols() - 1) - gj(0, gj.cols() - 1), gi(1, gi.cols() - 1) - gj(1, gj.cols() - 1)), 0.5);
+    }
+  }
+  spec.density = 100.0;  // 0.5 m apart in a 0.35 m square: impossible
+  EXPECT_THROW(crowd_scenario(spec), std::invalid_argument);
+}
+
+// Two agents whose straight paths cross the same point 2 s apart: their boxes overlap, but they
+// never come within range at the same step, so they are two groups; the answer shows no
+// contact between them.
+TEST(Crowd, PathsThatCrossAtDifferentTimesAreSeparateGroups) {
+  const Game g = parse_scenario(R"(
+name: crossing at different times
+horizon: 50
+dt: 0.1
+agents:
+  - {name: A, dynamics: {type: unicycle}, initial_state: [0, 0, 0, 0],
+     cost: {goal: [10, 0, 0, 0], Q: [0.1, 0.1, 0, 0], R: [1, 1], Q_terminal: [50, 50, 0, 5]}}
+  - {name: B, dynamics: {type: unicycle}, initial_state: [5, -1, 1.5708, 0],
+     cost: {goal: [5, 9, 1.5708, 0], Q: [0.1, 0.1, 0, 0], R: [1, 1], Q_terminal: [50, 50, 0, 5]}}
+constraints:
+  - {type: min_distance, distance: 0.3}
+)", "times").game;
+  Trajectory rest;
+  rest.U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  rest.X = g.joint_initial_state().replicate(1, g.horizon + 1);
+  EXPECT_EQ(interaction_groups(g, rest, 1.0).size(), 2u);
+  EXPECT_EQ(interaction_groups(g, rest, 3.0).size(), 1u);  // within 2.83 m + 0.3 m at s = 0.3
+  const EquilibriumResult r = solve_equilibrium(g, EquilibriumOptions{});
+  EXPECT_TRUE(r.ok());
+  EXPECT_EQ(r.groups.size(), 2u);
+  EXPECT_EQ(r.group_merges, 0);
+}
+
+// 256 agents in 64 crossings load (the dense workspace of all of them together would be ~5 GB);
+// solved together the solver refuses with the figure, before allocating anything.
+TEST(Crowd, TheWorkspaceBoundIsPerGroup) {
+  CrossingGridSpec spec;
+  spec.groups = 64;
+  const Scenario sc = parse_scenario(crossing_grid_scenario(spec), "grid");
+  EXPECT_EQ(sc.game.num_agents(), 256);
+  EquilibriumOptions o;
+  o.decompose = false;
+  try {
+    solve_equilibrium(sc.game, o);
+    ADD_FAILURE() << "256 agents solved as one game without the workspace check";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("GB for 256 agents"), std::string::npos) << e.what();
+  }
+}
