@@ -188,6 +188,29 @@ gameplan::Scenario crowd(benchmark::State& s, const char* linear_solver) {
 }
 void BM_Crowd(benchmark::State& s) { solve_scenario(s, crowd(s, "auto")); }
 void BM_CrowdSparse(benchmark::State& s) { solve_scenario(s, crowd(s, "sparse")); }
+// The sparse KKT factor of a crowd whose agents walk their solo paths (every agent's optimum
+// alone: the pairs those paths bring within range are coupled): its size and flops against the
+// Riccati's, from one linearisation (one inner iteration), and the time of that iteration.
+void BM_CrowdKktFactor(benchmark::State& s) {
+  const gameplan::Scenario sc = crowd(s, "sparse");
+  gameplan::EquilibriumOptions opt = scenario_options(sc);
+  opt.initial_controls = gameplan::Mat::Zero(sc.game.joint_control_dim(), sc.game.horizon);
+  const auto uoff = sc.game.control_offsets();
+  for (int i = 0; i < sc.game.num_agents(); ++i) {
+    const gameplan::Mat u = gameplan::solo_optimum(sc.game, i, opt.solver);
+    opt.initial_controls.middleRows(uoff[static_cast<size_t>(i)], u.rows()) = u;
+  }
+  opt.decompose = false;
+  opt.solver.max_outer_iterations = 1;
+  opt.solver.inner.max_iterations = 1;
+  opt.solver.projection = false;
+  gameplan::LinearSolveStats ls;
+  for (auto _ : s) ls = gameplan::solve_equilibrium(sc.game, opt).linear_solve;
+  s.counters["kkt_nnz"] = ls.matrix_nonzeros;
+  s.counters["factor_nnz"] = ls.factor_nonzeros;
+  s.counters["factor_flops"] = ls.factor_flops;
+  s.counters["riccati_flops"] = ls.riccati_flops;
+}
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
@@ -203,6 +226,7 @@ BENCHMARK(BM_FourUnicyclesCertificate)->Unit(benchmark::kMillisecond);
 // 64 agents whole took 25 s (252 inner iterations, dense in the joint state): left out.
 BENCHMARK(BM_CrossingGrid)->Arg(4)->Arg(16)->Arg(64)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Crowd)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CrowdKktFactor)->Arg(16)->Arg(32)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_CrowdSparse)->Arg(8)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_CrossingGridWhole)->Arg(4)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_CrossingGridCertificate)->Arg(16)->Unit(benchmark::kMillisecond)->Iterations(5);

@@ -140,8 +140,10 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   H_ = Mat::Zero(largest, largest);
   many_controls_ = nu_ > kManyControls;
   if (many_controls_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
-  if (all_free_ && options_.linear_solver != LinearSolver::Riccati &&
-      (options_.linear_solver == LinearSolver::Sparse || many_controls_)) {
+  // auto considers the sparse step only beyond kAutoSparseControls: below it the Riccati was
+  // faster on every crowd measured (N = 8..32 unicycles), and deciding costs a symbolic analysis.
+  if (all_free_ && (options_.linear_solver == LinearSolver::Sparse ||
+                    (options_.linear_solver == LinearSolver::Auto && nu_ > kAutoSparseControls))) {
     kkt_ = std::make_unique<detail::SparseKkt>(T_, blocks_, nx_, nu_);
     du_ = Mat::Zero(nu_, T_);
     dx_step_ = Mat::Zero(nx_, T_ + 1);

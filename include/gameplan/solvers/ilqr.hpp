@@ -19,7 +19,8 @@ class SparseKkt;
 /// recursion (time first, dense in the free agents' joint state: O(nf^3) per stage), one sparse
 /// LDL' factorisation of the whole-horizon KKT system (CHOLMOD with a fill-reducing ordering:
 /// cost grows with the pairs that interact, not with N^3), or auto: the sparse one when the
-/// problem has many controls and its symbolic factor's flop count beats the Riccati's.
+/// problem has more than 64 controls and its symbolic factor's flop count, weighted by its
+/// measured rate, beats the Riccati's.
 enum class LinearSolver { Auto, Riccati, Sparse };
 std::string to_string(LinearSolver s);
 /// "riccati" -> Riccati, "sparse" -> Sparse, anything else -> Auto (names already checked).
@@ -182,6 +183,10 @@ class IlqrSolver {
   // 3.62 -> 3.03 s, N = 64 (solo start) 20.0 -> 17.0 s; with fewer controls the forward pass's
   // extra solve costs more than it saves (crossing 2.23 -> 2.32 ms, circle N = 8 39 -> 42 ms).
   static constexpr int kManyControls = 16;
+  // Measured, random crowds (scripts/crowd_study.py), the sparse step against the Riccati:
+  // N = 16 (32 controls) 16 vs 10 ms per iteration, N = 32 (64) 68 ms per factorisation vs
+  // 46 ms per backward pass, and more iterations (per-agent feedback in the line search).
+  static constexpr int kAutoSparseControls = 64;
   bool many_controls_ = false;
   std::vector<Mat> gain_factors_;
   std::vector<Vec> d_;

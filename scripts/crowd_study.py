@@ -1,0 +1,106 @@
+#!/usr/bin/python3
+"""Random crowds as a new user meets them: for each N, SEEDS scenes from `gameplan generate crowd`,
+each solved by a fresh `gameplan solve --json` process with its defaults (certificate included),
+and the crossing's nominal solve (examples/four_unicycles.yaml) timed the same way in the same
+run, between the crowds, so that the times can be stated as multiples of it. Reports per N:
+converged, certified, restarts, groups, inner iterations, solve time (median, mean, max) and the
+median's ratio to the crossing's median; with several N, the fitted exponent of the median time.
+
+  /usr/bin/python3 scripts/crowd_study.py [--agents 8 16 32] [--seeds 10] [--timeout 900]
+      [--linear-solver auto|riccati|sparse] [--gameplan build/gameplan] [--generate-with build/gameplan]
+      [--json out.json]
+"""
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+
+def solve(gameplan, scenario, extra, timeout):
+    try:
+        out = subprocess.run([gameplan, "solve", scenario, "--json"] + extra, capture_output=True,
+                             text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    try:
+        return json.loads(out.stdout)
+    except json.JSONDecodeError:
+        sys.exit(f"error: gameplan solve {scenario} printed no JSON (exit {out.returncode}):\n{out.stderr}")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--agents", type=int, nargs="+", default=[8, 16, 32])
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--timeout", type=float, default=900.0, help="seconds per solve")
+    p.add_argument("--linear-solver", default="auto", choices=["auto", "riccati", "sparse"])
+    p.add_argument("--gameplan", default="build/gameplan")
+    p.add_argument("--generate-with", help="the gameplan that writes the scenes (default --gameplan): "
+                   "to solve the same scenes with an older build")
+    p.add_argument("--crossing", default=os.path.join(os.path.dirname(__file__), "..", "examples", "four_unicycles.yaml"))
+    p.add_argument("--json", help="write every run's figures here")
+    a = p.parse_args()
+    crossing, rows, runs = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in a.agents:
+            r = {"agents": n, "times": [], "inner": [], "converged": 0, "certified": 0, "restarts": 0,
+                 "groups": [], "timeouts": 0}
+            for seed in range(1, a.seeds + 1):
+                path = os.path.join(tmp, f"crowd{n}_{seed}.yaml")
+                subprocess.run([a.generate_with or a.gameplan, "generate", "crowd", "--agents", str(n), "--seed", str(seed),
+                                "-o", path], check=True, capture_output=True)
+                c = solve(a.gameplan, a.crossing, ["--no-certify"], 60)
+                if c:
+                    crossing.append(c["solve_time_ms"])
+                j = solve(a.gameplan, path, [] if a.linear_solver == "auto" else ["--linear-solver", a.linear_solver],
+                          a.timeout)
+                if j is None:
+                    r["timeouts"] += 1
+                    print(f"  N = {n} seed {seed}: no answer in {a.timeout:.0f} s", file=sys.stderr, flush=True)
+                    continue
+                cert = j.get("certificate") or {}
+                ok = j["status"] == "converged"
+                r["converged"] += ok
+                r["certified"] += bool(cert.get("certified"))
+                r["restarts"] += j["restarts"]
+                r["times"].append(j["solve_time_ms"])
+                r["inner"].append(j["inner_iterations"])
+                r["groups"].append(len(j["groups"]))
+                runs.append({"agents": n, "seed": seed, "status": j["status"], "certified": cert.get("certified"),
+                             "solve_time_ms": j["solve_time_ms"], "inner_iterations": j["inner_iterations"],
+                             "restarts": j["restarts"], "groups": len(j["groups"]),
+                             "linear_solver": (j.get("linear_solver") or {}).get("used")})
+                print(f"  N = {n} seed {seed}: {j['status']}, certified {cert.get('certified')}, "
+                      f"{j['solve_time_ms']:.0f} ms, {j['inner_iterations']} inner, {j['restarts']} restarts",
+                      file=sys.stderr, flush=True)
+            rows.append(r)
+    xmed = statistics.median(crossing) if crossing else float("nan")
+    print(f"crossing (four_unicycles.yaml, fresh process, no certificate): median {xmed:.2f} ms over {len(crossing)} runs")
+    print(f"{'N':>5} {'conv':>6} {'cert':>6} {'restarts':>9} {'groups':>7} {'inner med':>10} "
+          f"{'median ms':>10} {'mean ms':>9} {'max ms':>9} {'x crossing':>11}")
+    for r in rows:
+        t = r["times"]
+        med = statistics.median(t) if t else float("nan")
+        total = a.seeds
+        print(f"{r['agents']:>5} {r['converged']:>3}/{total:<2} {r['certified']:>3}/{total:<2} {r['restarts']:>9} "
+              f"{statistics.median(r['groups']) if r['groups'] else 0:>7.0f} "
+              f"{statistics.median(r['inner']) if r['inner'] else 0:>10.0f} {med:>10.1f} "
+              f"{statistics.mean(t) if t else float('nan'):>9.1f} {max(t) if t else float('nan'):>9.1f} "
+              f"{med / xmed:>11.0f}" + (f"  ({r['timeouts']} timed out)" if r["timeouts"] else ""))
+    pts = [(math.log(r["agents"]), math.log(statistics.median(r["times"]))) for r in rows if r["times"]]
+    if len(pts) >= 2:
+        mx = sum(x for x, _ in pts) / len(pts)
+        my = sum(y for _, y in pts) / len(pts)
+        slope = sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+        print(f"fitted exponent of the median solve time against N: {slope:.2f}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"crossing_median_ms": xmed, "runs": runs}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
