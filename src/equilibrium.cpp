@@ -2,6 +2,7 @@
 
 #include "gameplan/game/decompose.hpp"
 #include "parallel.hpp"
+#include "restart.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -328,6 +329,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
            ocp->total_cost(t), violation);
   };
   constexpr double kNoPotential = std::numeric_limits<double>::quiet_NaN();
+  int reseeded_agents = 0;
   for (int attempt = 0;; ++attempt) {
     if (complementarity) {
       const McpResult r = mcp->solve(t);
@@ -358,23 +360,16 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     if (res.certificate->certified || res.status != SolveStatus::Converged ||
         attempt >= opt.max_restarts)
       break;
-    // Restart from the best response of the agent that gains most (in a potential game it
-    // lowers the potential; for the direct solver it is a new start nearer an equilibrium).
-    const AgentCertificate* best = nullptr;
-    for (const auto& ac : res.certificate->agents)
-      if (ac.best_response_controls.size() && (!best || ac.relative_improvement > best->relative_improvement))
-        best = &ac;
-    if (!best) break;
-    const auto uoff = game.control_offsets();
-    for (int i = 0; i < game.num_agents(); ++i)
-      if (game.agents[static_cast<size_t>(i)].name == best->agent)
-        t.U.middleRows(uoff[static_cast<size_t>(i)], best->best_response_controls.rows()) =
-            best->best_response_controls;
+    // Restart from the best responses of the agents that gain (in a potential game each lowers
+    // the potential; for the direct solver it is a new start nearer an equilibrium).
+    const int reseeded = detail::reseed_gainers(game, ocp ? &*ocp : nullptr, *res.certificate, t);
+    if (reseeded == 0) break;
+    reseeded_agents += reseeded;
     ++res.restarts;
   }
   if (res.restarts > 0)
-    res.initial_guess += "; restarted " + std::to_string(res.restarts) +
-                         " time(s) from an agent's best response after the certificate found a gain";
+    res.initial_guess += "; restarted " + std::to_string(res.restarts) + " time(s) from the best responses of " +
+                         std::to_string(reseeded_agents) + " agent(s) after the certificate found a gain";
   res.agent_costs = agent_costs(game, t);
   res.min_distance = min_pairwise_distance(game, t);
   for (int i = 0; i < game.num_agents(); ++i) {

@@ -10,6 +10,8 @@
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/solvers/altro.hpp"
+#include "gameplan/verify/certificate.hpp"
+#include "restart.hpp"
 #include "solvers/sparse_kkt.hpp"
 
 using namespace gameplan;
@@ -191,4 +193,39 @@ TEST(Crowd, TheWorkspaceBoundIsPerGroup) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("GB for 256 agents"), std::string::npos) << e.what();
   }
+}
+
+// Two crossings 10 m apart, every agent at rest at its start: each agent gains by driving to its
+// goal. A restart re-seeds the agents that gain and that no pair term joins (at least one per
+// crossing), not just the one that gains most; the re-seeded ones keep out of each other's range.
+TEST(Crowd, ARestartReseedsEveryIndependentGainer) {
+  CrossingGridSpec spec;
+  spec.groups = 2;
+  const Game g = parse_scenario(crossing_grid_scenario(spec), "grid").game;
+  const Ocp ocp = make_potential_ocp(g, analyze_potential(g));
+  Trajectory rest;
+  rest.U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  ocp.rollout(rest.U, rest.X);
+  const Certificate c = certify(g, rest);
+  ASSERT_FALSE(c.certified);
+  Trajectory t = rest;
+  const int n = detail::reseed_gainers(g, &ocp, c, t);
+  EXPECT_GE(n, 2);
+  // The re-seeded agents are the ones whose controls changed; no two of them meet.
+  const auto uoff = g.control_offsets();
+  std::vector<std::vector<int>> moved;
+  for (int i = 0; i < g.num_agents(); ++i)
+    if (t.U.middleRows(uoff[static_cast<size_t>(i)], 2).cwiseAbs().maxCoeff() > 0) moved.push_back({i});
+  EXPECT_EQ(static_cast<int>(moved.size()), n);
+  ocp.rollout(t.U, t.X);
+  std::vector<std::vector<int>> singles;
+  for (int i = 0; i < g.num_agents(); ++i) singles.push_back({i});
+  for (const auto& [i, j] : cross_group_contacts(g, singles, t)) {
+    const bool both = t.U.middleRows(uoff[static_cast<size_t>(i)], 2).cwiseAbs().maxCoeff() > 0 &&
+                      t.U.middleRows(uoff[static_cast<size_t>(j)], 2).cwiseAbs().maxCoeff() > 0;
+    EXPECT_FALSE(both) << "re-seeded agents " << i << " and " << j << " meet";
+  }
+  // Without the potential's problem (a direct solver) one agent per restart, as before.
+  Trajectory single = rest;
+  EXPECT_EQ(detail::reseed_gainers(g, nullptr, c, single), 1);
 }
