@@ -229,3 +229,22 @@ TEST(Crowd, ARestartReseedsEveryIndependentGainer) {
   Trajectory single = rest;
   EXPECT_EQ(detail::reseed_gainers(g, nullptr, c, single), 1);
 }
+
+// Random crowds of 8 (gameplan generate crowd --agents 8, seeds 1-3) from the default start:
+// converged and certified, in as many inner iterations on every run (deterministic), and few
+// (measured 9, 7 and 9 when this test was written; the bound leaves room for another
+// instruction set's round-off, not for a solver that wanders).
+TEST(Crowd, SmallCrowdsAreCertifiedInFewDeterministicIterations) {
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    CrowdSpec spec;
+    spec.agents = 8;
+    spec.seed = seed;
+    const Game g = parse_scenario(crowd_scenario(spec), "crowd").game;
+    const EquilibriumResult a = solve_equilibrium(g, EquilibriumOptions{});
+    const EquilibriumResult b = solve_equilibrium(g, EquilibriumOptions{});
+    EXPECT_TRUE(a.ok()) << "seed " << seed << ": " << (a.certificate ? a.certificate->reason : "");
+    EXPECT_EQ(a.inner_iterations, b.inner_iterations) << "seed " << seed;
+    EXPECT_LE(a.inner_iterations, 30) << "seed " << seed;
+    EXPECT_EQ(a.trajectory.U, b.trajectory.U) << "seed " << seed;
+  }
+}

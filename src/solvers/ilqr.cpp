@@ -695,6 +695,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   };
   if (!std::isfinite(J) || !traj.X.allFinite()) return finish(SolveStatus::NonFinite);
   res.linear_solve.riccati_flops = riccati_flops();
+  if (kkt_) kkt_->reset_pattern();
 
   // A decrease too small to see in J (below its round-off) cannot be checked by the line
   // search; such a step is taken only while it keeps shrinking the gradient.
