@@ -235,7 +235,7 @@ void IlqrSolver::block_feedback(double reg) {
       llt.solveInPlace(K);
       V = Qxx;
       V.noalias() += Qux.transpose() * K;
-      V = (0.5 * (V + V.transpose())).eval();
+      V.triangularView<Eigen::StrictlyUpper>() = V.transpose();  // symmetric, from its lower triangle
     }
   }
 }
