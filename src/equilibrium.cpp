@@ -376,13 +376,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     const Agent& a = game.agents[static_cast<size_t>(i)];
     const auto& pos = a.dynamics->position_indices();
     double d = std::nan("");
-    // Only where the cost pulls the position to its reference: a lane-following car with a
-    // speed reference has no goal position.
-    bool weighted = false;
-    for (int p : pos)
-      for (const Mat* M : {&a.cost.Q, &a.cost.Q_terminal})
-        weighted = weighted || (M->size() && M->row(p).cwiseAbs().maxCoeff() > 0);
-    if (!pos.empty() && a.cost.reference.size() && weighted) {
+    if (has_goal_position(a)) {
       const Trajectory own = agent_trajectory(game, t, i);
       const Vec goal = a.cost.reference.col(a.cost.reference.cols() - 1);
       double s = 0.0;

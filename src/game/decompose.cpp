@@ -43,12 +43,8 @@ std::map<std::pair<int, int>, double> pair_ranges(const Game& game) {
 // goal position (its cost does not pull its position to a reference) or it is not finite.
 Mat straight_path(const Game& game, int agent, int horizon) {
   const Agent& a = game.agents[static_cast<size_t>(agent)];
+  if (!has_goal_position(a)) return Mat();
   const auto& pos = a.dynamics->position_indices();
-  bool weighted = false;
-  for (int p : pos)
-    for (const Mat* M : {&a.cost.Q, &a.cost.Q_terminal})
-      weighted = weighted || (M->size() && M->row(p).cwiseAbs().maxCoeff() > 0);
-  if (pos.empty() || !weighted || a.cost.reference.size() == 0) return Mat();
   const int d = static_cast<int>(pos.size());
   Mat path(d, horizon + 1);
   for (int r = 0; r < d; ++r) {
@@ -110,6 +106,15 @@ bool comes_within(const Game& game, const std::vector<int>& xoff, int i, int j, 
 }
 
 }  // namespace
+
+bool has_goal_position(const Agent& a) {
+  const auto& pos = a.dynamics->position_indices();
+  bool weighted = false;
+  for (int p : pos)
+    for (const Mat* M : {&a.cost.Q, &a.cost.Q_terminal})
+      weighted = weighted || (M->size() && M->row(p).cwiseAbs().maxCoeff() > 0);
+  return !pos.empty() && weighted && a.cost.reference.size() > 0;
+}
 
 std::vector<std::vector<int>> interaction_groups(const Game& game, const Trajectory& guess,
                                                  double margin) {

@@ -605,12 +605,6 @@ bool IlqrSolver::backward_pass(double reg, double& dV1, double& dV2, double min_
 void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
   X_new_.col(0) = ocp_.initial_state();
   for (int k = 0; k < T_; ++k) {
-    if (all_free_) {
-      dx_ = X_new_.col(k) - t.X.col(k);
-    } else {
-      for (const auto& b : blocks_)
-        dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
-    }
     if (sparse_) {
       // u + alpha du, corrected by each agent's own gains for where the rollout leaves
       // x + alpha dx (with linear dynamics it does not: the Riccati's trial points).
@@ -620,6 +614,12 @@ void IlqrSolver::forward_pass(double alpha, const Trajectory& t) {
         U_new_.col(k).segment(b.u, b.m).noalias() += feedback_[k].block(0, b.x, b.m, b.n) * dx_.segment(b.x, b.n);
       ocp_.step(k, X_new_.col(k), U_new_.col(k), X_new_.col(k + 1));
       continue;
+    }
+    if (all_free_) {
+      dx_ = X_new_.col(k) - t.X.col(k);
+    } else {
+      for (const auto& b : blocks_)
+        dx_.segment(b.xc, b.n) = X_new_.col(k).segment(b.x, b.n) - t.X.col(k).segment(b.x, b.n);
     }
     U_new_.col(k) = t.U.col(k) + alpha * d_[k];
     if (many_controls_) {

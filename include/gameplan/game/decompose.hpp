@@ -15,6 +15,11 @@
 
 namespace gameplan {
 
+/// Whether the agent has a goal position: its cost weighs its position (Q or Q_terminal) against
+/// a reference. A lane-following car with only a speed reference has none. The goal is the
+/// reference's last column.
+bool has_goal_position(const Agent& agent);
+
 /// Agents (indices into game.agents, ascending) of each group; groups ordered by their first
 /// agent. Two agents share a group when they share a pair term and, at the same step, come within
 /// its range plus `margin` (m) along `guess` (its states must be a rollout of its controls) or
