@@ -74,6 +74,7 @@ add_library(gameplan
   src/verify/stationarity.cpp
   src/verify/certificate.cpp
   src/equilibrium.cpp
+  src/grouped_potential.cpp
   src/restart.cpp
   src/io/scenario.cpp
   src/io/result.cpp
