@@ -46,7 +46,11 @@ void print_table(const BenchReport& r, const Scenario& sc) {
                            : fmt::format("{} jobs in parallel (throughput run: times share cores)", s.jobs));
   fmt::print("  cold start: {}\n", s.initial_guess == InitialGuess::Solo
                                         ? "every agent's solo optimum (its time counted in the solve's)"
-                                        : "zero controls");
+                                    : s.initial_guess == InitialGuess::Zero
+                                        ? "zero controls"
+                                        : fmt::format("auto (the solo optima of the agents in interaction groups of {} or "
+                                                      "more, their time counted in the solve's; zero controls for the others)",
+                                                      kSoloStartGroup));
   fmt::print("  solve time only (every restart counted; the certificate is timed apart), over all "
              "samples, in ms\n\n");
   fmt::print("  {:<24}{:>10}{:>10}{:>10}{:>23}{:>10}{:>10}{:>10}{:>10}\n", "solver", "converged",
@@ -199,9 +203,10 @@ void register_bench(CLI::App& app, int& exit_code) {
   c->add_option("--jobs,-j", a->spec.jobs, "samples in parallel (throughput; times then share cores)")
       ->capture_default_str()->check(CLI::Range(1, 256));
   c->add_option("--initial-guess", a->initial_guess,
-                "every solver's cold start: zero or solo (every agent's optimum alone); overrides the "
-                "scenario's solve.initial_guess")
-      ->check(CLI::IsMember({"zero", "solo"}));
+                "every solver's cold start: zero, solo (every agent's optimum alone) or auto (solo for "
+                "the agents in interaction groups of " + std::to_string(kSoloStartGroup) +
+                " or more); overrides the scenario's solve.initial_guess")
+      ->check(CLI::IsMember({"auto", "zero", "solo"}));
   c->add_flag("--json", a->json, "print the report as one JSON object");
   c->add_option("--out,-o", a->out, "write the report (JSON, with every run)");
   c->add_option("--csv", a->csv, "write every run (CSV)");

@@ -262,9 +262,10 @@ void register_solve(CLI::App& app, int& exit_code) {
                 "sparse transcription, exact Hessian); overrides the scenario's solve.backend")
       ->check(CLI::IsMember({"altro", "ipopt"}));
   c->add_option("--initial-guess", args->initial_guess,
-                "the cold start: zero (zero controls) or solo (every agent's optimum alone, the others "
-                "ignored); overrides the scenario's solve.initial_guess")
-      ->check(CLI::IsMember({"zero", "solo"}));
+                "the cold start: zero (zero controls), solo (every agent's optimum alone, the others "
+                "ignored) or auto (solo for the agents in interaction groups of " + std::to_string(kSoloStartGroup) +
+                " or more, zero for the others); overrides the scenario's solve.initial_guess")
+      ->check(CLI::IsMember({"auto", "zero", "solo"}));
   c->add_option("--linear-solver", args->linear_solver,
                 "the potential solver's Newton step: riccati (the dense recursion), sparse (one "
                 "CHOLMOD LDL' of the whole-horizon KKT system) or auto (by their flop counts); "

@@ -7,7 +7,7 @@ converged, certified, restarts, groups, inner iterations, solve time (median, me
 median's ratio to the crossing's median; with several N, the fitted exponent of the median time.
 
   /usr/bin/python3 scripts/crowd_study.py [--agents 8 16 32] [--seeds 10] [--timeout 900]
-      [--linear-solver auto|riccati|sparse] [--gameplan build/gameplan] [--generate-with build/gameplan]
+      [--linear-solver auto|riccati|sparse] [--initial-guess zero|solo] [--gameplan build/gameplan] [--generate-with build/gameplan]
       [--json out.json]
 """
 import argparse
@@ -38,6 +38,7 @@ def main():
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per solve")
     p.add_argument("--linear-solver", default="auto", choices=["auto", "riccati", "sparse"])
+    p.add_argument("--initial-guess", choices=["zero", "solo"], help="the cold start (default: gameplan's own)")
     p.add_argument("--gameplan", default="build/gameplan")
     p.add_argument("--generate-with", help="the gameplan that writes the scenes (default --gameplan): "
                    "to solve the same scenes with an older build")
@@ -56,8 +57,10 @@ def main():
                 c = solve(a.gameplan, a.crossing, ["--no-certify"], 60)
                 if c:
                     crossing.append(c["solve_time_ms"])
-                j = solve(a.gameplan, path, [] if a.linear_solver == "auto" else ["--linear-solver", a.linear_solver],
-                          a.timeout)
+                extra = [] if a.linear_solver == "auto" else ["--linear-solver", a.linear_solver]
+                if a.initial_guess:
+                    extra += ["--initial-guess", a.initial_guess]
+                j = solve(a.gameplan, path, extra, a.timeout)
                 if j is None:
                     r["timeouts"] += 1
                     print(f"  N = {n} seed {seed}: no answer in {a.timeout:.0f} s", file=sys.stderr, flush=True)

@@ -60,29 +60,68 @@ std::string initial_state_violations(const Game& g) {
 
 namespace {
 
-// Every agent's optimum alone into U, on threads (independent problems); the user waits for
-// them, so their time and inner iterations count as the solve's. Returns how the start reads.
-std::string solo_start(const Game& game, const AltroOptions& options, Mat& U, EquilibriumResult& res) {
+// The optima alone of the agents `who` (every agent when empty) into their rows of U, on
+// threads (independent problems); the user waits for them, so their time and inner iterations
+// count as the solve's. Returns how the start reads.
+std::string solo_start(const Game& game, const AltroOptions& options, const std::vector<int>& who, Mat& U,
+                       EquilibriumResult& res) {
   const auto t0 = std::chrono::steady_clock::now();
+  std::vector<int> agents = who;
+  if (agents.empty()) {
+    agents.resize(static_cast<size_t>(game.num_agents()));
+    std::iota(agents.begin(), agents.end(), 0);
+  }
   const auto uoff = game.control_offsets();
-  std::vector<AltroResult> solo(game.agents.size());
-  std::vector<Mat> controls(game.agents.size());
-  detail::run_parallel(game.num_agents(), [&](int i) {
-    controls[static_cast<size_t>(i)] = solo_optimum(game, i, options, &solo[static_cast<size_t>(i)]);
+  std::vector<AltroResult> solo(agents.size());
+  std::vector<Mat> controls(agents.size());
+  detail::run_parallel(static_cast<int>(agents.size()), [&](int n) {
+    controls[static_cast<size_t>(n)] = solo_optimum(game, agents[static_cast<size_t>(n)], options, &solo[static_cast<size_t>(n)]);
   });
   int converged = 0;
-  for (size_t i = 0; i < game.agents.size(); ++i) {
-    U.middleRows(uoff[i], controls[i].rows()) = controls[i];
-    res.inner_iterations += solo[i].inner_iterations;
-    converged += solo[i].status == SolveStatus::Converged;
+  for (size_t n = 0; n < agents.size(); ++n) {
+    U.middleRows(uoff[static_cast<size_t>(agents[n])], controls[n].rows()) = controls[n];
+    res.inner_iterations += solo[n].inner_iterations;
+    converged += solo[n].status == SolveStatus::Converged;
   }
   res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (!U.allFinite()) {  // a solo solve that blew up: start from zero instead
     U.setZero();
     return "zero controls (a solo optimum was not finite)";
   }
-  return "every agent's solo optimum (" + std::to_string(converged) + " of " +
-         std::to_string(game.num_agents()) + " converged)";
+  const std::string solved = std::to_string(converged) + " of " + std::to_string(agents.size()) + " converged";
+  if (static_cast<int>(agents.size()) == game.num_agents()) return "every agent's solo optimum (" + solved + ")";
+  return "the solo optima of the " + std::to_string(agents.size()) + " agents in interaction groups of " +
+         std::to_string(kSoloStartGroup) + " or more (" + solved + "), zero controls for the other " +
+         std::to_string(game.num_agents() - static_cast<int>(agents.size()));
+}
+
+// The joint states of every agent's own dynamics from its initial state under the joint controls U.
+Mat joint_rollout(const Game& game, const Mat& U) {
+  Mat X(game.joint_state_dim(), game.horizon + 1);
+  const auto xoff = game.state_offsets(), uoff = game.control_offsets();
+  for (size_t i = 0; i < game.agents.size(); ++i) {
+    const Dynamics& d = *game.agents[i].dynamics;
+    const int n = d.state_dim(), m = d.control_dim();
+    X.block(xoff[i], 0, n, 1) = game.agents[i].initial_state;
+    for (int k = 0; k < game.horizon; ++k)
+      d.step(X.block(xoff[i], k, n, 1), U.block(uoff[i], k, m, 1), X.block(xoff[i], k + 1, n, 1));
+  }
+  return X;
+}
+
+// InitialGuess::Auto: the agents of the interaction groups (from zero controls and the straight
+// paths to the goals) of kSoloStartGroup or more agents. The groups are the game's whether or not
+// it is solved group by group: the same game starts the same way either way.
+std::vector<int> crowded_agents(const Game& game, const EquilibriumOptions& opt) {
+  Trajectory zero;
+  zero.U = Mat::Zero(game.joint_control_dim(), game.horizon);
+  zero.X = joint_rollout(game, zero.U);
+  const auto groups = interaction_groups(game, zero, opt.decomposition_margin);
+  std::vector<int> crowded;
+  for (const auto& g : groups)
+    if (static_cast<int>(g.size()) >= kSoloStartGroup) crowded.insert(crowded.end(), g.begin(), g.end());
+  std::sort(crowded.begin(), crowded.end());
+  return crowded;
 }
 
 }  // namespace
@@ -99,9 +138,11 @@ std::string to_string(EquilibriumMethod m) {
   return "?";
 }
 
-std::string to_string(InitialGuess g) { return g == InitialGuess::Solo ? "solo" : "zero"; }
+std::string to_string(InitialGuess g) {
+  return g == InitialGuess::Solo ? "solo" : g == InitialGuess::Zero ? "zero" : "auto";
+}
 InitialGuess initial_guess_named(const std::string& name) {
-  return name == "solo" ? InitialGuess::Solo : InitialGuess::Zero;
+  return name == "solo" ? InitialGuess::Solo : name == "zero" ? InitialGuess::Zero : InitialGuess::Auto;
 }
 
 namespace {
@@ -127,7 +168,10 @@ bool choose_method(const EquilibriumOptions& opt, EquilibriumResult& res, bool& 
 
 // The start's controls into t.U (the given warm start, or the cold start with its seeded
 // perturbation) and how it reads into res.initial_guess.
-void initial_controls(const Game& game, const EquilibriumOptions& opt, Trajectory& t, EquilibriumResult& res) {
+// `direct`: the direct solvers run (auto then starts from zero controls: the solo start was
+// measured for the potential only).
+void initial_controls(const Game& game, const EquilibriumOptions& opt, bool direct, Trajectory& t,
+                      EquilibriumResult& res) {
   t.U = Mat::Zero(game.joint_control_dim(), game.horizon);
   if (opt.initial_controls.size() > 0) {
     if (opt.initial_controls.rows() != t.U.rows() || opt.initial_controls.cols() != t.U.cols() ||
@@ -139,7 +183,12 @@ void initial_controls(const Game& game, const EquilibriumOptions& opt, Trajector
     return;
   }
   std::string start = "zero controls";
-  if (opt.initial_guess == InitialGuess::Solo) start = solo_start(game, opt.solver, t.U, res);
+  if (opt.initial_guess == InitialGuess::Solo) {
+    start = solo_start(game, opt.solver, {}, t.U, res);
+  } else if (opt.initial_guess == InitialGuess::Auto && !direct) {
+    const std::vector<int> crowded = crowded_agents(game, opt);
+    if (!crowded.empty()) start = solo_start(game, opt.solver, crowded, t.U, res);
+  }
   if (opt.perturbation > 0) {
     std::mt19937 rng(opt.seed);
     std::normal_distribution<double> n01(0.0, 1.0);
@@ -278,7 +327,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   const std::string bad_start = initial_state_violations(game);
   if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
   Trajectory& t = res.trajectory;
-  initial_controls(game, opt, t, res);
+  initial_controls(game, opt, direct, t, res);
   Solvers solvers = build_solvers(game, opt, direct, complementarity, t, res);
   if (res.groups.empty()) {
     std::vector<int> all(static_cast<size_t>(game.num_agents()));

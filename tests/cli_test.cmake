@@ -151,6 +151,12 @@ string(JSON certified GET "${OUT}" certificate certified)
 if(NOT used STREQUAL "sparse" OR NOT certified)
   message(FATAL_ERROR "crowd --linear-solver sparse: used ${used}, certified ${certified}")
 endif()
+# The default cold start (auto): a crowd of 12 that is one interaction group starts from the
+# solo optima, the 6 above (smaller groups) from zero controls.
+expect(0 "wrote" generate crowd --agents 12 --seed 1 -o "${WORK}/crowd12.yaml")
+expect(0 "every agent's solo optimum.*CERTIFIED" solve "${WORK}/crowd12.yaml")
+expect(0 "zero controls.*CERTIFIED" solve "${WORK}/crowd12.yaml" --initial-guess zero)
+expect(0 "zero controls.*CERTIFIED" solve "${WORK}/crowd6.yaml" --initial-guess auto)
 expect(2 "could not place" generate crowd --agents 50 --density 50)
 expect(2 "linear-solver" solve "${WORK}/crowd6.yaml" --linear-solver dense)
 

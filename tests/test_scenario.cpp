@@ -138,7 +138,10 @@ agents:
     cost: {R: 1}
 )", {"agents[0].dynamics.type", "rocket"});
   expect_error("dt: 0.1\nagents: []\n", {"horizon", "required"});
-  expect_error(std::string(kBase) + "solve: {initial_guess: random}\n", {"solve.initial_guess", "expected zero or solo"});
+  expect_error(std::string(kBase) + "solve: {initial_guess: random}\n", {"solve.initial_guess", "expected auto, zero or solo"});
+  for (const char* start : {"auto", "zero", "solo"})
+    EXPECT_EQ(parse_scenario(std::string(kBase) + "solve: {initial_guess: " + start + "}\n", "start").solve.initial_guess, start);
+  EXPECT_EQ(parse_scenario(kBase, "default").solve.initial_guess, "auto");
   expect_error(std::string(kBase) + "interactions:\n  - {type: proximity, d_m: 2, coefficients: {a: 1, b: 2}}\n",
                {"form"});
 }

@@ -232,7 +232,8 @@ TEST(Crowd, ARestartReseedsEveryIndependentGainer) {
 
 // Random crowds of 8 (gameplan generate crowd --agents 8, seeds 1-3) from the default start:
 // converged and certified, in as many inner iterations on every run (deterministic), and few
-// (measured 9, 7 and 9 when this test was written; the bound leaves room for another
+// (measured 9, 7 and 9 from zero controls when this test was written; 9, 13 (seed 2 is one
+// group of 8: the solo start) and 9 with the auto start; the bound leaves room for another
 // instruction set's round-off, not for a solver that wanders).
 TEST(Crowd, SmallCrowdsAreCertifiedInFewDeterministicIterations) {
   for (unsigned seed = 1; seed <= 3; ++seed) {
@@ -247,4 +248,56 @@ TEST(Crowd, SmallCrowdsAreCertifiedInFewDeterministicIterations) {
     EXPECT_LE(a.inner_iterations, 30) << "seed " << seed;
     EXPECT_EQ(a.trajectory.U, b.trajectory.U) << "seed " << seed;
   }
+}
+
+// The default start (auto) per interaction group: a crowd of 16 from its agents' solo optima, a
+// crossing of 4 far away from zero controls (its solo paths meet head-on: twice the iterations).
+TEST(Crowd, TheAutoStartIsSoloForACrowdAndZeroForASmallGroup) {
+  CrowdSpec spec;
+  spec.agents = 16;
+  std::string yaml = crowd_scenario(spec);
+  const std::string crossing = R"(
+  - name: c1
+    dynamics: {type: unicycle}
+    initial_state: [100.0, 0.0, 0.7854, 0.0]
+    cost: {goal: [103.0, 3.0, 0.7854, 0.0], Q: [0.1, 0.1, 0.0, 0.0], R: [1.0, 1.0], Q_terminal: [50.0, 50.0, 0.0, 5.0]}
+  - name: c2
+    dynamics: {type: unicycle}
+    initial_state: [103.0, 0.0, 2.3562, 0.0]
+    cost: {goal: [100.0, 3.0, 2.3562, 0.0], Q: [0.1, 0.1, 0.0, 0.0], R: [1.0, 1.0], Q_terminal: [50.0, 50.0, 0.0, 5.0]}
+  - name: c3
+    dynamics: {type: unicycle}
+    initial_state: [103.0, 3.0, -2.3562, 0.0]
+    cost: {goal: [100.0, 0.0, -2.3562, 0.0], Q: [0.1, 0.1, 0.0, 0.0], R: [1.0, 1.0], Q_terminal: [50.0, 50.0, 0.0, 5.0]}
+  - name: c4
+    dynamics: {type: unicycle}
+    initial_state: [100.0, 3.0, -0.7854, 0.0]
+    cost: {goal: [103.0, 0.0, -0.7854, 0.0], Q: [0.1, 0.1, 0.0, 0.0], R: [1.0, 1.0], Q_terminal: [50.0, 50.0, 0.0, 5.0]})";
+  const size_t at = yaml.find("\nagents:") + std::string("\nagents:").size();
+  yaml.insert(at, crossing);
+  const std::string last = "p15: 1}";  // the crowd's proximity coefficients: the crossing's too
+  yaml.replace(yaml.find(last), last.size(), "p15: 1, c1: 1, c2: 1, c3: 1, c4: 1}");
+  const Game g = parse_scenario(yaml, "crowd and crossing").game;
+  ASSERT_EQ(g.num_agents(), 20);
+  EquilibriumOptions o;
+  const EquilibriumResult r = solve_equilibrium(g, o);
+  EXPECT_TRUE(r.ok()) << (r.certificate ? r.certificate->reason : "");
+  EXPECT_EQ(r.initial_guess.rfind("the solo optima of the 16 agents in interaction groups of 8 or more", 0), 0u)
+      << r.initial_guess;
+  EXPECT_NE(r.initial_guess.find("zero controls for the other 4"), std::string::npos) << r.initial_guess;
+  // The crossing alone (4 agents) and the crowd alone (16) read as zero and solo starts.
+  o.certify = false;
+  EXPECT_EQ(solve_equilibrium(parse_scenario(crowd_scenario(spec), "crowd").game, o).initial_guess.rfind(
+                "every agent's solo optimum", 0),
+            0u);
+  const Game four = parse_scenario(R"(
+horizon: 50
+dt: 0.1
+agents:)" + crossing + R"(
+constraints:
+  - {type: min_distance, distance: 0.3}
+)", "crossing").game;
+  EXPECT_EQ(solve_equilibrium(four, o).initial_guess.rfind("zero controls", 0), 0u);
+  o.initial_guess = InitialGuess::Solo;
+  EXPECT_EQ(solve_equilibrium(four, o).initial_guess.rfind("every agent's solo optimum", 0), 0u);
 }

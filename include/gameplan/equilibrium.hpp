@@ -26,15 +26,26 @@ std::string to_string(EquilibriumMethod m);
 enum class OcpBackend { Altro, Ipopt };
 std::string to_string(OcpBackend b);
 
-/// Where a cold solve starts: zero controls, or every agent's solo optimum (its own cost and
-/// bounds, the others ignored; see solo_optimum). Both get the seeded tie-breaking perturbation.
+/// Where a cold solve starts: zero controls, every agent's solo optimum (its own cost and
+/// bounds, the others ignored; see solo_optimum), or auto: the solo optima of the agents in
+/// interaction groups of kSoloStartGroup or more (the groups of zero controls and the straight
+/// paths to the goals, whether or not the game is then solved group by group), zero controls for
+/// the others (and for the direct solvers). All get the seeded tie-breaking perturbation.
 /// Measured (inner iterations, the solo solves' included, zero -> solo): circle swap N = 8
-/// 69 -> 19, N = 16 153 -> 79, N = 32 296 -> 177; intersection 178 -> 152 and a lower potential
-/// (910 vs 1721); but the crossing 14 -> 28, the rod transport 57 -> 85, four crossings
-/// 51 -> 101. Neither start is better everywhere.
-enum class InitialGuess { Zero, Solo };
+/// 69 -> 19, N = 16 153 -> 79, N = 32 296 -> 177; random crowds N = 16 median 40 -> 35
+/// (310 -> 91 ms), N = 32 from 343 inner iterations in the first augmented-Lagrangian round
+/// to 15 (20 s -> 1.3 s), N = 64 no answer in 15 minutes -> 7.8 s; intersection 178 -> 152;
+/// but the crossing 14 -> 28 (its solo paths meet head-on in the centre), the rod transport
+/// 57 -> 85, four crossings 51 -> 101. A global line search is cut by the worst pair: from zero
+/// controls in a crowd every step waits for the pair it fits least, while from the solo optima
+/// most agents are already where they stay.
+enum class InitialGuess { Auto, Zero, Solo };
+/// Interaction groups of at least this many agents start from their solo optima (auto). Random
+/// crowds of 5 and 6 were even (median ms, zero / solo: 15.2 / 12.9 and 13.2 / 15.5; 10 seeds),
+/// of 8 the solo start ahead (21.1 / 17.4), and the 4-agent scenes faster from zero.
+constexpr int kSoloStartGroup = 8;
 std::string to_string(InitialGuess g);
-/// "solo" -> Solo, anything else -> Zero (callers pass names already checked: zero or solo).
+/// "solo" -> Solo, "zero" -> Zero, anything else -> Auto (callers pass names already checked).
 InitialGuess initial_guess_named(const std::string& name);
 
 struct EquilibriumOptions {
@@ -52,7 +63,7 @@ struct EquilibriumOptions {
   /// neighbouring problem's solution. Empty: cold start.
   Mat initial_controls;
   /// The cold start (ignored when initial_controls is given).
-  InitialGuess initial_guess = InitialGuess::Zero;
+  InitialGuess initial_guess = InitialGuess::Auto;
   bool certify = true;
   CertificateOptions certificate;
   /// A local solver can stop on a saddle of the potential where an agent could still gain.

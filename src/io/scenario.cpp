@@ -665,8 +665,8 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     }
     if (s["initial_guess"].IsDefined()) {
       sc.solve.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
-      if (sc.solve.initial_guess != "zero" && sc.solve.initial_guess != "solo")
-        rd.fail(s["initial_guess"], "solve.initial_guess", "expected zero or solo");
+      if (sc.solve.initial_guess != "auto" && sc.solve.initial_guess != "zero" && sc.solve.initial_guess != "solo")
+        rd.fail(s["initial_guess"], "solve.initial_guess", "expected auto, zero or solo");
     }
     if (s["backend"].IsDefined()) {
       sc.solve.backend = rd.string(s["backend"], "solve.backend");

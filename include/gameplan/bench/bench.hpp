@@ -23,7 +23,7 @@ struct BenchSpec {
   /// certificate's best responses), as `gameplan solve` applies it.
   bool second_order_dynamics = false;
   /// The cold start of every solver (the scenario's solve.initial_guess, or --initial-guess).
-  InitialGuess initial_guess = InitialGuess::Zero;
+  InitialGuess initial_guess = InitialGuess::Auto;
   /// The potential solver's Newton step (the scenario's solve.linear_solver).
   LinearSolver linear_solver = LinearSolver::Auto;
   /// Sharding over processes (MPI ranks): this process solves the samples s with

@@ -22,7 +22,7 @@ struct SolveSettings {
   bool second_order_dynamics = false; // DDP steps (the dynamics' curvature) instead of iLQR
   std::string solver = "auto";        // potential, algames, mcp or auto (EquilibriumMethod)
   std::string backend = "altro";      // the potential's solver: altro or ipopt (OcpBackend)
-  std::string initial_guess = "zero"; // the cold start: zero or solo (InitialGuess)
+  std::string initial_guess = "auto"; // the cold start: auto, zero or solo (InitialGuess)
   std::string linear_solver = "auto"; // the potential solver's Newton step: riccati, sparse or auto
 };
 
