@@ -140,6 +140,8 @@ int run_solve(const SolveArgs& a) {
                    ls.riccati_flops, ls.analyses);
       else
         fmt::print("  {:<20}Riccati recursion ({:.3g} flops per pass)\n", "Newton step", ls.riccati_flops);
+      fmt::print("  {:<20}{:.2g} relative{}\n", "stationarity", r.stationarity,
+                 r.roundoff_limited ? " (ended at the cost's round-off: the last steps' decrease was below it)" : "");
     }
     fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
     fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);

@@ -282,6 +282,8 @@ void solve_once(Solvers& s, const EquilibriumOptions& opt, Trajectory& t, Equili
   } else if (AltroSolver* joint = s.joint()) {
     const AltroResult r = joint->solve(t);
     res.linear_solve = r.linear_solve;
+    res.stationarity = r.gradient_norm;
+    res.roundoff_limited = r.roundoff_limited;
     record(res, r.status, s.ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,
            r.inner_iterations, r.solve_time_ms, r.cost, r.max_violation);
   } else {
@@ -289,6 +291,8 @@ void solve_once(Solvers& s, const EquilibriumOptions& opt, Trajectory& t, Equili
     res.groups = s.grouped->groups();
     res.group_merges += r.merges;
     res.linear_solve = r.linear_solve;
+    res.stationarity = r.stationarity;
+    res.roundoff_limited = r.roundoff_limited;
     // The whole game's constraints, those between groups included (no contact: satisfied).
     const double violation = s.ocp->max_violation(t);
     SolveStatus status = r.status;

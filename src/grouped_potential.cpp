@@ -40,6 +40,8 @@ struct GroupedPotentialSolver::Group {
   std::unique_ptr<AltroSolver> solver;
   Trajectory traj;
   SolveStatus status = SolveStatus::MaxIterations;  // of its last solve
+  double stationarity = 0.0;                         // its relative stationarity then
+  bool roundoff_limited = false;
   bool solved = false;                              // in this round
 };
 
@@ -92,6 +94,10 @@ GroupedSolveResult GroupedPotentialSolver::solve(Trajectory& t) {
   while (true) {
     solve_pending(t, r);
     if (!merge_met(t, r)) {
+      for (const Group& g : groups_) {
+        r.stationarity = std::max(r.stationarity, g.stationarity);
+        r.roundoff_limited = r.roundoff_limited || g.roundoff_limited;
+      }
       for (const Group& g : groups_)
         if (g.status != SolveStatus::Converged) {
           r.status = g.status;
@@ -127,6 +133,8 @@ void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r)
       r.linear_solve = results[n].linear_solve;
     }
     todo[n]->status = results[n].status;
+    todo[n]->stationarity = results[n].gradient_norm;
+    todo[n]->roundoff_limited = results[n].roundoff_limited;
     todo[n]->solved = true;
   }
 }
@@ -168,6 +176,8 @@ void GroupedPotentialSolver::solve_whole(Trajectory& t, GroupedSolveResult& r) {
   r.outer_iterations += a.outer_iterations;
   r.inner_iterations += a.inner_iterations;
   r.linear_solve = a.linear_solve;
+  r.stationarity = a.gradient_norm;
+  r.roundoff_limited = a.roundoff_limited;
   r.status = a.status;
 }
 

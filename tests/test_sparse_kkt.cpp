@@ -301,3 +301,29 @@ constraints:
   o.initial_guess = InitialGuess::Solo;
   EXPECT_EQ(solve_equilibrium(four, o).initial_guess.rfind("every agent's solo optimum", 0), 0u);
 }
+
+// An unconstrained crowd of 32 (proximity costs only) from zero controls: its last steps'
+// decrease falls below the cost's round-off at a relative stationarity of ~3e-7, above the
+// 1e-7 tolerance. Within the acceptable level (100x) that is convergence, said as such; with the
+// acceptable level at the tolerance itself the same solve says it stalled.
+TEST(Crowd, ASolveAtTheCostsRoundoffConvergesWithinTheAcceptableLevel) {
+  CrowdSpec spec;
+  spec.agents = 32;
+  std::string yaml = crowd_scenario(spec);
+  yaml.erase(yaml.find("\nconstraints:"));
+  Game g = parse_scenario(yaml, "free crowd").game;
+  ASSERT_TRUE(g.constraints.empty());
+  EquilibriumOptions o;
+  o.certify = false;
+  o.initial_guess = InitialGuess::Zero;
+  const EquilibriumResult r = solve_equilibrium(g, o);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_TRUE(r.roundoff_limited);
+  EXPECT_GT(r.stationarity, o.solver.inner.gradient_tolerance);
+  EXPECT_LE(r.stationarity, 100 * o.solver.inner.gradient_tolerance);
+  o.solver.inner.roundoff_acceptable = 1.0;
+  const EquilibriumResult strict = solve_equilibrium(g, o);
+  EXPECT_EQ(strict.status, SolveStatus::Stalled);
+  EXPECT_TRUE(strict.roundoff_limited);
+  EXPECT_FALSE(strict.ok());
+}

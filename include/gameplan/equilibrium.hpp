@@ -3,6 +3,7 @@
 // it (iLQR when unconstrained, the ALTRO-style solver otherwise), for any other game (or when
 // asked) solve every player's conditions directly (ALGAMES-style or PATH-style); certify the
 // answer.
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -105,6 +106,11 @@ struct EquilibriumResult {
   /// The potential solver's linear algebra in its last inner solve (the largest group's when
   /// groups were solved apart): Riccati or sparse KKT, and the sparse factor's size and flops.
   LinearSolveStats linear_solve;
+  /// The potential solver's relative stationarity at the answer (its last inner solve; the
+  /// largest over the groups solved), and whether that solve ended at the cost's round-off,
+  /// converged within IlqrOptions::roundoff_acceptable x its tolerance (NaN / false otherwise).
+  double stationarity = std::numeric_limits<double>::quiet_NaN();
+  bool roundoff_limited = false;
   std::optional<Certificate> certificate;
   /// Converged and (when asked) certified.
   bool ok() const;

@@ -121,6 +121,8 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
                           {"factor_flops", ls.factor_flops},
                           {"analyses", ls.analyses},
                           {"ordering", ls.ordering}};
+    j["stationarity"] = number(r.stationarity);
+    j["roundoff_limited"] = r.roundoff_limited;
   }
   j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
   return j;

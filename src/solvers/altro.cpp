@@ -349,6 +349,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   res.cost = ocp_.total_cost(traj);
   res.cost_scale = cost_scale_;
   res.gradient_norm = ir.gradient_norm;
+  res.roundoff_limited = ir.roundoff_limited;
   res.max_penalty = max_penalty();
   if (!traj.X.allFinite() || !traj.U.allFinite() || !std::isfinite(res.cost) ||
       !std::isfinite(res.max_violation))

@@ -102,6 +102,7 @@ void IlqrOptions::validate() const {
   if (!(time_budget_ms >= 0)) bad("time_budget_ms must be >= 0");
   if (!(gradient_floor >= 0)) bad("gradient_floor must be >= 0");
   if (linear_rate_exit < 0) bad("linear_rate_exit must be >= 0");
+  if (!(roundoff_acceptable >= 1)) bad("roundoff_acceptable must be >= 1");
 }
 
 IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
@@ -701,6 +702,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   // search; such a step is taken only while it keeps shrinking the gradient.
   const double roundoff = 64.0 * std::numeric_limits<double>::epsilon();
   bool need_linearization = true, roundoff_step = false, full_step = false;
+  double J_before_step = J;
   double last_gradient = INFINITY;
   int slow_steps = 0;
   for (int it = 0; it < options_.max_iterations; ++it) {
@@ -726,8 +728,22 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
         return finish(SolveStatus::Converged);
       }
       if (roundoff_step && !(res.gradient_norm < 0.5 * last_gradient)) {
+        // Steps whose decrease J cannot resolve stopped shrinking the gradient: no further
+        // progress is measurable. The answer is the iterate with the smaller gradient (X_new_
+        // and U_new_ still hold the one before the step), converged when it is within the
+        // acceptable level (IlqrOptions::roundoff_acceptable).
+        if (res.gradient_norm > last_gradient) {
+          traj.X.swap(X_new_);
+          traj.U.swap(U_new_);
+          J = J_before_step;
+          linearize_all(objective, traj);
+          res.gradient_norm = adjoint_gradient(res.gradient_scale);
+        }
         res.iterations = it;
-        return finish(SolveStatus::Stalled);
+        res.roundoff_limited = true;
+        return finish(res.gradient_norm <= options_.roundoff_acceptable * options_.gradient_tolerance
+                          ? SolveStatus::Converged
+                          : SolveStatus::Stalled);
       }
       slow_steps = full_step && res.gradient_norm > 0.5 * last_gradient ? slow_steps + 1 : 0;
       if (options_.linear_rate_exit > 0 && slow_steps >= options_.linear_rate_exit) {
@@ -759,6 +775,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       const bool decrease = J_new < J && (J - J_new) >= options_.armijo * std::max(expected, 0.0);
       const bool invisible = ls == 0 && expected >= 0 && expected <= noise && J_new <= J + noise;
       if (decrease || invisible) {
+        J_before_step = J;
         traj.X.swap(X_new_);
         traj.U.swap(U_new_);
         J = J_new;

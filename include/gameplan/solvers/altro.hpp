@@ -76,6 +76,7 @@ struct AltroResult {
   double cost_scale = 1.0;                 // the cost was divided by this while solving
   double max_violation = 0.0;
   double gradient_norm = 0.0;              // relative stationarity of the last inner solve
+  bool roundoff_limited = false;           // the last inner solve ended at the cost's round-off
   double max_penalty = 0.0;
   double solve_time_ms = 0.0;
   LinearSolveStats linear_solve;           // of the last inner solve

@@ -96,6 +96,14 @@ struct IlqrOptions {
   /// undamped steps that each cut the stationarity by less than half: the model's missing
   /// curvature, not the line search, limits the rate. 0: never.
   int linear_rate_exit = 0;
+  /// A solve whose progress has reached the cost's round-off (steps whose decrease J cannot
+  /// resolve no longer shrink the gradient) has converged when its stationarity is within this
+  /// factor of gradient_tolerance, else it has stalled; IlqrResult::roundoff_limited says so.
+  /// 100 as IPOPT's acceptable level (tol 1e-8, acceptable_tol 1e-6) and L-BFGS-B's test of the
+  /// relative reduction against machine precision. Measured: crowds of 64 ended their last
+  /// augmented-Lagrangian rounds there at relative stationarity 2e-7 to 1.3e-6 (J ~ 1, its
+  /// predicted decrease ~1e-15), 3 of 10 then ran out of outer iterations as stalled.
+  double roundoff_acceptable = 100.0;
   /// Riccati, sparse KKT or auto (see LinearSolver). The sparse step needs every block free
   /// (a best response, with the other agents replayed, always takes the Riccati recursion).
   /// With linear dynamics both give the same iterates up to round-off; with nonlinear dynamics
@@ -118,6 +126,7 @@ struct IlqrResult {
   double regularization = 0.0;
   double solve_time_ms = 0.0;
   bool linear_rate = false;  // ended by linear_rate_exit
+  bool roundoff_limited = false;  // ended at the cost's round-off (see roundoff_acceptable)
   LinearSolveStats linear_solve;
 };
 
