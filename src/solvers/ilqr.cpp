@@ -142,7 +142,7 @@ IlqrSolver::IlqrSolver(const Ocp& ocp, IlqrOptions options)
   many_controls_ = nu_ > kManyControls;
   if (many_controls_) gain_factors_.assign(T_, Mat::Zero(nu_, nu_));
   // auto considers the sparse step only beyond kAutoSparseControls: below it the Riccati was
-  // faster on every crowd measured (N = 8..32 unicycles), and deciding costs a symbolic analysis.
+  // faster on every crowd measured (N = 8..64 unicycles), and deciding costs a symbolic analysis.
   if (all_free_ && (options_.linear_solver == LinearSolver::Sparse ||
                     (options_.linear_solver == LinearSolver::Auto && nu_ > kAutoSparseControls))) {
     kkt_ = std::make_unique<detail::SparseKkt>(T_, blocks_, nx_, nu_);

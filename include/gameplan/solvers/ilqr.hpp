@@ -19,7 +19,7 @@ class SparseKkt;
 /// recursion (time first, dense in the free agents' joint state: O(nf^3) per stage), one sparse
 /// LDL' factorisation of the whole-horizon KKT system (CHOLMOD with a fill-reducing ordering:
 /// cost grows with the pairs that interact, not with N^3), or auto: the sparse one when the
-/// problem has more than 64 controls and its symbolic factor's flop count, weighted by its
+/// problem has more than 128 controls and its symbolic factor's flop count, weighted by its
 /// measured rate, beats the Riccati's.
 enum class LinearSolver { Auto, Riccati, Sparse };
 std::string to_string(LinearSolver s);
@@ -194,8 +194,10 @@ class IlqrSolver {
   static constexpr int kManyControls = 16;
   // Measured, random crowds (scripts/crowd_study.py), the sparse step against the Riccati:
   // N = 16 (32 controls) 16 vs 10 ms per iteration, N = 32 (64) 68 ms per factorisation vs
-  // 46 ms per backward pass, and more iterations (per-agent feedback in the line search).
-  static constexpr int kAutoSparseControls = 64;
+  // 46 ms per backward pass, and more iterations (per-agent feedback in the line search);
+  // N = 64 (128 controls, from the solo start, no certificate) seeds 1 / 6 / 9: 7.8 / 17.5 /
+  // 51 s against 6.2 / 4.7 / 28 s, although auto's flop test chose the sparse step there.
+  static constexpr int kAutoSparseControls = 128;
   bool many_controls_ = false;
   std::vector<Mat> gain_factors_;
   std::vector<Vec> d_;
