@@ -95,27 +95,14 @@ std::string solo_start(const Game& game, const AltroOptions& options, const std:
          std::to_string(game.num_agents() - static_cast<int>(agents.size()));
 }
 
-// The joint states of every agent's own dynamics from its initial state under the joint controls U.
-Mat joint_rollout(const Game& game, const Mat& U) {
-  Mat X(game.joint_state_dim(), game.horizon + 1);
-  const auto xoff = game.state_offsets(), uoff = game.control_offsets();
-  for (size_t i = 0; i < game.agents.size(); ++i) {
-    const Dynamics& d = *game.agents[i].dynamics;
-    const int n = d.state_dim(), m = d.control_dim();
-    X.block(xoff[i], 0, n, 1) = game.agents[i].initial_state;
-    for (int k = 0; k < game.horizon; ++k)
-      d.step(X.block(xoff[i], k, n, 1), U.block(uoff[i], k, m, 1), X.block(xoff[i], k + 1, n, 1));
-  }
-  return X;
-}
-
 // InitialGuess::Auto: the agents of the interaction groups (from zero controls and the straight
 // paths to the goals) of kSoloStartGroup or more agents. The groups are the game's whether or not
 // it is solved group by group: the same game starts the same way either way.
-std::vector<int> crowded_agents(const Game& game, const EquilibriumOptions& opt) {
+std::vector<int> crowded_agents(const Game& game, const Ocp& potential, const EquilibriumOptions& opt) {
   Trajectory zero;
-  zero.U = Mat::Zero(game.joint_control_dim(), game.horizon);
-  zero.X = joint_rollout(game, zero.U);
+  zero.U = Mat::Zero(potential.control_dim(), potential.horizon());
+  zero.X = Mat::Zero(potential.state_dim(), potential.horizon() + 1);
+  potential.rollout(zero.U, zero.X);
   const auto groups = interaction_groups(game, zero, opt.decomposition_margin);
   std::vector<int> crowded;
   for (const auto& g : groups)
@@ -168,9 +155,9 @@ bool choose_method(const EquilibriumOptions& opt, EquilibriumResult& res, bool& 
 
 // The start's controls into t.U (the given warm start, or the cold start with its seeded
 // perturbation) and how it reads into res.initial_guess.
-// `direct`: the direct solvers run (auto then starts from zero controls: the solo start was
-// measured for the potential only).
-void initial_controls(const Game& game, const EquilibriumOptions& opt, bool direct, Trajectory& t,
+// `potential`: the potential problem, null when the direct solvers run (auto then starts from
+// zero controls: the solo start was measured for the potential only).
+void initial_controls(const Game& game, const EquilibriumOptions& opt, const Ocp* potential, Trajectory& t,
                       EquilibriumResult& res) {
   t.U = Mat::Zero(game.joint_control_dim(), game.horizon);
   if (opt.initial_controls.size() > 0) {
@@ -185,8 +172,8 @@ void initial_controls(const Game& game, const EquilibriumOptions& opt, bool dire
   std::string start = "zero controls";
   if (opt.initial_guess == InitialGuess::Solo) {
     start = solo_start(game, opt.solver, {}, t.U, res);
-  } else if (opt.initial_guess == InitialGuess::Auto && !direct) {
-    const std::vector<int> crowded = crowded_agents(game, opt);
+  } else if (opt.initial_guess == InitialGuess::Auto && potential) {
+    const std::vector<int> crowded = crowded_agents(game, *potential, opt);
     if (!crowded.empty()) start = solo_start(game, opt.solver, crowded, t.U, res);
   }
   if (opt.perturbation > 0) {
@@ -227,24 +214,23 @@ struct Solvers {
   AltroSolver* joint() const { return potential ? potential.get() : grouped ? grouped->joint() : nullptr; }
 };
 
-Solvers build_solvers(const Game& game, const EquilibriumOptions& opt, bool direct, bool complementarity,
-                      Trajectory& t, EquilibriumResult& res) {
-  Solvers s;
+// The solvers into s, whose potential problem (s.ocp) the caller built when the potential runs.
+void build_solvers(Solvers& s, const Game& game, const EquilibriumOptions& opt, bool direct, bool complementarity,
+                   Trajectory& t, EquilibriumResult& res) {
   if (complementarity) {
     s.mcp = std::make_unique<McpSolver>(game, opt.mcp);
     res.solver = "mcp";
-    return s;
+    return;
   }
   if (direct) {
     s.algames = std::make_unique<AlgamesSolver>(game, opt.algames);
     res.solver = "algames";
-    return s;
+    return;
   }
-  s.ocp.emplace(make_potential_ocp(game, res.analysis));
   if (opt.backend == OcpBackend::Ipopt) {
     s.ipopt = std::make_unique<IpoptSolver>(*s.ocp, opt.ipopt);
     res.solver = "ipopt";
-    return s;
+    return;
   }
   // Without constraints the ALTRO-style solver is plain iLQR (one outer iteration, no projection).
   res.solver = s.ocp->has_constraints() ? "altro" : "ilqr";
@@ -264,7 +250,6 @@ Solvers build_solvers(const Game& game, const EquilibriumOptions& opt, bool dire
     detail::check_workspace(game);
     s.potential = std::make_unique<AltroSolver>(*s.ocp, opt.solver);
   }
-  return s;
 }
 
 // One solve from t with the solver chosen, its figures recorded.
@@ -331,8 +316,11 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
   const std::string bad_start = initial_state_violations(game);
   if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
   Trajectory& t = res.trajectory;
-  initial_controls(game, opt, direct, t, res);
-  Solvers solvers = build_solvers(game, opt, direct, complementarity, t, res);
+  // Built in place: the solvers keep references to solvers.ocp.
+  Solvers solvers;
+  if (!direct) solvers.ocp.emplace(make_potential_ocp(game, res.analysis));
+  initial_controls(game, opt, solvers.ocp ? &*solvers.ocp : nullptr, t, res);
+  build_solvers(solvers, game, opt, direct, complementarity, t, res);
   if (res.groups.empty()) {
     std::vector<int> all(static_cast<size_t>(game.num_agents()));
     std::iota(all.begin(), all.end(), 0);

@@ -81,7 +81,7 @@ GroupedPotentialSolver::~GroupedPotentialSolver() = default;
 GroupedSolveResult GroupedPotentialSolver::solve(Trajectory& t) {
   GroupedSolveResult r;
   const auto t0 = std::chrono::steady_clock::now();
-  largest_ = 0;
+  size_t largest = 0;  // members of the largest group solved: whose linear algebra is reported
   // After a best-response restart only the group whose agent moved has a new start; the
   // others are still at their converged solutions and keep them.
   for (Group& g : groups_) {
@@ -92,17 +92,13 @@ GroupedSolveResult GroupedPotentialSolver::solve(Trajectory& t) {
   }
   r.status = SolveStatus::Converged;
   while (true) {
-    solve_pending(t, r);
+    solve_pending(t, r, largest);
     if (!merge_met(t, r)) {
-      for (const Group& g : groups_) {
+      for (const Group& g : groups_) {  // the first group that did not converge names the status
         r.stationarity = std::max(r.stationarity, g.stationarity);
         r.roundoff_limited = r.roundoff_limited || g.roundoff_limited;
+        if (r.status == SolveStatus::Converged) r.status = g.status;
       }
-      for (const Group& g : groups_)
-        if (g.status != SolveStatus::Converged) {
-          r.status = g.status;
-          break;
-        }
       break;
     }
     if (joint_) {
@@ -115,7 +111,7 @@ GroupedSolveResult GroupedPotentialSolver::solve(Trajectory& t) {
   return r;
 }
 
-void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r) {
+void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r, size_t& largest) {
   // The groups are independent problems: solved on threads, each by its own solver.
   std::vector<Group*> todo;  // their starts are in g.traj
   for (Group& g : groups_)
@@ -128,8 +124,8 @@ void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r)
     insert_group(game_, todo[n]->members, todo[n]->traj, t);
     r.outer_iterations += results[n].outer_iterations;
     r.inner_iterations += results[n].inner_iterations;
-    if (todo[n]->members.size() >= largest_) {
-      largest_ = todo[n]->members.size();
+    if (todo[n]->members.size() >= largest) {
+      largest = todo[n]->members.size();
       r.linear_solve = results[n].linear_solve;
     }
     todo[n]->status = results[n].status;

@@ -47,8 +47,9 @@ class GroupedPotentialSolver {
 
  private:
   struct Group;
-  /// Solves the groups not yet solved in this round (on threads) and writes them into t.
-  void solve_pending(Trajectory& t, GroupedSolveResult& r);
+  /// Solves the groups not yet solved in this round (on threads) and writes them into t;
+  /// r.linear_solve is the largest group's so far (`largest` members).
+  void solve_pending(Trajectory& t, GroupedSolveResult& r, size_t& largest);
   /// Merges the groups that met in t; false when nothing met.
   bool merge_met(const Trajectory& t, GroupedSolveResult& r);
   void solve_whole(Trajectory& t, GroupedSolveResult& r);
@@ -59,7 +60,6 @@ class GroupedPotentialSolver {
   std::vector<Group> groups_;
   std::vector<std::vector<int>> members_;
   std::unique_ptr<AltroSolver> joint_;  // once the groups are one
-  size_t largest_ = 0;
 };
 
 }  // namespace gameplan::detail
