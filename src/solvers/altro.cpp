@@ -256,6 +256,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
   int no_progress = 0;
   bool converged_at_final = false, out_of_time = false;
   IlqrResult ir;
+  double newton_reg = 0.0;  // where the last inner solve with Newton's model ended
   auto pass_on_budget = [&] {  // what is left of the budget to the inner solve, at least a little
     if (options_.time_budget_ms > 0)
       inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
@@ -269,7 +270,13 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
     use_newton_model(newton);
     inner.linear_rate_exit = newton ? 0 : options_.newton_on_linear_rate;
+    // Newton's model after Newton's model: its indefinite curvature needed the previous
+    // round's regularisation, and climbing to it again from zero costs a failed factorisation
+    // per level (crowd of 128: 5 per round).
+    inner.regularization_initial = newton ? std::max(options_.inner.regularization_initial, newton_reg)
+                                          : options_.inner.regularization_initial;
     ir = ilqr_.solve(*objective_, traj);
+    if (newton) newton_reg = ir.regularization;
     res.inner_iterations += ir.iterations;
     res.linear_solve = ir.linear_solve;
     if (ir.linear_rate) {
@@ -277,8 +284,10 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
       // Newton's model (see AltroOptions::newton_on_linear_rate).
       use_newton_model(true);
       inner.linear_rate_exit = 0;
+      inner.regularization_initial = std::max(options_.inner.regularization_initial, newton_reg);
       pass_on_budget();
       ir = ilqr_.solve(*objective_, traj);
+      newton_reg = ir.regularization;
       res.inner_iterations += ir.iterations;
       res.linear_solve = ir.linear_solve;
     }

@@ -262,6 +262,10 @@ void IlqrSolver::linearize_all(const StageObjective& obj, const Trajectory& t) {
 
 namespace {
 
+// The longest run of accepted steps that keeps a regularisation level after the level below it
+// failed (see solve).
+constexpr int kMaxRegularizationHold = 16;
+
 // Lower Cholesky factor of a symmetric matrix, in place (the upper triangle is left as it
 // was); false when the matrix is not positive definite (or not finite). Written out: for the
 // small blocks of a game (nu ~ 8) Eigen's blocked factorisation spends more time packing than
@@ -705,6 +709,9 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
   double J_before_step = J;
   double last_gradient = INFINITY;
   int slow_steps = 0;
+  bool decreased = false;         // reg was just decreased from working_reg
+  double working_reg = 0.0;
+  int hold = 0, hold_length = 0;  // accepted steps to keep reg at its level
   for (int it = 0; it < options_.max_iterations; ++it) {
     res.iterations = it + 1;
     if (options_.time_budget_ms > 0 && it > 0 &&
@@ -759,10 +766,22 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     const bool factored = sparse_ ? sparse_step(reg, dV1, dV2) : backward_pass(reg, dV1, dV2);
     current_ = nullptr;
     if (!factored) {
-      reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
-      if (reg > options_.regularization_max) return finish(SolveStatus::RegularizationLimit);
+      if (decreased) {
+        // The level below the last one that worked does not factor: the iterates nearby are
+        // alike, so back to that level and hold it for longer each time this repeats, instead
+        // of paying a failed factorisation every other iteration (crowd of 128: 146 of 356).
+        hold_length = std::min(hold_length == 0 ? 1 : 2 * hold_length, kMaxRegularizationHold);
+        hold = hold_length;
+        reg = working_reg;
+        decreased = false;
+      } else {
+        reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
+        if (reg > options_.regularization_max) return finish(SolveStatus::RegularizationLimit);
+      }
       continue;
     }
+    if (decreased) hold_length = 0;  // the lower level factored
+    decreased = false;
     bool accepted = false;
     double alpha = 1.0;
     roundoff_step = false;
@@ -789,8 +808,14 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       need_linearization = true;
       // Levenberg-Marquardt style: a full step trusts the model more, a heavily cut one less.
       if (alpha >= 0.5) {
-        reg /= options_.regularization_factor;
-        if (reg < options_.regularization_min) reg = 0.0;
+        if (hold > 0) {
+          --hold;
+        } else if (reg > 0.0) {
+          working_reg = reg;
+          reg /= options_.regularization_factor;
+          if (reg < options_.regularization_min) reg = 0.0;
+          decreased = true;
+        }
       } else if (alpha < 0.1) {
         reg = std::max(reg * std::sqrt(options_.regularization_factor), options_.regularization_min);
       }
