@@ -34,6 +34,29 @@ nlohmann::json time_stats(std::vector<double> t) {
 
 nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
+// Why steps were flagged, counted: the solver's status, or "violation" for a solve that converged
+// to a plan outside the constraint tolerance.
+nlohmann::json flagged_causes(const MpcRun& run) {
+  nlohmann::json causes = nlohmann::json::object();
+  for (const auto& s : run.steps) {
+    if (!s.plan.flagged) continue;
+    const std::string cause = s.plan.status == SolveStatus::Converged ? "violation" : to_string(s.plan.status);
+    causes[cause] = causes.value(cause, 0) + 1;
+  }
+  return causes;
+}
+
+void add_causes(nlohmann::json& total, const nlohmann::json& causes) {
+  for (const auto& [cause, n] : causes.items()) total[cause] = total.value(cause, 0) + n.get<int>();
+}
+
+// " (12 time_limit, 1 stalled)", or nothing when no step was flagged.
+std::string describe_causes(const nlohmann::json& causes) {
+  std::string out;
+  for (const auto& [cause, n] : causes.items()) out += fmt::format("{}{} {}", out.empty() ? "" : ", ", n.get<int>(), cause);
+  return out.empty() ? out : " (" + out + ")";
+}
+
 nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun& run) {
   const Game& g = sc.game;
   std::vector<double> all, warm, cold, iters;
@@ -72,6 +95,7 @@ nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const Mp
           {"iterations", time_stats(iters)},
           {"converged_steps", run.converged_steps},
           {"flagged_steps", run.flagged_steps},
+          {"flagged_causes", flagged_causes(run)},
           {"previous_plan_steps", run.previous_plan_steps},
           {"decentralized", o.decentralized},
           {"observation_noise", o.observation_noise},
@@ -156,6 +180,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
   nlohmann::json runs = nlohmann::json::array();
   std::vector<double> times, warm;
   int safe_runs = 0, reached_runs = 0, flagged = 0, steps = 0;
+  nlohmann::json causes = nlohmann::json::object();
   double worst_clearance = INFINITY, worst_violation = 0.0, worst_rod = 0.0;
   for (int r = 0; r < a.runs; ++r) {
     const Game g = perturbed_people(sc.game, o, a.spread, a.seed + 7919u * static_cast<unsigned>(r));
@@ -173,6 +198,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
     safe_runs += safe;
     reached_runs += s["robots_reached_goals"].get<bool>();
     flagged += run.flagged_steps;
+    add_causes(causes, s["flagged_causes"]);
     steps += static_cast<int>(run.steps.size());
     worst_clearance = std::min(worst_clearance, run.min_clearance);
     worst_violation = std::max(worst_violation, run.max_violation);
@@ -185,6 +211,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
                       {"safe_runs", safe_runs},
                       {"reached_runs", reached_runs},
                       {"flagged_steps", flagged},
+                      {"flagged_causes", causes},
                       {"steps", steps},
                       {"min_clearance", number(worst_clearance)},
                       {"max_violation", number(worst_violation)},
@@ -201,15 +228,15 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
     fmt::print("gameplan mpc: {} ({}), {} runs, people's starts and goals within +-{} m\n", sc.game.name, sc.source,
                a.runs, a.spread);
     for (const auto& r : runs)
-      fmt::print("  run {:>3}: clearance {:>8.4f} m, violation {:.1e}, robots {}, median {:.3f} ms, max {:.2f} ms, {} flagged\n",
+      fmt::print("  run {:>3}: clearance {:>8.4f} m, violation {:.1e}, robots {}, median {:.3f} ms, max {:.2f} ms, {} flagged{}\n",
                  r["run"].get<int>(), r["min_clearance"].is_null() ? NAN : r["min_clearance"].get<double>(),
                  r["max_violation"].is_null() ? NAN : r["max_violation"].get<double>(),
                  r["robots_reached_goals"].get<bool>() ? "arrived" : "NOT arrived",
                  r["step_time_ms"]["median"].get<double>(), r["step_time_ms"]["max"].get<double>(),
-                 r["flagged_steps"].get<int>());
+                 r["flagged_steps"].get<int>(), describe_causes(r["flagged_causes"]));
     const auto& st = j["step_time_ms"];
-    fmt::print("  {} of {} runs safe, {} with every robot at its goal; {} of {} steps flagged\n", safe_runs, a.runs,
-               reached_runs, flagged, steps);
+    fmt::print("  {} of {} runs safe, {} with every robot at its goal; {} of {} steps flagged{}\n", safe_runs, a.runs,
+               reached_runs, flagged, steps, describe_causes(causes));
     fmt::print("  solve time / step over all runs: mean {:.3f} ms, median {:.3f}, p90 {:.3f}, max {:.3f}\n",
                st["mean"].get<double>(), st["median"].get<double>(), st["p90"].get<double>(), st["max"].get<double>());
   }
@@ -270,8 +297,8 @@ int run_mpc(const MpcArgs& a) {
       fmt::print("  {:<22}mean {:.3f} ms, median {:.3f}, max {:.3f} (same states, not applied)\n", "cold solve / step",
                  summary["cold_step_time_ms"]["mean"].get<double>(), summary["cold_step_time_ms"]["median"].get<double>(),
                  summary["cold_step_time_ms"]["max"].get<double>());
-    fmt::print("  {:<22}{} converged, {} flagged, {} used the previous plan\n", "solves", run.converged_steps,
-               run.flagged_steps, run.previous_plan_steps);
+    fmt::print("  {:<22}{} converged, {} flagged{}, {} used the previous plan\n", "solves", run.converged_steps,
+               run.flagged_steps, describe_causes(summary["flagged_causes"]), run.previous_plan_steps);
     fmt::print("  {:<22}{:.4f} m (distance beyond the required clearance; < 0 is a collision)\n",
                "min clearance", run.min_clearance);
     fmt::print("  {:<22}{:.4f} m (the world's people among themselves; not the planner's to keep)\n",

@@ -231,8 +231,17 @@ expect(1 "NOT reached" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --backend ip
 expect(1 "max plan drift" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 10 --decentralized --noise 0.02)
 expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0 --json
        --out "${WORK}/mpc_runs.json")
-require_keys("${OUT}" "mpc --runs" runs safe_runs reached_runs min_clearance max_violation step_time_ms)
+require_keys("${OUT}" "mpc --runs" runs safe_runs reached_runs min_clearance max_violation step_time_ms flagged_steps flagged_causes)
 expect_file("${WORK}/mpc_runs.json")
+# A budget of 1 us flags the steps that need more than one inner iteration: each flagged step is
+# counted under its cause, and the counts add up.
+expect(1 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0.001 --steps 10 --json)
+string(JSON flagged GET "${OUT}" flagged_steps)
+string(JSON limited ERROR_VARIABLE e GET "${OUT}" flagged_causes time_limit)
+if(e OR NOT flagged GREATER 0 OR NOT limited EQUAL flagged)
+  message(FATAL_ERROR "mpc --runs with a 1 us budget: ${flagged} flagged steps, ${limited} counted as time_limit")
+endif()
+expect(1 "steps flagged \\([0-9]+ time_limit\\)" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0.001 --steps 10)
 expect(2 "draw one run" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --plot "${WORK}/x.png")
 expect(2 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 0)
 expect(2 "must end in" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 2 --plot "${WORK}/run.txt")
