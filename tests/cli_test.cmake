@@ -242,6 +242,12 @@ if(e OR NOT flagged GREATER 0 OR NOT limited EQUAL flagged)
   message(FATAL_ERROR "mpc --runs with a 1 us budget: ${flagged} flagged steps, ${limited} counted as time_limit")
 endif()
 expect(1 "steps flagged \\([0-9]+ time_limit\\)" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0.001 --steps 10)
+# A scene (the third of --runs with seed 1) whose steps 33-45 stalled while the warm-started
+# penalties ratcheted up to 1e8 (3 steps at max_iterations without a budget, 0.7 s each): every
+# step converges now that the penalties restart with each solve.
+expect(1 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 1 --spread 1 --seed 15839 --time-budget 0
+       --steps 50 --json)
+json_number("${OUT}" flagged_steps 0)
 expect(2 "draw one run" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --plot "${WORK}/x.png")
 expect(2 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 0)
 expect(2 "must end in" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 2 --plot "${WORK}/run.txt")
