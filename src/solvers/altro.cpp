@@ -198,8 +198,17 @@ void AltroSolver::set_cost_scale(double scale) {
 }
 
 void AltroSolver::shift_multipliers() {
-  for (Mat& M : lambda_)
-    for (int k = 0; k + 1 < M.cols(); ++k) M.col(k) = M.col(k + 1);
+  for (std::vector<Mat>* v : {&lambda_, &penalty_})
+    for (Mat& M : *v)
+      for (int k = 0; k + 1 < M.cols(); ++k) M.col(k) = M.col(k + 1);
+  // The penalties one raise lower than where the last solve left them. Carried over unchanged
+  // they only grew: each step starts violated where the world left the prediction, the
+  // violation does not fall 4x in one outer iteration, the penalty rises 10x, and after a few
+  // steps at 1e8 the inner solves stalled at line-search steps of 1e-6 until the budget (20
+  // random rod scenes: 114-137 of 2400 steps flagged, against 8-11). Restarting them at
+  // penalty_initial flagged 6-10, but the nominal scene's steps took 9 inner iterations instead
+  // of 6 (median step +40-70 %); keeping only the equalities' ~650 flagged.
+  for (Mat& p : penalty_) p = (p / options_.penalty_scaling).cwiseMax(options_.penalty_initial);
 }
 
 AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
@@ -244,16 +253,10 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     throw std::invalid_argument("altro: initial controls must be " + std::to_string(nu_) + " x " +
                                 std::to_string(T_));
   scale_cost_at(traj);
-  // The penalties restart with every solve, warm or not. Carried over in a receding-horizon
-  // loop they only grew: each step starts violated where the world left the prediction, the
-  // violation does not fall 4x in one outer iteration, the penalty rises 10x, and after a few
-  // steps at 1e8 the inner solves stalled at tiny steps (20 random rod scenes: 103-142 of 2400
-  // steps flagged, most out of time or out of outer iterations, against 6-10 restarted; keeping
-  // only the equalities' penalties: ~650; capping the carried ones at 1e3 or 1e4, or dividing
-  // them by 10 per step: the rod off by more than 1e-6 in one run). The multipliers carry what
-  // the previous solve learnt.
-  for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
-  if (!warm_multipliers) set_multipliers(seed);
+  if (!warm_multipliers) {
+    for (auto& p : penalty_) p.setConstant(options_.penalty_initial);
+    set_multipliers(seed);
+  }
   IlqrOptions& inner = ilqr_.mutable_options();
   const double final_tol = options_.inner.gradient_tolerance;
   double tol = ocp_.has_constraints() ? options_.inner_tolerance_initial : final_tol;

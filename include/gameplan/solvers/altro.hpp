@@ -87,8 +87,8 @@ class AltroSolver {
   explicit AltroSolver(const Ocp& ocp, AltroOptions options = {});
   ~AltroSolver();
   /// Solves from traj.U; traj holds the result on return. With `warm_multipliers` the
-  /// multipliers of the previous solve are the start instead of zero: a receding-horizon warm
-  /// start, after shift_multipliers(). The penalties start at penalty_initial either way.
+  /// multipliers and penalties of the previous solve are the start instead of zero and the
+  /// initial penalty: a receding-horizon warm start, after shift_multipliers().
   AltroResult solve(Trajectory& traj, bool warm_multipliers = false);
   /// Solves from traj.U with the given multipliers (per constraint term, dim x (T+1), in the
   /// problem's own cost units, as Stationarity::multipliers; inequalities' are clamped at 0) and
@@ -104,7 +104,8 @@ class AltroSolver {
   /// A false answer proves nothing (the penalty may be too small, a direction may be flat).
   bool second_order_sufficient(const Trajectory& traj, const std::vector<Mat>& multipliers,
                                double penalty, double min_relative_pivot = 1e-10);
-  /// Receding horizon: moves the multipliers one step earlier (the last repeats).
+  /// Receding horizon: moves the multipliers and penalties one step earlier (the last repeats)
+  /// and lowers the penalties by one raise (penalty_scaling), not below penalty_initial.
   void shift_multipliers();
   /// Fixes the cost's scale (> 0) instead of taking it from each solve's initial guess (0):
   /// a receding-horizon loop keeps the first step's, so that a guess resting at the goal (cost
