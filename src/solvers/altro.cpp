@@ -270,35 +270,29 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
       inner.time_budget_ms = std::max(1e-3, options_.time_budget_ms - std::chrono::duration<double, std::milli>(
                                                                            std::chrono::steady_clock::now() - t0).count());
   };
-  for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
-    inner.gradient_tolerance = tol;
-    pass_on_budget();
-    // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
-    // that converged, not after one that ran out of iterations far from any stationary point.
-    const bool newton = options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged;
+  // One inner solve on Newton's model or Gauss-Newton's. Newton's model after Newton's model
+  // starts at the regularisation the previous one ended with: its indefinite curvature needed
+  // it, and climbing to it again from zero costs a failed factorisation per level (crowd of
+  // 128: 5 per round).
+  auto inner_solve = [&](bool newton) {
     use_newton_model(newton);
     inner.linear_rate_exit = newton ? 0 : options_.newton_on_linear_rate;
-    // Newton's model after Newton's model: its indefinite curvature needed the previous
-    // round's regularisation, and climbing to it again from zero costs a failed factorisation
-    // per level (crowd of 128: 5 per round).
     inner.regularization_initial = newton ? std::max(options_.inner.regularization_initial, newton_reg)
                                           : options_.inner.regularization_initial;
+    pass_on_budget();
     ir = ilqr_.solve(*objective_, traj);
     if (newton) newton_reg = ir.regularization;
     res.inner_iterations += ir.iterations;
     res.linear_solve = ir.linear_solve;
-    if (ir.linear_rate) {
-      // Gauss-Newton converging linearly with full steps: the rest of this inner solve takes
-      // Newton's model (see AltroOptions::newton_on_linear_rate).
-      use_newton_model(true);
-      inner.linear_rate_exit = 0;
-      inner.regularization_initial = std::max(options_.inner.regularization_initial, newton_reg);
-      pass_on_budget();
-      ir = ilqr_.solve(*objective_, traj);
-      newton_reg = ir.regularization;
-      res.inner_iterations += ir.iterations;
-      res.linear_solve = ir.linear_solve;
-    }
+  };
+  for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
+    inner.gradient_tolerance = tol;
+    // Newton's model near the solution (see AltroOptions::newton_tail): after an inner solve
+    // that converged, not after one that ran out of iterations far from any stationary point.
+    inner_solve(options_.newton_tail && outer >= 1 && ir.status == SolveStatus::Converged);
+    // Gauss-Newton converging linearly with full steps: the rest of this inner solve takes
+    // Newton's model (see AltroOptions::newton_on_linear_rate).
+    if (ir.linear_rate) inner_solve(true);
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
     if (ir.status == SolveStatus::NonFinite) break;
