@@ -104,7 +104,8 @@ add_executable(gameplan_cli
   apps/cmd_generate.cpp
   apps/cmd_bench.cpp
   apps/cmd_mpc.cpp
-  apps/cli_common.cpp)
+  apps/cli_common.cpp
+  apps/mpi_session.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)
 target_link_libraries(gameplan_cli PRIVATE gameplan CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
 target_compile_options(gameplan_cli PRIVATE ${GAMEPLAN_WARNINGS})

@@ -7,11 +7,8 @@
 #include <sstream>
 #include <vector>
 
-#ifdef GAMEPLAN_WITH_MPI
-#include <mpi.h>
-#endif
-
 #include "cli_common.hpp"
+#include "mpi_session.hpp"
 #include "gameplan/bench/bench.hpp"
 #include "gameplan/io/scenario.hpp"
 
@@ -75,60 +72,12 @@ void print_table(const BenchReport& r, const Scenario& sc) {
   fmt::print("\n  wall time {:.1f} s\n", r.wall_ms / 1000.0);
 }
 
-// Under mpirun each rank solves its share of the samples; rank 0 gathers every run and reports
-// alone, the same content as one process (timings aside).
-struct MpiSession {
-  int rank = 0, ranks = 1;
-  bool active = false;
-  MpiSession() {
-#ifdef GAMEPLAN_WITH_MPI
-    // Only when launched by mpirun: a plain `gameplan bench` never starts MPI.
-    if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE")) {
-      // The PMPI_ names of MPI's profiling interface: Debian's sequential MUMPS (under IPOPT)
-      // exports dummy MPI_Init, MPI_Comm_rank and MPI_Finalize that would shadow OpenMPI's.
-      PMPI_Init(nullptr, nullptr);
-      PMPI_Comm_rank(MPI_COMM_WORLD, &rank);
-      MPI_Comm_size(MPI_COMM_WORLD, &ranks);
-      active = true;
-    }
-#endif
-  }
-  ~MpiSession() {
-#ifdef GAMEPLAN_WITH_MPI
-    if (active) PMPI_Finalize();
-#endif
-  }
-  MpiSession(const MpiSession&) = delete;
-  MpiSession& operator=(const MpiSession&) = delete;
-  /// Rank 0 gets every rank's document (its own first), the others an empty list.
-  std::vector<std::string> gather(const std::string& mine) const {
-    if (!active) return {mine};
-#ifdef GAMEPLAN_WITH_MPI
-    int length = static_cast<int>(mine.size());
-    std::vector<int> lengths(static_cast<size_t>(ranks)), offsets(static_cast<size_t>(ranks), 0);
-    MPI_Gather(&length, 1, MPI_INT, lengths.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
-    std::string all;
-    if (rank == 0) {
-      for (int r = 1; r < ranks; ++r) offsets[static_cast<size_t>(r)] = offsets[static_cast<size_t>(r - 1)] + lengths[static_cast<size_t>(r - 1)];
-      all.resize(static_cast<size_t>(offsets.back() + lengths.back()));
-    }
-    MPI_Gatherv(mine.data(), length, MPI_CHAR, all.data(), lengths.data(), offsets.data(), MPI_CHAR, 0,
-                MPI_COMM_WORLD);
-    std::vector<std::string> out;
-    for (int r = 0; rank == 0 && r < ranks; ++r)
-      out.push_back(all.substr(static_cast<size_t>(offsets[static_cast<size_t>(r)]),
-                               static_cast<size_t>(lengths[static_cast<size_t>(r)])));
-    return out;
-#else
-    return {mine};
-#endif
-  }
-};
-
 int run_bench_command(BenchArgs& a) {
+  // Under mpirun each rank solves its share of the samples; rank 0 gathers every run and
+  // reports alone, the same content as one process (timings aside).
   const MpiSession mpi;
-  a.spec.rank = mpi.rank;
-  a.spec.ranks = mpi.ranks;
+  a.spec.rank = mpi.rank();
+  a.spec.ranks = mpi.size();
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.csv.empty()) check_output_path(a.csv, "--csv");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
@@ -140,7 +89,7 @@ int run_bench_command(BenchArgs& a) {
       throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight, mcp)");
   }
   const Scenario sc = load_scenario(a.scenario);
-  const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank == 0;
+  const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank() == 0;
   BenchSpec spec = a.spec;
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
   spec.initial_guess = initial_guess_named(a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess);
@@ -154,9 +103,9 @@ int run_bench_command(BenchArgs& a) {
     std::fflush(stderr);
   });
   r.scenario = a.scenario;
-  if (mpi.active) {
+  if (mpi.active()) {
     const std::vector<std::string> shards = mpi.gather(bench_json(r));
-    if (mpi.rank != 0) return kOk;  // rank 0 reports
+    if (mpi.rank() != 0) return kOk;  // rank 0 reports
     std::vector<BenchSample> runs;
     for (const auto& shard : shards) {
       auto part = bench_runs_from_json(shard);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "mpi_session.hpp"
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/game/decompose.hpp"
 #include "gameplan/io/result.hpp"
@@ -92,8 +93,13 @@ int run_solve(const SolveArgs& a) {
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   const Scenario sc = load_scenario(a.scenario);
   const Game& g = sc.game;
-  const EquilibriumOptions opt = options_from(sc, a);
+  EquilibriumOptions opt = options_from(sc, a);
+  // Under mpirun every rank runs the solve and solves its share of the independent parts
+  // (interaction groups, solo optima, the certificate's agents); rank 0 writes and reports.
+  const MpiSession mpi;
+  if (mpi.active()) opt.processes = &mpi;
   const EquilibriumResult r = solve_equilibrium(g, opt);
+  if (mpi.rank() != 0) return r.ok() ? kOk : kResultFailed;
   if (r.solver.empty()) {
     if (a.json) {
       nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
@@ -209,7 +215,10 @@ int run_verify(const VerifyArgs& a) {
   // Agents that never come within a pair term's range (+ 1 m) of each other are judged in
   // their groups' games (a relaxation of the whole game's best responses: see certify_groups).
   const auto groups = trajectory_groups(sc.game, t, EquilibriumOptions{}.decomposition_margin);
+  const MpiSession mpi;  // under mpirun the ranks judge the agents between them; rank 0 reports
+  if (mpi.active()) co.processes = &mpi;
   Certificate c = certify_groups(sc.game, groups, t, co);
+  if (mpi.rank() != 0) return c.certified ? kOk : kResultFailed;
   if (!(dynamics_gap <= 1e-6 * (1.0 + t.X.cwiseAbs().maxCoeff()))) {
     c.certified = false;
     c.reason = fmt::format("the states do not follow from the controls and initial states (gap {:.2e})",

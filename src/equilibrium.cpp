@@ -2,7 +2,7 @@
 
 #include "gameplan/game/decompose.hpp"
 #include "grouped_potential.hpp"
-#include "parallel.hpp"
+#include "distributed.hpp"
 #include "restart.hpp"
 
 #include <algorithm>
@@ -64,7 +64,7 @@ namespace {
 // threads (independent problems); the user waits for them, so their time and inner iterations
 // count as the solve's. Returns how the start reads.
 std::string solo_start(const Game& game, const AltroOptions& options, const std::vector<int>& who, Mat& U,
-                       EquilibriumResult& res) {
+                       EquilibriumResult& res, const ProcessGroup* processes) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<int> agents = who;
   if (agents.empty()) {
@@ -74,9 +74,19 @@ std::string solo_start(const Game& game, const AltroOptions& options, const std:
   const auto uoff = game.control_offsets();
   std::vector<AltroResult> solo(agents.size());
   std::vector<Mat> controls(agents.size());
-  detail::run_parallel(static_cast<int>(agents.size()), [&](int n) {
-    controls[static_cast<size_t>(n)] = solo_optimum(game, agents[static_cast<size_t>(n)], options, &solo[static_cast<size_t>(n)]);
-  });
+  detail::run_distributed(
+      processes, static_cast<int>(agents.size()),
+      [&](int n) {
+        controls[static_cast<size_t>(n)] = solo_optimum(game, agents[static_cast<size_t>(n)], options, &solo[static_cast<size_t>(n)]);
+      },
+      [&](int n, detail::ByteWriter& w) {
+        detail::put_result(w, solo[static_cast<size_t>(n)]);
+        w.put(controls[static_cast<size_t>(n)]);
+      },
+      [&](int n, detail::ByteReader& r) {
+        solo[static_cast<size_t>(n)] = detail::get_result(r);
+        controls[static_cast<size_t>(n)] = r.matrix();
+      });
   int converged = 0;
   for (size_t n = 0; n < agents.size(); ++n) {
     U.middleRows(uoff[static_cast<size_t>(agents[n])], controls[n].rows()) = controls[n];
@@ -171,10 +181,10 @@ void initial_controls(const Game& game, const EquilibriumOptions& opt, const Ocp
   }
   std::string start = "zero controls";
   if (opt.initial_guess == InitialGuess::Solo) {
-    start = solo_start(game, opt.solver, {}, t.U, res);
+    start = solo_start(game, opt.solver, {}, t.U, res, opt.processes);
   } else if (opt.initial_guess == InitialGuess::Auto && potential) {
     const std::vector<int> crowded = crowded_agents(game, *potential, opt);
-    if (!crowded.empty()) start = solo_start(game, opt.solver, crowded, t.U, res);
+    if (!crowded.empty()) start = solo_start(game, opt.solver, crowded, t.U, res, opt.processes);
   }
   if (opt.perturbation > 0) {
     std::mt19937 rng(opt.seed);
@@ -240,7 +250,7 @@ void build_solvers(Solvers& s, const Game& game, const EquilibriumOptions& opt, 
     s.ocp->rollout(t.U, t.X);
     const auto groups = interaction_groups(game, t, opt.decomposition_margin);
     if (groups.size() > 1) {
-      s.grouped = std::make_unique<detail::GroupedPotentialSolver>(game, *s.ocp, groups, opt.solver);
+      s.grouped = std::make_unique<detail::GroupedPotentialSolver>(game, *s.ocp, groups, opt.solver, opt.processes);
       if (!s.grouped->usable()) s.grouped.reset();
       else res.groups = groups;
     }
@@ -326,11 +336,13 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     std::iota(all.begin(), all.end(), 0);
     res.groups = {all};
   }
+  CertificateOptions certificate = opt.certificate;
+  if (!certificate.processes) certificate.processes = opt.processes;
   int reseeded_agents = 0;
   for (int attempt = 0;; ++attempt) {
     solve_once(solvers, opt, t, res);
     if (!opt.certify) break;
-    res.certificate = certify_groups(game, res.groups, t, opt.certificate);
+    res.certificate = certify_groups(game, res.groups, t, certificate);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {
       // Best responses can fail to improve on a trajectory the solver never finished; a
       // non-converged answer is never passed off as an equilibrium.

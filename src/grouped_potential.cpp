@@ -8,7 +8,7 @@
 
 #include "gameplan/game/decompose.hpp"
 #include "gameplan/game/potential.hpp"
-#include "parallel.hpp"
+#include "distributed.hpp"
 
 namespace gameplan::detail {
 
@@ -34,6 +34,7 @@ void check_workspace(const Game& g) {
 
 // One interaction group's own game and potential solver.
 struct GroupedPotentialSolver::Group {
+  int id = 0;  // solved by process id mod size (the same one every round: its solver's state)
   std::vector<int> members;
   Game game;
   std::unique_ptr<Ocp> ocp;
@@ -64,10 +65,11 @@ bool build_group(const Game& game, const std::vector<int>& members, const AltroO
 
 GroupedPotentialSolver::GroupedPotentialSolver(const Game& game, const Ocp& whole,
                                                const std::vector<std::vector<int>>& groups,
-                                               const AltroOptions& options)
-    : game_(game), whole_(whole), options_(options), members_(groups) {
+                                               const AltroOptions& options, const ProcessGroup* processes)
+    : game_(game), whole_(whole), options_(options), processes_(processes), members_(groups) {
   for (const auto& m : groups) {
     Group g;
+    g.id = next_id_++;
     if (!build_group(game, m, options, g)) {
       groups_.clear();
       return;
@@ -117,9 +119,19 @@ void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r,
   for (Group& g : groups_)
     if (!g.solved) todo.push_back(&g);
   std::vector<AltroResult> results(todo.size());
-  run_parallel(static_cast<int>(todo.size()), [&](int n) {
-    results[static_cast<size_t>(n)] = todo[static_cast<size_t>(n)]->solver->solve(todo[static_cast<size_t>(n)]->traj);
-  });
+  run_distributed(
+      processes_, static_cast<int>(todo.size()), [&](int n) { return todo[static_cast<size_t>(n)]->id; },
+      [&](int n) { results[static_cast<size_t>(n)] = todo[static_cast<size_t>(n)]->solver->solve(todo[static_cast<size_t>(n)]->traj); },
+      [&](int n, ByteWriter& w) {
+        put_result(w, results[static_cast<size_t>(n)]);
+        w.put(todo[static_cast<size_t>(n)]->traj.X);
+        w.put(todo[static_cast<size_t>(n)]->traj.U);
+      },
+      [&](int n, ByteReader& r) {
+        results[static_cast<size_t>(n)] = get_result(r);
+        todo[static_cast<size_t>(n)]->traj.X = r.matrix();
+        todo[static_cast<size_t>(n)]->traj.U = r.matrix();
+      });
   for (size_t n = 0; n < todo.size(); ++n) {
     insert_group(game_, todo[n]->members, todo[n]->traj, t);
     r.outer_iterations += results[n].outer_iterations;
@@ -149,6 +161,7 @@ bool GroupedPotentialSolver::merge_met(const Trajectory& t, GroupedSolveResult& 
       continue;
     }
     Group built;
+    built.id = next_id_++;
     if (!build_group(game_, members, options_, built)) break;  // cannot happen: a subgame of a WCPDG is one
     extract_group(game_, members, t, built.traj);
     next.push_back(std::move(built));

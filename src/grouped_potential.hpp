@@ -8,6 +8,7 @@
 
 #include "gameplan/game/game.hpp"
 #include "gameplan/ocp/ocp.hpp"
+#include "gameplan/process_group.hpp"
 #include "gameplan/solvers/altro.hpp"
 
 namespace gameplan::detail {
@@ -32,9 +33,11 @@ struct GroupedSolveResult {
 class GroupedPotentialSolver {
  public:
   /// `whole` is the potential problem of the whole game (the contact check, the joint solve when
-  /// the groups become one). Throws like check_workspace for a group too large.
+  /// the groups become one). Throws like check_workspace for a group too large. With
+  /// `processes` (not null) every process of the group runs this solve and each solves its share
+  /// of the groups (see ProcessGroup); the answer is the one process's.
   GroupedPotentialSolver(const Game& game, const Ocp& whole, const std::vector<std::vector<int>>& groups,
-                         const AltroOptions& options);
+                         const AltroOptions& options, const ProcessGroup* processes = nullptr);
   ~GroupedPotentialSolver();
   /// Whether every group's game is a WCPDG by itself (else nothing can be solved apart).
   bool usable() const { return !groups_.empty(); }
@@ -57,6 +60,8 @@ class GroupedPotentialSolver {
   const Game& game_;
   const Ocp& whole_;
   AltroOptions options_;
+  const ProcessGroup* processes_;
+  int next_id_ = 0;  // each group built gets the next: which process solves it, for its life
   std::vector<Group> groups_;
   std::vector<std::vector<int>> members_;
   std::unique_ptr<AltroSolver> joint_;  // once the groups are one

@@ -9,11 +9,13 @@
 
 namespace gameplan::detail {
 
-/// Runs job(0..n-1) on up to hardware_concurrency() threads, the calling one included, each
-/// taking the next index; rethrows the first exception once all have finished.
+/// Runs job(0..n-1) on up to hardware_concurrency() threads (or max_threads, when positive),
+/// the calling one included, each taking the next index; rethrows the first exception once all
+/// have finished.
 template <class Job>
-void run_parallel(int n, const Job& job) {
-  const int threads = std::max(1, std::min<int>(n, static_cast<int>(std::thread::hardware_concurrency())));
+void run_parallel(int n, const Job& job, int max_threads = 0) {
+  const int available = max_threads > 0 ? max_threads : static_cast<int>(std::thread::hardware_concurrency());
+  const int threads = std::max(1, std::min(n, available));
   std::atomic<int> next{0};
   std::exception_ptr error;
   std::mutex error_mutex;

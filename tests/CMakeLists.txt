@@ -47,11 +47,12 @@ add_test(NAME consumer_find_package COMMAND ${CMAKE_COMMAND}
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 
-# gameplan bench over 2 MPI ranks reports what one process reports (when built with MPI).
+# gameplan bench, solve and verify over 2 MPI ranks report what one process reports (when
+# built with MPI).
 if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
-  add_test(NAME bench_mpi COMMAND ${CMAKE_COMMAND}
+  add_test(NAME mpi_ranks COMMAND ${CMAKE_COMMAND}
     -DGAMEPLAN=$<TARGET_FILE:gameplan_cli> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
     -DMPIEXEC=${MPIEXEC_EXECUTABLE} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/mpi_work
     -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi_test.cmake)
-  set_tests_properties(bench_mpi PROPERTIES TIMEOUT 600)
+  set_tests_properties(mpi_ranks PROPERTIES TIMEOUT 600)
 endif()

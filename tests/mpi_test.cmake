@@ -35,3 +35,57 @@ endforeach()
 foreach(i RANGE 1)
   expect_same(solvers ${i} converged certified samples)
 endforeach()
+
+# `mpirun -n 2 gameplan solve` shares the interaction groups, the start's solo optima and the
+# certificate's agents between the ranks; rank 0 writes the one process's answer (times aside),
+# and the other rank prints nothing.
+execute_process(COMMAND "${GAMEPLAN}" generate crossings --groups 4 --out "${WORK}/crossings16.yaml"
+                RESULT_VARIABLE rc ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "generate crossings: exit ${rc}\n${err}")
+endif()
+execute_process(COMMAND "${GAMEPLAN}" solve "${WORK}/crossings16.yaml" --out "${WORK}/one.json"
+                RESULT_VARIABLE rc1 OUTPUT_VARIABLE out1 ERROR_VARIABLE err1)
+execute_process(COMMAND "${MPIEXEC}" --allow-run-as-root --oversubscribe -n 2 "${GAMEPLAN}" solve
+                        "${WORK}/crossings16.yaml" --out "${WORK}/two.json"
+                RESULT_VARIABLE rc2 OUTPUT_VARIABLE out2 ERROR_VARIABLE err2)
+if(NOT rc1 EQUAL 0 OR NOT rc2 EQUAL 0)
+  message(FATAL_ERROR "solve: exit ${rc1} (one process) / ${rc2} (2 ranks)\n${err1}\n${err2}")
+endif()
+string(REGEX MATCHALL "gameplan solve:" headers "${out2}")
+list(LENGTH headers reports)
+if(NOT reports EQUAL 1)
+  message(FATAL_ERROR "2 ranks printed ${reports} reports:\n${out2}")
+endif()
+file(READ "${WORK}/one.json" single)
+file(READ "${WORK}/two.json" sharded)
+string(JSON groups GET "${sharded}" groups)
+string(JSON ngroups LENGTH "${sharded}" groups)
+if(NOT ngroups EQUAL 4)
+  message(FATAL_ERROR "the 16 agents were solved as ${ngroups} groups, not 4: ${groups}")
+endif()
+foreach(key agents groups inner_iterations iterations potential_value status restarts)
+  string(JSON a GET "${single}" ${key})
+  string(JSON b GET "${sharded}" ${key})
+  if(NOT a STREQUAL b)
+    message(FATAL_ERROR "solve: ${key} differs between one process and 2 ranks:\n${a}\n${b}")
+  endif()
+endforeach()
+foreach(key certified max_relative_improvement max_stationarity)
+  string(JSON a GET "${single}" certificate ${key})
+  string(JSON b GET "${sharded}" certificate ${key})
+  if(NOT a STREQUAL b)
+    message(FATAL_ERROR "solve: certificate ${key} is ${a} in one process, ${b} over 2 ranks")
+  endif()
+endforeach()
+# verify over 2 ranks judges the written answer as one process does.
+execute_process(COMMAND "${MPIEXEC}" --allow-run-as-root --oversubscribe -n 2 "${GAMEPLAN}" verify
+                        "${WORK}/crossings16.yaml" "${WORK}/two.json" --json
+                RESULT_VARIABLE rc3 OUTPUT_VARIABLE verdict ERROR_VARIABLE err3)
+if(NOT rc3 EQUAL 0)
+  message(FATAL_ERROR "verify over 2 ranks: exit ${rc3}\n${verdict}\n${err3}")
+endif()
+string(JSON certified GET "${verdict}" certificate certified)
+if(NOT certified)
+  message(FATAL_ERROR "verify over 2 ranks: not certified\n${verdict}")
+endif()

@@ -1,9 +1,12 @@
 // The sparse Newton step (one LDL' of the whole-horizon KKT system) against the Riccati
-// recursion and against subproblems with a known answer; crowds, their groups and the workspace
-// bound per group.
+// recursion and against subproblems with a known answer; crowds, their groups, the workspace
+// bound per group, and processes that share a solve.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
 
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/game/decompose.hpp"
@@ -11,6 +14,7 @@
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/solvers/altro.hpp"
 #include "gameplan/verify/certificate.hpp"
+#include "distributed.hpp"
 #include "restart.hpp"
 #include "solvers/sparse_kkt.hpp"
 
@@ -250,13 +254,8 @@ TEST(Crowd, SmallCrowdsAreCertifiedInFewDeterministicIterations) {
   }
 }
 
-// The default start (auto) per interaction group: a crowd of 16 from its agents' solo optima, a
-// crossing of 4 far away from zero controls (its solo paths meet head-on: twice the iterations).
-TEST(Crowd, TheAutoStartIsSoloForACrowdAndZeroForASmallGroup) {
-  CrowdSpec spec;
-  spec.agents = 16;
-  std::string yaml = crowd_scenario(spec);
-  const std::string crossing = R"(
+// Four unicycles crossing 100 m away from everything else (for scenes built around them).
+const std::string kFarCrossing = R"(
   - name: c1
     dynamics: {type: unicycle}
     initial_state: [100.0, 0.0, 0.7854, 0.0]
@@ -273,11 +272,26 @@ TEST(Crowd, TheAutoStartIsSoloForACrowdAndZeroForASmallGroup) {
     dynamics: {type: unicycle}
     initial_state: [100.0, 3.0, -0.7854, 0.0]
     cost: {goal: [103.0, 0.0, -0.7854, 0.0], Q: [0.1, 0.1, 0.0, 0.0], R: [1.0, 1.0], Q_terminal: [50.0, 50.0, 0.0, 5.0]})";
+
+// A crowd of 16 (seed 1) and the far crossing: a solo start for 16 agents, zero controls for 4,
+// two interaction groups.
+Game crowd_and_crossing() {
+  CrowdSpec spec;
+  spec.agents = 16;
+  std::string yaml = crowd_scenario(spec);
   const size_t at = yaml.find("\nagents:") + std::string("\nagents:").size();
-  yaml.insert(at, crossing);
+  yaml.insert(at, kFarCrossing);
   const std::string last = "p15: 1}";  // the crowd's proximity coefficients: the crossing's too
   yaml.replace(yaml.find(last), last.size(), "p15: 1, c1: 1, c2: 1, c3: 1, c4: 1}");
-  const Game g = parse_scenario(yaml, "crowd and crossing").game;
+  return parse_scenario(yaml, "crowd and crossing").game;
+}
+
+// The default start (auto) per interaction group: a crowd of 16 from its agents' solo optima, a
+// crossing of 4 far away from zero controls (its solo paths meet head-on: twice the iterations).
+TEST(Crowd, TheAutoStartIsSoloForACrowdAndZeroForASmallGroup) {
+  CrowdSpec spec;
+  spec.agents = 16;
+  const Game g = crowd_and_crossing();
   ASSERT_EQ(g.num_agents(), 20);
   EquilibriumOptions o;
   const EquilibriumResult r = solve_equilibrium(g, o);
@@ -293,7 +307,7 @@ TEST(Crowd, TheAutoStartIsSoloForACrowdAndZeroForASmallGroup) {
   const Game four = parse_scenario(R"(
 horizon: 50
 dt: 0.1
-agents:)" + crossing + R"(
+agents:)" + kFarCrossing + R"(
 constraints:
   - {type: min_distance, distance: 0.3}
 )", "crossing").game;
@@ -326,4 +340,128 @@ TEST(Crowd, ASolveAtTheCostsRoundoffConvergesWithinTheAcceptableLevel) {
   EXPECT_EQ(strict.status, SolveStatus::Stalled);
   EXPECT_TRUE(strict.roundoff_limited);
   EXPECT_FALSE(strict.ok());
+}
+
+// Processes sharing one solve (ProcessGroup), played by threads: all_gather waits until every
+// rank has given its bytes and hands each the whole list.
+class ThreadProcesses {
+ public:
+  explicit ThreadProcesses(int size) : slots_(static_cast<size_t>(size)) {}
+  int size() const { return static_cast<int>(slots_.size()); }
+  std::vector<std::string> exchange(int rank, const std::string& mine) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    const long round = round_;
+    slots_[static_cast<size_t>(rank)] = mine;
+    if (++arrived_ == size()) {
+      gathered_ = slots_;
+      arrived_ = 0;
+      ++round_;
+      changed_.notify_all();
+    } else {
+      changed_.wait(lock, [&] { return round_ != round; });
+    }
+    return gathered_;  // (the next round cannot end before this rank has come back to it)
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::vector<std::string> slots_, gathered_;
+  int arrived_ = 0;
+  long round_ = 0;
+};
+
+class ThreadRank : public ProcessGroup {
+ public:
+  ThreadRank(ThreadProcesses& all, int rank) : all_(all), rank_(rank) {}
+  int rank() const override { return rank_; }
+  int size() const override { return all_.size(); }
+  int threads() const override { return 1; }
+  std::vector<std::string> all_gather(const std::string& mine) const override { return all_.exchange(rank_, mine); }
+
+ private:
+  ThreadProcesses& all_;
+  int rank_;
+};
+
+// Issue 21, item 5: the interaction groups, the solo optima of the start and the certificate's
+// agents shared by two processes give every process the answer of one, to the last bit.
+TEST(Processes, TwoProcessesGiveEachTheAnswerOfOne) {
+  const Game g = crowd_and_crossing();
+  const EquilibriumResult one = solve_equilibrium(g, EquilibriumOptions{});
+  ASSERT_TRUE(one.ok());
+  ASSERT_EQ(one.groups.size(), 2u);
+  ThreadProcesses shared(2);
+  std::vector<EquilibriumResult> results(2);
+  std::vector<std::thread> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.emplace_back([&, r] {
+      const ThreadRank me(shared, r);
+      EquilibriumOptions o;
+      o.processes = &me;
+      results[static_cast<size_t>(r)] = solve_equilibrium(g, o);
+    });
+  for (auto& t : ranks) t.join();
+  for (const EquilibriumResult& r : results) {
+    EXPECT_EQ(r.trajectory.U, one.trajectory.U);
+    EXPECT_EQ(r.trajectory.X, one.trajectory.X);
+    EXPECT_EQ(r.inner_iterations, one.inner_iterations);
+    EXPECT_EQ(r.groups, one.groups);
+    EXPECT_EQ(r.initial_guess, one.initial_guess);
+    ASSERT_TRUE(r.certificate.has_value());
+    EXPECT_TRUE(r.certificate->certified);
+    ASSERT_EQ(r.certificate->agents.size(), one.certificate->agents.size());
+    for (size_t i = 0; i < r.certificate->agents.size(); ++i) {
+      const AgentCertificate &a = r.certificate->agents[i], &b = one.certificate->agents[i];
+      EXPECT_EQ(a.agent, b.agent);
+      EXPECT_EQ(a.best_response_cost, b.best_response_cost) << a.agent;
+      EXPECT_EQ(a.stationarity, b.stationarity) << a.agent;
+      EXPECT_EQ(a.inner_iterations, b.inner_iterations) << a.agent;
+      EXPECT_EQ(a.second_order_sufficient, b.second_order_sufficient) << a.agent;
+    }
+  }
+}
+
+// A job that fails on one process fails on every process, with its error: none is left waiting
+// for an exchange the other never reaches.
+TEST(Processes, AJobThatThrowsOnOneProcessThrowsOnAll) {
+  ThreadProcesses shared(2);
+  std::vector<std::string> errors(2);
+  std::vector<std::thread> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.emplace_back([&, r] {
+      const ThreadRank me(shared, r);
+      std::vector<double> out(4, 0.0);
+      try {
+        detail::run_distributed(
+            &me, 4,
+            [&](int i) {
+              if (i == 3) throw std::invalid_argument("job 3: bad input");
+              out[static_cast<size_t>(i)] = i;
+            },
+            [&](int i, detail::ByteWriter& w) { w.put(out[static_cast<size_t>(i)]); },
+            [&](int i, detail::ByteReader& rd) { out[static_cast<size_t>(i)] = rd.real(); });
+      } catch (const std::invalid_argument& e) {
+        errors[static_cast<size_t>(r)] = e.what();
+      }
+    });
+  for (auto& t : ranks) t.join();
+  EXPECT_EQ(errors[0], "job 3: bad input");
+  EXPECT_EQ(errors[1], "job 3: bad input");
+  // Without a failure every process gets every result.
+  ThreadProcesses again(2);
+  std::vector<std::vector<double>> outs(2, std::vector<double>(5, -1.0));
+  ranks.clear();
+  for (int r = 0; r < 2; ++r)
+    ranks.emplace_back([&, r] {
+      const ThreadRank me(again, r);
+      auto& out = outs[static_cast<size_t>(r)];
+      detail::run_distributed(
+          &me, 5, [&](int i) { out[static_cast<size_t>(i)] = 10.0 * i + r; },
+          [&](int i, detail::ByteWriter& w) { w.put(out[static_cast<size_t>(i)]); },
+          [&](int i, detail::ByteReader& rd) { out[static_cast<size_t>(i)] = rd.real(); });
+    });
+  for (auto& t : ranks) t.join();
+  EXPECT_EQ(outs[0], outs[1]);
+  EXPECT_EQ(outs[0], (std::vector<double>{0.0, 11.0, 20.0, 31.0, 40.0}));  // job i on process i mod 2
 }

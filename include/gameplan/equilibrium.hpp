@@ -80,6 +80,12 @@ struct EquilibriumOptions {
   /// Added to every pair term's range when grouping (m): how far an agent may stray from its
   /// initial guess and its straight path to its goal before the check merges its group.
   double decomposition_margin = 1.0;
+  /// Several processes solving together (MPI ranks under `mpirun gameplan solve`): each solves
+  /// its share of the interaction groups, the solo optima and the certificate's agents, and every
+  /// process ends with the whole answer, the one a single process gives (see ProcessGroup).
+  /// Every process must call solve_equilibrium with the same game and options. Not owned; null:
+  /// this process alone (its threads still run the independent parts side by side).
+  const ProcessGroup* processes = nullptr;
 };
 
 struct EquilibriumResult {

@@ -9,7 +9,7 @@
 #include <stdexcept>
 
 #include "../game/game_terms.hpp"
-#include "../parallel.hpp"
+#include "../distributed.hpp"
 #include "gameplan/game/decompose.hpp"
 #include "gameplan/verify/stationarity.hpp"
 
@@ -44,6 +44,39 @@ struct AgentOutcome {
   double violation = 0.0;
   std::string failure;  // empty when the agent passes
 };
+
+// An agent's verdict as bytes, for the processes that did not judge it (ProcessGroup).
+void put_outcome(detail::ByteWriter& w, const AgentOutcome& o) {
+  const AgentCertificate& a = o.certificate;
+  w.put(a.agent);
+  for (double v : {a.cost, a.best_response_cost, a.improvement, a.relative_improvement, a.kkt_residual,
+                   a.stationarity, a.time_ms, o.violation})
+    w.put(v);
+  w.put(a.second_order_sufficient);
+  w.put(a.starts);
+  w.put(a.feasible_starts);
+  w.put(a.inner_iterations);
+  w.put(a.best_start);
+  w.put(a.best_response_controls);
+  w.put(o.failure);
+}
+
+AgentOutcome get_outcome(detail::ByteReader& r) {
+  AgentOutcome o;
+  AgentCertificate& a = o.certificate;
+  a.agent = r.text();
+  for (double* v : {&a.cost, &a.best_response_cost, &a.improvement, &a.relative_improvement, &a.kkt_residual,
+                    &a.stationarity, &a.time_ms, &o.violation})
+    *v = r.real();
+  a.second_order_sufficient = r.flag();
+  a.starts = r.integer();
+  a.feasible_starts = r.integer();
+  a.inner_iterations = r.integer();
+  a.best_start = r.text();
+  a.best_response_controls = r.matrix();
+  o.failure = r.text();
+  return o;
+}
 
 AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
                            const CertificateOptions& opt, double largest_control) {
@@ -256,9 +289,11 @@ Certificate certify_with(const Game& game, const Trajectory& candidate, const Ce
       candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0);
   const int N = game.num_agents();
   std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
-  detail::run_parallel(N, [&](int i) {
-    outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control);
-  });
+  detail::run_distributed(
+      opt.processes, N,
+      [&](int i) { outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control); },
+      [&](int i, detail::ByteWriter& w) { put_outcome(w, outcomes[static_cast<size_t>(i)]); },
+      [&](int i, detail::ByteReader& r) { outcomes[static_cast<size_t>(i)] = get_outcome(r); });
 
   std::vector<std::string> failures;
   for (const AgentOutcome& o : outcomes) {

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "gameplan/game/game.hpp"
+#include "gameplan/process_group.hpp"
 #include "gameplan/solvers/altro.hpp"
 
 namespace gameplan {
@@ -60,6 +61,9 @@ struct CertificateOptions {
   /// penalty is higher than a cold solve's: with penalty 1 a start that wanders off the
   /// constraints was measured to stall infeasible (3 of 200 random crossings).
   AltroOptions solver = best_response_solver_options();
+  /// Several processes certify together (each judges its share of the agents, every process
+  /// gets the whole certificate; see ProcessGroup). Not owned; null: this process alone.
+  const ProcessGroup* processes = nullptr;
   void validate() const;
 };
 
