@@ -160,6 +160,7 @@ nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun
                         {"warm_started", s.plan.warm_started},
                         {"flagged", s.plan.flagged},
                         {"used_previous_plan", s.plan.used_previous_plan},
+                        {"projected", s.plan.projected},
                         {"plan_max_violation", number(s.plan.max_violation)},
                         {"min_clearance", number(s.min_clearance)},
                         {"max_violation", number(s.max_violation)},

@@ -97,6 +97,26 @@ TEST(Mpc, ABudgetTooSmallIsFlaggedNeverSilent) {
                                                               [](const auto& s) { return s.plan.flagged; })));
 }
 
+// Issue 22, item 3: the random scene (people's starts and goals within +-1 m, seed 23758) where
+// one step ends with its constraints not satisfied; the executed rod was then 1.8e-6 m off
+// (before the projection). The flagged plan projected onto the rod's equality keeps it within
+// 1e-8 (measured 9.5e-9 at worst: the converged steps' own tolerance).
+TEST(Mpc, AFlaggedStepStillKeepsTheRod) {
+  const Scenario sc = experiment();
+  const MpcRunOptions o = untimed(sc);
+  const MpcRun run = run_receding_horizon(perturbed_people(sc.game, o, 1.0, 23758), o);
+  int projected = 0;
+  for (const auto& s : run.steps) {
+    projected += s.plan.projected;
+    if (s.plan.projected) {
+      EXPECT_TRUE(s.plan.flagged) << "step " << s.step << ": only a flagged plan is projected";
+    }
+    EXPECT_LE(s.max_rod_error, 1e-8) << "step " << s.step << " (" << to_string(s.plan.status) << ")";
+  }
+  EXPECT_GE(projected, 1);
+  EXPECT_GE(run.min_clearance, 0.0);
+}
+
 // Every robot holding its own copy of the problem, started from the same information, makes the
 // same plan as the others and as one central planner; with noisy observations the copies drift.
 TEST(Mpc, DecentralisedCopiesAgreeExactlyAndDriftWithNoise) {

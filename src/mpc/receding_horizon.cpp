@@ -1,6 +1,7 @@
 #include "gameplan/mpc/receding_horizon.hpp"
 
 #include <algorithm>
+#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -52,6 +53,33 @@ void MpcOptions::validate() const {
     throw std::invalid_argument("mpc: clearance_margin must be a number >= 0");
 }
 
+struct RecedingHorizonPlanner::EqualityProjection {
+  std::vector<ConstraintPtr> equalities;  // the problem's state equality constraints
+  Mat A, B, J, M, cu, normal;
+  Vec c, y, x_next;
+  Eigen::LDLT<Mat> ldlt;
+  explicit EqualityProjection(const Ocp& ocp) {
+    int rows = 0, widest = 1;
+    for (const auto& con : ocp.constraints())
+      if (con->kind() == ConstraintKind::Equality && !con->on_controls()) {
+        equalities.push_back(con);
+        rows += con->dim();
+        widest = std::max(widest, con->dim());
+      }
+    const int nx = ocp.state_dim(), nu = ocp.control_dim();
+    A.resize(nx, nx);
+    B.resize(nx, nu);
+    J.resize(rows, nx);
+    M.resize(rows, nu);
+    cu.resize(widest, nu);
+    normal.resize(rows, rows);
+    c.resize(rows);
+    y.resize(rows);
+    x_next.resize(nx);
+    ldlt = Eigen::LDLT<Mat>(rows);
+  }
+};
+
 RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions options)
     : game_(game), options_(std::move(options)) {
   options_.validate();
@@ -101,6 +129,39 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   }
   plan_.U = Mat::Zero(ocp_->control_dim(), H);
   plan_.X = Mat::Zero(ocp_->state_dim(), H + 1);
+  projection_ = std::make_unique<EqualityProjection>(*ocp_);
+}
+
+bool RecedingHorizonPlanner::project_equalities(Trajectory& plan) {
+  EqualityProjection& w = *projection_;
+  if (w.equalities.empty()) return false;
+  constexpr int kIterations = 5;
+  constexpr double kResidual = 1e-12;  // m: well below the 1e-6 a run is held to
+  bool moved = false;
+  plan.X.col(0) = ocp_->initial_state();
+  for (int k = 0; k < game_.horizon; ++k) {
+    for (int it = 0;; ++it) {
+      ocp_->step(k, plan.X.col(k), plan.U.col(k), w.x_next);
+      int row = 0;
+      for (const auto& c : w.equalities) {
+        c->evaluate(w.x_next, ocp_->no_control(), w.c.segment(row, c->dim()));
+        c->jacobian(w.x_next, ocp_->no_control(), w.J.middleRows(row, c->dim()), w.cu.topRows(c->dim()));
+        row += c->dim();
+      }
+      if (!(w.c.cwiseAbs().maxCoeff() > kResidual) || it == kIterations) break;
+      // c(f(x_k, u_k + du)) ~ c + J B du = 0 with the least |du|: du = -M' (M M')^-1 c, M = J B.
+      ocp_->linearize(k, plan.X.col(k), plan.U.col(k), w.A, w.B);
+      w.M.noalias() = w.J * w.B;
+      w.normal.noalias() = w.M * w.M.transpose();
+      w.ldlt.compute(w.normal);
+      if (w.ldlt.info() != Eigen::Success || !(w.ldlt.vectorD().cwiseAbs().minCoeff() > 0)) break;
+      w.y = w.ldlt.solve(w.c);
+      plan.U.col(k).noalias() -= w.M.transpose() * w.y;
+      moved = true;
+    }
+    plan.X.col(k + 1) = w.x_next;
+  }
+  return moved;
 }
 
 RecedingHorizonPlanner::~RecedingHorizonPlanner() = default;
@@ -206,14 +267,18 @@ PlanStep RecedingHorizonPlanner::solve(const Vec& x, int step) {
     const double v = ocp_->max_violation(previous_);
     if (v < p.max_violation || !std::isfinite(p.cost)) {
       p.used_previous_plan = true;
-      p.max_violation = v;
-      p.cost = ocp_->total_cost(previous_);
       plan_ = previous_;
-      return p;
     }
   }
-  plan_ = guess_;
+  if (!p.used_previous_plan) plan_ = guess_;
   have_plan_ = true;
+  if (!ok && plan_.U.allFinite()) {
+    p.projected = project_equalities(plan_);
+    if (p.projected || p.used_previous_plan) {
+      p.max_violation = ocp_->max_violation(plan_);
+      p.cost = ocp_->total_cost(plan_);
+    }
+  }
   return p;
 }
 

@@ -62,6 +62,9 @@ struct PlanStep {
   /// The solve failed or ran out of time and its plan was worse than the previous plan shifted
   /// by one step, which is returned instead.
   bool used_previous_plan = false;
+  /// The flagged plan's controls were moved, step by step, by the least amount that makes every
+  /// planned state satisfy the problem's equality constraints (the rod): see project_equalities.
+  bool projected = false;
   /// Not a converged, feasible solve: the plan is the best the planner had, not an equilibrium.
   bool flagged = false;
 };
@@ -90,6 +93,11 @@ class RecedingHorizonPlanner {
  private:
   void set_references(const Vec& x, int step);
   PlanStep run_solver(Trajectory& guess, bool warm);
+  /// Moves each control u_k of `plan` by the least amount (Gauss-Newton, minimum norm) that
+  /// makes x_{k+1} satisfy the state equality constraints, first step first, and rolls the
+  /// plan out again; true when a control moved. A time-limited or failed solve can leave the
+  /// rod off by 1e-6 .. 1e-4; the robots then still execute a first step that keeps it.
+  bool project_equalities(Trajectory& plan);
 
   Game game_;
   MpcOptions options_;
@@ -100,6 +108,8 @@ class RecedingHorizonPlanner {
   std::vector<Vec> starts_, goals_;
   std::vector<int> line_step_;
   Trajectory plan_, guess_, previous_, scratch_;
+  struct EqualityProjection;  // the state equalities and project_equalities' workspace
+  std::unique_ptr<EqualityProjection> projection_;
   bool have_plan_ = false, have_scale_ = false;
   double scale_ = 1.0;
   Mat reference_;
