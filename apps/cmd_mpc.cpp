@@ -57,6 +57,11 @@ std::string describe_causes(const nlohmann::json& causes) {
   return out.empty() ? out : " (" + out + ")";
 }
 
+// No collision at the steps or along the motion between them, every robot constraint kept.
+bool run_safe(const MpcRun& run) {
+  return run.min_clearance >= -1e-6 && run.min_clearance_between >= -1e-6 && run.max_violation <= 1e-6;
+}
+
 nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun& run) {
   const Game& g = sc.game;
   std::vector<double> all, warm, cold, iters;
@@ -83,6 +88,7 @@ nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const Mp
           {"horizon", g.horizon},
           {"dt", g.dt},
           {"min_clearance", number(run.min_clearance)},
+          {"min_clearance_between_steps", number(run.min_clearance_between)},
           {"max_rod_error", run.max_rod_error},
           {"max_violation", number(run.max_violation)},
           {"people_min_clearance", number(run.people_min_clearance)},
@@ -163,6 +169,7 @@ nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun
                         {"projected", s.plan.projected},
                         {"plan_max_violation", number(s.plan.max_violation)},
                         {"min_clearance", number(s.min_clearance)},
+                        {"min_clearance_between", number(s.min_clearance_between)},
                         {"max_violation", number(s.max_violation)},
                         {"rod_error", s.max_rod_error},
                         {"plan_drift", s.plan_drift},
@@ -182,7 +189,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
   std::vector<double> times, warm;
   int safe_runs = 0, reached_runs = 0, flagged = 0, steps = 0;
   nlohmann::json causes = nlohmann::json::object();
-  double worst_clearance = INFINITY, worst_violation = 0.0, worst_rod = 0.0;
+  double worst_clearance = INFINITY, worst_between = INFINITY, worst_violation = 0.0, worst_rod = 0.0;
   for (int r = 0; r < a.runs; ++r) {
     const Game g = perturbed_people(sc.game, o, a.spread, a.seed + 7919u * static_cast<unsigned>(r));
     const MpcRun run = run_receding_horizon(g, o);
@@ -195,13 +202,13 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
       times.push_back(st.plan.solve_time_ms);
       if (st.plan.warm_started) warm.push_back(st.plan.solve_time_ms);
     }
-    const bool safe = run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
-    safe_runs += safe;
+    safe_runs += run_safe(run);
     reached_runs += s["robots_reached_goals"].get<bool>();
     flagged += run.flagged_steps;
     add_causes(causes, s["flagged_causes"]);
     steps += static_cast<int>(run.steps.size());
     worst_clearance = std::min(worst_clearance, run.min_clearance);
+    worst_between = std::min(worst_between, run.min_clearance_between);
     worst_violation = std::max(worst_violation, run.max_violation);
     worst_rod = std::max(worst_rod, run.max_rod_error);
   }
@@ -215,6 +222,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
                       {"flagged_causes", causes},
                       {"steps", steps},
                       {"min_clearance", number(worst_clearance)},
+                      {"min_clearance_between_steps", number(worst_between)},
                       {"max_violation", number(worst_violation)},
                       {"max_rod_error", worst_rod},
                       {"step_time_ms", time_stats(times)},
@@ -228,16 +236,20 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
   } else {
     fmt::print("gameplan mpc: {} ({}), {} runs, people's starts and goals within +-{} m\n", sc.game.name, sc.source,
                a.runs, a.spread);
+    auto value = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : NAN; };
     for (const auto& r : runs)
-      fmt::print("  run {:>3}: clearance {:>8.4f} m, violation {:.1e}, robots {}, median {:.3f} ms, max {:.2f} ms, {} flagged{}\n",
-                 r["run"].get<int>(), r["min_clearance"].is_null() ? NAN : r["min_clearance"].get<double>(),
-                 r["max_violation"].is_null() ? NAN : r["max_violation"].get<double>(),
+      fmt::print("  run {:>3}: clearance {:>8.4f} m ({:.4f} between steps), violation {:.1e}, robots {}, median {:.3f} ms, "
+                 "max {:.2f} ms, {} flagged{}\n",
+                 r["run"].get<int>(), value(r["min_clearance"]), value(r["min_clearance_between_steps"]),
+                 value(r["max_violation"]),
                  r["robots_reached_goals"].get<bool>() ? "arrived" : "NOT arrived",
                  r["step_time_ms"]["median"].get<double>(), r["step_time_ms"]["max"].get<double>(),
                  r["flagged_steps"].get<int>(), describe_causes(r["flagged_causes"]));
     const auto& st = j["step_time_ms"];
     fmt::print("  {} of {} runs safe, {} with every robot at its goal; {} of {} steps flagged{}\n", safe_runs, a.runs,
                reached_runs, flagged, steps, describe_causes(causes));
+    fmt::print("  worst clearance {:.4f} m at the steps, {:.4f} m between them (the motion interpolated); worst rod "
+               "error {:.1e} m\n", worst_clearance, worst_between, worst_rod);
     fmt::print("  solve time / step over all runs: mean {:.3f} ms, median {:.3f}, p90 {:.3f}, max {:.3f}\n",
                st["mean"].get<double>(), st["median"].get<double>(), st["p90"].get<double>(), st["max"].get<double>());
   }
@@ -282,7 +294,7 @@ int run_mpc(const MpcArgs& a) {
     }
     if (a.plot.empty()) std::remove(figure.c_str());
   }
-  const bool safe = run.min_clearance >= -1e-6 && run.max_violation <= 1e-6;
+  const bool safe = run_safe(run);
   const bool reached = summary["robots_reached_goals"].get<bool>();
   if (a.json) {
     fmt::print("{}\n", summary.dump(2));
@@ -302,6 +314,8 @@ int run_mpc(const MpcArgs& a) {
                run.flagged_steps, describe_causes(summary["flagged_causes"]), run.previous_plan_steps);
     fmt::print("  {:<22}{:.4f} m (distance beyond the required clearance; < 0 is a collision)\n",
                "min clearance", run.min_clearance);
+    fmt::print("  {:<22}{:.4f} m (the same along the motion between steps, interpolated)\n", "between steps",
+               run.min_clearance_between);
     fmt::print("  {:<22}{:.4f} m (the world's people among themselves; not the planner's to keep)\n",
                "people min clearance", run.people_min_clearance);
     fmt::print("  {:<22}{:.2e} m\n", "max rod error", run.max_rod_error);

@@ -2,6 +2,8 @@
 // changes, time budgets, and decentralised copies of the problem.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/receding_horizon.hpp"
 
@@ -23,6 +25,8 @@ MpcRunOptions untimed(const Scenario& sc) {
 
 void expect_safe_and_arrived(const Scenario& sc, const MpcRun& run) {
   EXPECT_GE(run.min_clearance, -1e-6) << "a robot collided";
+  EXPECT_GE(run.min_clearance_between, -1e-6) << "a robot collided between two steps";
+  EXPECT_LE(run.min_clearance_between, run.min_clearance);
   EXPECT_LE(run.max_violation, 1e-6);
   EXPECT_LE(run.max_rod_error, 1e-6);
   for (int i = 0; i < 2; ++i)
@@ -115,6 +119,42 @@ TEST(Mpc, AFlaggedStepStillKeepsTheRod) {
   }
   EXPECT_GE(projected, 1);
   EXPECT_GE(run.min_clearance, 0.0);
+}
+
+// Issue 22, item 4: two agents that cross the same point in the middle of one step are 1.41 m
+// apart at both ends of it; along the interpolated motion they meet.
+TEST(Mpc, TheClearanceBetweenStepsSeesAMeetingInsideAStep) {
+  const Game g = parse_scenario(R"(
+horizon: 5
+dt: 0.1
+agents:
+  - {name: a, dynamics: {type: single_integrator, dimension: 2}, initial_state: [-1, 0], cost: {goal: [1, 0], R: 1, Q_terminal: 1}}
+  - {name: b, dynamics: {type: single_integrator, dimension: 2}, initial_state: [0, -1], cost: {goal: [0, 1], R: 1, Q_terminal: 1}}
+constraints:
+  - {type: min_distance, distance: 0.3}
+)", "crossing inside a step").game;
+  Vec x0(4), x1(4);
+  x0 << -1, 0, 0, -1;
+  x1 << 1, 0, 0, 1;
+  EXPECT_NEAR(min_clearance(g, x0), std::sqrt(2.0) - 0.3, 1e-12);
+  EXPECT_NEAR(min_clearance(g, x1), std::sqrt(2.0) - 0.3, 1e-12);
+  EXPECT_NEAR(min_clearance_between(g, x0, x1), -0.3, 1e-6);
+  // b half as fast: the closest approach, inside the step, stays clear.
+  x1 << 1, 0, 0, 0;
+  const double closest = std::sqrt(0.2) - 0.3;  // |(-1 + 2t, 0) - (0, -1 + t)|^2 = 5t^2 - 6t + 2: least at t = 0.6
+  EXPECT_NEAR(min_clearance_between(g, x0, x1), closest, 1e-6);
+  EXPECT_LT(min_clearance_between(g, x0, x1), std::min(min_clearance(g, x0), min_clearance(g, x1)));
+  // The people's cylinders in the quadrotor scene: a drone that flies through one inside a step.
+  const Scenario sc = experiment();
+  Vec y0 = sc.game.joint_initial_state(), y1 = y0;
+  const auto off = sc.game.state_offsets();
+  const Vec person = y0.segment(off[2], 2);
+  y0.segment(off[0], 2) = person + Eigen::Vector2d(-1.0, 0.0);
+  y1.segment(off[0], 2) = person + Eigen::Vector2d(1.0, 0.0);
+  y0(off[0] + 2) = y1(off[0] + 2) = y0(off[2] + 2);  // at the person's height
+  std::vector<bool> robots = {true, true, false, false};
+  EXPECT_GT(min_clearance(sc.game, y0, robots), -1e-9);
+  EXPECT_NEAR(min_clearance_between(sc.game, y0, y1, robots), -0.6324555, 1e-6);
 }
 
 // Every robot holding its own copy of the problem, started from the same information, makes the

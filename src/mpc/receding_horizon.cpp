@@ -386,22 +386,68 @@ MpcRunOptions mpc_run_options(const Scenario& sc) {
   return o;
 }
 
+namespace {
+
+bool is_collision_constraint(const SharedConstraint& c) {
+  return c.kind == SharedConstraint::Kind::MinDistance || c.kind == SharedConstraint::Kind::CylinderClearance;
+}
+
+// Whether the pair term counts: with `robot` given, only pairs with a robot in them.
+bool counts(const SharedConstraint& c, const std::vector<bool>& robot) {
+  return robot.empty() || robot[static_cast<size_t>(c.agents[0])] || robot[static_cast<size_t>(c.agents[1])];
+}
+
+// The constraint's margin (m) for the positions a and b of its two agents: the distance beyond
+// the required one (a cylinder: horizontally, unless the heights do not overlap).
+double pair_clearance(const SharedConstraint& c, const Vec& a, const Vec& b) {
+  if (c.kind == SharedConstraint::Kind::MinDistance) return (a - b).norm() - c.distance;
+  const double horizontal = (a.head(2) - b.head(2)).norm() - c.distance;
+  const double vertical = std::abs(a(2) - b(2)) - 0.5 * c.height;
+  return std::max(horizontal, vertical);
+}
+
+}  // namespace
+
 double min_clearance(const Game& g, const Vec& x, const std::vector<bool>& robot) {
-  using K = SharedConstraint::Kind;
+  double m = kInf;
+  const auto off = g.state_offsets();
+  for (const auto& c : g.constraints)
+    if (is_collision_constraint(c) && counts(c, robot))
+      m = std::min(m, pair_clearance(c, position_of(g, off, x, c.agents[0]), position_of(g, off, x, c.agents[1])));
+  return m;
+}
+
+double min_clearance_between(const Game& g, const Vec& x0, const Vec& x1, const std::vector<bool>& robot) {
+  // With both positions moving linearly, a pair's margin is convex in the fraction t of the
+  // step (a norm of an affine function minus a constant; for a cylinder the larger of two
+  // such): golden-section search finds its minimum, which may lie between the samples.
+  constexpr double kRatio = 0.6180339887498949;
+  constexpr double kFraction = 1e-9;
   double m = kInf;
   const auto off = g.state_offsets();
   for (const auto& c : g.constraints) {
-    if (c.kind != K::MinDistance && c.kind != K::CylinderClearance) continue;
-    if (!robot.empty() && !robot[static_cast<size_t>(c.agents[0])] && !robot[static_cast<size_t>(c.agents[1])])
-      continue;
-    const Vec a = position_of(g, off, x, c.agents[0]), b = position_of(g, off, x, c.agents[1]);
-    if (c.kind == K::MinDistance) {
-      m = std::min(m, (a - b).norm() - c.distance);
-    } else {
-      const double horizontal = (a.head(2) - b.head(2)).norm() - c.distance;
-      const double vertical = std::abs(a(2) - b(2)) - 0.5 * c.height;
-      m = std::min(m, std::max(horizontal, vertical));
+    if (!is_collision_constraint(c) || !counts(c, robot)) continue;
+    const Vec a0 = position_of(g, off, x0, c.agents[0]), b0 = position_of(g, off, x0, c.agents[1]);
+    const Vec a1 = position_of(g, off, x1, c.agents[0]), b1 = position_of(g, off, x1, c.agents[1]);
+    auto at = [&](double t) { return pair_clearance(c, a0 + t * (a1 - a0), b0 + t * (b1 - b0)); };
+    double lo = 0.0, hi = 1.0;
+    double p = hi - kRatio * (hi - lo), q = lo + kRatio * (hi - lo), fp = at(p), fq = at(q);
+    while (hi - lo > kFraction) {
+      if (fp <= fq) {
+        hi = q;
+        q = p;
+        fq = fp;
+        p = hi - kRatio * (hi - lo);
+        fp = at(p);
+      } else {
+        lo = p;
+        p = q;
+        fp = fq;
+        q = lo + kRatio * (hi - lo);
+        fq = at(q);
+      }
     }
+    m = std::min({m, at(0.0), at(1.0), fp, fq});
   }
   return m;
 }
@@ -503,6 +549,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
     if (all_people) people_only.constraints.push_back(c);
   }
   run.min_clearance = min_clearance(game, x, robot_mask);
+  run.min_clearance_between = run.min_clearance;
   run.people_min_clearance = min_clearance(people_only, x, {});
   Vec u(nu), observed(nx), next(nx);
   for (int s = 0; s < opt.steps; ++s) {
@@ -579,10 +626,12 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
       }
     }
     rec.min_clearance = min_clearance(game, next, robot_mask);
+    rec.min_clearance_between = min_clearance_between(game, x, next, robot_mask);
     run.people_min_clearance = std::min(run.people_min_clearance, min_clearance(people_only, next, {}));
     rec.max_violation = check.violation(next, u);
     rec.max_rod_error = rod_error(game, next);
     run.min_clearance = std::min(run.min_clearance, rec.min_clearance);
+    run.min_clearance_between = std::min(run.min_clearance_between, rec.min_clearance_between);
     run.max_violation = max_keep_nan(run.max_violation, rec.max_violation);
     run.max_rod_error = std::max(run.max_rod_error, rec.max_rod_error);
     run.converged_steps += rec.plan.status == SolveStatus::Converged;

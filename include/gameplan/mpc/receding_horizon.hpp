@@ -149,6 +149,9 @@ struct MpcStepRecord {
   PlanStep plan;
   std::optional<PlanStep> cold;           // when measure_cold
   double min_clearance = 0.0;             // robots' pairs, world after the step (m; < 0: collision)
+  /// The same along the step, the motion from the state before to the state after interpolated
+  /// linearly (its least value, which may lie between the two states).
+  double min_clearance_between = 0.0;
   double max_violation = 0.0;             // robots' shared constraints, world after the step
   double max_rod_error = 0.0;             // |d - L| of the distance equalities, world
   double plan_drift = 0.0;                // decentralised: largest spread of the copies' plans (m)
@@ -161,6 +164,7 @@ struct MpcRun {
   std::vector<bool> reached_goal;         // per agent, at the end
   std::vector<double> goal_distance;      // per agent, at the end (m)
   double min_clearance = 0.0;             // over the run, pairs with a robot in them
+  double min_clearance_between = 0.0;     // over the run, the motion between steps interpolated
   double max_violation = 0.0;             // over the run, constraints with a robot in them
   double people_min_clearance = 0.0;      // pairs of people (kept by the world's model, not the planner)
   double max_rod_error = 0.0;
@@ -184,5 +188,8 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& options);
 /// distance minus the required one (cylinders: horizontal, while the heights overlap); +inf
 /// when there are none. With `robot` not empty, only pairs with a robot in them.
 double min_clearance(const Game& game, const Vec& x, const std::vector<bool>& robot = {});
+/// The least margin while every agent's position moves linearly from x0 to x1 (the motion
+/// between two steps interpolated), the same pairs as min_clearance.
+double min_clearance_between(const Game& game, const Vec& x0, const Vec& x1, const std::vector<bool>& robot = {});
 
 }  // namespace gameplan
