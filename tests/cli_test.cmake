@@ -208,8 +208,8 @@ expect(2 "backend" solve "${EXAMPLES}/three_unicycles.yaml" --backend snopt)
 # machine), with every output; the run file is drawn again by gameplan plot.
 expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --time-budget 0 --json --out "${WORK}/mpc.json"
        --plot "${WORK}/mpc.png" --gif "${WORK}/mpc.gif")
-require_keys("${OUT}" "mpc --json" min_clearance max_rod_error max_violation reached_goals steps step_time_ms
-             backend)
+require_keys("${OUT}" "mpc --json" min_clearance min_clearance_between_steps max_rod_error max_violation
+             reached_goals steps step_time_ms backend)
 string(JSON median GET "${OUT}" step_time_ms median)
 string(JSON slowest GET "${OUT}" step_time_ms max)
 json_number("${OUT}" max_violation 1e-6)
@@ -227,6 +227,17 @@ expect_file("${WORK}/mpc.png")
 expect_file("${WORK}/mpc.gif")
 expect(0 "" plot "${WORK}/mpc.json" -o "${WORK}/mpc_again.png")
 expect_file("${WORK}/mpc_again.png")
+# Three people walking faster, from three sides: every step converged, clear at and between steps.
+expect(0 "between steps" mpc "${EXAMPLES}/quadrotors_rod_three_people.yaml" --time-budget 0)
+expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_three_people.yaml" --time-budget 0 --json)
+json_number("${OUT}" flagged_steps 0)
+json_number("${OUT}" max_rod_error 1e-6)
+foreach(key min_clearance min_clearance_between_steps)
+  string(JSON clearance GET "${OUT}" ${key})
+  if(clearance LESS 0)
+    message(FATAL_ERROR "mpc, three people: ${key} ${clearance} (a collision)")
+  endif()
+endforeach()
 expect(1 "NOT reached" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --backend ipopt --steps 10 --time-budget 0 --cold)
 expect(1 "max plan drift" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --steps 10 --decentralized --noise 0.02)
 expect(0 "" mpc "${EXAMPLES}/quadrotors_rod_humans.yaml" --runs 2 --spread 0.3 --time-budget 0 --json

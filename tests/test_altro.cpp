@@ -1,6 +1,8 @@
 // The constrained solver against problems with known solutions.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "gameplan/solvers/altro.hpp"
 #include "gameplan/verify/stationarity.hpp"
 #include "gameplan/verify/certificate.hpp"
@@ -194,4 +196,63 @@ TEST(Altro, StartsFromGivenMultipliers) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("bound"), std::string::npos) << e.what();
   }
+}
+
+// A soft constraint is the exact penalty rho max(0, c): with x_1 = u, J = u^2 / 2 + 50 (x_1 - 2)^2
+// and x_1 <= 1 soft at price rho, the hard solution x_1 = 1 has multiplier 99. Above that price
+// the soft problem keeps x_1 = 1; below it the answer is where u + 100 (u - 2) + rho = 0.
+TEST(Altro, ASoftConstraintIsAnExactPenalty) {
+  for (double price : {1000.0, 50.0}) {
+    Ocp ocp = scalar_problem(1, 2.0);
+    ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                       Vec::Constant(1, 1.0), "soft wall"));
+    ocp.set_soft(0, price);
+    AltroSolver s(ocp);
+    Trajectory t;
+    t.U = Mat::Zero(1, 1);
+    const AltroResult r = s.solve(t);
+    EXPECT_EQ(r.status, SolveStatus::Converged) << "price " << price;
+    const double expected = price > 99.0 ? 1.0 : (200.0 - price) / 101.0;
+    EXPECT_NEAR(t.X(0, 1), expected, 1e-6) << "price " << price;
+    EXPECT_EQ(r.max_violation, 0.0) << "a soft term is not a constraint";
+    EXPECT_LE(s.multipliers(0)(0, 1) * s.cost_scale(), price * (1 + 1e-12));
+  }
+  // A hard x_1 >= 1.5 beside the soft x_1 <= 1 (price 1000): the hard one holds, the soft one
+  // pays; the solve converges instead of reporting the pair infeasible.
+  Ocp ocp = scalar_problem(1, 2.0);
+  ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                     Vec::Constant(1, 1.0), "soft wall"));
+  ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, 1.5),
+                                                     Vec::Constant(1, INFINITY), "hard floor"));
+  ocp.set_soft(0, 1000.0);
+  AltroSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 1);
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  EXPECT_NEAR(t.X(0, 1), 1.5, 1e-6);
+  EXPECT_LE(r.max_violation, 1e-6);
+  EXPECT_THROW(ocp.set_soft(2, 1.0), std::invalid_argument);
+  EXPECT_THROW(ocp.set_soft(0, -1.0), std::invalid_argument);
+}
+
+// The soft row's augmented term: the PHR term inside the multiplier's box, linear with slope
+// rho beyond it, continuous with its derivative at the faces (finite differences).
+TEST(Altro, TheSoftAugmentedTermIsContinuouslyDifferentiable) {
+  const double lambda = 3.0, mu = 10.0, cap = 5.0;
+  for (ConstraintKind kind : {ConstraintKind::Inequality, ConstraintKind::Equality})
+    for (double c : {-1.0, -0.8, -0.3, 0.0, 0.1, 0.2, 0.5}) {
+      const detail::AugmentedRow r = detail::augmented_row(kind, c, lambda, mu, cap);
+      const double h = 1e-6;
+      const double fd = (detail::augmented_row(kind, c + h, lambda, mu, cap).value -
+                         detail::augmented_row(kind, c - h, lambda, mu, cap).value) / (2 * h);
+      EXPECT_NEAR(r.gradient, fd, 1e-5) << "c " << c;
+      const double s = lambda + mu * c;
+      const double lower = kind == ConstraintKind::Equality ? -cap : 0.0;
+      EXPECT_NEAR(r.gradient, std::clamp(s, lower, cap), 1e-12) << "c " << c;
+      EXPECT_EQ(detail::updated_multiplier(kind, c, lambda, mu, cap), std::clamp(s, lower, cap));
+      if (s < cap && s > lower) {  // inside the box: the hard row's term
+        EXPECT_EQ(r.value, detail::augmented_row(kind, c, lambda, mu).value);
+      }
+    }
 }

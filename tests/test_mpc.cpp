@@ -2,6 +2,7 @@
 // changes, time budgets, and decentralised copies of the problem.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "gameplan/io/scenario.hpp"
@@ -101,13 +102,15 @@ TEST(Mpc, ABudgetTooSmallIsFlaggedNeverSilent) {
                                                               [](const auto& s) { return s.plan.flagged; })));
 }
 
-// Issue 22, item 3: the random scene (people's starts and goals within +-1 m, seed 23758) where
-// one step ends with its constraints not satisfied; the executed rod was then 1.8e-6 m off
-// (before the projection). The flagged plan projected onto the rod's equality keeps it within
-// 1e-8 (measured 9.5e-9 at worst: the converged steps' own tolerance).
+// Issue 22, item 3: the random scene (people's starts and goals within +-1 m, seed 23758) with
+// the people's own constraints hard in the prediction, where one step ends with its constraints
+// not satisfied; the executed rod was then 1.8e-6 m off (before the projection). The flagged
+// plan projected onto the rod's equality keeps it within 1e-8 (measured 9.5e-9 at worst: the
+// converged steps' own tolerance).
 TEST(Mpc, AFlaggedStepStillKeepsTheRod) {
   const Scenario sc = experiment();
-  const MpcRunOptions o = untimed(sc);
+  MpcRunOptions o = untimed(sc);
+  o.planner.predicted_agents.assign(static_cast<size_t>(sc.game.num_agents()), false);
   const MpcRun run = run_receding_horizon(perturbed_people(sc.game, o, 1.0, 23758), o);
   int projected = 0;
   for (const auto& s : run.steps) {
@@ -148,9 +151,10 @@ constraints:
   const Scenario sc = experiment();
   Vec y0 = sc.game.joint_initial_state(), y1 = y0;
   const auto off = sc.game.state_offsets();
-  const Vec person = y0.segment(off[2], 2);
-  y0.segment(off[0], 2) = person + Eigen::Vector2d(-1.0, 0.0);
-  y1.segment(off[0], 2) = person + Eigen::Vector2d(1.0, 0.0);
+  const double px = y0(off[2]), py = y0(off[2] + 1);
+  y0(off[0]) = px - 1.0;
+  y1(off[0]) = px + 1.0;
+  y0(off[0] + 1) = y1(off[0] + 1) = py;
   y0(off[0] + 2) = y1(off[0] + 2) = y0(off[2] + 2);  // at the person's height
   std::vector<bool> robots = {true, true, false, false};
   EXPECT_GT(min_clearance(sc.game, y0, robots), -1e-9);
@@ -204,4 +208,32 @@ TEST(Mpc, PlannerChecksItsInputs) {
       EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
     }
   }
+}
+
+// Issue 22, item 2: the people's constraints among themselves are predictions, soft in the plan.
+// In the three-walker scene with the people moved (seed 55434) the world's people come closer
+// than the 0.6 m the prediction keeps between them: with those constraints hard the plans end
+// with their constraints not satisfied; soft, every step converges and the drones keep clear.
+// Where the prediction can keep them (the rod scene as shipped) the plans are the hard ones.
+TEST(Mpc, ThePeoplesOwnConstraintsAreSoftPredictions) {
+  const Scenario three = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/quadrotors_rod_three_people.yaml");
+  MpcRunOptions o = untimed(three);
+  const Game scene = perturbed_people(three.game, o, 1.0, 55434);
+  MpcRunOptions hard = o;
+  hard.planner.predicted_agents.assign(static_cast<size_t>(scene.num_agents()), false);
+  auto unsatisfied = [](const MpcRun& run) {
+    return std::count_if(run.steps.begin(), run.steps.end(),
+                         [](const MpcStepRecord& s) { return s.plan.status == SolveStatus::ConstraintsNotSatisfied; });
+  };
+  const MpcRun soft_run = run_receding_horizon(scene, o), hard_run = run_receding_horizon(scene, hard);
+  EXPECT_GT(unsatisfied(hard_run), 0) << "the scene no longer tests what it should";
+  EXPECT_EQ(unsatisfied(soft_run), 0);
+  EXPECT_EQ(soft_run.flagged_steps, 0);
+  expect_safe_and_arrived(three, soft_run);
+
+  const Scenario sc = experiment();
+  MpcRunOptions nominal = untimed(sc), nominal_hard = nominal;
+  nominal_hard.planner.predicted_agents.assign(static_cast<size_t>(sc.game.num_agents()), false);
+  const MpcRun a = run_receding_horizon(sc.game, nominal), b = run_receding_horizon(sc.game, nominal_hard);
+  EXPECT_LT((a.executed.X - b.executed.X).cwiseAbs().maxCoeff(), 1e-6);
 }

@@ -33,6 +33,25 @@ Vec own_position(const Agent& a, const Vec& x) {
   return p;
 }
 
+// The constraint terms of `ocp` (laid out as `game`'s agents) that read only agents marked in
+// `among`; a term whose entries are not known counts as reading every agent.
+std::vector<size_t> terms_among(const Ocp& ocp, const Game& game, const std::vector<bool>& among) {
+  const auto xoff = game.state_offsets(), uoff = game.control_offsets();
+  auto owner = [](const std::vector<int>& offsets, int entry) {
+    return static_cast<int>(std::upper_bound(offsets.begin(), offsets.end(), entry) - offsets.begin()) - 1;
+  };
+  std::vector<size_t> out;
+  for (size_t t = 0; t < ocp.constraints().size(); ++t) {
+    std::vector<int> xs, us;
+    if (!ocp.constraints()[t]->support(xs, us) || (xs.empty() && us.empty())) continue;
+    bool inside = true;
+    for (int e : xs) inside = inside && among[static_cast<size_t>(owner(xoff, e))];
+    for (int e : us) inside = inside && among[static_cast<size_t>(owner(uoff, e))];
+    if (inside) out.push_back(t);
+  }
+  return out;
+}
+
 void shift_left(const Mat& U, Mat& out) {
   out.resize(U.rows(), U.cols());
   if (U.cols() > 1) out.leftCols(U.cols() - 1) = U.rightCols(U.cols() - 1);
@@ -51,6 +70,8 @@ void MpcOptions::validate() const {
   if (!(perturbation >= 0)) throw std::invalid_argument("mpc: perturbation must be >= 0");
   if (!(clearance_margin >= 0) || !std::isfinite(clearance_margin))
     throw std::invalid_argument("mpc: clearance_margin must be a number >= 0");
+  if (!(prediction_price > 0) || !std::isfinite(prediction_price))
+    throw std::invalid_argument("mpc: prediction_price must be a number > 0");
 }
 
 struct RecedingHorizonPlanner::EqualityProjection {
@@ -130,6 +151,11 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   plan_.U = Mat::Zero(ocp_->control_dim(), H);
   plan_.X = Mat::Zero(ocp_->state_dim(), H + 1);
   projection_ = std::make_unique<EqualityProjection>(*ocp_);
+  if (!options_.predicted_agents.empty()) {
+    if (static_cast<int>(options_.predicted_agents.size()) != N)
+      throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
+    if (altro_) soft_terms_ = terms_among(*ocp_, game_, options_.predicted_agents);
+  }
 }
 
 bool RecedingHorizonPlanner::project_equalities(Trajectory& plan) {
@@ -255,6 +281,7 @@ PlanStep RecedingHorizonPlanner::solve(const Vec& x, int step) {
     if (cold_ipopt_) cold_ipopt_->set_cost_scale(scale);
     scale_ = scale;
     have_scale_ = true;
+    for (size_t t : soft_terms_) ocp_->set_soft(t, options_.prediction_price * scale);
   }
   PlanStep p = run_solver(guess_, warm);
   const double tol = ipopt_ ? options_.ipopt.constraint_tolerance : options_.altro.constraint_tolerance;
@@ -514,6 +541,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
     planner_options.margin_agents.assign(static_cast<size_t>(N), false);
     for (int r : robots) planner_options.margin_agents[static_cast<size_t>(r)] = true;
   }
+  if (planner_options.predicted_agents.empty()) planner_options.predicted_agents = is_person;
   std::vector<std::unique_ptr<RecedingHorizonPlanner>> planners;
   const size_t copies = opt.decentralized ? robots.size() : 1;
   for (size_t c = 0; c < copies; ++c) planners.push_back(std::make_unique<RecedingHorizonPlanner>(game, planner_options));

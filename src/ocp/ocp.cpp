@@ -49,6 +49,18 @@ void Ocp::add_constraint(ConstraintPtr c) {
   constraints_.push_back(std::move(c));
 }
 
+void Ocp::set_soft(size_t term, double price) {
+  if (term >= constraints_.size())
+    throw std::invalid_argument("ocp: no constraint term " + std::to_string(term));
+  if (!(price >= 0) || !std::isfinite(price)) throw std::invalid_argument("ocp: a soft constraint's price must be >= 0");
+  soft_price_.resize(constraints_.size(), 0.0);
+  soft_price_[term] = price;
+}
+
+bool Ocp::has_soft_constraints() const {
+  return std::any_of(soft_price_.begin(), soft_price_.end(), [](double p) { return p > 0; });
+}
+
 int Ocp::add_free_block(DynamicsPtr dynamics) {
   DynamicsBlock b;
   b.state_offset = nx_;
@@ -232,7 +244,9 @@ double Ocp::max_violation(const Trajectory& t) const {
 
 double Ocp::max_violation(const Trajectory& t, Vec& scratch) const {
   double worst = 0.0;
-  for (const auto& con : constraints_) {
+  for (size_t term = 0; term < constraints_.size(); ++term) {
+    if (soft_price(term) > 0) continue;
+    const ConstraintPtr& con = constraints_[term];
     auto c = scratch.head(con->dim());
     for (int k = 0; k <= horizon_; ++k) {
       if (!con->active_at(k, horizon_)) continue;

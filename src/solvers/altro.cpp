@@ -80,7 +80,7 @@ double AltroSolver::violation(const Trajectory& t) { return ocp_.max_violation(t
 
 void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty) {
   detail::update_multipliers(ocp_, t, lambda_, penalty_, increase_penalty ? options_.penalty_scaling : 1.0,
-                             options_.penalty_max, c_);
+                             options_.penalty_max, c_, 1.0 / cost_scale_);
 }
 
 // Active-set projection: treat the equalities and the active inequalities as equalities and take
@@ -120,8 +120,9 @@ int AltroSolver::project(Trajectory& t) {
       for (int r = 0; r < nf; ++r) P.rhs.push_back(0.0);
       row += nf;
     }
-    // Active constraints: c + C_x dx_k + C_u du_k = 0.
+    // Active constraints: c + C_x dx_k + C_u du_k = 0 (the hard ones: a soft term is a cost).
     for (size_t i = 0; i < cons.size(); ++i) {
+      if (ocp_.soft_price(i) > 0) continue;
       const int d = cons[i]->dim();
       auto c = c_.head(d);
       auto cx = cx_.topRows(d);
@@ -296,12 +297,14 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     if (ir.status == SolveStatus::TimeLimit) out_of_time = true;
     res.outer_iterations = outer + 1;
     if (ir.status == SolveStatus::NonFinite) break;
-    const double v = violation(traj);
-    if (out_of_time) {
-      res.max_violation = v;
-      break;
-    }
-    res.max_violation = v;
+    // The hard constraints' violation, and (the same units) how far the soft rows' multipliers
+    // would still move: both must settle before the outer loop stops.
+    const double v_hard = violation(traj);
+    res.max_violation = v_hard;
+    if (out_of_time) break;
+    const double v = ocp_.has_soft_constraints() ? std::max(v_hard, detail::soft_residual(ocp_, traj, lambda_, penalty_, c_,
+                                                                          1.0 / cost_scale_))
+                                 : v_hard;
     // Done at the final tolerance when the schedule has reached it, or when the inner solve
     // already got there (a Newton step lands far below a loose tolerance): the schedule then
     // only bought more outer iterations (crossing 6 -> 4, circle N = 8 6 -> 3).

@@ -2,6 +2,14 @@
 
 namespace gameplan::detail {
 
+namespace {
+// A term's multiplier bound in the scaled cost's units: its soft price, or none.
+double multiplier_cap(const Ocp& ocp, size_t term, double cost_factor) {
+  const double price = ocp.soft_price(term);
+  return price > 0 ? price * cost_factor : std::numeric_limits<double>::infinity();
+}
+}  // namespace
+
 AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda,
                                        const std::vector<Mat>& mu, HessianMode mode)
     : ocp_(ocp), lambda_(lambda), mu_(mu), base_(ocp, mode) {
@@ -27,7 +35,8 @@ double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) cons
     if (!sh.active_at(k, T)) continue;
     auto c = c_.head(sh.dim);
     cons[t]->evaluate(x, u, c);
-    for (int r = 0; r < sh.dim; ++r) v += augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k)).value;
+    const double bound = cap(t);
+    for (int r = 0; r < sh.dim; ++r) v += augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k), bound).value;
   }
   return v;
 }
@@ -51,8 +60,9 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
+    const double bound = cap(t);
     for (int r = 0; r < d; ++r)
-      rows_[static_cast<size_t>(r)] = augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k));
+      rows_[static_cast<size_t>(r)] = augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k), bound);
     if (constraint_curvature_) {
       // Exact Hessian of the augmented term: psi'(c) d2c/dx2 besides psi'' c_x' c_x.
       auto w = w_.head(d);
@@ -83,21 +93,44 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
 }
 
 void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
-                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch) {
+                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch,
+                        double cost_factor) {
   const auto& cons = ocp.constraints();
   const int T = ocp.horizon();
   for (size_t i = 0; i < cons.size(); ++i) {
+    const double cap = multiplier_cap(ocp, i, cost_factor);
     auto c = scratch.head(cons[i]->dim());
     for (int k = 0; k <= T; ++k) {
       if (!cons[i]->active_at(k, T)) continue;
       cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
       for (int r = 0; r < c.size(); ++r) {
         double& m = mu[i](r, k);
-        lambda[i](r, k) = updated_multiplier(cons[i]->kind(), c(r), lambda[i](r, k), m);
+        lambda[i](r, k) = updated_multiplier(cons[i]->kind(), c(r), lambda[i](r, k), m, cap);
         m = std::min(m * penalty_factor, penalty_max);
       }
     }
   }
+}
+
+double soft_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
+                     Vec& scratch, double cost_factor) {
+  const auto& cons = ocp.constraints();
+  const int T = ocp.horizon();
+  double worst = 0.0;
+  for (size_t i = 0; i < cons.size(); ++i) {
+    if (!(ocp.soft_price(i) > 0)) continue;
+    const double cap = multiplier_cap(ocp, i, cost_factor);
+    auto c = scratch.head(cons[i]->dim());
+    for (int k = 0; k <= T; ++k) {
+      if (!cons[i]->active_at(k, T)) continue;
+      cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
+      for (int r = 0; r < c.size(); ++r) {
+        const double l = lambda[i](r, k), m = mu[i](r, k);
+        worst = max_keep_nan(worst, std::abs(updated_multiplier(cons[i]->kind(), c(r), l, m, cap) - l) / m);
+      }
+    }
+  }
+  return worst;
 }
 
 double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
@@ -106,7 +139,7 @@ double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std:
   const int T = ocp.horizon();
   double worst = 0.0;
   for (size_t i = 0; i < cons.size(); ++i) {
-    if (cons[i]->kind() != ConstraintKind::Inequality) continue;
+    if (cons[i]->kind() != ConstraintKind::Inequality || ocp.soft_price(i) > 0) continue;
     auto c = scratch.head(cons[i]->dim());
     for (int k = 0; k <= T; ++k) {
       if (!cons[i]->active_at(k, T)) continue;

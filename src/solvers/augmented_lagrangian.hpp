@@ -4,7 +4,13 @@
 // continuously differentiable, with Gauss-Newton curvature mu on the active rows as ALTRO has:
 //   equality   c = 0:  lambda c + mu/2 c^2
 //   inequality c <= 0: (max(0, lambda + mu c)^2 - lambda^2) / (2 mu)
+// A soft row (Ocp::set_soft: the exact penalty rho max(0, c), rho |c| for an equality) is the
+// same with its multiplier boxed in [0, rho] ([-rho, rho]): max over lambda' in the box of
+// lambda' c - (lambda' - lambda)^2 / (2 mu), which is the PHR term while lambda + mu c is inside
+// the box and grows linearly, with slope rho, beyond it (the method of multipliers on the
+// penalty's dual, no slack variables).
 #include <algorithm>
+#include <limits>
 
 #include <vector>
 
@@ -20,28 +26,31 @@ struct AugmentedRow {
   double curvature = 0.0;  // Gauss-Newton d2/dc2 (0 on an inactive inequality)
 };
 
-inline AugmentedRow augmented_row(ConstraintKind kind, double c, double lambda, double mu) {
+/// `cap`: a soft row's price (the multiplier's bound), in the scaled cost's units.
+inline AugmentedRow augmented_row(ConstraintKind kind, double c, double lambda, double mu,
+                                  double cap = std::numeric_limits<double>::infinity()) {
   AugmentedRow r;
-  if (kind == ConstraintKind::Equality) {
-    r.value = lambda * c + 0.5 * mu * c * c;
-    r.gradient = lambda + mu * c;
-    r.curvature = mu;
-  } else {
-    const double s = lambda + mu * c;
-    const double sp = std::max(0.0, s);
-    r.value = (sp * sp - lambda * lambda) / (2.0 * mu);
-    if (s > 0) {
-      r.gradient = s;
-      r.curvature = mu;
-    }
+  const double s = lambda + mu * c;
+  const double lower = kind == ConstraintKind::Equality ? -cap : 0.0;
+  if (s >= cap || s <= lower) {
+    const double bound = s >= cap ? cap : lower;  // the box's face the row is priced at
+    r.value = bound * c - (bound - lambda) * (bound - lambda) / (2.0 * mu);
+    r.gradient = bound;
+    return r;
   }
+  // (the same number two ways: each as the hard rows have always been evaluated)
+  r.value = kind == ConstraintKind::Equality ? lambda * c + 0.5 * mu * c * c : (s * s - lambda * lambda) / (2.0 * mu);
+  r.gradient = s;
+  r.curvature = mu;
   return r;
 }
 
-/// The first-order multiplier update lambda <- lambda + mu c (clamped at 0 for inequalities).
-inline double updated_multiplier(ConstraintKind kind, double c, double lambda, double mu) {
-  const double l = lambda + mu * c;
-  return kind == ConstraintKind::Inequality ? std::max(0.0, l) : l;
+/// The first-order multiplier update lambda <- lambda + mu c, clamped at 0 for inequalities and
+/// into [-cap, cap] / [0, cap] for a soft row.
+inline double updated_multiplier(ConstraintKind kind, double c, double lambda, double mu,
+                                 double cap = std::numeric_limits<double>::infinity()) {
+  const double l = std::min(cap, lambda + mu * c);
+  return kind == ConstraintKind::Inequality ? std::max(0.0, l) : std::max(-cap, l);
 }
 
 /// The problem's cost (times a factor) plus the augmented terms of all its constraints, with
@@ -51,8 +60,11 @@ class AugmentedObjective final : public StageObjective {
  public:
   AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
                      HessianMode mode);
-  /// Set the cost's factor (1 / its scale) before each solve.
-  void set_cost_factor(double f) { base_.set_factor(f); }
+  /// Set the cost's factor (1 / its scale) before each solve (it scales the soft rows' prices).
+  void set_cost_factor(double f) {
+    base_.set_factor(f);
+    factor_ = f;
+  }
   /// Adds the constraints' own curvature weighted by their multipliers (the exact Hessian of
   /// the augmented terms instead of Gauss-Newton's).
   void set_constraint_curvature(bool on) { constraint_curvature_ = on; }
@@ -68,6 +80,12 @@ class AugmentedObjective final : public StageObjective {
   const std::vector<Mat>& lambda_;
   const std::vector<Mat>& mu_;
   OcpCostObjective base_;
+  double factor_ = 1.0;
+  // A term's multiplier bound in the scaled cost's units: its soft price, or none.
+  double cap(size_t term) const {
+    const double price = ocp_.soft_price(term);
+    return price > 0 ? price * factor_ : std::numeric_limits<double>::infinity();
+  }
   // Scratch owned by the solver's objective (the solver is not shared between threads).
   bool constraint_curvature_ = false;
   mutable Vec c_, w_;
@@ -89,11 +107,19 @@ class AugmentedObjective final : public StageObjective {
 
 /// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *
 /// penalty_factor, penalty_max) (penalty_factor 1 keeps the penalties). scratch holds the
-/// largest constraint dimension.
+/// largest constraint dimension; cost_factor is the objective's (it scales the soft terms'
+/// prices).
 void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
-                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch);
+                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch,
+                        double cost_factor = 1.0);
 
-/// max over inequality rows of |min(-c, max(0, lambda + mu c) / mu)|, in the constraints'
+/// max over soft rows of |updated_multiplier(...) - lambda| / mu, in the constraints' units: how
+/// far the next update would still move a soft row's multiplier; 0 at a KKT point of the exact
+/// penalty (the row kept with its multiplier in the box, or priced at the box's face).
+double soft_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
+                     Vec& scratch, double cost_factor);
+
+/// max over hard inequality rows of |min(-c, max(0, lambda + mu c) / mu)|, in the constraints'
 /// units: 0 at a point that is complementary for the multipliers the next update gives.
 double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
                                  const std::vector<Mat>& mu, Vec& scratch);

@@ -45,6 +45,17 @@ struct MpcOptions {
   /// the robots' constraints only: between two people it would only make the planner's
   /// prediction infeasible whenever the world's people walk closer than predicted.
   std::vector<bool> margin_agents;
+  /// The agents the planner does not control (per agent; empty = none): the people it predicts.
+  /// Their constraints among themselves (people keeping apart, their turn and speed bounds) are
+  /// predictions, not promises: they become soft in the plan (Ocp::set_soft), priced at
+  /// `prediction_price` times the first step's cost per unit of violation, so that a world
+  /// whose people break them does not make the whole plan infeasible. Constraints that involve
+  /// a robot stay hard. (The ALTRO-style backend; IPOPT keeps them hard.)
+  std::vector<bool> predicted_agents;
+  /// Large enough that a prediction that can keep its constraints keeps them (an exact penalty:
+  /// the constraints' multipliers stay below it), in units of the first step's cost per metre
+  /// (per unit of control for a bound).
+  double prediction_price = 100.0;
   /// The symmetry-breaking perturbation of a cold start's zero controls.
   double perturbation = 1e-3;
   unsigned seed = 1;
@@ -108,6 +119,7 @@ class RecedingHorizonPlanner {
   std::vector<Vec> starts_, goals_;
   std::vector<int> line_step_;
   Trajectory plan_, guess_, previous_, scratch_;
+  std::vector<size_t> soft_terms_;  // the constraint terms among predicted agents alone
   struct EqualityProjection;  // the state equalities and project_equalities' workspace
   std::unique_ptr<EqualityProjection> projection_;
   bool have_plan_ = false, have_scale_ = false;

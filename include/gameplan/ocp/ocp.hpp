@@ -60,6 +60,14 @@ class Ocp {
   const std::vector<CostPtr>& costs() const { return costs_; }
   const std::vector<ConstraintPtr>& constraints() const { return constraints_; }
   bool has_constraints() const { return !constraints_.empty(); }
+  /// Makes constraint term t soft: an exact penalty, price x max(0, c) per row (an equality's:
+  /// price x |c|), in the cost's own units, instead of a constraint. A solution that keeps the
+  /// term with multipliers below the price is the hard problem's too (exact penalty); one that
+  /// cannot keep it pays for the violation instead of failing. 0 makes it hard again.
+  void set_soft(size_t term, double price);
+  /// The price of term t, 0 when it is hard.
+  double soft_price(size_t term) const { return term < soft_price_.size() ? soft_price_[term] : 0.0; }
+  bool has_soft_constraints() const;
 
   void step(int k, const CVecRef& x, const CVecRef& u, VecRef x_next) const;
   /// The free blocks' part of step(); the fixed blocks' entries of x_next are left as they are.
@@ -81,7 +89,7 @@ class Ocp {
   void cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
                         StageDerivatives& d) const;
   double total_cost(const Trajectory& t) const;
-  /// Largest violation of any constraint along the trajectory (0 when there are none).
+  /// Largest violation of any hard constraint along the trajectory (0 when there are none).
   double max_violation(const Trajectory& t) const;
   /// The same with caller-owned scratch of at least the largest constraint dimension.
   double max_violation(const Trajectory& t, Vec& scratch) const;
@@ -97,6 +105,7 @@ class Ocp {
   std::vector<DynamicsBlock> blocks_;
   std::vector<CostPtr> costs_;
   std::vector<ConstraintPtr> constraints_;
+  std::vector<double> soft_price_;  // per constraint term (shorter: the rest are hard)
   std::vector<std::shared_ptr<QuadraticCost>> tracking_;
   // The entries of x and u any term writes derivatives into (union of the costs' and the
   // constraints' supports), sorted; all of them when a term declares no support.
