@@ -342,6 +342,110 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
 }
 
 namespace {
+// mpc.people: the agents the world moves by its social-force model, with its parameters.
+void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
+                     MpcSettings& ms) {
+  if (!m["people"].IsDefined()) return;
+  const YAML::Node list = m["people"];
+  if (!list.IsSequence()) rd.fail(list, "mpc.people", "expected a list");
+  for (size_t r = 0; r < list.size(); ++r) {
+    const std::string key = "mpc.people[" + std::to_string(r) + "]";
+    const YAML::Node n = list[r];
+    rd.check_keys(n, key, {"agent", "preferred_speed", "max_speed", "relaxation_time", "repulsion", "range",
+                           "body_radius", "robot_clearance"});
+    MpcPersonSettings p;
+    const std::string nm = rd.string(rd.require(n, "agent", key), key + ".agent");
+    auto f = index.find(nm);
+    if (f == index.end()) rd.fail(n["agent"], key + ".agent", "no agent named '" + nm + "'");
+    p.agent = f->second;
+    const std::string type = g.agents[static_cast<size_t>(p.agent)].dynamics->type_name();
+    if (type != "kinematic_unicycle" && type != "single_integrator")
+      rd.fail(n["agent"], key + ".agent", "a person needs kinematic_unicycle or single_integrator dynamics");
+    for (const auto& ps : ms.people)
+      if (ps.agent == p.agent) rd.fail(n["agent"], key + ".agent", "'" + nm + "' is listed twice");
+    auto positive = [&](const char* name, double& out) {
+      if (!n[name].IsDefined()) return;
+      out = rd.number(n[name], key + "." + name);
+      if (!(out >= 0) || !std::isfinite(out)) rd.fail(n[name], key + "." + name, "must be a number >= 0");
+    };
+    positive("preferred_speed", p.preferred_speed);
+    positive("max_speed", p.max_speed);
+    positive("relaxation_time", p.relaxation_time);
+    positive("repulsion", p.repulsion);
+    positive("range", p.range);
+    positive("body_radius", p.body_radius);
+    positive("robot_clearance", p.robot_clearance);
+    if (!(p.relaxation_time > 0)) rd.fail(n, key + ".relaxation_time", "must be > 0");
+    if (!(p.range > 0)) rd.fail(n, key + ".range", "must be > 0");
+    ms.people.push_back(p);
+  }
+}
+
+// mpc.goal_changes: goals that move during the run.
+void read_mpc_goal_changes(const Reader& rd, const YAML::Node& m, const Game& g,
+                           const std::map<std::string, int>& index, MpcSettings& ms) {
+  if (!m["goal_changes"].IsDefined()) return;
+  const YAML::Node list = m["goal_changes"];
+  if (!list.IsSequence()) rd.fail(list, "mpc.goal_changes", "expected a list");
+  for (size_t r = 0; r < list.size(); ++r) {
+    const std::string key = "mpc.goal_changes[" + std::to_string(r) + "]";
+    const YAML::Node n = list[r];
+    rd.check_keys(n, key, {"step", "agent", "goal"});
+    MpcGoalChangeSettings c;
+    c.step = rd.integer(rd.require(n, "step", key), key + ".step");
+    if (c.step < 0 || c.step >= ms.steps)
+      rd.fail(n["step"], key + ".step", "must be in 0.." + std::to_string(ms.steps - 1) + " (mpc.steps)");
+    const std::string nm = rd.string(rd.require(n, "agent", key), key + ".agent");
+    auto f = index.find(nm);
+    if (f == index.end()) rd.fail(n["agent"], key + ".agent", "no agent named '" + nm + "'");
+    c.agent = f->second;
+    const int dim = g.agents[static_cast<size_t>(c.agent)].dynamics->state_dim();
+    c.goal = rd.vector(rd.require(n, "goal", key), key + ".goal");
+    if (c.goal.size() != dim)
+      rd.fail(n["goal"], key + ".goal", "expected " + std::to_string(dim) + " entries (the agent's state)");
+    ms.goal_changes.push_back(c);
+  }
+}
+
+// The mpc: section (gameplan mpc's receding-horizon run), into sc.mpc.
+void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
+                      MpcSettings& ms) {
+  const int N = g.num_agents();
+  rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "goal_tolerance", "clearance_margin",
+                           "reference_speed", "people", "goal_changes"});
+  if (m["steps"].IsDefined()) {
+    ms.steps = rd.integer(m["steps"], "mpc.steps");
+    if (ms.steps < 1 || ms.steps > 100000) rd.fail(m["steps"], "mpc.steps", "must be in 1..100000");
+  }
+  if (m["backend"].IsDefined()) {
+    ms.backend = rd.string(m["backend"], "mpc.backend");
+    if (ms.backend != "altro" && ms.backend != "ipopt") rd.fail(m["backend"], "mpc.backend", "expected altro or ipopt");
+  }
+  auto non_negative = [&](const char* name, double& out) {
+    if (!m[name].IsDefined()) return;
+    out = rd.number(m[name], std::string("mpc.") + name);
+    if (!(out >= 0)) rd.fail(m[name], std::string("mpc.") + name, "must be >= 0");
+  };
+  non_negative("time_budget_ms", ms.time_budget_ms);
+  non_negative("goal_tolerance", ms.goal_tolerance);
+  non_negative("clearance_margin", ms.clearance_margin);
+  ms.reference_speed.assign(static_cast<size_t>(N), 0.0);
+  if (m["reference_speed"].IsDefined()) {
+    const YAML::Node rs = m["reference_speed"];
+    if (!rs.IsMap()) rd.fail(rs, "mpc.reference_speed", "expected a map from agent name to m/s");
+    for (auto it = rs.begin(); it != rs.end(); ++it) {
+      const std::string nm = it->first.as<std::string>();
+      auto f = index.find(nm);
+      if (f == index.end()) rd.fail(it->first, "mpc.reference_speed", "no agent named '" + nm + "'");
+      const double v = rd.number(it->second, "mpc.reference_speed." + nm);
+      if (!(v >= 0)) rd.fail(it->second, "mpc.reference_speed." + nm, "must be >= 0 (m/s)");
+      ms.reference_speed[static_cast<size_t>(f->second)] = v;
+    }
+  }
+  read_mpc_people(rd, m, g, index, ms);
+  read_mpc_goal_changes(rd, m, g, index, ms);
+}
+
 Scenario parse_checked(const std::string& text, const std::string& source) {
   Reader rd(source);
   YAML::Node root;
@@ -708,98 +812,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     }
   }
 
-  if (root["mpc"].IsDefined()) {
-    const YAML::Node m = root["mpc"];
-    MpcSettings& ms = sc.mpc;
-    rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "goal_tolerance", "clearance_margin",
-                             "reference_speed", "people", "goal_changes"});
-    if (m["steps"].IsDefined()) {
-      ms.steps = rd.integer(m["steps"], "mpc.steps");
-      if (ms.steps < 1 || ms.steps > 100000) rd.fail(m["steps"], "mpc.steps", "must be in 1..100000");
-    }
-    if (m["backend"].IsDefined()) {
-      ms.backend = rd.string(m["backend"], "mpc.backend");
-      if (ms.backend != "altro" && ms.backend != "ipopt") rd.fail(m["backend"], "mpc.backend", "expected altro or ipopt");
-    }
-    auto non_negative = [&](const char* name, double& out) {
-      if (!m[name].IsDefined()) return;
-      out = rd.number(m[name], std::string("mpc.") + name);
-      if (!(out >= 0)) rd.fail(m[name], std::string("mpc.") + name, "must be >= 0");
-    };
-    non_negative("time_budget_ms", ms.time_budget_ms);
-    non_negative("goal_tolerance", ms.goal_tolerance);
-    non_negative("clearance_margin", ms.clearance_margin);
-    ms.reference_speed.assign(static_cast<size_t>(N), 0.0);
-    if (m["reference_speed"].IsDefined()) {
-      const YAML::Node rs = m["reference_speed"];
-      if (!rs.IsMap()) rd.fail(rs, "mpc.reference_speed", "expected a map from agent name to m/s");
-      for (auto it = rs.begin(); it != rs.end(); ++it) {
-        const std::string nm = it->first.as<std::string>();
-        auto f = index.find(nm);
-        if (f == index.end()) rd.fail(it->first, "mpc.reference_speed", "no agent named '" + nm + "'");
-        const double v = rd.number(it->second, "mpc.reference_speed." + nm);
-        if (!(v >= 0)) rd.fail(it->second, "mpc.reference_speed." + nm, "must be >= 0 (m/s)");
-        ms.reference_speed[static_cast<size_t>(f->second)] = v;
-      }
-    }
-    if (m["people"].IsDefined()) {
-      const YAML::Node list = m["people"];
-      if (!list.IsSequence()) rd.fail(list, "mpc.people", "expected a list");
-      for (size_t r = 0; r < list.size(); ++r) {
-        const std::string key = "mpc.people[" + std::to_string(r) + "]";
-        const YAML::Node n = list[r];
-        rd.check_keys(n, key, {"agent", "preferred_speed", "max_speed", "relaxation_time", "repulsion", "range",
-                               "body_radius", "robot_clearance"});
-        MpcPersonSettings p;
-        const std::string nm = rd.string(rd.require(n, "agent", key), key + ".agent");
-        auto f = index.find(nm);
-        if (f == index.end()) rd.fail(n["agent"], key + ".agent", "no agent named '" + nm + "'");
-        p.agent = f->second;
-        const std::string type = g.agents[static_cast<size_t>(p.agent)].dynamics->type_name();
-        if (type != "kinematic_unicycle" && type != "single_integrator")
-          rd.fail(n["agent"], key + ".agent", "a person needs kinematic_unicycle or single_integrator dynamics");
-        for (const auto& ps : ms.people)
-          if (ps.agent == p.agent) rd.fail(n["agent"], key + ".agent", "'" + nm + "' is listed twice");
-        auto positive = [&](const char* name, double& out) {
-          if (!n[name].IsDefined()) return;
-          out = rd.number(n[name], key + "." + name);
-          if (!(out >= 0) || !std::isfinite(out)) rd.fail(n[name], key + "." + name, "must be a number >= 0");
-        };
-        positive("preferred_speed", p.preferred_speed);
-        positive("max_speed", p.max_speed);
-        positive("relaxation_time", p.relaxation_time);
-        positive("repulsion", p.repulsion);
-        positive("range", p.range);
-        positive("body_radius", p.body_radius);
-        positive("robot_clearance", p.robot_clearance);
-        if (!(p.relaxation_time > 0)) rd.fail(n, key + ".relaxation_time", "must be > 0");
-        if (!(p.range > 0)) rd.fail(n, key + ".range", "must be > 0");
-        ms.people.push_back(p);
-      }
-    }
-    if (m["goal_changes"].IsDefined()) {
-      const YAML::Node list = m["goal_changes"];
-      if (!list.IsSequence()) rd.fail(list, "mpc.goal_changes", "expected a list");
-      for (size_t r = 0; r < list.size(); ++r) {
-        const std::string key = "mpc.goal_changes[" + std::to_string(r) + "]";
-        const YAML::Node n = list[r];
-        rd.check_keys(n, key, {"step", "agent", "goal"});
-        MpcGoalChangeSettings c;
-        c.step = rd.integer(rd.require(n, "step", key), key + ".step");
-        if (c.step < 0 || c.step >= ms.steps)
-          rd.fail(n["step"], key + ".step", "must be in 0.." + std::to_string(ms.steps - 1) + " (mpc.steps)");
-        const std::string nm = rd.string(rd.require(n, "agent", key), key + ".agent");
-        auto f = index.find(nm);
-        if (f == index.end()) rd.fail(n["agent"], key + ".agent", "no agent named '" + nm + "'");
-        c.agent = f->second;
-        const int dim = g.agents[static_cast<size_t>(c.agent)].dynamics->state_dim();
-        c.goal = rd.vector(rd.require(n, "goal", key), key + ".goal");
-        if (c.goal.size() != dim)
-          rd.fail(n["goal"], key + ".goal", "expected " + std::to_string(dim) + " entries (the agent's state)");
-        ms.goal_changes.push_back(c);
-      }
-    }
-  }
+  if (root["mpc"].IsDefined()) read_mpc_section(rd, root["mpc"], g, index, sc.mpc);
 
   try {
     g.validate();
