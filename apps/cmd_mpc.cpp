@@ -264,7 +264,7 @@ int run_mpc(const MpcArgs& a) {
   MpcRunOptions o = mpc_run_options(sc);
   if (a.steps > 0) o.steps = a.steps;
   if (!a.backend.empty()) o.planner.backend = a.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
-  if (a.time_budget_ms >= 0) o.planner.time_budget_ms = a.time_budget_ms;
+  if (a.time_budget_ms >= 0) o.planner.time_budget_ms = o.planner.ipopt_time_budget_ms = a.time_budget_ms;
   o.measure_cold = a.cold;
   o.decentralized = a.decentralized;
   o.observation_noise = a.noise;
@@ -343,7 +343,8 @@ void register_mpc(CLI::App& app, int& exit_code) {
   c->add_option("--steps", args->steps, "world steps (default: mpc.steps)")->check(CLI::Range(1, 100000));
   c->add_option("--backend", args->backend, "altro or ipopt (default: mpc.backend)")
       ->check(CLI::IsMember({"altro", "ipopt"}));
-  c->add_option("--time-budget", args->time_budget_ms, "per-solve budget in ms, 0 = none (default: mpc.time_budget_ms)")
+  c->add_option("--time-budget", args->time_budget_ms, "per-solve budget in ms, 0 = none, for either backend (default: mpc.time_budget_ms, "
+                "mpc.ipopt_time_budget_ms for IPOPT)")
       ->check(CLI::NonNegativeNumber);
   c->add_option("--out,-o", args->out, "write the run (JSON): executed trajectories, every step's plan and log");
   c->add_option("--plot", args->plot, "draw the executed run (PNG)");

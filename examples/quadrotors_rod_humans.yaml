@@ -42,6 +42,10 @@ mpc:
   steps: 120
   backend: altro
   time_budget_ms: 20       # a solve that runs longer returns what it has, flagged
+  # IPOPT (--backend ipopt) gets one control period: its steps took a median 26 ms here (3
+  # iterations of ~6 ms: MUMPS analyses and factors at every one), so at 20 ms it cut 1733 of
+  # 2400 steps over 20 random scenes; at 100 ms 20 (0.8 %).
+  ipopt_time_budget_ms: 100
   goal_tolerance: 0.1
   # The drones plan 0.1 m beyond the people's cylinders: the world's people do not walk as the
   # planner predicts (measured over 20 random scenes: with no margin 6 of 20 runs entered a

@@ -38,6 +38,7 @@ mpc:
   steps: 150
   backend: altro
   time_budget_ms: 20
+  ipopt_time_budget_ms: 100  # one control period (see quadrotors_rod_humans.yaml)
   goal_tolerance: 0.1
   # 0.15 m: with the 0.1 m of quadrotors_rod_humans.yaml the 1.3 m/s walkers entered a cylinder
   # in 2 of 20 random scenes (people within +-1 m; by up to 3.0 cm), with 0.13 m in 1 (0.8 mm),

@@ -183,6 +183,9 @@ TEST(Mpc, DecentralisedCopiesAgreeExactlyAndDriftWithNoise) {
 
 TEST(Mpc, PlannerChecksItsInputs) {
   const Scenario sc = experiment();
+  // Each backend its budget: the example gives IPOPT one control period.
+  EXPECT_EQ(mpc_run_options(sc).planner.time_budget_ms, 20.0);
+  EXPECT_EQ(mpc_run_options(sc).planner.ipopt_time_budget_ms, 100.0);
   MpcOptions o;
   EXPECT_THROW(RecedingHorizonPlanner(sc.game, [] { MpcOptions m; m.reference_speed = {1.0}; return m; }()),
                std::invalid_argument);
@@ -200,6 +203,7 @@ TEST(Mpc, PlannerChecksItsInputs) {
            {"mpc: {backend: cplex}\n", "mpc.backend"},
            {"mpc: {reference_speed: {a: -1}}\n", "mpc.reference_speed.a"},
            {"mpc: {goal_changes: [{step: 2, agent: a, goal: [1]}]}\n", "mpc.goal_changes[0].goal"},
+           {"mpc: {ipopt_time_budget_ms: -5}\n", "mpc.ipopt_time_budget_ms"},
            {"mpc: {stepz: 3}\n", "stepz"}}) {
     try {
       parse_scenario(head + bad_mpc, "t.yaml");

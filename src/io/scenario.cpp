@@ -411,8 +411,8 @@ void read_mpc_goal_changes(const Reader& rd, const YAML::Node& m, const Game& g,
 void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
                       MpcSettings& ms) {
   const int N = g.num_agents();
-  rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "goal_tolerance", "clearance_margin",
-                           "reference_speed", "people", "goal_changes"});
+  rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "ipopt_time_budget_ms", "goal_tolerance",
+                           "clearance_margin", "reference_speed", "people", "goal_changes"});
   if (m["steps"].IsDefined()) {
     ms.steps = rd.integer(m["steps"], "mpc.steps");
     if (ms.steps < 1 || ms.steps > 100000) rd.fail(m["steps"], "mpc.steps", "must be in 1..100000");
@@ -427,6 +427,7 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
     if (!(out >= 0)) rd.fail(m[name], std::string("mpc.") + name, "must be >= 0");
   };
   non_negative("time_budget_ms", ms.time_budget_ms);
+  non_negative("ipopt_time_budget_ms", ms.ipopt_time_budget_ms);
   non_negative("goal_tolerance", ms.goal_tolerance);
   non_negative("clearance_margin", ms.clearance_margin);
   ms.reference_speed.assign(static_cast<size_t>(N), 0.0);

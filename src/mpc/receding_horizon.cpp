@@ -65,6 +65,8 @@ void MpcOptions::validate() const {
   ipopt.validate();
   if (!(time_budget_ms >= 0) || !std::isfinite(time_budget_ms))
     throw std::invalid_argument("mpc: time_budget_ms must be a number >= 0");
+  if (!std::isfinite(ipopt_time_budget_ms))
+    throw std::invalid_argument("mpc: ipopt_time_budget_ms must be a number (< 0: time_budget_ms)");
   for (double v : reference_speed)
     if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument("mpc: reference speeds must be >= 0");
   if (!(perturbation >= 0)) throw std::invalid_argument("mpc: perturbation must be >= 0");
@@ -138,7 +140,8 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
       throw std::logic_error("mpc: agent " + std::to_string(i) + " has no tracking term");
   if (options_.backend == OcpBackend::Ipopt) {
     IpoptOptions io = options_.ipopt;
-    if (options_.time_budget_ms > 0) io.time_budget_ms = options_.time_budget_ms;
+    const double budget = options_.ipopt_time_budget_ms >= 0 ? options_.ipopt_time_budget_ms : options_.time_budget_ms;
+    if (budget > 0) io.time_budget_ms = budget;
     ipopt_ = std::make_unique<IpoptSolver>(*ocp_, io);
   } else {
     AltroOptions ao = options_.altro;
@@ -392,6 +395,7 @@ MpcRunOptions mpc_run_options(const Scenario& sc) {
   o.goal_tolerance = m.goal_tolerance;
   o.planner.backend = m.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
   o.planner.time_budget_ms = m.time_budget_ms;
+  o.planner.ipopt_time_budget_ms = m.ipopt_time_budget_ms;
   o.planner.clearance_margin = m.clearance_margin;
   o.planner.reference_speed = m.reference_speed;
   o.planner.seed = sc.solve.seed;

@@ -44,6 +44,10 @@ struct MpcSettings {
   int steps = 100;
   std::string backend = "altro";
   double time_budget_ms = 0.0;
+  /// The IPOPT backend's per-solve budget (< 0: time_budget_ms): its solves cost more (a MUMPS
+  /// analysis and factorisation per iteration of a 100-variable problem), so a budget that
+  /// fits the ALTRO-style solver's steps cuts most of IPOPT's.
+  double ipopt_time_budget_ms = -1.0;
   double goal_tolerance = 0.1;
   double clearance_margin = 0.0;        // m the planner adds to every collision constraint
   std::vector<double> reference_speed;  // per agent (0 = the goal itself)

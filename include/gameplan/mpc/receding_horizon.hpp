@@ -31,6 +31,8 @@ struct MpcOptions {
   IpoptOptions ipopt;
   /// Per-solve budget (0 = none). A solve that runs out returns what it has, flagged.
   double time_budget_ms = 0.0;
+  /// The IPOPT backend's budget instead (< 0: time_budget_ms).
+  double ipopt_time_budget_ms = -1.0;
   /// Each agent's reference moves along the straight line from its start to its goal at this
   /// speed (m/s), ahead of the agent's projection on the line; 0 = the goal itself at every
   /// step (the paper's eq. (cost)). One entry per agent, or empty for all 0.
