@@ -92,65 +92,62 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
   }
 }
 
-void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
-                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch,
-                        double cost_factor) {
+namespace {
+
+// visit(term, step, row, value) for every row of the terms `wanted(term)` picks, at every step
+// where the term acts, along t.
+template <class Wanted, class Visit>
+void for_each_row(const Ocp& ocp, const Trajectory& t, Vec& scratch, const Wanted& wanted, const Visit& visit) {
   const auto& cons = ocp.constraints();
   const int T = ocp.horizon();
   for (size_t i = 0; i < cons.size(); ++i) {
-    const double cap = multiplier_cap(ocp, i, cost_factor);
+    if (!wanted(i)) continue;
     auto c = scratch.head(cons[i]->dim());
     for (int k = 0; k <= T; ++k) {
       if (!cons[i]->active_at(k, T)) continue;
       cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
-      for (int r = 0; r < c.size(); ++r) {
-        double& m = mu[i](r, k);
-        lambda[i](r, k) = updated_multiplier(cons[i]->kind(), c(r), lambda[i](r, k), m, cap);
-        m = std::min(m * penalty_factor, penalty_max);
-      }
+      for (int r = 0; r < c.size(); ++r) visit(i, k, r, c(r));
     }
   }
+}
+
+}  // namespace
+
+void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
+                        std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch,
+                        double cost_factor) {
+  const auto& cons = ocp.constraints();
+  for_each_row(ocp, t, scratch, [](size_t) { return true; }, [&](size_t i, int k, int r, double c) {
+    double& m = mu[i](r, k);
+    lambda[i](r, k) = updated_multiplier(cons[i]->kind(), c, lambda[i](r, k), m, multiplier_cap(ocp, i, cost_factor));
+    m = std::min(m * penalty_factor, penalty_max);
+  });
 }
 
 double soft_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
                      Vec& scratch, double cost_factor) {
   const auto& cons = ocp.constraints();
-  const int T = ocp.horizon();
   double worst = 0.0;
-  for (size_t i = 0; i < cons.size(); ++i) {
-    if (!(ocp.soft_price(i) > 0)) continue;
-    const double cap = multiplier_cap(ocp, i, cost_factor);
-    auto c = scratch.head(cons[i]->dim());
-    for (int k = 0; k <= T; ++k) {
-      if (!cons[i]->active_at(k, T)) continue;
-      cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
-      for (int r = 0; r < c.size(); ++r) {
-        const double l = lambda[i](r, k), m = mu[i](r, k);
-        worst = max_keep_nan(worst, std::abs(updated_multiplier(cons[i]->kind(), c(r), l, m, cap) - l) / m);
-      }
-    }
-  }
+  for_each_row(ocp, t, scratch, [&](size_t i) { return ocp.soft_price(i) > 0; }, [&](size_t i, int k, int r, double c) {
+    const double l = lambda[i](r, k), m = mu[i](r, k);
+    const double moved = updated_multiplier(cons[i]->kind(), c, l, m, multiplier_cap(ocp, i, cost_factor)) - l;
+    worst = max_keep_nan(worst, std::abs(moved) / m);
+  });
   return worst;
 }
 
 double complementarity_violation(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
                                  const std::vector<Mat>& mu, Vec& scratch) {
   const auto& cons = ocp.constraints();
-  const int T = ocp.horizon();
   double worst = 0.0;
-  for (size_t i = 0; i < cons.size(); ++i) {
-    if (cons[i]->kind() != ConstraintKind::Inequality || ocp.soft_price(i) > 0) continue;
-    auto c = scratch.head(cons[i]->dim());
-    for (int k = 0; k <= T; ++k) {
-      if (!cons[i]->active_at(k, T)) continue;
-      cons[i]->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
-      for (int r = 0; r < c.size(); ++r) {
+  for_each_row(
+      ocp, t, scratch,
+      [&](size_t i) { return cons[i]->kind() == ConstraintKind::Inequality && !(ocp.soft_price(i) > 0); },
+      [&](size_t i, int k, int r, double c) {
         const double m = mu[i](r, k);
-        const double priced = std::max(0.0, lambda[i](r, k) + m * c(r)) / m;
-        worst = std::max(worst, std::abs(std::min(-c(r), priced)));
-      }
-    }
-  }
+        const double priced = std::max(0.0, lambda[i](r, k) + m * c) / m;
+        worst = std::max(worst, std::abs(std::min(-c, priced)));
+      });
   return worst;
 }
 
