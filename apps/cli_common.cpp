@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -13,6 +14,30 @@
 namespace gameplan::cli {
 
 namespace fs = std::filesystem;
+
+namespace {
+double seconds_now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+ProgressLine::ProgressLine() : terminal_(isatty(STDERR_FILENO) != 0), started_s_(seconds_now()) {}
+
+ProgressLine::~ProgressLine() {
+  if (!shown_) return;
+  std::fputs("\r\033[K", stderr);  // the line is erased: the report follows in its place
+  std::fflush(stderr);
+}
+
+void ProgressLine::show(const std::string& text) {
+  if (!terminal_) return;
+  const double now = seconds_now();
+  if (now - started_s_ < 0.5 || now - last_s_ < 0.2) return;
+  last_s_ = now;
+  shown_ = true;
+  fmt::print(stderr, "\r\033[K  {}", text);
+  std::fflush(stderr);
+}
 
 void check_output_path(const std::string& path, const std::string& option,
                        const std::vector<std::string>& extensions) {

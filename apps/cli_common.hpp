@@ -43,6 +43,24 @@ std::string temporary_path(const std::string& suffix);
 std::string weights_text(const Game& g, const PotentialAnalysis& a);
 nlohmann::json matrix_json(const Mat& M);
 
+/// One line of progress on stderr for work that takes more than a moment, rewritten in place at
+/// most five times a second once the work has run half a second (quick runs print nothing),
+/// and cleared when it goes out of scope. Silent unless stderr is a terminal. Not thread-safe:
+/// one caller at a time.
+class ProgressLine {
+ public:
+  ProgressLine();
+  ~ProgressLine();
+  ProgressLine(const ProgressLine&) = delete;
+  ProgressLine& operator=(const ProgressLine&) = delete;
+  void show(const std::string& text);
+
+ private:
+  bool terminal_;
+  bool shown_ = false;
+  double started_s_, last_s_ = -1.0;
+};
+
 /// Registers each command; the callback stores the command's exit code in `exit_code`.
 void register_lq_check(CLI::App& app, int& exit_code);
 void register_analyze(CLI::App& app, int& exit_code);

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 
 #include "cli_common.hpp"
 #include "gameplan/io/scenario.hpp"
@@ -190,9 +191,14 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
   int safe_runs = 0, reached_runs = 0, flagged = 0, steps = 0;
   nlohmann::json causes = nlohmann::json::object();
   double worst_clearance = INFINITY, worst_between = INFINITY, worst_violation = 0.0, worst_rod = 0.0;
+  std::optional<ProgressLine> progress(std::in_place);  // cleared before the report
+  MpcRunOptions each = o;
   for (int r = 0; r < a.runs; ++r) {
     const Game g = perturbed_people(sc.game, o, a.spread, a.seed + 7919u * static_cast<unsigned>(r));
-    const MpcRun run = run_receding_horizon(g, o);
+    each.on_step = [&progress, r, runs = a.runs](int done, int steps) {
+      progress->show(fmt::format("run {} of {}, step {} of {}", r + 1, runs, done, steps));
+    };
+    const MpcRun run = run_receding_horizon(g, each);
     Scenario one = sc;
     one.game = g;
     nlohmann::json s = summary_json(one, o, run);
@@ -212,6 +218,7 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
     worst_violation = std::max(worst_violation, run.max_violation);
     worst_rod = std::max(worst_rod, run.max_rod_error);
   }
+  progress.reset();
   nlohmann::json j = {{"scenario", sc.source},
                       {"backend", to_string(o.planner.backend)},
                       {"runs", a.runs},
@@ -276,7 +283,10 @@ int run_mpc(const MpcArgs& a) {
       throw UsageError("--plot and --gif draw one run: leave out --runs and --spread");
     return run_many(sc, o, a);
   }
+  std::optional<ProgressLine> progress(std::in_place);
+  o.on_step = [&progress](int done, int steps) { progress->show(fmt::format("step {} of {}", done, steps)); };
   const MpcRun run = run_receding_horizon(sc.game, o);
+  progress.reset();
   const nlohmann::json summary = summary_json(sc, o, run);
   std::string full;
   if (!a.out.empty() || !a.plot.empty() || !a.gif.empty()) full = run_json(sc, o, run).dump(1) + "\n";

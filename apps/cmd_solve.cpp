@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "cli_common.hpp"
@@ -98,7 +99,23 @@ int run_solve(const SolveArgs& a) {
   // (interaction groups, solo optima, the certificate's agents); rank 0 writes and reports.
   const MpiSession mpi;
   if (mpi.active()) opt.processes = &mpi;
+  std::optional<ProgressLine> progress;  // a many-agent solve takes minutes: say how far it is
+  if (mpi.rank() == 0) {
+    progress.emplace();
+    opt.progress = [&progress, agents = g.num_agents()](const SolveProgress& p) {
+      const std::string restarts = p.restarts ? fmt::format(", restart {}", p.restarts) : "";
+      if (p.phase == SolveProgress::Phase::Start)
+        progress->show(fmt::format("starting ({} agents)", agents));
+      else if (p.phase == SolveProgress::Phase::Solve)
+        progress->show(fmt::format("solving: outer iteration {} ({} inner so far), violation {:.1e}, stationarity {:.1e}{}",
+                                   p.solver.outer_iterations, p.solver.inner_iterations, p.solver.max_violation,
+                                   p.solver.stationarity, restarts));
+      else
+        progress->show(fmt::format("certificate: {} of {} agents judged{}", p.judged, p.agents, restarts));
+    };
+  }
   const EquilibriumResult r = solve_equilibrium(g, opt);
+  progress.reset();
   if (mpi.rank() != 0) return r.ok() ? kOk : kResultFailed;
   if (r.solver.empty()) {
     if (a.json) {
@@ -217,7 +234,15 @@ int run_verify(const VerifyArgs& a) {
   const auto groups = trajectory_groups(sc.game, t, EquilibriumOptions{}.decomposition_margin);
   const MpiSession mpi;  // under mpirun the ranks judge the agents between them; rank 0 reports
   if (mpi.active()) co.processes = &mpi;
+  std::optional<ProgressLine> progress;
+  if (mpi.rank() == 0) {
+    progress.emplace();
+    co.on_agent = [&progress](int judged, int agents) {
+      progress->show(fmt::format("certificate: {} of {} agents judged", judged, agents));
+    };
+  }
   Certificate c = certify_groups(sc.game, groups, t, co);
+  progress.reset();
   if (mpi.rank() != 0) return c.certified ? kOk : kResultFailed;
   if (!(dynamics_gap <= 1e-6 * (1.0 + t.X.cwiseAbs().maxCoeff()))) {
     c.certified = false;

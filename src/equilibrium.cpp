@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <optional>
 #include <random>
@@ -72,12 +73,14 @@ std::string solo_start(const Game& game, const AltroOptions& options, const std:
     std::iota(agents.begin(), agents.end(), 0);
   }
   const auto uoff = game.control_offsets();
+  AltroOptions alone = options;
+  alone.on_outer_iteration = nullptr;  // the progress display follows the game's solve, not these
   std::vector<AltroResult> solo(agents.size());
   std::vector<Mat> controls(agents.size());
   detail::run_distributed(
       processes, static_cast<int>(agents.size()),
       [&](int n) {
-        controls[static_cast<size_t>(n)] = solo_optimum(game, agents[static_cast<size_t>(n)], options, &solo[static_cast<size_t>(n)]);
+        controls[static_cast<size_t>(n)] = solo_optimum(game, agents[static_cast<size_t>(n)], alone, &solo[static_cast<size_t>(n)]);
       },
       [&](int n, detail::ByteWriter& w) {
         detail::put_result(w, solo[static_cast<size_t>(n)]);
@@ -318,7 +321,58 @@ void summarize(const Game& game, EquilibriumResult& res) {
 
 }  // namespace
 
-EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& opt) {
+namespace {
+
+// EquilibriumOptions::progress fed from the solvers' and the certificate's callbacks (threads:
+// the groups, the certificate's agents), one call at a time.
+class ProgressRelay {
+ public:
+  explicit ProgressRelay(std::function<void(const SolveProgress&)> report) : report_(std::move(report)) {}
+  void start() { send([](SolveProgress& p) { p.phase = SolveProgress::Phase::Start; }); }
+  void solver(const AltroProgress& a) {
+    send([&](SolveProgress& p) {
+      p.phase = SolveProgress::Phase::Solve;
+      p.solver = a;
+    });
+  }
+  void agent(int judged, int agents) {
+    send([&](SolveProgress& p) {
+      p.phase = SolveProgress::Phase::Certificate;
+      p.judged = judged;
+      p.agents = agents;
+    });
+  }
+  void restarted(int restarts) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    state_.restarts = restarts;
+  }
+
+ private:
+  template <class Update>
+  void send(const Update& update) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    update(state_);
+    report_(state_);
+  }
+  std::function<void(const SolveProgress&)> report_;
+  std::mutex mutex_;
+  SolveProgress state_;
+};
+
+}  // namespace
+
+EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& given) {
+  // With a progress display, the solvers and the certificate report to it through a relay.
+  std::optional<ProgressRelay> relay;
+  EquilibriumOptions with_progress;
+  if (given.progress) {
+    relay.emplace(given.progress);
+    with_progress = given;
+    with_progress.solver.on_outer_iteration = [&relay](const AltroProgress& a) { relay->solver(a); };
+    with_progress.certificate.on_agent = [&relay](int judged, int agents) { relay->agent(judged, agents); };
+    relay->start();
+  }
+  const EquilibriumOptions& opt = relay ? with_progress : given;
   EquilibriumResult res;
   res.analysis = analyze_potential(game);
   bool direct = false, complementarity = false;
@@ -356,6 +410,7 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
     if (reseeded == 0) break;
     reseeded_agents += reseeded;
     ++res.restarts;
+    if (relay) relay->restarted(res.restarts);
   }
   if (res.restarts > 0)
     res.initial_guess += "; restarted " + std::to_string(res.restarts) + " time(s) from the best responses of " +

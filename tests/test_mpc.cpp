@@ -89,7 +89,13 @@ TEST(Mpc, ABudgetTooSmallIsFlaggedNeverSilent) {
   MpcRunOptions o = mpc_run_options(sc);
   o.steps = 10;
   o.planner.time_budget_ms = 1e-3;
+  std::vector<int> reported;  // the progress display's calls: one per step, in order
+  o.on_step = [&](int done, int steps) {
+    EXPECT_EQ(steps, 10);
+    reported.push_back(done);
+  };
   const MpcRun run = run_receding_horizon(sc.game, o);
+  EXPECT_EQ(reported, (std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10}));
   int limited = 0;
   for (const auto& s : run.steps) {
     limited += s.plan.status == SolveStatus::TimeLimit;

@@ -465,3 +465,38 @@ TEST(Processes, AJobThatThrowsOnOneProcessThrowsOnAll) {
   EXPECT_EQ(outs[0], outs[1]);
   EXPECT_EQ(outs[0], (std::vector<double>{0.0, 11.0, 20.0, 31.0, 40.0}));  // job i on process i mod 2
 }
+
+// The progress a long solve reports (EquilibriumOptions::progress): the start, the potential
+// solver's outer iterations, then every agent the certificate judged; and the answer is the one
+// a solve without a display gives.
+TEST(Crowd, ASolveReportsItsProgressAndTheAnswerIsTheSame) {
+  const Game g = crowd_and_crossing();
+  const EquilibriumResult quiet = solve_equilibrium(g, EquilibriumOptions{});
+  std::vector<SolveProgress> seen;
+  EquilibriumOptions o;
+  o.progress = [&seen](const SolveProgress& p) { seen.push_back(p); };
+  const EquilibriumResult r = solve_equilibrium(g, o);
+  EXPECT_EQ(r.trajectory.U, quiet.trajectory.U);
+  EXPECT_EQ(r.inner_iterations, quiet.inner_iterations);
+  ASSERT_GE(seen.size(), 3u);
+  EXPECT_EQ(seen.front().phase, SolveProgress::Phase::Start);
+  int solving = 0, judged = 0;
+  for (const SolveProgress& p : seen) {
+    if (p.phase == SolveProgress::Phase::Solve) {
+      ++solving;
+      EXPECT_GE(p.solver.outer_iterations, 1);
+      if (judged > 0) {  // solving again after a certificate: only a restart does
+        EXPECT_GT(p.restarts, 0);
+        judged = 0;
+      }
+    }
+    if (p.phase == SolveProgress::Phase::Certificate) {
+      EXPECT_EQ(p.judged, judged + 1);  // one agent at a time, counted over the whole game
+      judged = p.judged;
+      EXPECT_EQ(p.agents, g.num_agents());
+    }
+  }
+  EXPECT_GE(solving, r.iterations);  // every outer iteration of every group
+  EXPECT_EQ(judged, g.num_agents());
+  EXPECT_EQ(seen.back().restarts, r.restarts);
+}

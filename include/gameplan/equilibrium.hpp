@@ -3,6 +3,7 @@
 // it (iLQR when unconstrained, the ALTRO-style solver otherwise), for any other game (or when
 // asked) solve every player's conditions directly (ALGAMES-style or PATH-style); certify the
 // answer.
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -49,6 +50,15 @@ std::string to_string(InitialGuess g);
 /// "solo" -> Solo, "zero" -> Zero, anything else -> Auto (callers pass names already checked).
 InitialGuess initial_guess_named(const std::string& name);
 
+/// How far a solve has come (EquilibriumOptions::progress).
+struct SolveProgress {
+  enum class Phase { Start, Solve, Certificate };
+  Phase phase = Phase::Start;
+  int restarts = 0;        // best-response restarts so far
+  AltroProgress solver;    // Solve: the potential solver's last outer iteration (a group's, when solved apart)
+  int judged = 0, agents = 0;  // Certificate: agents judged so far, of all
+};
+
 struct EquilibriumOptions {
   EquilibriumMethod method = EquilibriumMethod::Auto;
   OcpBackend backend = OcpBackend::Altro;
@@ -86,6 +96,10 @@ struct EquilibriumOptions {
   /// Every process must call solve_equilibrium with the same game and options. Not owned; null:
   /// this process alone (its threads still run the independent parts side by side).
   const ProcessGroup* processes = nullptr;
+  /// Called as the solve goes (the start, every outer iteration of the potential solver, every
+  /// agent the certificate judged), one call at a time, from whichever thread got there: for a
+  /// progress display. Empty: nothing is called. It must not throw.
+  std::function<void(const SolveProgress&)> progress;
 };
 
 struct EquilibriumResult {

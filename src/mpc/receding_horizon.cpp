@@ -673,6 +673,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
     run.executed.X.col(s + 1) = next;
     x = next;
     run.steps.push_back(std::move(rec));
+    if (opt.on_step) opt.on_step(s + 1, opt.steps);
   }
   for (int i = 0; i < N; ++i) {
     const Agent& a = game.agents[static_cast<size_t>(i)];

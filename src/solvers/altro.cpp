@@ -301,6 +301,8 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     // would still move: both must settle before the outer loop stops.
     const double v_hard = violation(traj);
     res.max_violation = v_hard;
+    if (options_.on_outer_iteration)
+      options_.on_outer_iteration({res.outer_iterations, res.inner_iterations, v_hard, ir.gradient_norm});
     if (out_of_time) break;
     const double v = ocp_.has_soft_constraints() ? std::max(v_hard, detail::soft_residual(ocp_, traj, lambda_, penalty_, c_,
                                                                           1.0 / cost_scale_))

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <random>
 #include <sstream>
@@ -289,9 +290,16 @@ Certificate certify_with(const Game& game, const Trajectory& candidate, const Ce
       candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0);
   const int N = game.num_agents();
   std::vector<AgentOutcome> outcomes(static_cast<size_t>(N));
+  std::mutex progress_mutex;
+  int judged = 0;
   detail::run_distributed(
       opt.processes, N,
-      [&](int i) { outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control); },
+      [&](int i) {
+        outcomes[static_cast<size_t>(i)] = certify_agent(game, candidate, i, opt, largest_control);
+        if (!opt.on_agent) return;
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        opt.on_agent(++judged, N);
+      },
       [&](int i, detail::ByteWriter& w) { put_outcome(w, outcomes[static_cast<size_t>(i)]); },
       [&](int i, detail::ByteReader& r) { outcomes[static_cast<size_t>(i)] = get_outcome(r); });
 
@@ -331,9 +339,14 @@ Certificate certify_groups(const Game& game, const std::vector<std::vector<int>>
   std::vector<AgentCertificate> agents(static_cast<size_t>(game.num_agents()));
   std::vector<std::string> failures;
   Trajectory part;
+  int judged = 0;  // agents of the groups before this one
+  CertificateOptions in_group = opt;
   for (const auto& members : groups) {
     extract_group(game, members, candidate, part);
-    const Certificate c = certify_with(subgame(game, members), part, opt, largest_control);
+    if (opt.on_agent)  // counted over the whole game
+      in_group.on_agent = [&](int done, int) { opt.on_agent(judged + done, game.num_agents()); };
+    const Certificate c = certify_with(subgame(game, members), part, in_group, largest_control);
+    judged += static_cast<int>(members.size());
     cert.max_violation = max_keep_nan(cert.max_violation, c.max_violation);
     cert.max_relative_improvement = max_keep_nan(cert.max_relative_improvement, c.max_relative_improvement);
     cert.max_stationarity = max_keep_nan(cert.max_stationarity, c.max_stationarity);

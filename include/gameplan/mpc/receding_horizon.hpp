@@ -5,6 +5,7 @@
 // does not know), and the previous solution, shifted by one step, is the next initial guess.
 // The problem is built once; between solves only its initial state and the agents' tracking
 // references move (and goals, when they change mid-run).
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -145,6 +146,8 @@ struct GoalChange {
 struct MpcRunOptions {
   MpcOptions planner;
   int steps = 100;
+  /// Called after every step with (steps done, steps): a progress display. Empty: nothing.
+  std::function<void(int, int)> on_step;
   std::vector<MpcPerson> people;     // the other agents are robots and execute the plan
   std::vector<GoalChange> goal_changes;
   double goal_tolerance = 0.1;       // m

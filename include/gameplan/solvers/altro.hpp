@@ -3,6 +3,7 @@
 // an augmented Lagrangian around iLQR for inequality and equality constraints, with multiplier
 // and penalty updates, followed by an active-set projection that polishes the solution onto the
 // active constraints. Workspace is sized once in the constructor.
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -13,6 +14,14 @@ namespace gameplan {
 namespace detail {
 class AugmentedObjective;
 }
+
+/// What the solve had done after an outer iteration (AltroOptions::on_outer_iteration).
+struct AltroProgress {
+  int outer_iterations = 0;
+  int inner_iterations = 0;
+  double max_violation = 0.0;  // of the hard constraints
+  double stationarity = 0.0;   // the last inner solve's relative stationarity
+};
 
 struct AltroOptions {
   IlqrOptions inner;                       // the inner iLQR; its gradient tolerance is the final one
@@ -63,6 +72,9 @@ struct AltroOptions {
   /// Wall-clock budget checked after every outer iteration (0 = none): when it runs out the
   /// solve stops with status TimeLimit and returns its current (projected) trajectory.
   double time_budget_ms = 0.0;
+  /// Called after every outer iteration, from the thread that solves (a progress display; the
+  /// solver itself never prints). Empty: nothing is called. It must not throw.
+  std::function<void(const AltroProgress&)> on_outer_iteration;
   void validate() const;
 };
 

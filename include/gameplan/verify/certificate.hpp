@@ -17,6 +17,7 @@
 // minimum, and the tests pass for every agent. What that proves: a local open-loop generalized
 // Nash equilibrium (strict, for the agents that passed the second-order test); a better
 // response far from the candidate and from the starts that were tried is not excluded.
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -64,6 +65,9 @@ struct CertificateOptions {
   /// Several processes certify together (each judges its share of the agents, every process
   /// gets the whole certificate; see ProcessGroup). Not owned; null: this process alone.
   const ProcessGroup* processes = nullptr;
+  /// Called after each agent's verdict with (agents judged, agents in the game), one call at a
+  /// time, from the thread that judged it (a progress display). Empty: nothing is called.
+  std::function<void(int, int)> on_agent;
   void validate() const;
 };
 
