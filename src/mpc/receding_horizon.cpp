@@ -99,7 +99,9 @@ struct RecedingHorizonPlanner::EqualityProjection {
     c.resize(rows);
     y.resize(rows);
     x_next.resize(nx);
-    ldlt = Eigen::LDLT<Mat>(rows);
+    // Sized by a first factorisation (the size constructor leaves its status unset: copying it
+    // is undefined), so that the iterations' factorisations allocate nothing.
+    ldlt.compute(Mat::Identity(rows, rows));
   }
 };
 
