@@ -2,13 +2,6 @@
 
 namespace gameplan::detail {
 
-namespace {
-// A term's multiplier bound in the scaled cost's units: its soft price, or none.
-double multiplier_cap(const Ocp& ocp, size_t term, double cost_factor) {
-  const double price = ocp.soft_price(term);
-  return price > 0 ? price * cost_factor : std::numeric_limits<double>::infinity();
-}
-}  // namespace
 
 AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& lambda,
                                        const std::vector<Mat>& mu, HessianMode mode)
@@ -35,7 +28,7 @@ double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) cons
     if (!sh.active_at(k, T)) continue;
     auto c = c_.head(sh.dim);
     cons[t]->evaluate(x, u, c);
-    const double bound = cap(t);
+    const double bound = multiplier_cap(ocp_, t, factor_);
     for (int r = 0; r < sh.dim; ++r) v += augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k), bound).value;
   }
   return v;
@@ -60,7 +53,7 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
     cons[t]->jacobian(x, u, cx, cu);
-    const double bound = cap(t);
+    const double bound = multiplier_cap(ocp_, t, factor_);
     for (int r = 0; r < d; ++r)
       rows_[static_cast<size_t>(r)] = augmented_row(sh.kind, c(r), lambda_[t](r, k), mu_[t](r, k), bound);
     if (constraint_curvature_) {

@@ -53,6 +53,13 @@ inline double updated_multiplier(ConstraintKind kind, double c, double lambda, d
   return kind == ConstraintKind::Inequality ? std::max(0.0, l) : std::max(-cap, l);
 }
 
+/// A constraint term's multiplier bound in the scaled cost's units (the cost times
+/// cost_factor): its soft price (Ocp::set_soft) scaled alike, or none for a hard term.
+inline double multiplier_cap(const Ocp& ocp, size_t term, double cost_factor) {
+  const double price = ocp.soft_price(term);
+  return price > 0 ? price * cost_factor : std::numeric_limits<double>::infinity();
+}
+
 /// The problem's cost (times a factor) plus the augmented terms of all its constraints, with
 /// Gauss-Newton Hessians mu c' c on the active rows. lambda and mu are per constraint term,
 /// dim x (T+1), owned by the caller.
@@ -81,11 +88,6 @@ class AugmentedObjective final : public StageObjective {
   const std::vector<Mat>& mu_;
   OcpCostObjective base_;
   double factor_ = 1.0;
-  // A term's multiplier bound in the scaled cost's units: its soft price, or none.
-  double cap(size_t term) const {
-    const double price = ocp_.soft_price(term);
-    return price > 0 ? price * factor_ : std::numeric_limits<double>::infinity();
-  }
   // Scratch owned by the solver's objective (the solver is not shared between threads).
   bool constraint_curvature_ = false;
   mutable Vec c_, w_;
