@@ -21,6 +21,7 @@ Scenario experiment() {
 MpcRunOptions untimed(const Scenario& sc) {
   MpcRunOptions o = mpc_run_options(sc);
   o.planner.time_budget_ms = 0.0;
+  o.planner.ipopt_time_budget_ms = 0.0;  // IPOPT's own budget (the examples': 100 ms) too
   return o;
 }
 
