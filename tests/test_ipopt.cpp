@@ -8,6 +8,10 @@
 
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/io/scenario.hpp"
+#include "gameplan/model/constraints.hpp"
+#include "gameplan/model/costs.hpp"
+#include "gameplan/model/dynamics.hpp"
+#include "gameplan/solvers/ipopt.hpp"
 #include "solvers/ipopt_transcription.hpp"
 
 using namespace gameplan;
@@ -17,14 +21,20 @@ namespace {
 std::string example(const std::string& name) { return std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + name; }
 
 // Gradient, constraint Jacobian and Lagrangian Hessian of the transcription at a random point,
-// against central differences of the values (and of the analytic first derivatives).
-void check_transcription(const std::string& file, unsigned seed) {
+// against central differences of the values (and of the analytic first derivatives). soft: every
+// constraint term soft (slack variables, the rod's equality with two a row).
+void check_transcription(const std::string& file, unsigned seed, bool soft = false) {
   const Scenario sc = load_scenario(example(file));
-  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  if (soft)
+    for (size_t t = 0; t < ocp.constraints().size(); ++t) ocp.set_soft(t, 3.0 + static_cast<double>(t));
   Ipopt::SmartPtr<detail::Transcription> nlp = new detail::Transcription(ocp);
   Ipopt::Index n, m, nj, nh;
   Ipopt::TNLP::IndexStyleEnum style;
   ASSERT_TRUE(nlp->get_nlp_info(n, m, nj, nh, style));
+  const int trajectory_variables = ocp.horizon() * (ocp.state_dim() + ocp.control_dim());
+  EXPECT_EQ(n - trajectory_variables, nlp->slack_variables());
+  EXPECT_EQ(nlp->slack_variables() > 0, soft && ocp.has_constraints()) << file;
   std::mt19937 rng(seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   // Near a rollout of small controls, so that the points are meaningful (distances not ~0).
@@ -40,6 +50,7 @@ void check_transcription(const std::string& file, unsigned seed) {
     for (int r = 0; r < ocp.state_dim(); ++r)
       z[static_cast<size_t>(k * stride + ocp.control_dim() + r)] = t.X(r, k + 1) + 0.01 * n01(rng);
   }
+  for (int v = trajectory_variables; v < n; ++v) z[static_cast<size_t>(v)] = 0.1 + std::abs(n01(rng));
   for (auto& l : lambda) l = n01(rng);
   const double sigma = 0.7;
 
@@ -103,6 +114,61 @@ TEST(Ipopt, TranscriptionDerivativesMatchFiniteDifferences) {
   check_transcription("quadrotors_rod_humans.yaml", 3);
   check_transcription("rod_transport.yaml", 4);
   check_transcription("intersection.yaml", 5);
+  check_transcription("quadrotors_rod_humans.yaml", 6, true);
+}
+
+// x_1 = u, J = u^2/2 + 50 (x_1 - 2)^2 (as Altro.ASoftConstraintIsAnExactPenalty): the soft
+// x_1 <= 1 priced above its hard multiplier (99) holds exactly; priced at 50 it pays instead,
+// x_1 = (200 - 50) / 101; beside a hard x_1 >= 1.5 IPOPT converges at 1.5 instead of failing.
+TEST(Ipopt, ASoftConstraintIsAnExactPenaltyWithSlackVariables) {
+  auto problem = [](bool floor) {
+    Ocp ocp(1, 1.0);
+    ocp.add_free_block(std::make_shared<SingleIntegratorDynamics>(1, 1.0, 1));
+    QuadraticCostSpec s;
+    s.state_indices = {0};
+    s.Q = Mat::Zero(1, 1);
+    s.Q_terminal = Mat::Constant(1, 1, 100.0);
+    s.reference = Mat::Constant(1, 1, 2.0);
+    s.control_indices = {0};
+    s.R = Mat::Constant(1, 1, 1.0);
+    ocp.add_cost(std::make_shared<QuadraticCost>(s));
+    ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, -INFINITY),
+                                                       Vec::Constant(1, 1.0), "soft wall"));
+    if (floor)
+      ocp.add_constraint(std::make_shared<BoxConstraint>(false, std::vector<int>{0}, Vec::Constant(1, 1.5),
+                                                         Vec::Constant(1, INFINITY), "hard floor"));
+    return ocp;
+  };
+  for (double price : {1000.0, 50.0}) {
+    Ocp ocp = problem(false);
+    ocp.set_soft(0, price);
+    IpoptSolver s(ocp);
+    EXPECT_EQ(s.num_variables(), 3);  // u_0, x_1 and the wall's slack
+    Trajectory t;
+    t.U = Mat::Zero(1, 1);
+    const IpoptResult r = s.solve(t);
+    EXPECT_EQ(r.status, SolveStatus::Converged) << "price " << price << ": " << r.ipopt_status;
+    EXPECT_NEAR(t.X(0, 1), price > 99.0 ? 1.0 : 150.0 / 101.0, 1e-6) << "price " << price;
+    EXPECT_EQ(r.max_violation, 0.0) << "a soft term is not a constraint";
+    // A new price is read at the next solve (the slack stays a variable).
+    ocp.set_soft(0, price > 99.0 ? 50.0 : 1000.0);
+    t.U = Mat::Zero(1, 1);
+    s.reset_multipliers();
+    s.solve(t);
+    EXPECT_NEAR(t.X(0, 1), price > 99.0 ? 150.0 / 101.0 : 1.0, 1e-6) << "price changed from " << price;
+    // Hard again after the solver was built: its variables no longer match the problem.
+    ocp.set_soft(0, 0.0);
+    EXPECT_THROW(s.solve(t), std::logic_error);
+  }
+  Ocp ocp = problem(true);
+  ocp.set_soft(0, 1000.0);
+  IpoptSolver s(ocp);
+  Trajectory t;
+  t.U = Mat::Zero(1, 1);
+  const IpoptResult r = s.solve(t);
+  EXPECT_EQ(r.status, SolveStatus::Converged) << r.ipopt_status;
+  EXPECT_NEAR(t.X(0, 1), 1.5, 1e-6);
+  EXPECT_LE(r.max_violation, 1e-6);
 }
 
 // On every potential example IPOPT's answer is certified without a restart, and IPOPT started

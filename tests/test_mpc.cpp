@@ -224,7 +224,8 @@ TEST(Mpc, PlannerChecksItsInputs) {
 // Issue 22, item 2: the people's constraints among themselves are predictions, soft in the plan.
 // In the three-walker scene with the people moved (seed 55434) the world's people come closer
 // than the 0.6 m the prediction keeps between them: with those constraints hard the plans end
-// with their constraints not satisfied; soft, every step converges and the drones keep clear.
+// with their constraints not satisfied; soft, every step converges and the drones keep clear,
+// with either backend.
 // Where the prediction can keep them (the rod scene as shipped) the plans are the hard ones.
 TEST(Mpc, ThePeoplesOwnConstraintsAreSoftPredictions) {
   const Scenario three = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/quadrotors_rod_three_people.yaml");
@@ -241,6 +242,18 @@ TEST(Mpc, ThePeoplesOwnConstraintsAreSoftPredictions) {
   EXPECT_EQ(unsatisfied(soft_run), 0);
   EXPECT_EQ(soft_run.flagged_steps, 0);
   expect_safe_and_arrived(three, soft_run);
+
+  // IPOPT on the same scene, up to the people's meeting (hard: steps 26-35 not satisfied), where
+  // the soft rows are slack variables.
+  MpcRunOptions ipopt = o, ipopt_hard = hard;
+  ipopt.planner.backend = ipopt_hard.planner.backend = OcpBackend::Ipopt;
+  ipopt.steps = ipopt_hard.steps = 45;
+  const MpcRun ipopt_soft_run = run_receding_horizon(scene, ipopt), ipopt_hard_run = run_receding_horizon(scene, ipopt_hard);
+  EXPECT_GT(unsatisfied(ipopt_hard_run), 0) << "the scene no longer tests IPOPT's soft predictions";
+  EXPECT_EQ(unsatisfied(ipopt_soft_run), 0);
+  EXPECT_EQ(ipopt_soft_run.flagged_steps, 0);
+  EXPECT_GE(ipopt_soft_run.min_clearance_between, -1e-6);
+  EXPECT_LE(ipopt_soft_run.max_rod_error, 1e-6);
 
   const Scenario sc = experiment();
   MpcRunOptions nominal = untimed(sc), nominal_hard = nominal;

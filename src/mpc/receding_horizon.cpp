@@ -140,6 +140,14 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   for (int i = 0; i < N; ++i)
     if (!ocp_->tracking_cost(i))
       throw std::logic_error("mpc: agent " + std::to_string(i) + " has no tracking term");
+  if (!options_.predicted_agents.empty()) {
+    if (static_cast<int>(options_.predicted_agents.size()) != N)
+      throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
+    soft_terms_ = terms_among(*ocp_, game_, options_.predicted_agents);
+    // Soft before the solvers are built (IPOPT's slack variables are fixed then); the price is
+    // set at the first plan, once the first step's cost gives its unit.
+    for (size_t t : soft_terms_) ocp_->set_soft(t, options_.prediction_price);
+  }
   if (options_.backend == OcpBackend::Ipopt) {
     IpoptOptions io = options_.ipopt;
     const double budget = options_.ipopt_time_budget_ms >= 0 ? options_.ipopt_time_budget_ms : options_.time_budget_ms;
@@ -156,11 +164,6 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   plan_.U = Mat::Zero(ocp_->control_dim(), H);
   plan_.X = Mat::Zero(ocp_->state_dim(), H + 1);
   projection_ = std::make_unique<EqualityProjection>(*ocp_);
-  if (!options_.predicted_agents.empty()) {
-    if (static_cast<int>(options_.predicted_agents.size()) != N)
-      throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
-    if (altro_) soft_terms_ = terms_among(*ocp_, game_, options_.predicted_agents);
-  }
 }
 
 bool RecedingHorizonPlanner::project_equalities(Trajectory& plan) {

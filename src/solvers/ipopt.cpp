@@ -99,6 +99,9 @@ IpoptResult IpoptSolver::solve(Trajectory& traj) {
     throw std::invalid_argument("ipopt: initial controls must be " + std::to_string(ocp.control_dim()) +
                                 " x " + std::to_string(ocp.horizon()));
   Transcription& nlp = *impl_->nlp;
+  if (!nlp.soft_terms_unchanged())
+    throw std::logic_error("ipopt: a constraint term was made soft or hard after the solver was built "
+                           "(its slack variables are fixed then); set_soft before building it");
   nlp.start.U = traj.U;
   ocp.rollout(nlp.start.U, nlp.start.X);
   // The cost enters IPOPT divided by its scale, as in the ALTRO-style solver: the same game in

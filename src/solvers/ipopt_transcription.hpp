@@ -22,6 +22,10 @@ using Ipopt::Number;
 // x_T); x_0 is the problem's initial state, not a variable. Constraints: the dynamics
 // x_{k+1} - f(x_k, u_k) = 0 (nx rows per stage), then every constraint term at every step where
 // it is active (inequalities c <= 0, equalities c = 0).
+// A soft term (Ocp::set_soft, price p) is the exact penalty p max(0, c) (p |c| for an equality)
+// written smoothly with slack variables s >= 0 after the trajectory's: c - s <= 0 with p s in the
+// objective (an equality: c - s+ + s- = 0, p (s+ + s-)). Which terms are soft is fixed when the
+// transcription is built; their prices are read at every evaluation.
 class Transcription final : public Ipopt::TNLP {
  public:
   explicit Transcription(const Ocp& ocp) : ocp_(ocp) {
@@ -29,7 +33,7 @@ class Transcription final : public Ipopt::TNLP {
     nu_ = ocp.control_dim();
     T_ = ocp.horizon();
     stride_ = nx_ + nu_;
-    n_ = T_ * stride_;
+    trajectory_variables_ = T_ * stride_;
     traj_.X = Mat::Zero(nx_, T_ + 1);
     traj_.U = Mat::Zero(nu_, T_);
     A_ = Mat::Zero(nx_, nx_);
@@ -40,10 +44,12 @@ class Transcription final : public Ipopt::TNLP {
     build_jacobian_pattern();
     build_hessian_pattern();
     lambda_.setZero(m_);
+    slack_bound_multipliers_.setZero(n_ - trajectory_variables_);
   }
 
   int num_variables() const { return n_; }
   int num_constraints() const { return m_; }
+  int slack_variables() const { return n_ - trajectory_variables_; }
   int jacobian_nonzeros() const { return static_cast<int>(jac_row_.size()); }
   int hessian_nonzeros() const { return static_cast<int>(hess_row_.size()); }
 
@@ -70,16 +76,31 @@ class Transcription final : public Ipopt::TNLP {
   double final_cost = 0.0;
 
   void shift_multipliers() {
-    // Dynamics rows of stage k take those of k+1; each term's rows likewise.
+    // Dynamics rows of stage k take those of k+1; each term's rows (and slacks) likewise.
     for (int k = 0; k + 1 < T_; ++k)
       lambda_.segment(static_cast<Index>(k) * nx_, nx_) = lambda_.segment(static_cast<Index>(k + 1) * nx_, nx_);
     for (size_t r = 0; r < rows_.size(); ++r) {
       const Row& row = rows_[r];
       const int next = next_row_[r];
-      if (next >= 0) lambda_.segment(row.offset, row.dim) = lambda_.segment(rows_[static_cast<size_t>(next)].offset, row.dim);
+      if (next < 0) continue;
+      const Row& later = rows_[static_cast<size_t>(next)];
+      lambda_.segment(row.offset, row.dim) = lambda_.segment(later.offset, row.dim);
+      if (row.slack >= 0)
+        slack_bound_multipliers_.segment(row.slack - trajectory_variables_, slacks_of(row)) =
+            slack_bound_multipliers_.segment(later.slack - trajectory_variables_, slacks_of(row));
     }
   }
-  void reset_multipliers() { lambda_.setZero(); have_multipliers_ = false; }
+  void reset_multipliers() {
+    lambda_.setZero();
+    slack_bound_multipliers_.setZero();
+    have_multipliers_ = false;
+  }
+  // The soft terms must be those the transcription was built with (its variables depend on them).
+  bool soft_terms_unchanged() const {
+    for (size_t t = 0; t < ocp_.constraints().size(); ++t)
+      if ((ocp_.soft_price(t) > 0) != soft_[t]) return false;
+    return true;
+  }
   bool have_multipliers() const { return have_multipliers_; }
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac, Index& nnz_h,
@@ -96,6 +117,7 @@ class Transcription final : public Ipopt::TNLP {
                        Number* g_u) override {
     std::fill(x_l, x_l + n, -2e19);  // IPOPT's nlp_lower_bound_inf: unbounded
     std::fill(x_u, x_u + n, 2e19);
+    std::fill(x_l + trajectory_variables_, x_l + n, 0.0);  // slacks >= 0
     std::fill(g_l, g_l + m, 0.0);
     std::fill(g_u, g_u + m, 0.0);
     for (const Row& r : rows_)
@@ -111,10 +133,22 @@ class Transcription final : public Ipopt::TNLP {
         std::copy_n(start.U.col(k).data(), nu_, x + u_offset(k));
         std::copy_n(start.X.col(k + 1).data(), nx_, x + x_offset(k + 1));
       }
+      // Each slack at the violation of its row at the start: the least that makes it feasible.
+      for (const Row& r : rows_) {
+        if (r.slack < 0) continue;
+        Eigen::Map<Vec> c(row_value_.data(), r.dim);
+        ocp_.constraints()[static_cast<size_t>(r.term)]->evaluate(
+            start.X.col(r.k), r.k < T_ ? CVecRef(start.U.col(r.k)) : CVecRef(ocp_.no_control()), c);
+        for (int d = 0; d < r.dim; ++d) {
+          x[r.slack + d] = std::max(0.0, c(d));
+          if (r.equality) x[r.slack + r.dim + d] = std::max(0.0, -c(d));
+        }
+      }
     }
-    if (init_z) {  // no variable bounds: these multipliers are unused
+    if (init_z) {  // only the slacks have bounds (below)
       std::fill(z_L, z_L + n_, 0.0);
       std::fill(z_U, z_U + n_, 0.0);
+      std::copy_n(slack_bound_multipliers_.data(), slack_variables(), z_L + trajectory_variables_);
     }
     if (init_lambda) std::copy_n(lambda_.data(), m_, lambda);
     return true;
@@ -123,6 +157,11 @@ class Transcription final : public Ipopt::TNLP {
   bool eval_f(Index, const Number* z, bool, Number& obj) override {
     unpack(z);
     obj = ocp_.total_cost(traj_);
+    for (const Row& r : rows_)
+      if (r.slack >= 0) {
+        const double price = ocp_.soft_price(static_cast<size_t>(r.term));
+        for (int j = 0; j < slacks_of(r); ++j) obj += price * z[r.slack + j];
+      }
     return std::isfinite(obj);
   }
 
@@ -134,6 +173,8 @@ class Transcription final : public Ipopt::TNLP {
       if (!terminal) std::copy_n(deriv_.lu.data(), nu_, grad + u_offset(k));
       if (k > 0) std::copy_n(deriv_.lx.data(), nx_, grad + x_offset(k));
     }
+    for (const Row& r : rows_)
+      if (r.slack >= 0) std::fill_n(grad + r.slack, slacks_of(r), ocp_.soft_price(static_cast<size_t>(r.term)));
     return true;
   }
 
@@ -147,6 +188,10 @@ class Transcription final : public Ipopt::TNLP {
       const auto& con = *ocp_.constraints()[static_cast<size_t>(r.term)];
       Eigen::Map<Vec> out(g + r.offset, r.dim);
       con.evaluate(traj_.X.col(r.k), control_at(r.k), out);
+      if (r.slack >= 0) {
+        out -= Eigen::Map<const Vec>(z + r.slack, r.dim);
+        if (r.equality) out += Eigen::Map<const Vec>(z + r.slack + r.dim, r.dim);
+      }
     }
     return true;
   }
@@ -184,6 +229,8 @@ class Transcription final : public Ipopt::TNLP {
           for (int c : s.states) values[e++] = cx(d, c);
         if (r.k < T_)
           for (int c : s.controls) values[e++] = cu(d, c);
+        if (r.slack >= 0) values[e++] = -1.0;
+        if (r.equality && r.slack >= 0) values[e++] = 1.0;
       }
     }
     return true;
@@ -238,7 +285,7 @@ class Transcription final : public Ipopt::TNLP {
     return true;
   }
 
-  void finalize_solution(Ipopt::SolverReturn status, Index, const Number* z, const Number*,
+  void finalize_solution(Ipopt::SolverReturn status, Index, const Number* z, const Number* z_L,
                          const Number*, Index, const Number*, const Number* lambda,
                          Number obj_value, const Ipopt::IpoptData*,
                          Ipopt::IpoptCalculatedQuantities*) override {
@@ -247,14 +294,18 @@ class Transcription final : public Ipopt::TNLP {
     unpack(z);
     result = traj_;
     std::copy_n(lambda, m_, lambda_.data());
-    have_multipliers_ = std::isfinite(lambda_.squaredNorm());
-    if (!have_multipliers_) lambda_.setZero();
+    std::copy_n(z_L + trajectory_variables_, slack_variables(), slack_bound_multipliers_.data());
+    have_multipliers_ = std::isfinite(lambda_.squaredNorm()) && slack_bound_multipliers_.allFinite();
+    if (!have_multipliers_) reset_multipliers();
   }
 
  private:
   struct Row {
     int term, k, dim, offset;
+    bool equality;
+    int slack;  // the first of its slack variables (dim, or 2 dim for an equality); -1: hard
   };
+  static int slacks_of(const Row& r) { return r.equality ? 2 * r.dim : r.dim; }
 
   Index u_offset(int k) const { return static_cast<Index>(k) * stride_; }
   Index x_offset(int k) const { return static_cast<Index>(k - 1) * stride_ + nu_; }  // k >= 1
@@ -277,11 +328,17 @@ class Transcription final : public Ipopt::TNLP {
     support_.resize(cons.size());
     cx_.resize(cons.size());
     cu_.resize(cons.size());
+    soft_.assign(cons.size(), false);
+    int widest = 0;
     for (size_t t = 0; t < cons.size(); ++t) {
       support_[t] = detail::support_or_all(*cons[t], nx_, nu_);
       cx_[t] = Mat::Zero(cons[t]->dim(), nx_);
       cu_[t] = Mat::Zero(cons[t]->dim(), nu_);
+      soft_[t] = ocp_.soft_price(t) > 0;
+      widest = std::max(widest, cons[t]->dim());
     }
+    row_value_ = Vec::Zero(widest);
+    int slack = trajectory_variables_;
     // Rows ordered by step, so that the Hessian visits each stage's terms together.
     int offset = T_ * nx_;
     stage_rows_begin_.assign(static_cast<size_t>(T_) + 2, 0);
@@ -291,12 +348,16 @@ class Transcription final : public Ipopt::TNLP {
       for (size_t t = 0; t < cons.size(); ++t) {
         if (!cons[t]->active_at(k, T_) || cons[t]->dim() == 0) continue;
         at[t][static_cast<size_t>(k)] = static_cast<int>(rows_.size());
-        rows_.push_back({static_cast<int>(t), k, cons[t]->dim(), offset});
-        offset += cons[t]->dim();
+        Row row{static_cast<int>(t), k, cons[t]->dim(), offset,
+                cons[t]->kind() == ConstraintKind::Equality, soft_[t] ? slack : -1};
+        rows_.push_back(row);
+        offset += row.dim;
+        if (soft_[t]) slack += slacks_of(row);
       }
     }
     stage_rows_begin_[static_cast<size_t>(T_) + 1] = rows_.size();
     m_ = offset;
+    n_ = slack;
     next_row_.assign(rows_.size(), -1);
     for (size_t r = 0; r < rows_.size(); ++r)
       if (rows_[r].k < T_) next_row_[r] = at[static_cast<size_t>(rows_[r].term)][static_cast<size_t>(rows_[r].k) + 1];
@@ -322,6 +383,8 @@ class Transcription final : public Ipopt::TNLP {
           for (int c : s.states) push_jac(r.offset + d, x_offset(r.k) + c);
         if (r.k < T_)
           for (int c : s.controls) push_jac(r.offset + d, u_offset(r.k) + c);
+        if (r.slack >= 0) push_jac(r.offset + d, r.slack + d);
+        if (r.equality && r.slack >= 0) push_jac(r.offset + d, r.slack + r.dim + d);
       }
     }
   }
@@ -387,19 +450,20 @@ class Transcription final : public Ipopt::TNLP {
   }
 
   const Ocp& ocp_;
-  int nx_, nu_, T_, stride_, n_, m_ = 0;
+  int nx_, nu_, T_, stride_, trajectory_variables_, n_ = 0, m_ = 0;
   std::vector<Row> rows_;
   std::vector<int> next_row_;           // the same term's row at the next step (-1: none)
   std::vector<size_t> stage_rows_begin_;
   std::vector<detail::TermSupport> support_;
+  std::vector<bool> soft_;               // per constraint term: has slack variables
   std::vector<Index> jac_row_, jac_col_, hess_row_, hess_col_;
   std::vector<std::vector<std::pair<int, int>>> stage_hess_;
-  Vec lambda_;
+  Vec lambda_, slack_bound_multipliers_;
   bool have_multipliers_ = false;
   // scratch
   Trajectory traj_;
   Mat A_, B_, stage_h_;
-  Vec next_;
+  Vec next_, row_value_;
   std::vector<Mat> cx_, cu_, block_h_;
   StageDerivatives deriv_;
 };

@@ -53,7 +53,8 @@ struct MpcOptions {
   /// predictions, not promises: they become soft in the plan (Ocp::set_soft), priced at
   /// `prediction_price` times the first step's cost per unit of violation, so that a world
   /// whose people break them does not make the whole plan infeasible. Constraints that involve
-  /// a robot stay hard. (The ALTRO-style backend; IPOPT keeps them hard.)
+  /// a robot stay hard. (Both backends: the ALTRO-style one by bounded multipliers, IPOPT by
+  /// slack variables.)
   std::vector<bool> predicted_agents;
   /// Large enough that a prediction that can keep its constraints keeps them (an exact penalty:
   /// the constraints' multipliers stay below it), in units of the first step's cost per metre

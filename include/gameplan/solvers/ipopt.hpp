@@ -39,7 +39,8 @@ struct IpoptResult {
 
 class IpoptSolver {
  public:
-  /// The transcription's sparsity is fixed here, from the terms' declared supports.
+  /// The transcription's sparsity is fixed here, from the terms' declared supports, and so are
+  /// the soft constraint terms (Ocp::set_soft: slack variables); their prices may change later.
   explicit IpoptSolver(const Ocp& ocp, IpoptOptions options = {});
   ~IpoptSolver();
   IpoptSolver(const IpoptSolver&) = delete;
