@@ -74,6 +74,9 @@ add_library(gameplan
   src/verify/stationarity.cpp
   src/verify/certificate.cpp
   src/equilibrium.cpp
+  src/search/modes.cpp
+  src/search/starts.cpp
+  src/search/search.cpp
   src/grouped_potential.cpp
   src/restart.cpp
   src/io/scenario.cpp
@@ -99,6 +102,8 @@ add_executable(gameplan_cli
   apps/main.cpp
   apps/cmd_lq_check.cpp
   apps/cmd_solve.cpp
+  apps/cmd_equilibria.cpp
+  apps/solve_options.cpp
   apps/cmd_analyze.cpp
   apps/cmd_plot.cpp
   apps/cmd_generate.cpp

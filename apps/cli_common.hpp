@@ -65,6 +65,7 @@ class ProgressLine {
 void register_lq_check(CLI::App& app, int& exit_code);
 void register_analyze(CLI::App& app, int& exit_code);
 void register_solve(CLI::App& app, int& exit_code);
+void register_equilibria(CLI::App& app, int& exit_code);
 void register_plot(CLI::App& app, int& exit_code);
 void register_generate(CLI::App& app, int& exit_code);
 void register_bench(CLI::App& app, int& exit_code);

@@ -10,6 +10,7 @@
 
 #include "cli_common.hpp"
 #include "mpi_session.hpp"
+#include "solve_options.hpp"
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/game/decompose.hpp"
 #include "gameplan/io/result.hpp"
@@ -20,46 +21,10 @@ namespace {
 
 struct SolveArgs {
   std::string scenario, out, csv, plot;
-  bool json = false, no_certify = false, no_decompose = false;
-  int max_iterations = -1;
-  double certificate_tolerance = 1e-6;
-  double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
+  bool json = false, no_certify = false;
   double goal_tolerance = 0.1;
-  std::optional<unsigned> seed;
-  std::optional<double> perturbation;
-  std::string solver;  // empty: the scenario's solve.solver
-  std::string backend;  // empty: the scenario's solve.backend
-  std::string initial_guess;  // empty: the scenario's solve.initial_guess
-  std::string linear_solver;  // empty: the scenario's solve.linear_solver
+  SolverArgs solver;
 };
-
-EquilibriumOptions options_from(const Scenario& sc, const SolveArgs& a) {
-  EquilibriumOptions o;
-  if (sc.solve.max_iterations > 0) o.solver.max_outer_iterations = sc.solve.max_iterations;
-  if (a.max_iterations > 0) o.solver.max_outer_iterations = a.max_iterations;
-  if (sc.solve.constraint_tolerance > 0) o.solver.constraint_tolerance = sc.solve.constraint_tolerance;
-  o.seed = a.seed.value_or(sc.solve.seed);
-  o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
-  o.certify = !a.no_certify;
-  o.decompose = !a.no_decompose;
-  const std::string method = a.solver.empty() ? sc.solve.solver : a.solver;
-  o.method = method == "potential" ? EquilibriumMethod::Potential
-             : method == "algames"  ? EquilibriumMethod::Algames
-             : method == "mcp"      ? EquilibriumMethod::Mcp
-                                    : EquilibriumMethod::Auto;
-  o.backend = (a.backend.empty() ? sc.solve.backend : a.backend) == "ipopt" ? OcpBackend::Ipopt
-                                                                             : OcpBackend::Altro;
-  o.initial_guess = initial_guess_named(a.initial_guess.empty() ? sc.solve.initial_guess : a.initial_guess);
-  if (sc.solve.constraint_tolerance > 0) o.ipopt.constraint_tolerance = sc.solve.constraint_tolerance;
-  o.certificate.relative_tolerance = a.certificate_tolerance;
-  o.certificate.stationarity_tolerance = a.kkt_tolerance;
-  o.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  o.solver.inner.linear_solver = linear_solver_named(a.linear_solver.empty() ? sc.solve.linear_solver : a.linear_solver);
-  o.certificate.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  o.certificate.solver.constraint_tolerance = o.solver.constraint_tolerance;
-  o.certificate.solver.max_outer_iterations = o.solver.max_outer_iterations;
-  return o;
-}
 
 nlohmann::json certificate_summary(const Certificate& c) {
   return nlohmann::json::parse(certificate_json(c));
@@ -94,7 +59,7 @@ int run_solve(const SolveArgs& a) {
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   const Scenario sc = load_scenario(a.scenario);
   const Game& g = sc.game;
-  EquilibriumOptions opt = options_from(sc, a);
+  EquilibriumOptions opt = options_from(sc, a.solver, !a.no_certify);
   // Under mpirun every rank runs the solve and solves its share of the independent parts
   // (interaction groups, solo optima, the certificate's agents); rank 0 writes and reports.
   const MpiSession mpi;
@@ -189,7 +154,7 @@ int run_solve(const SolveArgs& a) {
                  missed.empty() ? fmt::format("all reached (within {} m)", a.goal_tolerance)
                                 : "NOT ALL REACHED: " + missed);
     if (r.certificate) {
-      fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.certificate_tolerance));
+      fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.solver.certificate_tolerance));
       print_certificate_table(*r.certificate);
     } else {
       fmt::print("  {:<20}not computed (--no-certify): the answer is not proven an equilibrium\n",
@@ -210,7 +175,27 @@ struct VerifyArgs {
   double tolerance = 1e-6;
   double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
   bool json = false;
+  int equilibrium = 0;  // > 0: the result is the K-th of a `gameplan equilibria --out` file
 };
+
+// The K-th equilibrium's result in a file written by `gameplan equilibria --out`.
+std::string equilibrium_result(const std::string& text, const std::string& file, int k) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw UsageError(file + ": not JSON (" + e.what() + ")");
+  }
+  if (!doc.is_object() || !doc.contains("equilibria") || !doc["equilibria"].is_array())
+    throw UsageError(file + ": no equilibria list (--equilibrium reads a file of gameplan equilibria --out)");
+  const auto& list = doc["equilibria"];
+  if (k > static_cast<int>(list.size()))
+    throw UsageError(fmt::format("{}: --equilibrium {} asked for, the file has {}", file, k, list.size()));
+  const auto& e = list[static_cast<size_t>(k - 1)];
+  if (!e.is_object() || !e.contains("result"))
+    throw UsageError(fmt::format("{}: equilibria[{}] has no result", file, k - 1));
+  return e["result"].dump();
+}
 
 int run_verify(const VerifyArgs& a) {
   const Scenario sc = load_scenario(a.scenario);
@@ -218,7 +203,8 @@ int run_verify(const VerifyArgs& a) {
   if (!in) throw UsageError("cannot open " + a.result);
   std::stringstream ss;
   ss << in.rdbuf();
-  const Trajectory t = read_result_trajectory(ss.str(), a.result, sc.game);
+  const std::string text = a.equilibrium > 0 ? equilibrium_result(ss.str(), a.result, a.equilibrium) : ss.str();
+  const Trajectory t = read_result_trajectory(text, a.result, sc.game);
   CertificateOptions co;
   co.relative_tolerance = a.tolerance;
   co.stationarity_tolerance = a.kkt_tolerance;
@@ -273,40 +259,9 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--plot", args->plot, "write a figure of the trajectories (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->add_flag("--no-certify", args->no_certify, "skip the Nash certificate");
-  c->add_flag("--no-decompose", args->no_decompose,
-              "solve the whole game as one problem even when its agents split into groups that never meet");
-  c->add_option("--max-iterations", args->max_iterations, "outer iterations of the solver (1..1000)")
-      ->check(CLI::Range(1, 1000));
-  c->add_option("--certificate-tolerance", args->certificate_tolerance,
-                "largest relative improvement that certifies")->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  c->add_option("--kkt-tolerance", args->kkt_tolerance,
-                "largest relative first-order (KKT) residual that certifies")->capture_default_str()
-      ->check(CLI::PositiveNumber);
   c->add_option("--goal-tolerance", args->goal_tolerance, "distance (m) within which a goal counts as reached")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  c->add_option("--seed", args->seed, "seed of the tie-breaking perturbation");
-  c->add_option("--perturbation", args->perturbation, "size of the tie-breaking perturbation")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--solver", args->solver,
-                "potential (WCPDGs), algames (the direct ALGAMES-style solver, any game), mcp (the "
-                "PATH-style complementarity solver, any game) or auto (the potential when the game "
-                "is a WCPDG, else algames); overrides the scenario's solve.solver")
-      ->check(CLI::IsMember({"auto", "potential", "algames", "mcp"}));
-  c->add_option("--backend", args->backend,
-                "the potential's solver: altro (augmented-Lagrangian iLQR) or ipopt (IPOPT on a "
-                "sparse transcription, exact Hessian); overrides the scenario's solve.backend")
-      ->check(CLI::IsMember({"altro", "ipopt"}));
-  c->add_option("--initial-guess", args->initial_guess,
-                "the cold start: zero (zero controls), solo (every agent's optimum alone, the others "
-                "ignored) or auto (solo for the agents in interaction groups of " + std::to_string(kSoloStartGroup) +
-                " or more, zero for the others); overrides the scenario's solve.initial_guess")
-      ->check(CLI::IsMember({"auto", "zero", "solo"}));
-  c->add_option("--linear-solver", args->linear_solver,
-                "the potential solver's Newton step: riccati (the dense recursion), sparse (one "
-                "CHOLMOD LDL' of the whole-horizon KKT system) or auto (by their flop counts); "
-                "overrides the scenario's solve.linear_solver")
-      ->check(CLI::IsMember({"auto", "riccati", "sparse"}));
+  add_solver_options(*c, args->solver);
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 
   auto vargs = std::make_shared<VerifyArgs>();
@@ -321,6 +276,9 @@ void register_solve(CLI::App& app, int& exit_code) {
   v->add_option("--kkt-tolerance", vargs->kkt_tolerance,
                 "largest relative first-order (KKT) residual that certifies")->capture_default_str()
       ->check(CLI::PositiveNumber);
+  v->add_option("--equilibrium", vargs->equilibrium,
+                "the result is the K-th equilibrium of a file written by gameplan equilibria --out")
+      ->check(CLI::Range(1, 1000000));
   v->add_flag("--json", vargs->json, "print the summary as one JSON object");
   v->callback([vargs, &exit_code] { exit_code = run_verify(*vargs); });
 }

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   register_lq_check(app, exit_code);
   register_analyze(app, exit_code);
   register_solve(app, exit_code);
+  register_equilibria(app, exit_code);
   register_plot(app, exit_code);
   register_generate(app, exit_code);
   register_bench(app, exit_code);

@@ -260,6 +260,49 @@ def plot_trajectories(args):
                 os.remove(tmp)
 
 
+def plot_equilibria(args):
+    """One panel per equilibrium of `gameplan equilibria --out`, lowest potential first."""
+    check_output(args.out, FIGURE_EXTENSIONS)
+    doc = load(args.result)
+    if not isinstance(doc, dict) or not isinstance(doc.get("equilibria"), list):
+        fail(f"{args.result}: expected the JSON of gameplan equilibria --out (an equilibria list)")
+    eqs = doc["equilibria"]
+    if not eqs:
+        fail(f"{args.result}: no equilibrium to draw (none was found)")
+    panels = []
+    for e, eq in enumerate(eqs):
+        if not isinstance(eq, dict) or not isinstance(eq.get("result"), dict):
+            fail(f"{args.result}: equilibria[{e}] has no result (written with --json only?)")
+        panels.append((eq, agent_arrays(eq["result"])))
+    allp = np.concatenate([P if G is None else np.vstack([P, G[None, :]])
+                           for _, agents in panels for _, P, G, _, _ in agents])
+    first = panels[0][0]["result"]
+    radius = float(first.get("collision_distance") or 0.0)
+    proximity = float(first.get("proximity_distance") or 0.0)
+    margin = 0.5 + max(radius, proximity) / 2
+    lo, hi = allp.min(0) - margin, allp.max(0) + margin
+    cols = min(4, len(panels))
+    rows = (len(panels) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols, 4.0 * rows), squeeze=False)
+    for n, (eq, agents) in enumerate(panels):
+        ax = axes[n // cols][n % cols]
+        draw_frame(ax, eq["result"], agents, len(agents[0][1]) - 1, radius, proximity=proximity)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        pot = eq.get("potential")
+        ax.set_title(f"#{eq.get('rank', n + 1)}: potential {pot:.6g}" if isinstance(pot, (int, float)) else
+                     f"#{eq.get('rank', n + 1)}", fontsize=9)
+    for n in range(len(panels), rows * cols):
+        axes[n // cols][n % cols].axis("off")
+    handles = [plt.Line2D([], [], color=plt.rcParams["axes.prop_cycle"].by_key()["color"][i % 10], lw=2,
+                          label=name) for i, (name, _, _, _, _) in enumerate(panels[0][1])]
+    axes[0][cols - 1].legend(handles=handles, fontsize=7, loc="best")
+    fig.suptitle(f"{len(panels)} certified equilibria of {doc.get('name', '?')} "
+                 f"({doc.get('solved', '?')} starts solved)", fontsize=10)
+    fig.tight_layout()
+    save_atomically(fig, args.out, dpi=150)
+
+
 def plot_bench(args):
     """Histogram of the solve times per solver (log-spaced bins), like the paper's comparison."""
     check_output(args.out, FIGURE_EXTENSIONS)
@@ -305,6 +348,9 @@ def main():
     t.add_argument("-o", "--out", required=True)
     t.add_argument("--gif")
     t.add_argument("--snapshots", type=int, default=4)
+    e = sub.add_parser("equilibria")
+    e.add_argument("result")
+    e.add_argument("-o", "--out", required=True)
     b = sub.add_parser("bench")
     b.add_argument("report")
     b.add_argument("-o", "--out", required=True)
@@ -314,6 +360,8 @@ def main():
             plot_lq_check(args)
         elif args.cmd == "bench":
             plot_bench(args)
+        elif args.cmd == "equilibria":
+            plot_equilibria(args)
         else:
             plot_trajectories(args)
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:

@@ -13,10 +13,8 @@ namespace {
 
 constexpr double kUnbounded = std::numeric_limits<double>::infinity();
 
-// Every pair of agents that a pair term joins, with the largest range among its terms (beyond
-// it the terms and their gradients vanish): d_m of a proximity cost (zero for d >= d_m), the
-// distance of a minimum-distance constraint (inactive for d > d_min, so its multiplier is 0).
-// A rod or a cylinder clearance has no such range here: unbounded.
+}  // namespace
+
 std::map<std::pair<int, int>, double> pair_ranges(const Game& game) {
   std::map<std::pair<int, int>, double> r;
   auto join = [&](int a, int b, double range) {
@@ -37,6 +35,8 @@ std::map<std::pair<int, int>, double> pair_ranges(const Game& game) {
   }
   return r;
 }
+
+namespace {
 
 // Where an agent is expected at each step when it goes straight to its goal: its start position
 // moved uniformly to the last column of its reference (d x (T+1)). Empty when the agent has no

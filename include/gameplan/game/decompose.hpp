@@ -8,6 +8,7 @@
 // whole game. The grouping is a guess from the agents' initial guess and their straight paths to their goals;
 // cross_group_contacts() checks the answer, and a group that met another is merged with it and
 // solved again.
+#include <map>
 #include <utility>
 #include <vector>
 
@@ -19,6 +20,12 @@ namespace gameplan {
 /// a reference. A lane-following car with only a speed reference has none. The goal is the
 /// reference's last column.
 bool has_goal_position(const Agent& agent);
+
+/// Every pair of agents (i < j) that a pair term joins, with the largest range among its terms
+/// (beyond it the terms and their gradients vanish): d_m of a proximity cost (zero for d >= d_m),
+/// the distance of a minimum-distance constraint (inactive for d > d_min, so its multiplier is
+/// 0). A rod or a cylinder clearance has no such range: infinity.
+std::map<std::pair<int, int>, double> pair_ranges(const Game& game);
 
 /// Agents (indices into game.agents, ascending) of each group; groups ordered by their first
 /// agent. Two agents share a group when they share a pair term and, at the same step, come within

@@ -1,0 +1,153 @@
+// gameplan equilibria: several certified equilibria of a scenario, ranked, each with its mode.
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <optional>
+
+#include "cli_common.hpp"
+#include "solve_options.hpp"
+#include "gameplan/io/result.hpp"
+#include "gameplan/search.hpp"
+
+namespace gameplan::cli {
+
+namespace {
+
+struct EquilibriaArgs {
+  std::string scenario, out, plot;
+  bool json = false;
+  int starts = 16, jobs = 0;
+  double duplicate_tolerance = SearchOptions{}.duplicate_tolerance;
+  SolverArgs solver;
+};
+
+nlohmann::json mode_json(const Game& g, const InteractionMode& m) {
+  nlohmann::json pairs = nlohmann::json::array();
+  for (const auto& p : m.pairs) {
+    const auto name = [&](int i) { return g.agents[static_cast<size_t>(i)].name; };
+    pairs.push_back({{"agents", {name(p.i), name(p.j)}},
+                     {"side", p.side > 0 ? "left" : p.side < 0 ? "right" : "unresolved"},
+                     {"first", p.first < 0 ? nlohmann::json(nullptr) : nlohmann::json(name(p.first))},
+                     {"closest_step", p.closest_step},
+                     {"closest_distance", p.closest_distance}});
+  }
+  return pairs;
+}
+
+// The search as one JSON document; with `results`, every equilibrium's whole result (as
+// `gameplan solve --out` writes it, for `verify --equilibrium` and the plot).
+nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const SearchResult& r, bool results) {
+  const Game& g = sc.game;
+  nlohmann::json eqs = nlohmann::json::array();
+  for (size_t e = 0; e < r.equilibria.size(); ++e) {
+    const FoundEquilibrium& f = r.equilibria[e];
+    nlohmann::json costs = nlohmann::json::object();
+    for (int i = 0; i < g.num_agents(); ++i)
+      costs[g.agents[static_cast<size_t>(i)].name] = f.result.agent_costs[static_cast<size_t>(i)];
+    nlohmann::json j = {{"rank", e + 1},
+                        {"potential", std::isfinite(f.result.potential_value) ? nlohmann::json(f.result.potential_value)
+                                                                             : nlohmann::json(nullptr)},
+                        {"agent_costs", costs},
+                        {"mode", f.mode.describe(g)},
+                        {"pairs", mode_json(g, f.mode)},
+                        {"start", r.starts[static_cast<size_t>(f.start)].description},
+                        {"reached_by", f.reached_by},
+                        {"min_distance", f.result.min_distance},
+                        {"certificate", nlohmann::json::parse(certificate_json(*f.result.certificate))}};
+    if (results) j["result"] = nlohmann::json::parse(result_json(sc, f.result));
+    eqs.push_back(j);
+  }
+  nlohmann::json starts = nlohmann::json::array();
+  for (const SearchStart& s : r.starts)
+    starts.push_back({{"kind", s.kind},
+                      {"description", s.description},
+                      {"pruned", s.pruned},
+                      {"status", s.solved ? nlohmann::json(to_string(s.status)) : nlohmann::json(nullptr)},
+                      {"certified", s.certified},
+                      {"equilibrium", s.equilibrium >= 0 ? nlohmann::json(s.equilibrium + 1) : nlohmann::json(nullptr)},
+                      {"time_ms", s.solve_time_ms}});
+  return {{"command", "equilibria"}, {"kind", "equilibria"},   {"scenario", a.scenario},
+          {"name", g.name},          {"starts_asked", a.starts}, {"solved", r.solved},
+          {"pruned", r.pruned},      {"wall_time_ms", r.wall_time_ms}, {"equilibria", eqs},
+          {"starts", starts}};
+}
+
+int run_equilibria(const EquilibriaArgs& a) {
+  if (!a.out.empty()) check_output_path(a.out, "--out");
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
+  const Scenario sc = load_scenario(a.scenario);
+  SearchOptions o;
+  o.solve = options_from(sc, a.solver, true);
+  o.starts = a.starts;
+  o.jobs = a.jobs;
+  o.seed = o.solve.seed;
+  o.duplicate_tolerance = a.duplicate_tolerance;
+  std::optional<ProgressLine> progress;
+  progress.emplace();
+  o.progress = [&progress](const SearchProgress& p) {
+    progress->show(fmt::format("equilibria: {} of at most {} starts solved ({} pruned), {} found", p.solved,
+                               p.starts, p.pruned, p.found));
+  };
+  const SearchResult r = search_equilibria(sc.game, o);
+  progress.reset();
+  const nlohmann::json full = search_json(sc, a, r, true);
+  if (!a.out.empty()) write_file_atomically(a.out, full.dump(1));
+  if (!a.plot.empty()) plot_from_json("equilibria", a.out, full.dump(1), a.plot);
+  if (a.json) {
+    nlohmann::json j = search_json(sc, a, r, false);
+    if (!a.out.empty()) j["result_file"] = a.out;
+    std::printf("%s\n", j.dump(2).c_str());
+    return r.empty() ? kResultFailed : kOk;
+  }
+  const Game& g = sc.game;
+  fmt::print("gameplan equilibria: {} ({})\n", g.name, a.scenario);
+  fmt::print("  {:<20}{} solved, {} pruned before solving (their rollout was in a mode already tried), {:.0f} ms wall\n",
+             "starts", r.solved, r.pruned, r.wall_time_ms);
+  fmt::print("  {:<20}{} distinct, converged and certified, lowest potential first\n", "equilibria",
+             r.equilibria.size());
+  for (size_t e = 0; e < r.equilibria.size(); ++e) {
+    const FoundEquilibrium& f = r.equilibria[e];
+    std::string costs;
+    for (int i = 0; i < g.num_agents(); ++i)
+      costs += fmt::format("{}{} {:.6g}", i ? ", " : "", g.agents[static_cast<size_t>(i)].name,
+                           f.result.agent_costs[static_cast<size_t>(i)]);
+    fmt::print("\n  #{}  potential {:.8g}  (reached by {} start(s); first: {})\n", e + 1, f.result.potential_value,
+               f.reached_by, r.starts[static_cast<size_t>(f.start)].kind);
+    fmt::print("      cost J^i: {}\n", costs);
+    fmt::print("      mode: {}\n", f.mode.describe(g));
+    fmt::print("      certificate: max relative gain {:.1e}, max relative KKT residual {:.1e}; min distance {:.4f} m\n",
+               f.result.certificate->max_relative_improvement, f.result.certificate->max_stationarity,
+               f.result.min_distance);
+  }
+  if (r.empty())
+    fmt::print("\nNo start converged to a certified equilibrium ({} tried): nothing to report.\n", r.solved);
+  if (!a.out.empty()) fmt::print("\n  {:<20}{} (each equilibrium's result: gameplan verify {} {} --equilibrium K)\n",
+                                 "result", a.out, a.scenario, a.out);
+  if (!a.plot.empty()) fmt::print("  {:<20}{}\n", "figure", a.plot);
+  return r.empty() ? kResultFailed : kOk;
+}
+
+}  // namespace
+
+void register_equilibria(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<EquilibriaArgs>();
+  CLI::App* c = app.add_subcommand(
+      "equilibria", "Search for several equilibria: many starts (zero, solo, one per way the close pairs can "
+                    "pass, samples toward low potential) solved side by side, the certified answers merged and "
+                    "ranked by potential, each labelled by how its pairs passed.");
+  c->add_option("scenario", args->scenario, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
+  c->add_option("--starts", args->starts, "starts solved at most (pruned starts do not count)")
+      ->capture_default_str()->check(CLI::Range(1, 100000));
+  c->add_option("--jobs", args->jobs, "solves side by side (0: one per core)")->capture_default_str()
+      ->check(CLI::Range(0, 4096));
+  c->add_option("--duplicate-tolerance", args->duplicate_tolerance,
+                "two answers are one equilibrium when no position differs by more (m)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  c->add_option("--out,-o", args->out, "write every equilibrium with its whole result (JSON)");
+  c->add_option("--plot", args->plot, "draw the equilibria side by side, lowest potential first (PNG)");
+  c->add_flag("--json", args->json, "print the summary as one JSON object");
+  add_solver_options(*c, args->solver);
+  c->callback([args, &exit_code] { exit_code = run_equilibria(*args); });
+}
+
+}  // namespace gameplan::cli

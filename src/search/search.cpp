@@ -1,0 +1,165 @@
+// The equilibrium search: many starts, solved side by side, the certified answers kept, merged
+// and ranked (see gameplan/search.hpp).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <optional>
+#include <stdexcept>
+#include <thread>
+
+#include "../parallel.hpp"
+#include "starts.hpp"
+
+namespace gameplan {
+
+void SearchOptions::validate() const {
+  if (starts < 1) throw std::invalid_argument("search: starts must be >= 1");
+  if (jobs < 0) throw std::invalid_argument("search: jobs must be >= 0 (0: one per core)");
+  if (!(duplicate_tolerance >= 0) || !std::isfinite(duplicate_tolerance))
+    throw std::invalid_argument("search: duplicate_tolerance must be a number >= 0");
+  if (!(mode_margin >= 0) || !std::isfinite(mode_margin))
+    throw std::invalid_argument("search: mode_margin must be a number >= 0");
+  if (!(sample_spread >= 0) || !std::isfinite(sample_spread))
+    throw std::invalid_argument("search: sample_spread must be a number >= 0");
+  if (particles < 1) throw std::invalid_argument("search: particles must be >= 1");
+  if (!(temperature > 0) || !std::isfinite(temperature))
+    throw std::invalid_argument("search: temperature must be a number > 0");
+}
+
+namespace {
+
+// The ranking key: the potential, or the agents' total cost when the direct solver ran.
+double rank_value(const EquilibriumResult& r) {
+  if (std::isfinite(r.potential_value)) return r.potential_value;
+  return std::accumulate(r.agent_costs.begin(), r.agent_costs.end(), 0.0);
+}
+
+// Largest difference of any agent's position at any step.
+double position_gap(const Game& game, const Trajectory& a, const Trajectory& b) {
+  double gap = 0.0;
+  const auto off = game.state_offsets();
+  for (int i = 0; i < game.num_agents(); ++i)
+    for (int p : game.agents[static_cast<size_t>(i)].dynamics->position_indices())
+      gap = std::max(gap, (a.X.row(off[static_cast<size_t>(i)] + p) - b.X.row(off[static_cast<size_t>(i)] + p))
+                              .cwiseAbs()
+                              .maxCoeff());
+  return gap;
+}
+
+bool is_potential_solve(const Game& game, const EquilibriumOptions& o) {
+  if (o.method == EquilibriumMethod::Algames || o.method == EquilibriumMethod::Mcp) return false;
+  return analyze_potential(game).is_potential;
+}
+
+}  // namespace
+
+SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string bad_start = initial_state_violations(game);
+  if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
+  std::optional<Ocp> potential;
+  if (is_potential_solve(game, options.solve)) potential.emplace(make_potential_ocp(game, analyze_potential(game)));
+
+  // The starts, structured first, then samples around them (enough to stand in for pruned ones).
+  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, options.starts);
+  const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
+  queue.insert(queue.end(), samples.begin(), samples.end());
+
+  SearchResult out;
+  const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const Ocp rollout = make_agent_cost_ocp(game, 0);
+  std::vector<InteractionMode> seen;  // the rollout modes of the starts solved
+  auto known = [&](const InteractionMode& m) {
+    if (std::find(seen.begin(), seen.end(), m) != seen.end()) return true;
+    return std::any_of(out.equilibria.begin(), out.equilibria.end(), [&](const FoundEquilibrium& e) { return e.mode == m; });
+  };
+  EquilibriumOptions each = options.solve;
+  each.certify = true;
+  each.progress = nullptr;
+  size_t next = 0;
+  while (out.solved < options.starts && next < queue.size() && !(options.stop_at_first && !out.equilibria.empty())) {
+    // The next batch: one solve per job; a start that rolls out into a mode already solved or
+    // found is skipped (zero and solo always run: they are the solve's own starts).
+    std::vector<size_t> batch;
+    while (static_cast<int>(batch.size()) < jobs && out.solved + static_cast<int>(batch.size()) < options.starts &&
+           next < queue.size()) {
+      const detail::StartCandidate& c = queue[next];
+      SearchStart s;
+      s.kind = c.kind;
+      s.description = c.description;
+      Trajectory t;
+      t.U = c.U;
+      rollout.rollout(t.U, t.X);
+      const InteractionMode m = interaction_mode(game, t, options.mode_margin);
+      if (c.kind != "zero" && c.kind != "solo" && known(m)) {
+        s.pruned = true;
+        ++out.pruned;
+      } else {
+        seen.push_back(m);
+        batch.push_back(out.starts.size());
+      }
+      out.starts.push_back(s);
+      ++next;
+    }
+    std::vector<EquilibriumResult> results(batch.size());
+    // (out.starts[s] is queue[s]: one entry per start taken from the queue.)
+    detail::run_parallel(
+        static_cast<int>(batch.size()),
+        [&](int n) {
+          const size_t s = batch[static_cast<size_t>(n)];
+          EquilibriumOptions o = each;
+          o.initial_controls = queue[s].U;
+          const auto ts = std::chrono::steady_clock::now();
+          results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
+          out.starts[s].solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+        },
+        jobs);
+    for (size_t n = 0; n < batch.size(); ++n) {
+      SearchStart& s = out.starts[batch[n]];
+      EquilibriumResult& r = results[n];
+      s.solved = true;
+      s.status = r.status;
+      s.certified = r.ok();
+      ++out.solved;
+      if (!r.ok()) continue;
+      r.initial_guess = s.description + (r.restarts ? "; " + r.initial_guess.substr(r.initial_guess.find("restarted")) : "");
+      int same = -1;
+      for (size_t e = 0; e < out.equilibria.size() && same < 0; ++e)
+        if (position_gap(game, out.equilibria[e].result.trajectory, r.trajectory) <= options.duplicate_tolerance)
+          same = static_cast<int>(e);
+      if (same >= 0) {
+        ++out.equilibria[static_cast<size_t>(same)].reached_by;
+        s.equilibrium = same;
+        continue;
+      }
+      FoundEquilibrium f;
+      f.mode = interaction_mode(game, r.trajectory, options.mode_margin);
+      f.start = static_cast<int>(batch[n]);
+      f.result = std::move(r);
+      s.equilibrium = static_cast<int>(out.equilibria.size());
+      out.equilibria.push_back(std::move(f));
+    }
+    if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
+  }
+  // Lowest potential first; the starts point at the ranked list.
+  std::vector<int> order(out.equilibria.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return rank_value(out.equilibria[static_cast<size_t>(a)].result) < rank_value(out.equilibria[static_cast<size_t>(b)].result);
+  });
+  std::vector<int> rank(order.size());
+  std::vector<FoundEquilibrium> ranked;
+  for (size_t r = 0; r < order.size(); ++r) {
+    rank[static_cast<size_t>(order[r])] = static_cast<int>(r);
+    ranked.push_back(std::move(out.equilibria[static_cast<size_t>(order[r])]));
+  }
+  out.equilibria = std::move(ranked);
+  for (auto& s : out.starts)
+    if (s.equilibrium >= 0) s.equilibrium = rank[static_cast<size_t>(s.equilibrium)];
+  out.wall_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace gameplan

@@ -1,0 +1,256 @@
+#include "starts.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <random>
+#include <set>
+
+#include "../parallel.hpp"
+#include "gameplan/game/decompose.hpp"
+
+namespace gameplan::detail {
+
+namespace {
+
+// The tie-breaking perturbation of solve_equilibrium's cold start (same generator, same order),
+// so that the zero start is the default solve's.
+void add_tie_breaking(const EquilibriumOptions& o, Mat& U) {
+  if (!(o.perturbation > 0)) return;
+  std::mt19937 rng(o.seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  for (int k = 0; k < U.cols(); ++k)
+    for (int r = 0; r < U.rows(); ++r) U(r, k) += o.perturbation * n01(rng);
+}
+
+// Agent i's planar position at step k of a joint trajectory.
+Eigen::Vector2d planar(const Game& game, const Trajectory& t, int agent, int k) {
+  const auto& pos = game.agents[static_cast<size_t>(agent)].dynamics->position_indices();
+  const int off = game.state_offsets()[static_cast<size_t>(agent)];
+  return {t.X(off + pos[0], k), t.X(off + pos[1], k)};
+}
+
+// A lane's weight that makes a detour worth taking: ten times the agent's largest weight on a
+// position per step (the stage Q, or the terminal Q spread over the horizon).
+double detour_weight(const Game& game, int agent) {
+  const Agent& a = game.agents[static_cast<size_t>(agent)];
+  double w = 0.0;
+  for (int p : a.dynamics->position_indices()) {
+    if (a.cost.Q.size()) w = std::max(w, a.cost.Q(p, p));
+    if (a.cost.Q_terminal.size()) w = std::max(w, a.cost.Q_terminal(p, p) / game.horizon);
+  }
+  return 10.0 * (w > 0 ? w : a.cost.R.diagonal().maxCoeff());
+}
+
+struct Detour {
+  int step;
+  Eigen::Vector2d shift;
+};
+
+// Agent i's solo optimum along a lane from its start through its solo path moved by the detours'
+// shifts to its goal (its solo path's end when it has no goal position).
+Mat detoured_optimum(const Game& game, int agent, const Trajectory& solo, std::vector<Detour> detours,
+                     const AltroOptions& options) {
+  std::sort(detours.begin(), detours.end(), [](const Detour& a, const Detour& b) { return a.step < b.step; });
+  std::vector<Eigen::Vector2d> points{planar(game, solo, agent, 0)};
+  for (size_t d = 0; d < detours.size(); ++d) {
+    Eigen::Vector2d shift = detours[d].shift;
+    while (d + 1 < detours.size() && detours[d + 1].step == detours[d].step) shift += detours[++d].shift;
+    points.push_back(planar(game, solo, agent, detours[d].step) + shift);
+  }
+  const Agent& a = game.agents[static_cast<size_t>(agent)];
+  if (has_goal_position(a)) {
+    const Vec goal = a.cost.reference.col(a.cost.reference.cols() - 1);
+    const auto& pos = a.dynamics->position_indices();
+    points.emplace_back(goal(pos[0]), goal(pos[1]));
+  } else {
+    points.push_back(planar(game, solo, agent, game.horizon));
+  }
+  Game lane = game;
+  Lane l;
+  l.points.resize(2, static_cast<Eigen::Index>(points.size()));
+  for (size_t p = 0; p < points.size(); ++p) l.points.col(static_cast<Eigen::Index>(p)) = points[p];
+  l.weight = detour_weight(game, agent);
+  lane.agents[static_cast<size_t>(agent)].cost.lanes.push_back(l);
+  return solo_optimum(lane, agent, options);
+}
+
+std::string side_text(const Game& game, const PairPassing& p, int sign) {
+  const std::string& a = game.agents[static_cast<size_t>(p.i)].name;
+  const std::string& b = game.agents[static_cast<size_t>(p.j)].name;
+  return b + " on " + a + (sign > 0 ? "'s left" : "'s right");
+}
+
+// The sign choices of the mode starts: all 2^P when that is at most `budget`, else `budget`
+// distinct seeded draws.
+std::vector<std::vector<int>> side_choices(int pairs, int budget, unsigned seed) {
+  std::vector<std::vector<int>> out;
+  if (pairs == 0 || budget <= 0) return out;
+  auto signs_of = [pairs](unsigned long long bits) {
+    std::vector<int> s(static_cast<size_t>(pairs));
+    for (int p = 0; p < pairs; ++p) s[static_cast<size_t>(p)] = (bits >> p) & 1ULL ? 1 : -1;
+    return s;
+  };
+  if (pairs < 20 && (1LL << pairs) <= budget) {
+    for (unsigned long long b = 0; b < (1ULL << pairs); ++b) out.push_back(signs_of(b));
+    return out;
+  }
+  std::mt19937 rng(seed);
+  std::set<std::vector<int>> seen;
+  for (int tries = 0; static_cast<int>(out.size()) < budget && tries < 50 * budget; ++tries) {
+    std::vector<int> s(static_cast<size_t>(pairs));
+    for (int& x : s) x = (rng() & 1U) ? 1 : -1;
+    if (seen.insert(s).second) out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<StartCandidate> structured_starts(const Game& game, const SearchOptions& options, int budget) {
+  const EquilibriumOptions& so = options.solve;
+  const int N = game.num_agents();
+  std::vector<StartCandidate> starts;
+  Mat zero = Mat::Zero(game.joint_control_dim(), game.horizon);
+  add_tie_breaking(so, zero);
+  starts.push_back({"zero", "zero controls (the default cold start of a small game)", zero});
+
+  // Solo optima, side by side.
+  AltroOptions alone = so.solver;
+  alone.on_outer_iteration = nullptr;
+  std::vector<Mat> own(static_cast<size_t>(N));
+  run_parallel(N, [&](int i) { own[static_cast<size_t>(i)] = solo_optimum(game, i, alone); });
+  const auto uoff = game.control_offsets();
+  Mat solo_U = Mat::Zero(game.joint_control_dim(), game.horizon);
+  for (int i = 0; i < N; ++i)
+    solo_U.middleRows(uoff[static_cast<size_t>(i)], own[static_cast<size_t>(i)].rows()) = own[static_cast<size_t>(i)];
+  if (!solo_U.allFinite()) return starts;  // a solo solve blew up: no solo-based starts
+  Mat solo_start = solo_U;
+  add_tie_breaking(so, solo_start);
+  starts.push_back({"solo", "every agent's solo optimum", solo_start});
+
+  // The pairs that come close along the solo paths, and the ways they can pass.
+  Trajectory solo;
+  solo.U = solo_U;
+  make_agent_cost_ocp(game, 0).rollout(solo.U, solo.X);
+  const auto ranges = pair_ranges(game);
+  const InteractionMode close = interaction_mode(game, solo, so.decomposition_margin);
+  const auto choices = side_choices(static_cast<int>(close.pairs.size()), budget, options.seed);
+  struct Job {
+    size_t choice;
+    int agent;
+    std::vector<Detour> detours;
+  };
+  std::vector<Job> jobs;
+  for (size_t c = 0; c < choices.size(); ++c) {
+    std::map<int, std::vector<Detour>> per_agent;
+    for (size_t p = 0; p < close.pairs.size(); ++p) {
+      const PairPassing& pp = close.pairs[p];
+      const int k = pp.closest_step;
+      // j on i's left (sign +1): i moves to its right by the range, j to i's left by as much.
+      Eigen::Vector2d heading = planar(game, solo, pp.i, std::min(k + 1, game.horizon)) - planar(game, solo, pp.i, std::max(k - 1, 0));
+      if (heading.norm() < 1e-9) heading = planar(game, solo, pp.j, k) - planar(game, solo, pp.i, k);
+      if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
+      const Eigen::Vector2d left = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+      const double range = ranges.at({pp.i, pp.j});
+      const double sign = choices[c][p];
+      per_agent[pp.i].push_back({k, -sign * range * left});
+      per_agent[pp.j].push_back({k, sign * range * left});
+    }
+    for (auto& [agent, detours] : per_agent) jobs.push_back({c, agent, std::move(detours)});
+  }
+  std::vector<Mat> detoured(jobs.size());
+  run_parallel(static_cast<int>(jobs.size()), [&](int n) {
+    const Job& j = jobs[static_cast<size_t>(n)];
+    detoured[static_cast<size_t>(n)] = detoured_optimum(game, j.agent, solo, j.detours, alone);
+  });
+  std::vector<Mat> mode_U(choices.size(), solo_U);
+  for (size_t n = 0; n < jobs.size(); ++n)
+    if (detoured[n].allFinite())
+      mode_U[jobs[n].choice].middleRows(uoff[static_cast<size_t>(jobs[n].agent)], detoured[n].rows()) = detoured[n];
+  for (size_t c = 0; c < choices.size(); ++c) {
+    std::string text;
+    for (size_t p = 0; p < close.pairs.size(); ++p)
+      text += (p ? "; " : "") + side_text(game, close.pairs[p], choices[c][p]);
+    add_tie_breaking(so, mode_U[c]);
+    starts.push_back({"mode", "seeded: " + text, mode_U[c]});
+  }
+  return starts;
+}
+
+std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
+                                           const std::vector<StartCandidate>& around, int count,
+                                           const SearchOptions& options) {
+  std::vector<StartCandidate> out;
+  if (count <= 0 || around.empty()) return out;
+  std::vector<Ocp> agent_costs_ocp;
+  if (!joint)
+    for (int i = 0; i < game.num_agents(); ++i) agent_costs_ocp.push_back(make_agent_cost_ocp(game, i));
+  auto merit = [&](Trajectory& t, double& violation) {
+    if (joint) {
+      joint->rollout(t.U, t.X);
+      violation = joint->max_violation(t);
+      return joint->total_cost(t);
+    }
+    agent_costs_ocp[0].rollout(t.U, t.X);
+    violation = 0.0;
+    double sum = 0.0;
+    for (const Ocp& o : agent_costs_ocp) sum += o.total_cost(t);
+    return sum;
+  };
+  // Smooth perturbations: per control row an offset, a ramp and a half sine over the horizon, so
+  // that a sample moves its paths (white noise on controls would average out).
+  std::mt19937 rng(options.seed + 7919U);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const int pool = count * std::max(1, options.particles);
+  std::vector<Mat> samples;
+  std::vector<double> value, violation;
+  for (int s = 0; s < pool; ++s) {
+    const StartCandidate& base = around[static_cast<size_t>(s) % around.size()];
+    const double rms = std::sqrt(base.U.squaredNorm() / std::max<Eigen::Index>(1, base.U.size()));
+    const double sigma = options.sample_spread * (rms > 0 ? rms : 1.0);
+    Trajectory t;
+    t.U = base.U;
+    const int T = static_cast<int>(t.U.cols());
+    for (int r = 0; r < t.U.rows(); ++r) {
+      const double a = sigma * n01(rng), b = sigma * n01(rng), c = sigma * n01(rng);
+      for (int k = 0; k < T; ++k) {
+        const double f = (k + 0.5) / T;
+        t.U(r, k) += a + b * (2 * f - 1) + c * std::sin(M_PI * f);
+      }
+    }
+    double v = 0.0;
+    const double m = merit(t, v);
+    if (!std::isfinite(m) || !t.U.allFinite()) continue;
+    samples.push_back(t.U);
+    value.push_back(m);
+    violation.push_back(v);
+  }
+  if (samples.empty()) return out;
+  // Weights toward low potential and feasibility; systematic resampling, distinct picks.
+  const double best = *std::min_element(value.begin(), value.end());
+  const double scale = std::max(options.temperature * std::abs(best), 1e-12);
+  std::vector<double> w(samples.size());
+  double total = 0.0;
+  for (size_t s = 0; s < samples.size(); ++s) {
+    w[s] = std::exp(-(value[s] - best) / scale - violation[s] / 0.1);
+    total += w[s];
+  }
+  if (!(total > 0)) return out;
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const double step = total / count;
+  double target = u01(rng) * step, acc = 0.0;
+  std::vector<bool> taken(samples.size(), false);
+  for (size_t s = 0; s < samples.size() && static_cast<int>(out.size()) < count; ++s) {
+    acc += w[s];
+    if (acc >= target && !taken[s]) {
+      taken[s] = true;
+      out.push_back({"sample", "a sample around " + around[s % around.size()].kind +
+                                   " (merit " + std::to_string(value[s]) + ")", samples[s]});
+      while (target <= acc) target += step;
+    }
+  }
+  return out;
+}
+
+}  // namespace gameplan::detail
