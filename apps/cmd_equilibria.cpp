@@ -146,7 +146,7 @@ void register_equilibria(CLI::App& app, int& exit_code) {
   c->add_option("--out,-o", args->out, "write every equilibrium with its whole result (JSON)");
   c->add_option("--plot", args->plot, "draw the equilibria side by side, lowest potential first (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
-  add_solver_options(*c, args->solver);
+  add_solver_options(*c, args->solver, false);
   c->callback([args, &exit_code] { exit_code = run_equilibria(*args); });
 }
 

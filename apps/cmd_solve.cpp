@@ -75,8 +75,10 @@ int run_solve(const SolveArgs& a) {
         progress->show(fmt::format("solving: outer iteration {} ({} inner so far), violation {:.1e}, stationarity {:.1e}{}",
                                    p.solver.outer_iterations, p.solver.inner_iterations, p.solver.max_violation,
                                    p.solver.stationarity, restarts));
-      else
+      else if (p.phase == SolveProgress::Phase::Certificate)
         progress->show(fmt::format("certificate: {} of {} agents judged{}", p.judged, p.agents, restarts));
+      else
+        progress->show(fmt::format("searching further starts: {} of at most {} solved", p.searched, p.search_starts));
     };
   }
   const EquilibriumResult r = solve_equilibrium(g, opt);
@@ -133,6 +135,9 @@ int run_solve(const SolveArgs& a) {
     }
     fmt::print("  {:<20}{:.2f} ms (equilibrium solve only)\n", "solve time", r.solve_time_ms);
     fmt::print("  {:<20}{}\n", "initial guess", r.initial_guess);
+    if (r.search_starts > 0)
+      fmt::print("  {:<20}{} further start(s) solved, {} distinct certified equilibria among them\n", "search",
+                 r.search_starts, r.search_found);
     std::string costs;
     for (int i = 0; i < g.num_agents(); ++i)
       costs += fmt::format("{}{} {:.6g}", i ? ", " : "", g.agents[static_cast<size_t>(i)].name,

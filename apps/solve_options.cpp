@@ -2,9 +2,19 @@
 
 namespace gameplan::cli {
 
-void add_solver_options(CLI::App& c, SolverArgs& a) {
+void add_solver_options(CLI::App& c, SolverArgs& a, bool search) {
   c.add_flag("--no-decompose", a.no_decompose,
              "solve the whole game as one problem even when its agents split into groups that never meet");
+  if (search) {
+    c.add_option("--equilibria", a.equilibria,
+                 "search this many further starts and return the certified equilibrium of lowest potential "
+                 "(gameplan equilibria lists them all)")
+        ->check(CLI::Range(1, 100000));
+    c.add_option("--fallback-starts", a.fallback_starts,
+                 "when the answer is not converged and certified, solve up to this many further starts of "
+                 "the equilibrium search and return the first certified one (0: none)")
+        ->capture_default_str()->check(CLI::Range(0, 100000));
+  }
   c.add_option("--max-iterations", a.max_iterations, "outer iterations of the solver (1..1000)")
       ->check(CLI::Range(1, 1000));
   c.add_option("--certificate-tolerance", a.certificate_tolerance,
@@ -46,6 +56,8 @@ EquilibriumOptions options_from(const Scenario& sc, const SolverArgs& a, bool ce
   o.perturbation = a.perturbation.value_or(sc.solve.perturbation);
   o.certify = certify;
   o.decompose = !a.no_decompose;
+  o.search_starts = a.equilibria;
+  o.fallback_starts = a.fallback_starts;
   const std::string method = a.solver.empty() ? sc.solve.solver : a.solver;
   o.method = method == "potential" ? EquilibriumMethod::Potential
              : method == "algames"  ? EquilibriumMethod::Algames

@@ -13,6 +13,8 @@ namespace gameplan::cli {
 struct SolverArgs {
   bool no_decompose = false;
   int max_iterations = -1;
+  int equilibria = 0;  // > 0: search that many starts, the lowest potential wins
+  int fallback_starts = EquilibriumOptions{}.fallback_starts;
   double certificate_tolerance = 1e-6;
   double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
   std::optional<unsigned> seed;
@@ -23,8 +25,9 @@ struct SolverArgs {
   std::string linear_solver;  // empty: the scenario's solve.linear_solver
 };
 
-/// Registers the flags of SolverArgs on a subcommand.
-void add_solver_options(CLI::App& c, SolverArgs& a);
+/// Registers the flags of SolverArgs on a subcommand (`search`: also --equilibria and
+/// --fallback-starts, which only a single solve has).
+void add_solver_options(CLI::App& c, SolverArgs& a, bool search = true);
 
 /// The scenario's solve: section, overridden by the flags given.
 EquilibriumOptions options_from(const Scenario& sc, const SolverArgs& a, bool certify);

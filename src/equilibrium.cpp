@@ -4,6 +4,7 @@
 #include "grouped_potential.hpp"
 #include "distributed.hpp"
 #include "restart.hpp"
+#include "gameplan/search.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -359,9 +360,9 @@ class ProgressRelay {
   SolveProgress state_;
 };
 
-}  // namespace
 
-EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& given) {
+// The solve from the options' start, with its best-response restarts.
+EquilibriumResult solve_from_start(const Game& game, const EquilibriumOptions& given) {
   // With a progress display, the solvers and the certificate report to it through a relay.
   std::optional<ProgressRelay> relay;
   EquilibriumOptions with_progress;
@@ -417,6 +418,63 @@ EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& 
                          std::to_string(reseeded_agents) + " agent(s) after the certificate found a gain";
   summarize(game, res);
   return res;
+}
+
+// The equilibrium search's further starts after the first answer: the first certified one
+// (fallback), or the lowest potential among all (asked for), the first answer included.
+EquilibriumResult continue_search(const Game& game, const EquilibriumOptions& given, EquilibriumResult first,
+                                  int starts) {
+  const bool fallback = given.search_starts <= 0;
+  SearchOptions so;
+  so.solve = given;
+  so.solve.fallback_starts = so.solve.search_starts = 0;
+  so.solve.progress = nullptr;
+  so.starts = starts;
+  so.stop_at_first = fallback;
+  so.seed = given.seed;
+  // The zero start is the one just solved when the cold start was zero controls.
+  so.skip_zero = given.initial_controls.size() == 0 && first.initial_guess.rfind("zero controls", 0) == 0;
+  so.jobs = given.processes ? 1 : 0;  // ranks must meet in one order: one solve at a time
+  if (given.progress)
+    so.progress = [&given](const SearchProgress& p) {
+      SolveProgress sp;
+      sp.phase = SolveProgress::Phase::Search;
+      sp.searched = p.solved;
+      sp.search_starts = p.starts;
+      given.progress(sp);
+    };
+  SearchResult r = search_equilibria(game, so);
+  const bool take = !r.empty() && (!first.ok() || ranking_value(r.equilibria[0].result) < ranking_value(first));
+  const std::string before = first.initial_guess;
+  const std::string why = first.ok() ? "certified" : first.status != SolveStatus::Converged
+                                                        ? "did not converge (" + to_string(first.status) + ")"
+                                                        : "was not certified (" + first.certificate->reason + ")";
+  EquilibriumResult res = take ? std::move(r.equilibria[0].result) : std::move(first);
+  res.search_starts = r.solved;
+  res.search_found = static_cast<int>(r.equilibria.size());
+  if (take) {
+    const SearchStart& s = r.starts[static_cast<size_t>(r.equilibria[0].start)];
+    res.initial_guess = "the search's " + s.kind + " start (" + s.description + "), after the answer from " + before +
+                        " " + why + "; " + std::to_string(r.solved) + " further start(s) solved, " +
+                        std::to_string(r.equilibria.size()) + " certified equilibria found";
+  } else {
+    res.initial_guess += "; " + std::to_string(r.solved) + " further start(s) of the search " +
+                         (r.empty() ? "found no certified equilibrium" : "found none of lower potential");
+  }
+  return res;
+}
+
+}  // namespace
+
+EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& options) {
+  if (options.fallback_starts < 0 || options.search_starts < 0)
+    throw std::invalid_argument("fallback_starts and search_starts must be >= 0");
+  EquilibriumResult first = solve_from_start(game, options);
+  if (first.solver.empty()) return first;  // nothing was solved (not a WCPDG, potential asked for)
+  if (options.search_starts > 0) return continue_search(game, options, std::move(first), options.search_starts);
+  if (options.certify && !first.ok() && options.fallback_starts > 0)
+    return continue_search(game, options, std::move(first), options.fallback_starts);
+  return first;
 }
 
 }  // namespace gameplan

@@ -97,6 +97,33 @@ expect(0 "CERTIFIED" solve "${EXAMPLES}/rod_transport.yaml" --out "${WORK}/rod.j
 expect(0 "\"figure\"" plot "${WORK}/rod.json" -o "${WORK}/rod.png" --json)
 expect_file("${WORK}/rod.png")
 
+# equilibria: several certified equilibria of the crossing, each verified from the file written,
+# the figure drawn; bad input refused before any work.
+expect(0 "distinct, converged and certified" equilibria "${EXAMPLES}/four_unicycles.yaml" --starts 8
+       --out "${WORK}/eq.json" --plot "${WORK}/eq.png")
+expect_file("${WORK}/eq.png")
+file(READ "${WORK}/eq.json" eqs)
+string(JSON found LENGTH "${eqs}" equilibria)
+if(found LESS 2)
+  message(FATAL_ERROR "equilibria: ${found} equilibria of the crossing from 8 starts (its mirror pair is 2)")
+endif()
+math(EXPR last "${found} - 1")
+foreach(e RANGE 0 ${last})
+  math(EXPR k "${e} + 1")
+  expect(0 "CERTIFIED" verify "${EXAMPLES}/four_unicycles.yaml" "${WORK}/eq.json" --equilibrium ${k})
+endforeach()
+expect(2 "asked for, the file has" verify "${EXAMPLES}/four_unicycles.yaml" "${WORK}/eq.json" --equilibrium 99)
+expect(2 "no equilibria list" verify "${EXAMPLES}/four_unicycles.yaml" "${WORK}/four.json" --equilibrium 1)
+expect(0 "" equilibria "${EXAMPLES}/three_unicycles.yaml" --starts 4 --jobs 1 --json)
+require_keys("${OUT}" "equilibria --json" equilibria solved pruned wall_time_ms starts)
+string(JSON mode GET "${OUT}" equilibria 0 mode)
+if(NOT mode MATCHES "agent1-agent2")
+  message(FATAL_ERROR "equilibria: the three unicycles' first mode does not name agent1-agent2: ${mode}")
+endif()
+expect(2 "starts" equilibria "${EXAMPLES}/four_unicycles.yaml" --starts 0)
+expect(2 "must end in" equilibria "${EXAMPLES}/four_unicycles.yaml" --plot "${WORK}/eq.txt")
+expect(0 "further start" solve "${EXAMPLES}/four_unicycles.yaml" --equilibria 4)
+
 # ilqgames' intersection (its file starts from the solo optima): converged and certified with
 # the 6 m separation held, from either cold start.
 expect(0 "solo optimum" solve "${EXAMPLES}/intersection.yaml")

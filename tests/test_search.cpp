@@ -137,3 +137,35 @@ TEST(Search, OptionsAreChecked) {
   o.jobs = -1;
   EXPECT_THROW(search_equilibria(g, o), std::invalid_argument);
 }
+
+// Head-on and exactly symmetric (no tie-breaking), without restarts: the solve ends at the
+// saddle where both push straight at each other, which the certificate rejects. The search's
+// further starts (the pairs' ways of passing) give a certified equilibrium instead; asked to
+// search, the solve returns the lowest potential among what its starts found.
+TEST(Search, ASolveThatIsNotCertifiedGoesOnWithTheSearchsStarts) {
+  const Game g = test::integrator_game((Mat(2, 2) << 0, 1, 1, 0).finished(), 20, 1.5);
+  EquilibriumOptions o;
+  o.perturbation = 0.0;
+  o.max_restarts = 0;
+  o.fallback_starts = 0;
+  const EquilibriumResult stalled = solve_equilibrium(g, o);
+  ASSERT_EQ(stalled.status, SolveStatus::Converged);
+  ASSERT_FALSE(stalled.ok()) << "the symmetric start no longer ends at the saddle";
+  EXPECT_EQ(stalled.search_starts, 0);
+  o.fallback_starts = 8;
+  const EquilibriumResult r = solve_equilibrium(g, o);
+  EXPECT_TRUE(r.ok()) << r.initial_guess;
+  EXPECT_GT(r.search_starts, 0);
+  EXPECT_LE(r.search_starts, 8);
+  EXPECT_NE(r.initial_guess.find("the search's"), std::string::npos) << r.initial_guess;
+  EXPECT_LT(r.potential_value, stalled.potential_value);
+  EXPECT_TRUE(certify(g, r.trajectory).certified);
+  o.fallback_starts = 0;
+  o.search_starts = 8;
+  const EquilibriumResult best = solve_equilibrium(g, o);
+  EXPECT_TRUE(best.ok());
+  EXPECT_LE(best.potential_value, r.potential_value * (1 + 1e-9));
+  EXPECT_GE(best.search_found, 2) << "passing left and passing right";
+  o.search_starts = -1;
+  EXPECT_THROW(solve_equilibrium(g, o), std::invalid_argument);
+}

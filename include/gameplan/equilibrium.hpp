@@ -52,11 +52,12 @@ InitialGuess initial_guess_named(const std::string& name);
 
 /// How far a solve has come (EquilibriumOptions::progress).
 struct SolveProgress {
-  enum class Phase { Start, Solve, Certificate };
+  enum class Phase { Start, Solve, Certificate, Search };
   Phase phase = Phase::Start;
   int restarts = 0;        // best-response restarts so far
   AltroProgress solver;    // Solve: the potential solver's last outer iteration (a group's, when solved apart)
   int judged = 0, agents = 0;  // Certificate: agents judged so far, of all
+  int searched = 0, search_starts = 0;  // Search: further starts solved so far, of at most
 };
 
 struct EquilibriumOptions {
@@ -82,6 +83,14 @@ struct EquilibriumOptions {
   /// (it is a potential game), so the solve restarts from the candidate with that agent's best
   /// response in place, at most this many times.
   int max_restarts = 3;
+  /// When the answer from the start (and its restarts) is not converged and certified, the
+  /// equilibrium search (gameplan/search.hpp) goes on with its further starts, at most this
+  /// many, and the first certified answer is the result: a stalled answer is never returned
+  /// when another start succeeds. 0: no search.
+  int fallback_starts = 8;
+  /// > 0: search this many starts whatever the first answer, and return the certified
+  /// equilibrium of lowest potential among all they found (and the first answer).
+  int search_starts = 0;
   /// Agents that cannot come within range of each other's pair terms are solved as separate
   /// games (game/decompose.hpp), one potential solve per interaction group, and the answer is
   /// checked for contacts between groups (groups that met are merged and solved again). The
@@ -110,6 +119,9 @@ struct EquilibriumResult {
   int iterations = 0;          // outer iterations (iLQR: its iterations)
   int inner_iterations = 0;
   int restarts = 0;            // best-response restarts after a failed certificate
+  /// Starts of the equilibrium search solved after the first answer (fallback_starts, or
+  /// search_starts), and how many distinct certified equilibria they found.
+  int search_starts = 0, search_found = 0;
   double solve_time_ms = 0.0;  // the equilibrium solves alone (all restarts, no certificate)
   double potential_value = 0.0;  // NaN when the direct solver ran (it has no potential)
   double max_violation = 0.0;

@@ -58,6 +58,8 @@ struct SearchOptions {
   /// Stop at the first certified equilibrium (what `gameplan solve` does when its first solve
   /// fails) instead of trying every start.
   bool stop_at_first = false;
+  /// Leave out the zero start (its caller solved it already: solve_equilibrium's fallback).
+  bool skip_zero = false;
   /// Two answers are one equilibrium when no agent's position differs by more than this (m)
   /// at any step.
   double duplicate_tolerance = 0.05;
@@ -104,6 +106,10 @@ struct SearchResult {
   double wall_time_ms = 0.0;
   bool empty() const { return equilibria.empty(); }
 };
+
+/// The ranking key: the potential, or the agents' total cost when a direct solver ran (it has no
+/// potential).
+double ranking_value(const EquilibriumResult& r);
 
 /// Throws std::invalid_argument on bad options or an infeasible start (as solve_equilibrium).
 SearchResult search_equilibria(const Game& game, const SearchOptions& options = {});

@@ -103,6 +103,8 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"iterations", r.iterations},
             {"inner_iterations", r.inner_iterations},
             {"restarts", r.restarts},
+            {"search_starts", r.search_starts},
+            {"search_found", r.search_found},
             {"solve_time_ms", r.solve_time_ms},
             {"potential_value", number(r.potential_value)},
             {"agent_costs", costs},

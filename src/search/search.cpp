@@ -27,13 +27,12 @@ void SearchOptions::validate() const {
     throw std::invalid_argument("search: temperature must be a number > 0");
 }
 
-namespace {
-
-// The ranking key: the potential, or the agents' total cost when the direct solver ran.
-double rank_value(const EquilibriumResult& r) {
+double ranking_value(const EquilibriumResult& r) {
   if (std::isfinite(r.potential_value)) return r.potential_value;
   return std::accumulate(r.agent_costs.begin(), r.agent_costs.end(), 0.0);
 }
+
+namespace {
 
 // Largest difference of any agent's position at any step.
 double position_gap(const Game& game, const Trajectory& a, const Trajectory& b) {
@@ -66,22 +65,23 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, options.starts);
   const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
   queue.insert(queue.end(), samples.begin(), samples.end());
+  if (options.skip_zero)
+    queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "zero"; }), queue.end());
 
   SearchResult out;
   const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   const Ocp rollout = make_agent_cost_ocp(game, 0);
-  std::vector<InteractionMode> seen;  // the rollout modes of the starts solved
-  auto known = [&](const InteractionMode& m) {
-    if (std::find(seen.begin(), seen.end(), m) != seen.end()) return true;
+  auto found = [&](const InteractionMode& m) {
     return std::any_of(out.equilibria.begin(), out.equilibria.end(), [&](const FoundEquilibrium& e) { return e.mode == m; });
   };
   EquilibriumOptions each = options.solve;
   each.certify = true;
   each.progress = nullptr;
+  each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
   size_t next = 0;
   while (out.solved < options.starts && next < queue.size() && !(options.stop_at_first && !out.equilibria.empty())) {
-    // The next batch: one solve per job; a start that rolls out into a mode already solved or
-    // found is skipped (zero and solo always run: they are the solve's own starts).
+    // The next batch: one solve per job; a start that rolls out into the mode of an equilibrium
+    // found already is skipped (zero and solo always run: they are the solve's own starts).
     std::vector<size_t> batch;
     while (static_cast<int>(batch.size()) < jobs && out.solved + static_cast<int>(batch.size()) < options.starts &&
            next < queue.size()) {
@@ -93,11 +93,10 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
       t.U = c.U;
       rollout.rollout(t.U, t.X);
       const InteractionMode m = interaction_mode(game, t, options.mode_margin);
-      if (c.kind != "zero" && c.kind != "solo" && known(m)) {
+      if (c.kind != "zero" && c.kind != "solo" && found(m)) {
         s.pruned = true;
         ++out.pruned;
       } else {
-        seen.push_back(m);
         batch.push_back(out.starts.size());
       }
       out.starts.push_back(s);
@@ -147,7 +146,8 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   std::vector<int> order(out.equilibria.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    return rank_value(out.equilibria[static_cast<size_t>(a)].result) < rank_value(out.equilibria[static_cast<size_t>(b)].result);
+    return ranking_value(out.equilibria[static_cast<size_t>(a)].result) <
+           ranking_value(out.equilibria[static_cast<size_t>(b)].result);
   });
   std::vector<int> rank(order.size());
   std::vector<FoundEquilibrium> ranked;

@@ -147,15 +147,18 @@ std::vector<StartCandidate> structured_starts(const Game& game, const SearchOpti
     for (size_t p = 0; p < close.pairs.size(); ++p) {
       const PairPassing& pp = close.pairs[p];
       const int k = pp.closest_step;
-      // j on i's left (sign +1): i moves to its right by the range, j to i's left by as much.
+      // j on i's left (sign +1): i moves to its right, j to i's left.
       Eigen::Vector2d heading = planar(game, solo, pp.i, std::min(k + 1, game.horizon)) - planar(game, solo, pp.i, std::max(k - 1, 0));
       if (heading.norm() < 1e-9) heading = planar(game, solo, pp.j, k) - planar(game, solo, pp.i, k);
       if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
       const Eigen::Vector2d left = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
-      const double range = ranges.at({pp.i, pp.j});
+      // Half the range each: at the closest approach the pair is at the edge of its range, on
+      // the chosen sides (a full range each made the symmetric head-on pair slide back to the
+      // saddle between them: the goals pulled harder than the term that no longer acted).
+      const double half = 0.5 * ranges.at({pp.i, pp.j});
       const double sign = choices[c][p];
-      per_agent[pp.i].push_back({k, -sign * range * left});
-      per_agent[pp.j].push_back({k, sign * range * left});
+      per_agent[pp.i].push_back({k, -sign * half * left});
+      per_agent[pp.j].push_back({k, sign * half * left});
     }
     for (auto& [agent, detours] : per_agent) jobs.push_back({c, agent, std::move(detours)});
   }

@@ -15,7 +15,7 @@ struct StartCandidate {
 /// Zero controls and every agent's solo optimum (both with the solve's seeded tie-breaking
 /// perturbation, as solve_equilibrium's cold start), then one start per way the pairs that come
 /// close along the solo paths can pass each other (every combination of sides, or `budget`
-/// seeded samples of them): each agent's solo optimum along a lane that detours by the pair's
+/// seeded samples of them): each agent's solo optimum along a lane that detours by half the pair's
 /// range to the chosen side at the closest approach.
 std::vector<StartCandidate> structured_starts(const Game& game, const SearchOptions& options, int budget);
 
