@@ -65,7 +65,9 @@ nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const Se
                       {"status", s.solved ? nlohmann::json(to_string(s.status)) : nlohmann::json(nullptr)},
                       {"certified", s.certified},
                       {"equilibrium", s.equilibrium >= 0 ? nlohmann::json(s.equilibrium + 1) : nlohmann::json(nullptr)},
-                      {"time_ms", s.solve_time_ms}});
+                      {"inner_iterations", s.inner_iterations},
+                      {"solve_time_ms", s.solve_time_ms},
+                      {"time_ms", s.time_ms}});
   return {{"command", "equilibria"}, {"kind", "equilibria"},   {"scenario", a.scenario},
           {"name", g.name},          {"starts_asked", a.starts}, {"solved", r.solved},
           {"pruned", r.pruned},      {"wall_time_ms", r.wall_time_ms}, {"equilibria", eqs},

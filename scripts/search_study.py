@@ -6,6 +6,14 @@ Each scene is solved by `gameplan solve` in a fresh process, with the search's f
 default) and without it (--fallback-starts 0), and `gameplan equilibria` lists its equilibria.
 
   /usr/bin/python3 scripts/search_study.py [--scenes 5] [--seed 1] [--starts 16] [--gameplan build/gameplan]
+
+With --scenario, compares `gameplan equilibria --starts N` on that scene with R random starts
+(fresh `gameplan solve` processes from zero controls plus a seeded perturbation of std
+--random-spread, no fallback): the distinct certified equilibria each finds (positions within
+--tolerance m are one), which of the random ones the search missed, and the wall times beside
+one default `gameplan solve`.
+
+  /usr/bin/python3 scripts/search_study.py --scenario examples/four_unicycles.yaml --random 256
 """
 import argparse
 import json
@@ -45,6 +53,53 @@ def run(cmd):
         return p.returncode, {"error": p.stderr.strip()}
 
 
+def positions(result):
+    out = []
+    for a in result["agents"]:
+        pos = a.get("position_indices") or [0, 1]
+        out.append([[row[p] for p in pos[:2]] for row in a["states"]])
+    return out
+
+
+def gap(a, b):
+    return max(abs(x - y) for pa, pb in zip(a, b) for ra, rb in zip(pa, pb) for x, y in zip(ra, rb))
+
+
+def compare(a):
+    import time
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.time()
+        subprocess.run([a.gameplan, "solve", a.scenario, "--json"], capture_output=True)
+        one = time.time() - t0
+        t0 = time.time()
+        eq_file = os.path.join(tmp, "eq.json")
+        subprocess.run([a.gameplan, "equilibria", a.scenario, "--starts", str(a.starts), "--out", eq_file],
+                       capture_output=True)
+        search_wall = time.time() - t0
+        found = [(e["potential"], positions(e["result"])) for e in json.load(open(eq_file))["equilibria"]]
+        randoms = []
+        t0 = time.time()
+        for s in range(a.random):
+            out = os.path.join(tmp, f"r{s}.json")
+            p = subprocess.run([a.gameplan, "solve", a.scenario, "--fallback-starts", "0", "--seed", str(s + 1),
+                                "--perturbation", str(a.random_spread), "--out", out], capture_output=True)
+            if p.returncode != 0 or not os.path.exists(out):
+                continue
+            r = json.load(open(out))
+            x = positions(r)
+            if all(gap(x, y) > a.tolerance for _, y in randoms):
+                randoms.append((r["potential_value"], x))
+        random_wall = time.time() - t0
+    missed = [p for p, x in randoms if all(gap(x, y) > a.tolerance for _, y in found)]
+    print(f"{a.scenario}: one default solve {one * 1e3:.0f} ms wall (a fresh process)")
+    print(f"  equilibria --starts {a.starts}: {len(found)} distinct, {search_wall * 1e3:.0f} ms wall "
+          f"({search_wall / one:.1f}x): potentials {', '.join(f'{p:.6g}' for p, _ in found)}")
+    print(f"  {a.random} random starts (std {a.random_spread}): {len(randoms)} distinct certified, "
+          f"{random_wall:.1f} s: potentials {', '.join(f'{p:.6g}' for p, _ in sorted(randoms))}")
+    print(f"  found by the random starts and missed by the search: {len(missed)}"
+          + (f" (potentials {', '.join(f'{p:.6g}' for p in sorted(missed))})" if missed else ""))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", type=int, default=5)
@@ -53,7 +108,13 @@ def main():
     ap.add_argument("--gameplan", default="build/gameplan")
     ap.add_argument("--goal-square", type=float, default=6.0, help="side (m) of the square of the goals")
     ap.add_argument("--keep", help="write the scenes into this folder")
+    ap.add_argument("--scenario", help="compare the search with random starts on this scene")
+    ap.add_argument("--random", type=int, default=256)
+    ap.add_argument("--random-spread", type=float, default=0.5)
+    ap.add_argument("--tolerance", type=float, default=0.05)
     a = ap.parse_args()
+    if a.scenario:
+        return compare(a)
     rng = random.Random(a.seed)
     with tempfile.TemporaryDirectory() as tmp:
         folder = a.keep or tmp

@@ -449,7 +449,16 @@ EquilibriumResult continue_search(const Game& game, const EquilibriumOptions& gi
   const std::string why = first.ok() ? "certified" : first.status != SolveStatus::Converged
                                                         ? "did not converge (" + to_string(first.status) + ")"
                                                         : "was not certified (" + first.certificate->reason + ")";
+  // The work of every solve counts: the first answer's and the further starts'.
+  double solve_ms = first.solve_time_ms;
+  int inner = first.inner_iterations;
+  for (const SearchStart& s : r.starts) {
+    solve_ms += s.solve_time_ms;
+    inner += s.inner_iterations;
+  }
   EquilibriumResult res = take ? std::move(r.equilibria[0].result) : std::move(first);
+  res.solve_time_ms = solve_ms;
+  res.inner_iterations = inner;
   res.search_starts = r.solved;
   res.search_found = static_cast<int>(r.equilibria.size());
   if (take) {

@@ -152,6 +152,7 @@ TEST(Equilibrium, SaddleOfThePotentialIsCaughtAndEscaped) {
   const Game g = head_on_game();
   EquilibriumOptions no_restart;
   no_restart.max_restarts = 0;
+  no_restart.fallback_starts = 0;  // nor the search's further starts
   const EquilibriumResult stuck = solve_equilibrium(g, no_restart);
   ASSERT_EQ(stuck.status, SolveStatus::Converged);
   ASSERT_TRUE(stuck.certificate);
@@ -285,6 +286,7 @@ TEST(Certificate, SecondOrderTestTellsALocalMinimumFromASaddle) {
   const Game g = head_on_game();
   EquilibriumOptions no_restart;
   no_restart.max_restarts = 0;
+  no_restart.fallback_starts = 0;  // nor the search's further starts
   no_restart.certify = false;
   const EquilibriumResult stuck = solve_equilibrium(g, no_restart);
   ASSERT_EQ(stuck.status, SolveStatus::Converged);

@@ -120,7 +120,8 @@ struct EquilibriumResult {
   int inner_iterations = 0;
   int restarts = 0;            // best-response restarts after a failed certificate
   /// Starts of the equilibrium search solved after the first answer (fallback_starts, or
-  /// search_starts), and how many distinct certified equilibria they found.
+  /// search_starts), and how many distinct certified equilibria they found. Their solve times
+  /// and inner iterations add to the result's (the answer's own outer iterations stay its own).
   int search_starts = 0, search_found = 0;
   double solve_time_ms = 0.0;  // the equilibrium solves alone (all restarts, no certificate)
   double potential_value = 0.0;  // NaN when the direct solver ran (it has no potential)

@@ -87,7 +87,9 @@ struct SearchStart {
   SolveStatus status = SolveStatus::MaxIterations;
   bool certified = false;
   int equilibrium = -1;      // the index of the equilibrium it reached (ranked), -1: none
-  double solve_time_ms = 0.0;  // its solve and certificate
+  int inner_iterations = 0;
+  double solve_time_ms = 0.0;  // its equilibrium solve alone (restarts included)
+  double time_ms = 0.0;        // its solve and certificate, wall
 };
 
 struct FoundEquilibrium {

@@ -112,7 +112,7 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
           o.initial_controls = queue[s].U;
           const auto ts = std::chrono::steady_clock::now();
           results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
-          out.starts[s].solve_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+          out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
         },
         jobs);
     for (size_t n = 0; n < batch.size(); ++n) {
@@ -120,6 +120,8 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
       EquilibriumResult& r = results[n];
       s.solved = true;
       s.status = r.status;
+      s.inner_iterations = r.inner_iterations;
+      s.solve_time_ms = r.solve_time_ms;
       s.certified = r.ok();
       ++out.solved;
       if (!r.ok()) continue;
