@@ -66,7 +66,7 @@ struct SearchOptions {
   /// A pair counts in a mode when it comes within its range plus this (m).
   double mode_margin = 0.5;
   /// Sampled starts: perturbations of the structured starts' controls with this standard
-  /// deviation relative to their root-mean-square (absolute when they are all zero), drawn
+  /// deviation relative to the largest of their root-mean-squares (absolute when all zero), drawn
   /// `particles` per start solved, weighted by exp(-(P - P_min) / (temperature |P_min|)) on their
   /// potential P and resampled.
   double sample_spread = 0.5;

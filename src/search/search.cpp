@@ -62,7 +62,7 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   if (is_potential_solve(game, options.solve)) potential.emplace(make_potential_ocp(game, analyze_potential(game)));
 
   // The starts, structured first, then samples around them (enough to stand in for pruned ones).
-  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, options.starts);
+  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, std::max(1, options.starts / 2));
   const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
   queue.insert(queue.end(), samples.begin(), samples.end());
   if (options.skip_zero)

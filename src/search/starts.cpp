@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -208,10 +209,15 @@ std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
   const int pool = count * std::max(1, options.particles);
   std::vector<Mat> samples;
   std::vector<double> value, violation;
+  // One scale for all: the largest root-mean-square control among the bases (the solo optima's,
+  // typically; the zero start's is only its tie-breaking noise), 1 when they are all zero.
+  double control_scale = 0.0;
+  for (const StartCandidate& c : around)
+    control_scale = std::max(control_scale, std::sqrt(c.U.squaredNorm() / std::max<Eigen::Index>(1, c.U.size())));
+  if (!(control_scale > 0)) control_scale = 1.0;
   for (int s = 0; s < pool; ++s) {
     const StartCandidate& base = around[static_cast<size_t>(s) % around.size()];
-    const double rms = std::sqrt(base.U.squaredNorm() / std::max<Eigen::Index>(1, base.U.size()));
-    const double sigma = options.sample_spread * (rms > 0 ? rms : 1.0);
+    const double sigma = options.sample_spread * control_scale;
     Trajectory t;
     t.U = base.U;
     const int T = static_cast<int>(t.U.cols());
@@ -244,15 +250,24 @@ std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
   const double step = total / count;
   double target = u01(rng) * step, acc = 0.0;
   std::vector<bool> taken(samples.size(), false);
+  auto take = [&](size_t s) {
+    taken[s] = true;
+    out.push_back({"sample", "a sample around " + around[s % around.size()].kind + " (merit " +
+                                 std::to_string(value[s]) + ")", samples[s]});
+  };
   for (size_t s = 0; s < samples.size() && static_cast<int>(out.size()) < count; ++s) {
     acc += w[s];
-    if (acc >= target && !taken[s]) {
-      taken[s] = true;
-      out.push_back({"sample", "a sample around " + around[s % around.size()].kind +
-                                   " (merit " + std::to_string(value[s]) + ")", samples[s]});
+    if (acc >= target) {
+      take(s);
       while (target <= acc) target += step;
     }
   }
+  // A heavy sample draws several picks but is taken once: the rest by weight, heaviest first.
+  std::vector<size_t> order(samples.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return w[a] > w[b]; });
+  for (size_t s : order)
+    if (static_cast<int>(out.size()) < count && !taken[s]) take(s);
   return out;
 }
 
