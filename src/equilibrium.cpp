@@ -360,7 +360,6 @@ class ProgressRelay {
   SolveProgress state_;
 };
 
-
 // The solve from the options' start, with its best-response restarts.
 EquilibriumResult solve_from_start(const Game& game, const EquilibriumOptions& given) {
   // With a progress display, the solvers and the certificate report to it through a relay.

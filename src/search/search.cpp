@@ -53,98 +53,66 @@ bool is_potential_solve(const Game& game, const EquilibriumOptions& o) {
 
 }  // namespace
 
-SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
-  options.validate();
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string bad_start = initial_state_violations(game);
-  if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
-  std::optional<Ocp> potential;
-  if (is_potential_solve(game, options.solve)) potential.emplace(make_potential_ocp(game, analyze_potential(game)));
+namespace {
 
-  // The starts, structured first, then samples around them (enough to stand in for pruned ones).
-  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, std::max(1, options.starts / 2));
-  const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
-  queue.insert(queue.end(), samples.begin(), samples.end());
-  if (options.skip_zero)
-    queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "zero"; }), queue.end());
-
-  SearchResult out;
-  const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  const Ocp rollout = make_agent_cost_ocp(game, 0);
+// Takes the next starts of the queue into out.starts, up to one per job and the budget; a start
+// that rolls out into the mode of an equilibrium found already is pruned (zero and solo always
+// run: they are the solve's own starts). Returns the indices to solve (out.starts[s] is
+// queue[s]: one entry per start taken).
+std::vector<size_t> next_batch(const Game& game, const SearchOptions& options, const Ocp& rollout,
+                               const std::vector<detail::StartCandidate>& queue, int jobs, SearchResult& out) {
   auto found = [&](const InteractionMode& m) {
     return std::any_of(out.equilibria.begin(), out.equilibria.end(), [&](const FoundEquilibrium& e) { return e.mode == m; });
   };
-  EquilibriumOptions each = options.solve;
-  each.certify = true;
-  each.progress = nullptr;
-  each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
-  size_t next = 0;
-  while (out.solved < options.starts && next < queue.size() && !(options.stop_at_first && !out.equilibria.empty())) {
-    // The next batch: one solve per job; a start that rolls out into the mode of an equilibrium
-    // found already is skipped (zero and solo always run: they are the solve's own starts).
-    std::vector<size_t> batch;
-    while (static_cast<int>(batch.size()) < jobs && out.solved + static_cast<int>(batch.size()) < options.starts &&
-           next < queue.size()) {
-      const detail::StartCandidate& c = queue[next];
-      SearchStart s;
-      s.kind = c.kind;
-      s.description = c.description;
-      Trajectory t;
-      t.U = c.U;
-      rollout.rollout(t.U, t.X);
-      const InteractionMode m = interaction_mode(game, t, options.mode_margin);
-      if (c.kind != "zero" && c.kind != "solo" && found(m)) {
-        s.pruned = true;
-        ++out.pruned;
-      } else {
-        batch.push_back(out.starts.size());
-      }
-      out.starts.push_back(s);
-      ++next;
+  std::vector<size_t> batch;
+  while (static_cast<int>(batch.size()) < jobs && out.solved + static_cast<int>(batch.size()) < options.starts &&
+         out.starts.size() < queue.size()) {
+    const detail::StartCandidate& c = queue[out.starts.size()];
+    SearchStart s;
+    s.kind = c.kind;
+    s.description = c.description;
+    Trajectory t;
+    t.U = c.U;
+    rollout.rollout(t.U, t.X);
+    if (c.kind != "zero" && c.kind != "solo" && found(interaction_mode(game, t, options.mode_margin))) {
+      s.pruned = true;
+      ++out.pruned;
+    } else {
+      batch.push_back(out.starts.size());
     }
-    std::vector<EquilibriumResult> results(batch.size());
-    // (out.starts[s] is queue[s]: one entry per start taken from the queue.)
-    detail::run_parallel(
-        static_cast<int>(batch.size()),
-        [&](int n) {
-          const size_t s = batch[static_cast<size_t>(n)];
-          EquilibriumOptions o = each;
-          o.initial_controls = queue[s].U;
-          const auto ts = std::chrono::steady_clock::now();
-          results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
-          out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
-        },
-        jobs);
-    for (size_t n = 0; n < batch.size(); ++n) {
-      SearchStart& s = out.starts[batch[n]];
-      EquilibriumResult& r = results[n];
-      s.solved = true;
-      s.status = r.status;
-      s.inner_iterations = r.inner_iterations;
-      s.solve_time_ms = r.solve_time_ms;
-      s.certified = r.ok();
-      ++out.solved;
-      if (!r.ok()) continue;
-      r.initial_guess = s.description + (r.restarts ? "; " + r.initial_guess.substr(r.initial_guess.find("restarted")) : "");
-      int same = -1;
-      for (size_t e = 0; e < out.equilibria.size() && same < 0; ++e)
-        if (position_gap(game, out.equilibria[e].result.trajectory, r.trajectory) <= options.duplicate_tolerance)
-          same = static_cast<int>(e);
-      if (same >= 0) {
-        ++out.equilibria[static_cast<size_t>(same)].reached_by;
-        s.equilibrium = same;
-        continue;
-      }
-      FoundEquilibrium f;
-      f.mode = interaction_mode(game, r.trajectory, options.mode_margin);
-      f.start = static_cast<int>(batch[n]);
-      f.result = std::move(r);
-      s.equilibrium = static_cast<int>(out.equilibria.size());
-      out.equilibria.push_back(std::move(f));
-    }
-    if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
+    out.starts.push_back(s);
   }
-  // Lowest potential first; the starts point at the ranked list.
+  return batch;
+}
+
+// One solved start into the result: kept when converged and certified, merged with an
+// equilibrium it duplicates.
+void record(const Game& game, const SearchOptions& options, size_t start, EquilibriumResult r, SearchResult& out) {
+  SearchStart& s = out.starts[start];
+  s.solved = true;
+  s.status = r.status;
+  s.inner_iterations = r.inner_iterations;
+  s.solve_time_ms = r.solve_time_ms;
+  s.certified = r.ok();
+  ++out.solved;
+  if (!r.ok()) return;
+  r.initial_guess = s.description + (r.restarts ? "; " + r.initial_guess.substr(r.initial_guess.find("restarted")) : "");
+  for (size_t e = 0; e < out.equilibria.size(); ++e)
+    if (position_gap(game, out.equilibria[e].result.trajectory, r.trajectory) <= options.duplicate_tolerance) {
+      ++out.equilibria[e].reached_by;
+      s.equilibrium = static_cast<int>(e);
+      return;
+    }
+  FoundEquilibrium f;
+  f.mode = interaction_mode(game, r.trajectory, options.mode_margin);
+  f.start = static_cast<int>(start);
+  f.result = std::move(r);
+  s.equilibrium = static_cast<int>(out.equilibria.size());
+  out.equilibria.push_back(std::move(f));
+}
+
+// Lowest potential first; the starts then point at the ranked list.
+void rank_equilibria(SearchResult& out) {
   std::vector<int> order(out.equilibria.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
@@ -160,6 +128,52 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   out.equilibria = std::move(ranked);
   for (auto& s : out.starts)
     if (s.equilibrium >= 0) s.equilibrium = rank[static_cast<size_t>(s.equilibrium)];
+}
+
+}  // namespace
+
+SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string bad_start = initial_state_violations(game);
+  if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
+  std::optional<Ocp> potential;
+  if (is_potential_solve(game, options.solve)) potential.emplace(make_potential_ocp(game, analyze_potential(game)));
+
+  // Half the starts for the ways of passing, then samples around the structured starts (as many
+  // as the budget, to stand in for pruned ones).
+  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, std::max(1, options.starts / 2));
+  const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
+  queue.insert(queue.end(), samples.begin(), samples.end());
+  if (options.skip_zero)
+    queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "zero"; }), queue.end());
+
+  SearchResult out;
+  const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const Ocp rollout = make_agent_cost_ocp(game, 0);
+  EquilibriumOptions each = options.solve;
+  each.certify = true;
+  each.progress = nullptr;
+  each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
+  while (out.solved < options.starts && out.starts.size() < queue.size() &&
+         !(options.stop_at_first && !out.equilibria.empty())) {
+    const std::vector<size_t> batch = next_batch(game, options, rollout, queue, jobs, out);
+    std::vector<EquilibriumResult> results(batch.size());
+    detail::run_parallel(
+        static_cast<int>(batch.size()),
+        [&](int n) {
+          const size_t s = batch[static_cast<size_t>(n)];
+          EquilibriumOptions o = each;
+          o.initial_controls = queue[s].U;
+          const auto ts = std::chrono::steady_clock::now();
+          results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
+          out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+        },
+        jobs);
+    for (size_t n = 0; n < batch.size(); ++n) record(game, options, batch[n], std::move(results[n]), out);
+    if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
+  }
+  rank_equilibria(out);
   out.wall_time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

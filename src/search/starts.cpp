@@ -106,31 +106,12 @@ std::vector<std::vector<int>> side_choices(int pairs, int budget, unsigned seed)
   return out;
 }
 
-}  // namespace
-
-std::vector<StartCandidate> structured_starts(const Game& game, const SearchOptions& options, int budget) {
+// The mode starts: for each choice of sides for the pairs that come close along the solo paths,
+// every agent in such a pair along its detour (see structured_starts).
+void add_mode_starts(const Game& game, const SearchOptions& options, const Mat& solo_U, int budget,
+                     const AltroOptions& alone, std::vector<StartCandidate>& starts) {
   const EquilibriumOptions& so = options.solve;
-  const int N = game.num_agents();
-  std::vector<StartCandidate> starts;
-  Mat zero = Mat::Zero(game.joint_control_dim(), game.horizon);
-  add_tie_breaking(so, zero);
-  starts.push_back({"zero", "zero controls (the default cold start of a small game)", zero});
-
-  // Solo optima, side by side.
-  AltroOptions alone = so.solver;
-  alone.on_outer_iteration = nullptr;
-  std::vector<Mat> own(static_cast<size_t>(N));
-  run_parallel(N, [&](int i) { own[static_cast<size_t>(i)] = solo_optimum(game, i, alone); });
   const auto uoff = game.control_offsets();
-  Mat solo_U = Mat::Zero(game.joint_control_dim(), game.horizon);
-  for (int i = 0; i < N; ++i)
-    solo_U.middleRows(uoff[static_cast<size_t>(i)], own[static_cast<size_t>(i)].rows()) = own[static_cast<size_t>(i)];
-  if (!solo_U.allFinite()) return starts;  // a solo solve blew up: no solo-based starts
-  Mat solo_start = solo_U;
-  add_tie_breaking(so, solo_start);
-  starts.push_back({"solo", "every agent's solo optimum", solo_start});
-
-  // The pairs that come close along the solo paths, and the ways they can pass.
   Trajectory solo;
   solo.U = solo_U;
   make_agent_cost_ocp(game, 0).rollout(solo.U, solo.X);
@@ -179,6 +160,33 @@ std::vector<StartCandidate> structured_starts(const Game& game, const SearchOpti
     add_tie_breaking(so, mode_U[c]);
     starts.push_back({"mode", "seeded: " + text, mode_U[c]});
   }
+}
+
+}  // namespace
+
+std::vector<StartCandidate> structured_starts(const Game& game, const SearchOptions& options, int budget) {
+  const EquilibriumOptions& so = options.solve;
+  const int N = game.num_agents();
+  std::vector<StartCandidate> starts;
+  Mat zero = Mat::Zero(game.joint_control_dim(), game.horizon);
+  add_tie_breaking(so, zero);
+  starts.push_back({"zero", "zero controls (the default cold start of a small game)", zero});
+
+  // Solo optima, side by side.
+  AltroOptions alone = so.solver;
+  alone.on_outer_iteration = nullptr;
+  std::vector<Mat> own(static_cast<size_t>(N));
+  run_parallel(N, [&](int i) { own[static_cast<size_t>(i)] = solo_optimum(game, i, alone); });
+  const auto uoff = game.control_offsets();
+  Mat solo_U = Mat::Zero(game.joint_control_dim(), game.horizon);
+  for (int i = 0; i < N; ++i)
+    solo_U.middleRows(uoff[static_cast<size_t>(i)], own[static_cast<size_t>(i)].rows()) = own[static_cast<size_t>(i)];
+  if (!solo_U.allFinite()) return starts;  // a solo solve blew up: no solo-based starts
+  Mat solo_start = solo_U;
+  add_tie_breaking(so, solo_start);
+  starts.push_back({"solo", "every agent's solo optimum", solo_start});
+
+  add_mode_starts(game, options, solo_U, budget, alone, starts);
   return starts;
 }
 
