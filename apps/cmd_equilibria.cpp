@@ -1,7 +1,9 @@
 // gameplan equilibria: several certified equilibria of a scenario, ranked, each with its mode.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstdio>
+#include <numeric>
 #include <optional>
 
 #include "cli_common.hpp"
@@ -52,7 +54,9 @@ nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const Se
                         {"pairs", mode_json(g, f.mode)},
                         {"start", r.starts[static_cast<size_t>(f.start)].description},
                         {"reached_by", f.reached_by},
-                        {"min_distance", f.result.min_distance},
+                        {"total_cost", std::accumulate(f.result.agent_costs.begin(), f.result.agent_costs.end(), 0.0)},
+                        {"min_distance", std::isfinite(f.result.min_distance) ? nlohmann::json(f.result.min_distance)
+                                                                             : nlohmann::json(nullptr)},
                         {"certificate", nlohmann::json::parse(certificate_json(*f.result.certificate))}};
     if (results) j["result"] = nlohmann::json::parse(result_json(sc, f.result));
     eqs.push_back(j);
@@ -105,21 +109,24 @@ int run_equilibria(const EquilibriaArgs& a) {
   fmt::print("gameplan equilibria: {} ({})\n", g.name, a.scenario);
   fmt::print("  {:<20}{} solved, {} pruned before solving (their rollout was in a mode already tried), {:.0f} ms wall\n",
              "starts", r.solved, r.pruned, r.wall_time_ms);
-  fmt::print("  {:<20}{} distinct, converged and certified, lowest potential first\n", "equilibria",
-             r.equilibria.size());
+  fmt::print("  {:<20}{} distinct, converged and certified, lowest {} first\n", "equilibria",
+             r.equilibria.size(), std::isfinite(r.empty() ? 0.0 : r.equilibria[0].result.potential_value)
+                                      ? "potential" : "total cost (a direct solver: no potential)");
   for (size_t e = 0; e < r.equilibria.size(); ++e) {
     const FoundEquilibrium& f = r.equilibria[e];
     std::string costs;
     for (int i = 0; i < g.num_agents(); ++i)
       costs += fmt::format("{}{} {:.6g}", i ? ", " : "", g.agents[static_cast<size_t>(i)].name,
                            f.result.agent_costs[static_cast<size_t>(i)]);
-    fmt::print("\n  #{}  potential {:.8g}  (reached by {} start(s); first: {})\n", e + 1, f.result.potential_value,
+    const double pot = f.result.potential_value;
+    fmt::print("\n  #{}  {} {:.8g}  (reached by {} start(s); first: {})\n", e + 1,
+               std::isfinite(pot) ? "potential" : "total cost", std::isfinite(pot) ? pot : ranking_value(f.result),
                f.reached_by, r.starts[static_cast<size_t>(f.start)].kind);
     fmt::print("      cost J^i: {}\n", costs);
     fmt::print("      mode: {}\n", f.mode.describe(g));
-    fmt::print("      certificate: max relative gain {:.1e}, max relative KKT residual {:.1e}; min distance {:.4f} m\n",
+    fmt::print("      certificate: max relative gain {:.1e}, max relative KKT residual {:.1e}{}\n",
                f.result.certificate->max_relative_improvement, f.result.certificate->max_stationarity,
-               f.result.min_distance);
+               std::isfinite(f.result.min_distance) ? fmt::format("; min distance {:.4f} m", f.result.min_distance) : "");
   }
   if (r.empty())
     fmt::print("\nNo start converged to a certified equilibrium ({} tried): nothing to report.\n", r.solved);
