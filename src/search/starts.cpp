@@ -67,13 +67,14 @@ Mat detoured_optimum(const Game& game, int agent, const Trajectory& solo, std::v
   } else {
     points.push_back(planar(game, solo, agent, game.horizon));
   }
-  Game lane = game;
+  // The agent alone (its own cost and bounds: what its solo optimum reads), not a copy of a crowd.
+  Game lane = subgame(game, {agent});
   Lane l;
   l.points.resize(2, static_cast<Eigen::Index>(points.size()));
   for (size_t p = 0; p < points.size(); ++p) l.points.col(static_cast<Eigen::Index>(p)) = points[p];
   l.weight = detour_weight(game, agent);
-  lane.agents[static_cast<size_t>(agent)].cost.lanes.push_back(l);
-  return solo_optimum(lane, agent, options);
+  lane.agents[0].cost.lanes.push_back(l);
+  return solo_optimum(lane, 0, options);
 }
 
 std::string side_text(const Game& game, const PairPassing& p, int sign) {
@@ -190,6 +191,36 @@ std::vector<StartCandidate> structured_starts(const Game& game, const SearchOpti
   return starts;
 }
 
+namespace {
+
+// Systematic resampling of `count` distinct indices by weight; a heavy sample that draws several
+// picks is taken once, and the rest are filled by weight, heaviest first.
+std::vector<size_t> resample(const std::vector<double>& w, int count, std::mt19937& rng) {
+  std::vector<size_t> picks;
+  const double total = std::accumulate(w.begin(), w.end(), 0.0);
+  if (!(total > 0) || count <= 0) return picks;
+  std::vector<bool> taken(w.size(), false);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const double step = total / count;
+  double target = u01(rng) * step, acc = 0.0;
+  for (size_t s = 0; s < w.size() && static_cast<int>(picks.size()) < count; ++s) {
+    acc += w[s];
+    if (acc >= target) {
+      taken[s] = true;
+      picks.push_back(s);
+      while (target <= acc) target += step;
+    }
+  }
+  std::vector<size_t> order(w.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return w[a] > w[b]; });
+  for (size_t s : order)
+    if (static_cast<int>(picks.size()) < count && !taken[s]) picks.push_back(s);
+  return picks;
+}
+
+}  // namespace
+
 std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
                                            const std::vector<StartCandidate>& around, int count,
                                            const SearchOptions& options) {
@@ -210,22 +241,22 @@ std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
     for (const Ocp& o : agent_costs_ocp) sum += o.total_cost(t);
     return sum;
   };
-  // Smooth perturbations: per control row an offset, a ramp and a half sine over the horizon, so
-  // that a sample moves its paths (white noise on controls would average out).
-  std::mt19937 rng(options.seed + 7919U);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  const int pool = count * std::max(1, options.particles);
-  std::vector<Mat> samples;
-  std::vector<double> value, violation;
   // One scale for all: the largest root-mean-square control among the bases (the solo optima's,
   // typically; the zero start's is only its tie-breaking noise), 1 when they are all zero.
   double control_scale = 0.0;
   for (const StartCandidate& c : around)
     control_scale = std::max(control_scale, std::sqrt(c.U.squaredNorm() / std::max<Eigen::Index>(1, c.U.size())));
   if (!(control_scale > 0)) control_scale = 1.0;
+  const double sigma = options.sample_spread * control_scale;
+  // Smooth perturbations: per control row an offset, a ramp and a half sine over the horizon, so
+  // that a sample moves its paths (white noise on controls would average out).
+  std::mt19937 rng(options.seed + 7919U);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::vector<StartCandidate> samples;
+  std::vector<double> value, violation;
+  const int pool = count * std::max(1, options.particles);
   for (int s = 0; s < pool; ++s) {
     const StartCandidate& base = around[static_cast<size_t>(s) % around.size()];
-    const double sigma = options.sample_spread * control_scale;
     Trajectory t;
     t.U = base.U;
     const int T = static_cast<int>(t.U.cols());
@@ -239,43 +270,17 @@ std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
     double v = 0.0;
     const double m = merit(t, v);
     if (!std::isfinite(m) || !t.U.allFinite()) continue;
-    samples.push_back(t.U);
+    samples.push_back({"sample", "a sample around " + base.kind + " (merit " + std::to_string(m) + ")", t.U});
     value.push_back(m);
     violation.push_back(v);
   }
   if (samples.empty()) return out;
-  // Weights toward low potential and feasibility; systematic resampling, distinct picks.
+  // Weights toward low potential and feasibility (a violation of 0.1 m costs a factor e).
   const double best = *std::min_element(value.begin(), value.end());
   const double scale = std::max(options.temperature * std::abs(best), 1e-12);
   std::vector<double> w(samples.size());
-  double total = 0.0;
-  for (size_t s = 0; s < samples.size(); ++s) {
-    w[s] = std::exp(-(value[s] - best) / scale - violation[s] / 0.1);
-    total += w[s];
-  }
-  if (!(total > 0)) return out;
-  std::uniform_real_distribution<double> u01(0.0, 1.0);
-  const double step = total / count;
-  double target = u01(rng) * step, acc = 0.0;
-  std::vector<bool> taken(samples.size(), false);
-  auto take = [&](size_t s) {
-    taken[s] = true;
-    out.push_back({"sample", "a sample around " + around[s % around.size()].kind + " (merit " +
-                                 std::to_string(value[s]) + ")", samples[s]});
-  };
-  for (size_t s = 0; s < samples.size() && static_cast<int>(out.size()) < count; ++s) {
-    acc += w[s];
-    if (acc >= target) {
-      take(s);
-      while (target <= acc) target += step;
-    }
-  }
-  // A heavy sample draws several picks but is taken once: the rest by weight, heaviest first.
-  std::vector<size_t> order(samples.size());
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return w[a] > w[b]; });
-  for (size_t s : order)
-    if (static_cast<int>(out.size()) < count && !taken[s]) take(s);
+  for (size_t s = 0; s < samples.size(); ++s) w[s] = std::exp(-(value[s] - best) / scale - violation[s] / 0.1);
+  for (size_t s : resample(w, count, rng)) out.push_back(std::move(samples[s]));
   return out;
 }
 
