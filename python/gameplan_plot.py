@@ -205,6 +205,10 @@ def plot_trajectories(args):
     result = load(args.result)
     if not isinstance(result, dict):
         fail(f"{args.result}: expected a JSON object (a gameplan result file)")
+    if result.get("kind") == "equilibria":  # gameplan equilibria --out: one panel each
+        if args.gif:
+            fail(f"{args.result} holds several equilibria: --gif animates one result file")
+        return plot_equilibria(args)
     agents = agent_arrays(result)
     dt = positive_dt(result)
     steps = len(agents[0][1])
