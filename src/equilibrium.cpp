@@ -445,9 +445,10 @@ EquilibriumResult continue_search(const Game& game, const EquilibriumOptions& gi
   SearchResult r = search_equilibria(game, so);
   const bool take = !r.empty() && (!first.ok() || ranking_value(r.equilibria[0].result) < ranking_value(first));
   const std::string before = first.initial_guess;
-  const std::string why = first.ok() ? "certified" : first.status != SolveStatus::Converged
-                                                        ? "did not converge (" + to_string(first.status) + ")"
-                                                        : "was not certified (" + first.certificate->reason + ")";
+  const std::string why = first.status != SolveStatus::Converged ? "did not converge (" + to_string(first.status) + ")"
+                          : !first.certificate               ? "converged (not certified: --no-certify)"
+                          : first.certificate->certified     ? "was certified"
+                                                             : "was not certified (" + first.certificate->reason + ")";
   // The work of every solve counts: the first answer's and the further starts'.
   double solve_ms = first.solve_time_ms;
   int inner = first.inner_iterations;
