@@ -72,6 +72,11 @@ struct SearchOptions {
   double sample_spread = 0.5;
   int particles = 8;
   double temperature = 0.1;
+  /// A sampled start's potential solve (the ALTRO-style backend) gets at most this many times the
+  /// slowest structured start's solve time so far; one that runs out ends as time_limit (not
+  /// kept). A sample far from every equilibrium can otherwise run to the iteration cap: on the
+  /// intersection 21 of 21 samples did, for minutes. 0: no budget.
+  double sample_time_factor = 5.0;
   unsigned seed = 1;
   /// Called after every batch of starts, from the calling thread.
   std::function<void(const SearchProgress&)> progress;

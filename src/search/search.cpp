@@ -25,6 +25,8 @@ void SearchOptions::validate() const {
   if (particles < 1) throw std::invalid_argument("search: particles must be >= 1");
   if (!(temperature > 0) || !std::isfinite(temperature))
     throw std::invalid_argument("search: temperature must be a number > 0");
+  if (!(sample_time_factor >= 0) || !std::isfinite(sample_time_factor))
+    throw std::invalid_argument("search: sample_time_factor must be a number >= 0");
 }
 
 double ranking_value(const EquilibriumResult& r) {
@@ -155,6 +157,7 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   each.certify = true;
   each.progress = nullptr;
   each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
+  double slowest_structured_ms = 0.0;  // the sampled starts' budget is a multiple of it
   while (out.solved < options.starts && out.starts.size() < queue.size() &&
          !(options.stop_at_first && !out.equilibria.empty())) {
     const std::vector<size_t> batch = next_batch(game, options, rollout, queue, jobs, out);
@@ -165,12 +168,18 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
           const size_t s = batch[static_cast<size_t>(n)];
           EquilibriumOptions o = each;
           o.initial_controls = queue[s].U;
+          if (queue[s].kind == "sample" && options.sample_time_factor > 0 && slowest_structured_ms > 0)
+            o.solver.time_budget_ms = options.sample_time_factor * slowest_structured_ms;
           const auto ts = std::chrono::steady_clock::now();
           results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
           out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
         },
         jobs);
-    for (size_t n = 0; n < batch.size(); ++n) record(game, options, batch[n], std::move(results[n]), out);
+    for (size_t n = 0; n < batch.size(); ++n) {
+      if (queue[batch[n]].kind != "sample")
+        slowest_structured_ms = std::max(slowest_structured_ms, results[n].solve_time_ms);
+      record(game, options, batch[n], std::move(results[n]), out);
+    }
     if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
   }
   rank_equilibria(out);
