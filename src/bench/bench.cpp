@@ -42,11 +42,13 @@ EquilibriumOptions bench_solver_options(const std::string& name) {
   EquilibriumOptions o;
   if (name == "potential") {
     // As `gameplan solve` runs it: a certificate that finds a gain restarts the solve from
-    // that best response (at most 3 times), and the solve time counts every attempt.
+    // that best response (at most 3 times), an answer still not certified goes on with the
+    // search's further starts, and the solve time counts every attempt.
     o.method = EquilibriumMethod::Potential;
   } else {
     // The direct solvers as their own users run them: one solve from the common start.
     o.max_restarts = 0;
+    o.fallback_starts = 0;
     if (name == "mcp") {
       o.method = EquilibriumMethod::Mcp;
     } else {
