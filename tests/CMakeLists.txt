@@ -38,7 +38,7 @@ gtest_discover_tests(gameplan_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli COMMAND ${CMAKE_COMMAND}
   -DGAMEPLAN=$<TARGET_FILE:gameplan_cli> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_work -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
-set_tests_properties(cli PROPERTIES TIMEOUT 600)
+set_tests_properties(cli PROPERTIES TIMEOUT 900)  # the sanitizer build: 250-360 s
 
 # find_package(gameplan) from a user's project: install into a staging prefix, build the
 # consumer example against it and run it.
