@@ -5,6 +5,7 @@
 #include "distributed.hpp"
 #include "restart.hpp"
 #include "gameplan/search.hpp"
+#include "search/starts.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -14,7 +15,6 @@
 #include <mutex>
 #include <numeric>
 #include <optional>
-#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -191,10 +191,7 @@ void initial_controls(const Game& game, const EquilibriumOptions& opt, const Ocp
     if (!crowded.empty()) start = solo_start(game, opt.solver, crowded, t.U, res, opt.processes);
   }
   if (opt.perturbation > 0) {
-    std::mt19937 rng(opt.seed);
-    std::normal_distribution<double> n01(0.0, 1.0);
-    for (int k = 0; k < t.U.cols(); ++k)
-      for (int r = 0; r < t.U.rows(); ++r) t.U(r, k) += opt.perturbation * n01(rng);
+    detail::add_tie_breaking(opt, t.U);
     std::ostringstream os;
     os << start << " plus a seeded perturbation (std " << opt.perturbation << ", seed " << opt.seed
        << ") to break symmetric ties";

@@ -48,9 +48,8 @@ double position_gap(const Game& game, const Trajectory& a, const Trajectory& b) 
   return gap;
 }
 
-bool is_potential_solve(const Game& game, const EquilibriumOptions& o) {
-  if (o.method == EquilibriumMethod::Algames || o.method == EquilibriumMethod::Mcp) return false;
-  return analyze_potential(game).is_potential;
+bool direct_method(const EquilibriumOptions& o) {
+  return o.method == EquilibriumMethod::Algames || o.method == EquilibriumMethod::Mcp;
 }
 
 }  // namespace
@@ -73,10 +72,14 @@ std::vector<size_t> next_batch(const Game& game, const SearchOptions& options, c
     SearchStart s;
     s.kind = c.kind;
     s.description = c.description;
-    Trajectory t;
-    t.U = c.U;
-    rollout.rollout(t.U, t.X);
-    if (c.kind != "zero" && c.kind != "solo" && found(interaction_mode(game, t, options.mode_margin))) {
+    bool prune = false;
+    if (c.kind != "zero" && c.kind != "solo" && !out.equilibria.empty()) {
+      Trajectory t;
+      t.U = c.U;
+      rollout.rollout(t.U, t.X);
+      prune = found(interaction_mode(game, t, options.mode_margin));
+    }
+    if (prune) {
       s.pruned = true;
       ++out.pruned;
     } else {
@@ -140,7 +143,10 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   const std::string bad_start = initial_state_violations(game);
   if (!bad_start.empty()) throw std::invalid_argument("infeasible start: " + bad_start);
   std::optional<Ocp> potential;
-  if (is_potential_solve(game, options.solve)) potential.emplace(make_potential_ocp(game, analyze_potential(game)));
+  if (!direct_method(options.solve)) {
+    const PotentialAnalysis analysis = analyze_potential(game);
+    if (analysis.is_potential) potential.emplace(make_potential_ocp(game, analysis));
+  }
 
   // Half the starts for the ways of passing, then samples around the structured starts (as many
   // as the budget, to stand in for pruned ones).

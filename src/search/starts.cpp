@@ -12,10 +12,6 @@
 
 namespace gameplan::detail {
 
-namespace {
-
-// The tie-breaking perturbation of solve_equilibrium's cold start (same generator, same order),
-// so that the zero start is the default solve's.
 void add_tie_breaking(const EquilibriumOptions& o, Mat& U) {
   if (!(o.perturbation > 0)) return;
   std::mt19937 rng(o.seed);
@@ -23,6 +19,8 @@ void add_tie_breaking(const EquilibriumOptions& o, Mat& U) {
   for (int k = 0; k < U.cols(); ++k)
     for (int r = 0; r < U.rows(); ++r) U(r, k) += o.perturbation * n01(rng);
 }
+
+namespace {
 
 // Agent i's planar position at step k of a joint trajectory.
 Eigen::Vector2d planar(const Game& game, const Trajectory& t, int agent, int k) {

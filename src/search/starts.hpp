@@ -12,6 +12,10 @@ struct StartCandidate {
   Mat U;  // joint controls (nu x T)
 };
 
+/// Adds the cold start's seeded tie-breaking perturbation (EquilibriumOptions::perturbation, seed)
+/// to U: one generator, one order, so that the search's zero start is solve_equilibrium's.
+void add_tie_breaking(const EquilibriumOptions& o, Mat& U);
+
 /// Zero controls and every agent's solo optimum (both with the solve's seeded tie-breaking
 /// perturbation, as solve_equilibrium's cold start), then one start per way the pairs that come
 /// close along the solo paths can pass each other (every combination of sides, or `budget`
