@@ -36,9 +36,9 @@ nlohmann::json mode_json(const Game& g, const InteractionMode& m) {
   return pairs;
 }
 
-// The search as one JSON document; with `results`, every equilibrium's whole result (as
-// `gameplan solve --out` writes it, for `verify --equilibrium` and the plot).
-nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const SearchResult& r, bool results) {
+// The search as one JSON document, every equilibrium with its whole result (as `gameplan solve
+// --out` writes it, for `verify --equilibrium` and the plot).
+nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const SearchResult& r) {
   const Game& g = sc.game;
   nlohmann::json eqs = nlohmann::json::array();
   for (size_t e = 0; e < r.equilibria.size(); ++e) {
@@ -58,7 +58,7 @@ nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const Se
                         {"min_distance", std::isfinite(f.result.min_distance) ? nlohmann::json(f.result.min_distance)
                                                                              : nlohmann::json(nullptr)},
                         {"certificate", nlohmann::json::parse(certificate_json(*f.result.certificate))}};
-    if (results) j["result"] = nlohmann::json::parse(result_json(sc, f.result));
+    j["result"] = nlohmann::json::parse(result_json(sc, f.result));
     eqs.push_back(j);
   }
   nlohmann::json starts = nlohmann::json::array();
@@ -96,11 +96,12 @@ int run_equilibria(const EquilibriaArgs& a) {
   };
   const SearchResult r = search_equilibria(sc.game, o);
   progress.reset();
-  const nlohmann::json full = search_json(sc, a, r, true);
+  const nlohmann::json full = search_json(sc, a, r);
   if (!a.out.empty()) write_file_atomically(a.out, full.dump(1));
   if (!a.plot.empty()) plot_from_json("equilibria", a.out, full.dump(1), a.plot);
   if (a.json) {
-    nlohmann::json j = search_json(sc, a, r, false);
+    nlohmann::json j = full;  // the summary: without the whole results
+    for (auto& e : j["equilibria"]) e.erase("result");
     if (!a.out.empty()) j["result_file"] = a.out;
     std::printf("%s\n", j.dump(2).c_str());
     return r.empty() ? kResultFailed : kOk;
