@@ -55,6 +55,7 @@ add_library(gameplan
   src/model/costs.cpp
   src/model/constraints.cpp
   src/ocp/ocp.cpp
+  src/ocp/pair_culling.cpp
   src/solvers/status.cpp
   src/solvers/ilqr.cpp
   src/solvers/sparse_kkt.cpp

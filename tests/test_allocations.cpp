@@ -7,6 +7,7 @@
 #include <new>
 
 #include "gameplan/game/potential.hpp"
+#include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/solvers/altro.hpp"
 
@@ -45,6 +46,29 @@ TEST(Allocations, AugmentedLagrangianIterationsAllocateNothing) {
   const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
   AltroOptions o;
   o.projection = false;  // the projection's dense solve is sized by the active set (see altro.hpp)
+  AltroSolver s(ocp, o);
+  Trajectory t;
+  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
+  const Trajectory start = t;
+  s.solve(t);
+  t = start;
+  const long before = g_allocations.load();
+  const AltroResult r = s.solve(t);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+}
+
+// A crowd culls its pair terms (Ocp::pair_culling): the broad phase's scratch and the priced
+// pair lists are sized by the first solve and reused by the next.
+TEST(Allocations, ACulledCrowdsIterationsAllocateNothing) {
+  CrowdSpec spec;
+  spec.agents = 16;
+  const Game g = parse_scenario(crowd_scenario(spec), "crowd").game;
+  const Ocp ocp = make_potential_ocp(g, analyze_potential(g));
+  ASSERT_NE(ocp.pair_culling(), nullptr);
+  AltroOptions o;
+  o.projection = false;
+  o.inner.linear_solver = LinearSolver::Riccati;  // the sparse step re-analyses in each solve
   AltroSolver s(ocp, o);
   Trajectory t;
   t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);

@@ -36,6 +36,17 @@ struct PairSides {
   }
 };
 
+/// A term between two agents' positions that is exactly zero, with zero derivatives, while the
+/// positions are at least `range` apart: a proximity cost beyond its threshold, a minimum-distance
+/// constraint beyond its distance (its row is then <= 0, and with a zero multiplier its augmented
+/// term is zero). Solvers of many agents skip such terms for the pairs a broad phase finds out of
+/// range, which is exact, not an approximation.
+struct PairReach {
+  const std::vector<int>* a = nullptr;  // the two positions' entries of x (same length, 1-3)
+  const std::vector<int>* b = nullptr;
+  double range = 0.0;
+};
+
 /// A state-control trajectory: X is nx x (T+1), U is nu x T.
 struct Trajectory {
   Mat X;

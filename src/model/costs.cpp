@@ -18,6 +18,8 @@ void StageDerivatives::resize(int nx, int nu) {
 void StageDerivatives::set_zero() {
   value = 0.0;
   zero_outside_stamp = 0;
+  pairs_known = false;
+  pairs.clear();
   lx.setZero();
   lu.setZero();
   lxx.setZero();

@@ -2,7 +2,11 @@
 
 #include <algorithm>
 #include <atomic>
+#include <mutex>
 #include <stdexcept>
+
+#include "pair_culling.hpp"
+#include "stage_blocks.hpp"
 
 namespace gameplan {
 
@@ -20,9 +24,35 @@ void merge_sorted(std::vector<int>& into, const std::vector<int>& more) {
 }
 }  // namespace
 
-Ocp::Ocp(int horizon, double dt) : horizon_(horizon), dt_(dt), stamp_(new_stamp()) {
+struct Ocp::CullingCache {
+  std::once_flag once;
+  std::unique_ptr<detail::PairCulling> culling;
+};
+
+Ocp::Ocp(int horizon, double dt)
+    : horizon_(horizon), dt_(dt), stamp_(new_stamp()), culling_(std::make_shared<CullingCache>()) {
   if (horizon < 1) throw std::invalid_argument("ocp: horizon must be >= 1");
 }
+
+void Ocp::terms_changed() { culling_ = std::make_shared<CullingCache>(); }
+
+void Ocp::set_pair_culling(bool on) { culling_on_ = on; }
+
+const detail::PairCulling* Ocp::pair_culling() const {
+  if (!culling_on_) return nullptr;
+  // Built once for the terms as they are now, also when several threads solve this problem.
+  CullingCache& c = *culling_;
+  std::call_once(c.once, [&] { c.culling = std::make_unique<detail::PairCulling>(*this); });
+  return c.culling->enabled() ? c.culling.get() : nullptr;
+}
+
+namespace {
+// The list of terms a culled evaluation visits, per thread (sized by the first evaluations).
+std::vector<int>& culled_terms() {
+  static thread_local std::vector<int> terms;
+  return terms;
+}
+}  // namespace
 
 void Ocp::add_written(const std::vector<int>& states, const std::vector<int>& controls, bool known) {
   stamp_ = new_stamp();
@@ -37,6 +67,7 @@ void Ocp::add_cost(CostPtr cost) {
   const bool known = cost->support(xs, us);
   add_written(xs, us, known);
   costs_.push_back(std::move(cost));
+  terms_changed();
 }
 
 void Ocp::add_constraint(ConstraintPtr c) {
@@ -47,6 +78,7 @@ void Ocp::add_constraint(ConstraintPtr c) {
   merge_sorted(us, c->control_curvature_indices());
   add_written(xs, us, known);
   constraints_.push_back(std::move(c));
+  terms_changed();
 }
 
 void Ocp::set_soft(size_t term, double price) {
@@ -71,6 +103,7 @@ int Ocp::add_free_block(DynamicsPtr dynamics) {
   blocks_.push_back(std::move(b));
   x0_ = Vec::Zero(nx_);
   zero_u_ = Vec::Zero(nu_);
+  terms_changed();
   return static_cast<int>(blocks_.size()) - 1;
 }
 
@@ -86,6 +119,7 @@ int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
   blocks_.push_back(std::move(b));
   x0_ = Vec::Zero(nx_);
   zero_u_ = Vec::Zero(nu_);
+  terms_changed();
   return static_cast<int>(blocks_.size()) - 1;
 }
 
@@ -189,12 +223,24 @@ void Ocp::rollout(const Mat& U, Mat& X) const {
 
 double Ocp::stage_cost(int k, const CVecRef& x, const CVecRef& u) const {
   double v = 0.0;
+  std::vector<int>& terms = culled_terms();
+  const detail::PairCulling* pc = pair_culling();
+  if (pc && pc->costs_at(x, terms)) {
+    for (int t : terms) v += costs_[static_cast<size_t>(t)]->value(k, false, x, u);
+    return v;
+  }
   for (const auto& c : costs_) v += c->value(k, false, x, u);
   return v;
 }
 
 double Ocp::terminal_cost(const CVecRef& x) const {
   double v = 0.0;
+  std::vector<int>& terms = culled_terms();
+  const detail::PairCulling* pc = pair_culling();
+  if (pc && pc->costs_at(x, terms)) {
+    for (int t : terms) v += costs_[static_cast<size_t>(t)]->value(horizon_, true, x, zero_u_);
+    return v;
+  }
   for (const auto& c : costs_) v += c->value(horizon_, true, x, zero_u_);
   return v;
 }
@@ -207,7 +253,16 @@ void Ocp::cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMod
   // touch every agent's.
   const size_t nw = written_x_.size(), nx = static_cast<size_t>(nx_);
   const bool sparse = !written_all_ && 3 * nw * nw <= nx * nx;
-  if (sparse && d.zero_outside_stamp == stamp_ && d.lx.size() == nx_ && d.lu.size() == nu_) {
+  const detail::PairCulling* pc = pair_culling();
+  const bool same_problem = d.zero_outside_stamp == stamp_ && d.lx.size() == nx_ && d.lu.size() == nu_;
+  if (pc && same_problem && d.pairs_known) {
+    // This problem wrote last and said which pairs it coupled: only those and the agents' own
+    // blocks can be non-zero.
+    d.value = 0.0;
+    d.lx.setZero();
+    d.lu.setZero();
+    detail::for_each_stage_block(*this, d, [](auto&& block) { block.setZero(); });
+  } else if (sparse && same_problem) {
     d.value = 0.0;
     for (int j : written_x_) {
       d.lx(j) = 0.0;
@@ -220,13 +275,27 @@ void Ocp::cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMod
     }
   } else {
     d.set_zero();
-    if (sparse) d.zero_outside_stamp = stamp_;
+    if (sparse || pc) d.zero_outside_stamp = stamp_;
   }
   const bool terminal = k == horizon_;
-  for (const auto& c : costs_) {
-    if (terminal) c->accumulate(k, true, x, zero_u_, mode, d);
-    else c->accumulate(k, false, x, u, mode, d);
+  const CVecRef& uk = terminal ? CVecRef(zero_u_) : u;
+  std::vector<int>& terms = culled_terms();
+  d.pairs.clear();
+  d.pairs_known = pc && pc->static_pairs_known() && pc->costs_at(x, terms);
+  if (d.pairs_known) {
+    // Which pairs of blocks the terms coupled (once each: a caller scales their blocks), for
+    // the next zeroing and a sparse factorisation's pattern.
+    d.pairs = pc->static_cost_pairs();
+    for (int t : terms) {
+      costs_[static_cast<size_t>(t)]->accumulate(k, terminal, x, uk, mode, d);
+      const detail::BlockPair p = pc->cost_pair(t);
+      if (p.first >= 0) d.pairs.push_back(p);
+    }
+    std::sort(d.pairs.begin(), d.pairs.end());
+    d.pairs.erase(std::unique(d.pairs.begin(), d.pairs.end()), d.pairs.end());
+    return;
   }
+  for (const auto& c : costs_) c->accumulate(k, terminal, x, uk, mode, d);
 }
 
 double Ocp::total_cost(const Trajectory& t) const {
@@ -244,6 +313,30 @@ double Ocp::max_violation(const Trajectory& t) const {
 
 double Ocp::max_violation(const Trajectory& t, Vec& scratch) const {
   double worst = 0.0;
+  const detail::PairCulling* pc = pair_culling();
+  if (pc) {
+    // Stage by stage, the pair terms out of range skipped (their rows are <= 0); a stage whose
+    // positions the broad phase cannot place is evaluated whole.
+    std::vector<int>& terms = culled_terms();
+    bool whole = false;
+    for (int k = 0; k <= horizon_ && !whole; ++k) {
+      const CVecRef& uk = k < horizon_ ? CVecRef(t.U.col(k)) : CVecRef(zero_u_);
+      if (!pc->constraints_at(t.X.col(k), nullptr, terms)) {
+        whole = true;
+        break;
+      }
+      for (int term : terms) {
+        if (soft_price(static_cast<size_t>(term)) > 0) continue;
+        const ConstraintPtr& con = constraints_[static_cast<size_t>(term)];
+        if (!con->active_at(k, horizon_)) continue;
+        auto c = scratch.head(con->dim());
+        con->evaluate(t.X.col(k), uk, c);
+        for (int r = 0; r < c.size(); ++r) worst = std::max(worst, violation(con->kind(), c(r)));
+      }
+    }
+    if (!whole) return worst;
+    worst = 0.0;
+  }
   for (size_t term = 0; term < constraints_.size(); ++term) {
     if (soft_price(term) > 0) continue;
     const ConstraintPtr& con = constraints_[term];

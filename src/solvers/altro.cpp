@@ -81,6 +81,7 @@ double AltroSolver::violation(const Trajectory& t) { return ocp_.max_violation(t
 void AltroSolver::update_multipliers(const Trajectory& t, bool increase_penalty) {
   detail::update_multipliers(ocp_, t, lambda_, penalty_, increase_penalty ? options_.penalty_scaling : 1.0,
                              options_.penalty_max, c_, 1.0 / cost_scale_);
+  objective_->multipliers_changed();
 }
 
 // Active-set projection: treat the equalities and the active inequalities as equalities and take
@@ -210,6 +211,7 @@ void AltroSolver::shift_multipliers() {
   // penalty_initial flagged 6-10, but the nominal scene's steps took 9 inner iterations instead
   // of 6 (median step +40-70 %); keeping only the equalities' ~650 flagged.
   for (Mat& p : penalty_) p = (p / options_.penalty_scaling).cwiseMax(options_.penalty_initial);
+  objective_->multipliers_changed();
 }
 
 AltroResult AltroSolver::solve(Trajectory& traj, bool warm_multipliers) {
@@ -240,6 +242,7 @@ void AltroSolver::set_multipliers(const std::vector<Mat>* seed) {
       lambda_[t].data()[k] = !std::isfinite(l) ? 0.0 : inequality ? std::max(0.0, l) : l;
     }
   }
+  objective_->multipliers_changed();
 }
 
 AltroResult AltroSolver::solve(Trajectory& traj, const std::vector<Mat>& initial_multipliers) {

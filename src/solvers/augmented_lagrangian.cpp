@@ -1,5 +1,7 @@
 #include "augmented_lagrangian.hpp"
 
+#include "../ocp/pair_culling.hpp"
+
 namespace gameplan::detail {
 
 
@@ -17,13 +19,37 @@ AugmentedObjective::AugmentedObjective(const Ocp& ocp, const std::vector<Mat>& l
     supports_.push_back(support_or_all(*c, ocp.state_dim(), ocp.control_dim()));
     shapes_.push_back({c->kind(), c->dim(), c->on_controls()});
   }
+  all_terms_.resize(ocp.constraints().size());
+  for (size_t t = 0; t < all_terms_.size(); ++t) all_terms_[t] = static_cast<int>(t);
+  priced_.resize(static_cast<size_t>(ocp.horizon()) + 1);
+}
+
+void AugmentedObjective::multipliers_changed() {
+  const PairCulling* pc = ocp_.pair_culling();
+  if (!pc) return;
+  for (auto& p : priced_) p.clear();
+  for (int t : pc->pair_constraints()) {
+    const Mat& l = lambda_[static_cast<size_t>(t)];
+    for (Eigen::Index k = 0; k < l.cols(); ++k)
+      if (!(l.col(k).array() == 0.0).all()) priced_[static_cast<size_t>(k)].push_back(t);
+  }
+  priced_current_ = true;
+}
+
+const std::vector<int>* AugmentedObjective::terms_at(int k, const CVecRef& x) const {
+  const PairCulling* pc = priced_current_ ? ocp_.pair_culling() : nullptr;
+  if (!pc) return &all_terms_;
+  static thread_local std::vector<int> terms;
+  if (!pc->constraints_at(x, &priced_[static_cast<size_t>(k)], terms)) return &all_terms_;
+  return &terms;
 }
 
 double AugmentedObjective::value(int k, const CVecRef& x, const CVecRef& u) const {
   double v = base_.value(k, x, u);
   const auto& cons = ocp_.constraints();
   const int T = ocp_.horizon();
-  for (size_t t = 0; t < cons.size(); ++t) {
+  for (int term : *terms_at(k, x)) {
+    const size_t t = static_cast<size_t>(term);
     const TermShape& sh = shapes_[t];
     if (!sh.active_at(k, T)) continue;
     auto c = c_.head(sh.dim);
@@ -39,7 +65,15 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
   base_.derivatives(k, x, u, dv);
   const auto& cons = ocp_.constraints();
   const bool terminal = k == ocp_.horizon();
-  for (size_t t = 0; t < cons.size(); ++t) {
+  const std::vector<int>* terms = terms_at(k, x);
+  const PairCulling* pc = terms == &all_terms_ ? nullptr : ocp_.pair_culling();
+  if (!pc) dv.pairs_known = false;
+  if (dv.pairs_known) {
+    const auto& fixed = pc->static_constraint_pairs();
+    dv.pairs.insert(dv.pairs.end(), fixed.begin(), fixed.end());
+  }
+  for (int term : *terms) {
+    const size_t t = static_cast<size_t>(term);
     const TermShape& sh = shapes_[t];
     if (!sh.active_at(k, ocp_.horizon())) continue;
     const int d = sh.dim;
@@ -52,6 +86,10 @@ void AugmentedObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
     bool active = sh.kind == ConstraintKind::Equality;
     for (int r = 0; r < d && !active; ++r) active = lambda_[t](r, k) + mu_[t](r, k) * c(r) > 0;
     if (!active) continue;
+    if (dv.pairs_known) {
+      const BlockPair p = pc->constraint_pair(term);
+      if (p.first >= 0) dv.pairs.push_back(p);
+    }
     cons[t]->jacobian(x, u, cx, cu);
     const double bound = multiplier_cap(ocp_, t, factor_);
     for (int r = 0; r < d; ++r)

@@ -79,6 +79,11 @@ class AugmentedObjective final : public StageObjective {
   void set_cost_hessian(HessianMode mode) { base_.set_mode(mode); }
   /// Per constraint term, the entries of x and u it reads.
   const std::vector<TermSupport>& supports() const { return supports_; }
+  /// To be called after every change of lambda: the pair terms with a non-zero multiplier
+  /// are found again, per stage. Until it is first called every pair term is evaluated at
+  /// every stage; after, only those within range (Ocp::pair_culling) or priced, which is exact
+  /// while the lists are current (a pair term out of range with lambda = 0 adds zero).
+  void multipliers_changed();
   double value(int k, const CVecRef& x, const CVecRef& u) const override;
   void derivatives(int k, const CVecRef& x, const CVecRef& u, StageDerivatives& dv) const override;
 
@@ -105,6 +110,12 @@ class AugmentedObjective final : public StageObjective {
     bool active_at(int k, int horizon) const { return constraint_acts_at(on_controls, k, horizon); }
   };
   std::vector<TermShape> shapes_;
+  // The constraint terms to visit at a stage: every term, or (pair culling) the ones the
+  // broad phase keeps plus priced_[k], the pair terms with a multiplier at stage k.
+  const std::vector<int>* terms_at(int k, const CVecRef& x) const;
+  std::vector<int> all_terms_;
+  std::vector<std::vector<int>> priced_;
+  bool priced_current_ = false;
 };
 
 /// lambda <- updated_multiplier(...) at every step where a term acts, and mu <- min(mu *

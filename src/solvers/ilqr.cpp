@@ -8,6 +8,7 @@
 #include <string>
 
 #include "../model/support.hpp"
+#include "../ocp/stage_blocks.hpp"
 #include "sparse_kkt.hpp"
 
 namespace gameplan {
@@ -57,6 +58,13 @@ void OcpCostObjective::derivatives(int k, const CVecRef& x, const CVecRef& u,
   ocp_.cost_derivatives(k, x, u, mode_, d);
   if (factor_ == 1.0) return;
   d.value *= factor_;
+  if (d.pairs_known) {  // only the agents' and the coupled pairs' blocks can be non-zero
+    d.lx *= factor_;
+    d.lu *= factor_;
+    const double f = factor_;
+    detail::for_each_stage_block(ocp_, d, [f](auto&& block) { block *= f; });
+    return;
+  }
   if (dense_) {
     d.lx *= factor_;
     d.lu *= factor_;

@@ -49,6 +49,11 @@ SparseKkt::SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu)
     rows = std::max(rows, b.n + b.m);
   }
   ddp_.assign(static_cast<size_t>(T_), Mat::Zero(rows, std::max(cols, 1)));
+  for (size_t i = 0; i < blocks_.size(); ++i) {
+    const int b = blocks_[i].block;
+    if (b >= static_cast<int>(local_.size())) local_.resize(static_cast<size_t>(b) + 1, -1);
+    local_[static_cast<size_t>(b)] = static_cast<int>(i);
+  }
   coupled_.assign(static_cast<size_t>(T_ + 1), std::vector<std::uint8_t>(static_cast<size_t>(N_ * N_), 0));
   stats_.unknowns = n_;
 }
@@ -61,8 +66,17 @@ Eigen::Block<Mat> SparseKkt::dynamics_hessian(int k, int b) {
 }
 
 void SparseKkt::reset_pattern() {
+  // The analysed pattern is kept: a new solve whose first pattern is the same one (an outer
+  // iteration of the augmented Lagrangian after the one before) needs no new analysis.
+  // (coupled_ is the analysed pattern here: update_pattern analyses whenever it grows.)
+  if (have_analysis_) {
+    if (analysed_.empty()) analysed_ = coupled_;
+    else
+      for (size_t k = 0; k < coupled_.size(); ++k) analysed_[k].swap(coupled_[k]);
+  }
   for (auto& c : coupled_) std::fill(c.begin(), c.end(), 0);
   dirty_ = true;
+  check_analysed_ = have_analysis_;
 }
 
 namespace {
@@ -80,36 +94,47 @@ bool any_nonzero(const Mat& M, int r0, int c0, int rows, int cols) {
 
 void SparseKkt::update_pattern(const std::vector<StageDerivatives>& l, const std::vector<Mat>& A,
                                const std::vector<Mat>& B) {
-  if (&l != l_ || &A != A_ || &B != B_) dirty_ = true;  // the slots point into these buffers
+  const bool moved = &l != l_ || &A != A_ || &B != B_;
+  if (moved) dirty_ = true;  // the slots point into these buffers
   l_ = &l;
   A_ = &A;
   B_ = &B;
   for (int k = 0; k <= T_; ++k) {
     const StageDerivatives& d = l[static_cast<size_t>(k)];
     auto& c = coupled_[static_cast<size_t>(k)];
-    for (int a = 0; a < N_; ++a) {
+    auto visit = [&](int a, int bb) {
+      std::uint8_t& flag = c[static_cast<size_t>(a * N_ + bb)];
+      if (flag) return;
       const FreeBlock& p = blocks_[static_cast<size_t>(a)];
-      for (int bb = a + 1; bb < N_; ++bb) {
-        std::uint8_t& flag = c[static_cast<size_t>(a * N_ + bb)];
-        if (flag) continue;
-        const FreeBlock& q = blocks_[static_cast<size_t>(bb)];
-        // The lower triangles of lxx and luu (as the Riccati reads them), both blocks of lux.
-        // x_0 is not an unknown: stage 0's state blocks do not enter.
-        bool on = k < T_ && any_nonzero(d.luu, q.u, p.u, q.m, p.m);
-        if (k > 0) {
-          on = on || any_nonzero(d.lxx, q.x, p.x, q.n, p.n);
-          if (k < T_) on = on || any_nonzero(d.lux, p.u, q.x, p.m, q.n) || any_nonzero(d.lux, q.u, p.x, q.m, p.n);
-        }
-        if (on) {
-          // A pair that comes within range at step k is usually within range at the steps
-          // around it a few iterations later: taking them now saves analyses.
-          for (int j = std::max(0, k - kPairDilation); j <= std::min(T_, k + kPairDilation); ++j)
-            coupled_[static_cast<size_t>(j)][static_cast<size_t>(a * N_ + bb)] = 1;
-          dirty_ = true;
-        }
+      const FreeBlock& q = blocks_[static_cast<size_t>(bb)];
+      // The lower triangles of lxx and luu (as the Riccati reads them), both blocks of lux.
+      // x_0 is not an unknown: stage 0's state blocks do not enter.
+      bool on = k < T_ && any_nonzero(d.luu, q.u, p.u, q.m, p.m);
+      if (k > 0) {
+        on = on || any_nonzero(d.lxx, q.x, p.x, q.n, p.n);
+        if (k < T_) on = on || any_nonzero(d.lux, p.u, q.x, p.m, q.n) || any_nonzero(d.lux, q.u, p.x, q.m, p.n);
       }
+      if (on) {
+        // A pair that comes within range at step k is usually within range at the steps
+        // around it a few iterations later: taking them now saves analyses.
+        for (int j = std::max(0, k - kPairDilation); j <= std::min(T_, k + kPairDilation); ++j)
+          coupled_[static_cast<size_t>(j)][static_cast<size_t>(a * N_ + bb)] = 1;
+        dirty_ = true;
+      }
+    };
+    if (d.pairs_known) {
+      // Only the pairs the stage's terms coupled can be non-zero (the rest were culled).
+      for (const auto& [ba, bb] : d.pairs) {
+        const int a = local_of(ba), b = local_of(bb);
+        if (a >= 0 && b >= 0) visit(std::min(a, b), std::max(a, b));
+      }
+      continue;
     }
+    for (int a = 0; a < N_; ++a)
+      for (int bb = a + 1; bb < N_; ++bb) visit(a, bb);
   }
+  if (dirty_ && check_analysed_ && !moved && analysed_ == coupled_) dirty_ = false;
+  check_analysed_ = false;
   if (dirty_) build();
 }
 
@@ -236,6 +261,7 @@ void SparseKkt::build() {
     default: stats_.ordering = "natural"; break;
   }
   dirty_ = false;
+  have_analysis_ = true;
 }
 
 bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx, double& dV1) {

@@ -81,6 +81,10 @@ class SparseKkt {
 
   int T_, nx_, nu_, N_, stride_, n_;
   std::vector<FreeBlock> blocks_;
+  std::vector<int> local_;               // Ocp block index -> index in blocks_, or -1
+  int local_of(int block) const {
+    return block >= 0 && block < static_cast<int>(local_.size()) ? local_[static_cast<size_t>(block)] : -1;
+  }
   std::vector<int> ddp_offset_;          // column of block b in a stage's dynamics Hessians
   std::vector<Mat> ddp_;                 // per stage
   std::vector<std::vector<std::uint8_t>> coupled_;  // per stage, N x N (a < b): a pair term acts
@@ -88,6 +92,10 @@ class SparseKkt {
   const std::vector<Mat>* A_ = nullptr;
   const std::vector<Mat>* B_ = nullptr;
   bool dirty_ = true;
+  // The pattern the current analysis was made for, kept over reset_pattern(); compared with
+  // the first pattern after it.
+  std::vector<std::vector<std::uint8_t>> analysed_;
+  bool have_analysis_ = false, check_analysed_ = false;
   std::vector<Slot> slots_;
   std::vector<int> diagonal_;            // the slot of each unknown's diagonal entry
   std::vector<int> control_diagonal_;    // slots of the controls' diagonal (reg)

@@ -47,6 +47,12 @@ class ConstraintTerm {
     (void)states, (void)controls;
     return false;
   }
+  /// True for an inequality between two positions whose rows are <= 0 beyond a range (see
+  /// PairReach).
+  virtual bool pair_reach(PairReach& reach) const {
+    (void)reach;
+    return false;
+  }
 };
 
 using ConstraintPtr = std::shared_ptr<const ConstraintTerm>;
@@ -65,6 +71,10 @@ class MinDistanceConstraint final : public ConstraintTerm {
   void add_curvature(const CVecRef& x, const CVecRef& w, MatRef Hxx) const override;
   std::vector<int> curvature_indices() const override;
   bool support(std::vector<int>& states, std::vector<int>& controls) const override;
+  bool pair_reach(PairReach& reach) const override {
+    reach = {&a_, &b_, d_min_};
+    return true;
+  }
   std::string describe() const override { return label_; }
 
  private:

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "gameplan/types.hpp"
@@ -20,6 +21,12 @@ struct StageDerivatives {
   /// (Ocp::cost_derivatives then zeroes only that support). resize() and set_zero() reset it;
   /// code that writes other entries must call set_zero() before reusing the buffer.
   std::uint64_t zero_outside_stamp = 0;
+  /// When pairs_known: every entry that couples two different blocks of the problem (agents)
+  /// lies in a block pair listed in `pairs` (indices into Ocp::blocks(), first < second,
+  /// repeats allowed): the pairs the terms that acted coupled. Filled by a problem whose pair
+  /// terms are culled (Ocp::pair_culling), else false.
+  bool pairs_known = false;
+  std::vector<std::pair<int, int>> pairs;
   void resize(int nx, int nu);
   void set_zero();
 };
@@ -45,6 +52,11 @@ class CostTerm {
   /// transcriptions (IPOPT). False: not known, every entry may be read.
   virtual bool support(std::vector<int>& states, std::vector<int>& controls) const {
     (void)states, (void)controls;
+    return false;
+  }
+  /// True for a term between two positions that vanishes beyond a range (see PairReach).
+  virtual bool pair_reach(PairReach& reach) const {
+    (void)reach;
     return false;
   }
   double scale(int k) const { return scale_.empty() ? 1.0 : scale_.at(static_cast<size_t>(k)); }
@@ -98,6 +110,10 @@ class ProximityCost final : public CostTerm {
                   StageDerivatives& d) const override;
   std::string describe() const override { return label_; }
   bool support(std::vector<int>& states, std::vector<int>& controls) const override;
+  bool pair_reach(PairReach& reach) const override {
+    reach = {&a_, &b_, d_m_};
+    return true;
+  }
   double threshold() const { return d_m_; }
 
  private:

@@ -10,6 +10,10 @@
 
 namespace gameplan {
 
+namespace detail {
+class PairCulling;
+}
+
 /// One agent's dynamics inside the joint problem. When `control_offset` is -1 the block's
 /// controls are not decision variables: they are replayed from `fixed_controls` (m x T). That is
 /// how a best-response problem holds the other agents to their trajectories.
@@ -97,6 +101,14 @@ class Ocp {
   /// A zero vector of control size, used as the (ignored) control at the terminal step.
   const Vec& no_control() const { return zero_u_; }
 
+  /// The broad phase over the problem's pair terms (src/ocp/pair_culling.hpp), built at the
+  /// first call after the last term was added; nullptr when it is off or would not pay (few
+  /// agents). Costs, constraint violations and the augmented Lagrangian skip the pair terms it
+  /// finds out of range, which is exact.
+  const detail::PairCulling* pair_culling() const;
+  /// On by default; off evaluates every term at every stage (the same iterates: for comparing).
+  void set_pair_culling(bool on);
+
  private:
   int horizon_;
   double dt_;
@@ -113,6 +125,10 @@ class Ocp {
   bool written_all_ = false;
   std::vector<int> written_x_, written_u_;
   std::uint64_t stamp_;  // unique to this problem's terms (a new one whenever one is added)
+  struct CullingCache;
+  std::shared_ptr<CullingCache> culling_;  // rebuilt lazily after the terms change
+  bool culling_on_ = true;
+  void terms_changed();
 };
 
 /// Control sensitivities of the rollout, S = d(x_0..x_T)/d(u_0..u_{T-1}), stacked as
