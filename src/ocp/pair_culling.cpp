@@ -49,8 +49,11 @@ void merge_unique(const std::vector<int>& a, const std::vector<int>& b, std::vec
 PairCulling::PairCulling(const Ocp& ocp) {
   add_pairs(ocp, true);
   add_pairs(ocp, false);
-  enabled_ = static_cast<int>(positions_.size()) >= kMinPositions &&
-             (!costs_.pair_terms.empty() || !constraints_.pair_terms.empty());
+  // A best response has one agent's pair terms, O(N): evaluating them costs about what the
+  // broad phase would. A joint problem has O(N^2).
+  const size_t P = positions_.size();
+  enabled_ = static_cast<int>(P) >= kMinPositions &&
+             std::max(costs_.pair_terms.size(), constraints_.pair_terms.size()) >= 2 * P;
   for (Kind* k : {&costs_, &constraints_}) {
     k->partners.resize(positions_.size());
     for (auto& p : k->partners) std::sort(p.begin(), p.end());

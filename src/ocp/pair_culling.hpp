@@ -26,7 +26,9 @@ using BlockPair = std::pair<int, int>;
 
 class PairCulling {
  public:
-  /// Culling pays only with many agents: below this many positions it is not enabled.
+  /// Culling pays only with many agents and many pairs: it is enabled from this many positions
+  /// on, when the pair terms of one kind are at least twice as many as the positions (a joint
+  /// problem's N (N - 1) / 2, not a best response's N - 1).
   static constexpr int kMinPositions = 8;
 
   explicit PairCulling(const Ocp& ocp);

@@ -138,13 +138,8 @@ void SparseKkt::update_pattern(const std::vector<StageDerivatives>& l, const std
   if (dirty_) build();
 }
 
-void SparseKkt::build() {
+std::vector<SparseKkt::Entry> SparseKkt::entries() const {
   const std::vector<StageDerivatives>& l = *l_;
-  struct Entry {
-    int r, c;  // r <= c
-    Slot s;
-    bool control_diagonal;
-  };
   std::vector<Entry> e;
   auto put = [&](int r, int c, Slot s, bool cd = false) {
     if (r > c) std::swap(r, c);
@@ -205,7 +200,12 @@ void SparseKkt::build() {
           for (int q = 0; q < b.n; ++q)
             put(x_index(k) + b.x + q, row, Slot{&(*A_)[static_cast<size_t>(k)](b.x + r, b.x + q), -1.0});
       }
-  // Column by column (a counting sort: O(nnz)), rows ascending within each column.
+  return e;
+}
+
+// Sorted column by column (a counting sort: O(nnz)), rows ascending within each column, into
+// the CSC matrix K with its slots, diagonal and the controls' diagonal.
+void SparseKkt::assemble(std::vector<Entry>& e) {
   {
     std::vector<int> start(static_cast<size_t>(n_) + 1, 0);
     for (const Entry& x : e) ++start[static_cast<size_t>(x.c) + 1];
@@ -219,7 +219,7 @@ void SparseKkt::build() {
     e.swap(sorted);
   }
   Cholmod& m = *cm_;
-  m.free_all();
+  cholmod_free_sparse(&m.K, &m.c);
   m.K = cholmod_allocate_sparse(n_, n_, e.size(), /*sorted*/ 1, /*packed*/ 1, /*stype*/ 1, CHOLMOD_REAL, &m.c);
   if (!m.K) throw std::bad_alloc();
   auto* Kp = static_cast<int*>(m.K->p);
@@ -236,15 +236,52 @@ void SparseKkt::build() {
     if (e[s].r == e[s].c) diagonal_[static_cast<size_t>(e[s].r)] = static_cast<int>(s);
   }
   for (int j = 0; j < n_; ++j) Kp[j + 1] += Kp[j];
-  primal_.assign(static_cast<size_t>(n_), 1);
-  for (int k = 1; k <= T_; ++k)
-    for (int r = 0; r < nx_; ++r) primal_[static_cast<size_t>(nu_index(k) + r)] = 0;
-  primal_count_ = static_cast<int>(std::count(primal_.begin(), primal_.end(), 1));
   for (int j = 0; j < n_; ++j)
     if (diagonal_[static_cast<size_t>(j)] < 0) throw std::logic_error("sparse KKT: an unknown without a diagonal entry");
   std::fill(static_cast<double*>(m.K->x), static_cast<double*>(m.K->x) + e.size(), 1.0);
+}
+
+void SparseKkt::build() {
+  std::vector<Entry> e = entries();
+  Cholmod& m = *cm_;
+  m.free_all();
+  // The fill-reducing ordering (CHOLMOD's choice of AMD or METIS, postordered), then the matrix
+  // stored in that order and analysed as it stands: factorising a matrix in its own order
+  // skips the two permuted transposes CHOLMOD makes of an upper-stored matrix at every
+  // factorisation (~10 % of a crowd's solve, perf).
+  assemble(e);
+  cholmod_factor* ordered = cholmod_analyze(m.K, &m.c);
+  if (!ordered) throw std::bad_alloc();
+  switch (m.c.method[m.c.selected].ordering) {
+    case CHOLMOD_AMD: stats_.ordering = "AMD"; break;
+    case CHOLMOD_METIS: stats_.ordering = "METIS"; break;
+    case CHOLMOD_NESDIS: stats_.ordering = "NESDIS"; break;
+    case CHOLMOD_COLAMD: stats_.ordering = "COLAMD"; break;
+    default: stats_.ordering = "natural"; break;
+  }
+  const auto* perm = static_cast<const int*>(ordered->Perm);
+  pos_.resize(static_cast<size_t>(n_));
+  for (int j = 0; j < n_; ++j) pos_[static_cast<size_t>(perm[j])] = j;
+  cholmod_free_factor(&ordered, &m.c);
+  for (Entry& x : e) {
+    x.r = pos_[static_cast<size_t>(x.r)];
+    x.c = pos_[static_cast<size_t>(x.c)];
+    if (x.r > x.c) std::swap(x.r, x.c);
+  }
+  assemble(e);
+  const int nmethods = m.c.nmethods, ordering = m.c.method[0].ordering, postorder = m.c.postorder;
+  m.c.nmethods = 1;
+  m.c.method[0].ordering = CHOLMOD_NATURAL;
+  m.c.postorder = 0;
   m.L = cholmod_analyze(m.K, &m.c);
+  m.c.nmethods = nmethods;
+  m.c.method[0].ordering = ordering;
+  m.c.postorder = postorder;
   if (!m.L) throw std::bad_alloc();
+  primal_.assign(static_cast<size_t>(n_), 1);
+  for (int k = 1; k <= T_; ++k)
+    for (int r = 0; r < nx_; ++r) primal_[static_cast<size_t>(pos_[static_cast<size_t>(nu_index(k) + r)])] = 0;
+  primal_count_ = static_cast<int>(std::count(primal_.begin(), primal_.end(), 1));
   for (cholmod_dense** d : {&m.b, &m.z, &m.r, &m.dz}) {
     *d = cholmod_zeros(n_, 1, CHOLMOD_REAL, &m.c);
     if (!*d) throw std::bad_alloc();
@@ -253,13 +290,6 @@ void SparseKkt::build() {
   stats_.matrix_nonzeros = static_cast<double>(e.size());
   stats_.factor_nonzeros = m.c.lnz;
   stats_.factor_flops = m.c.fl;
-  switch (m.c.method[m.c.selected].ordering) {
-    case CHOLMOD_AMD: stats_.ordering = "AMD"; break;
-    case CHOLMOD_METIS: stats_.ordering = "METIS"; break;
-    case CHOLMOD_NESDIS: stats_.ordering = "NESDIS"; break;
-    case CHOLMOD_COLAMD: stats_.ordering = "COLAMD"; break;
-    default: stats_.ordering = "natural"; break;
-  }
   dirty_ = false;
   have_analysis_ = true;
 }
@@ -300,10 +330,11 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   auto* b = static_cast<double*>(m.b->x);
   const std::vector<StageDerivatives>& l = *l_;
   std::fill(b, b + n_, 0.0);
+  const int* pos = pos_.data();
   for (int k = 0; k < T_; ++k)
-    for (int i = 0; i < nu_; ++i) b[u_index(k) + i] = -l[static_cast<size_t>(k)].lu(i);
+    for (int i = 0; i < nu_; ++i) b[pos[u_index(k) + i]] = -l[static_cast<size_t>(k)].lu(i);
   for (int k = 1; k <= T_; ++k)
-    for (int i = 0; i < nx_; ++i) b[x_index(k) + i] = -l[static_cast<size_t>(k)].lx(i);
+    for (int i = 0; i < nx_; ++i) b[pos[x_index(k) + i]] = -l[static_cast<size_t>(k)].lx(i);
   double bmax = 0.0;
   for (int j = 0; j < n_; ++j) bmax = std::max(bmax, std::abs(b[j]));
   if (!cholmod_solve2(CHOLMOD_A, m.L, m.b, nullptr, &m.z, nullptr, &m.Y, &m.E, &m.c)) return false;
@@ -334,8 +365,8 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   dV1 = 0.0;
   dx.col(0).setZero();
   for (int k = 0; k < T_; ++k) {
-    for (int i = 0; i < nu_; ++i) du(i, k) = z[u_index(k) + i];
-    for (int i = 0; i < nx_; ++i) dx(i, k + 1) = z[x_index(k + 1) + i];
+    for (int i = 0; i < nu_; ++i) du(i, k) = z[pos[u_index(k) + i]];
+    for (int i = 0; i < nx_; ++i) dx(i, k + 1) = z[pos[x_index(k + 1) + i]];
   }
   for (int j = 0; j < n_; ++j)
     if (primal_[static_cast<size_t>(j)]) dV1 -= b[j] * z[j];

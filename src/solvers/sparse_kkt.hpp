@@ -74,7 +74,15 @@ class SparseKkt {
     const double* p2 = nullptr;
     double constant = 0.0;
   };
-  void build();  // CSC pattern, slots and the symbolic analysis
+  struct Entry {
+    int r, c;  // r <= c
+    Slot s;
+    bool control_diagonal;
+  };
+  std::vector<Entry> entries() const;  // the pattern's entries, in the unknowns' own order
+  void assemble(std::vector<Entry>& e);  // K, slots and diagonals from the entries
+  void build();  // the ordering, K in that order, and the symbolic analysis
+  std::vector<int> pos_;  // an unknown's place in K (the fill-reducing order)
   int u_index(int k) const { return k * stride_; }
   int x_index(int k) const { return (k - 1) * stride_ + nu_; }  // k >= 1
   int nu_index(int k) const { return (k - 1) * stride_ + nu_ + nx_; }  // row of dx_k's dynamics
