@@ -122,6 +122,8 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
                           {"factor_nonzeros", ls.factor_nonzeros},
                           {"factor_flops", ls.factor_flops},
                           {"analyses", ls.analyses},
+                          {"factorizations", ls.factorizations},
+                          {"refused_factorizations", ls.refused},
                           {"ordering", ls.ordering}};
     j["stationarity"] = number(r.stationarity);
     j["roundoff_limited"] = r.roundoff_limited;

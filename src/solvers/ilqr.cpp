@@ -698,6 +698,8 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       res.linear_solve.factor_nonzeros = st.factor_nonzeros;
       res.linear_solve.factor_flops = st.factor_flops;
       res.linear_solve.analyses = st.analyses;
+      res.linear_solve.factorizations = st.factorizations;
+      res.linear_solve.refused = st.refused;
       res.linear_solve.ordering = st.ordering;
     }
     res.cost = J;

@@ -314,17 +314,26 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   for (int j = 0; j < n_; ++j) Kx[diagonal_[static_cast<size_t>(j)]] += primal_[static_cast<size_t>(j)] ? delta_ : -delta_;
   cholmod_factorize(m.K, m.L, &m.c);
   ++stats_.factorizations;
-  if (m.c.status != CHOLMOD_OK) return false;
+  if (m.c.status != CHOLMOD_OK) {
+    ++stats_.refused;
+    return false;
+  }
   // Inertia: one positive pivot per primal unknown, one negative per multiplier.
   const auto* Lx = static_cast<const double*>(m.L->x);
   const auto* Lp = static_cast<const int*>(m.L->p);
   int positive = 0;
   for (int j = 0; j < n_; ++j) {
     const double dj = Lx[Lp[j]];
-    if (!std::isfinite(dj)) return false;
+    if (!std::isfinite(dj)) {
+      ++stats_.refused;
+      return false;
+    }
     positive += dj > 0;
   }
-  if (positive != primal_count_) return false;
+  if (positive != primal_count_) {
+    ++stats_.refused;  // not convex in the controls: the caller raises the regularisation
+    return false;
+  }
 
   // Right-hand side -g (zero in the dynamics rows).
   auto* b = static_cast<double*>(m.b->x);

@@ -28,6 +28,7 @@ namespace gameplan::detail {
 struct SparseKktStats {
   long long analyses = 0;        // symbolic analyses (pattern changes) so far
   long long factorizations = 0;
+  long long refused = 0;         // factorisations without the inertia of a convex step
   long long refinements = 0;     // iterative-refinement steps after the first solve
   double matrix_nonzeros = 0;    // of the upper triangle of the KKT matrix
   double factor_nonzeros = 0;    // of L (CHOLMOD's lnz)

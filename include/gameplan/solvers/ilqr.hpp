@@ -35,6 +35,8 @@ struct LinearSolveStats {
   double factor_nonzeros = 0;   // of its LDL' factor
   double factor_flops = 0;      // of one numeric factorisation
   long long analyses = 0;       // symbolic analyses (the pattern grew), over the solver's life
+  long long factorizations = 0;  // numeric factorisations, over the solver's life
+  long long refused = 0;         // of them, refused (not convex in the controls: more regularisation)
   std::string ordering;         // the fill-reducing ordering CHOLMOD chose
 };
 
