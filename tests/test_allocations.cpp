@@ -41,11 +41,9 @@ TEST(Allocations, IlqrSolveAllocatesNothing) {
   EXPECT_GT(r.iterations, 3);
 }
 
-TEST(Allocations, AugmentedLagrangianIterationsAllocateNothing) {
-  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
-  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
-  AltroOptions o;
-  o.projection = false;  // the projection's dense solve is sized by the active set (see altro.hpp)
+// Solves twice from the same start (the first sizes everything) and expects the second to
+// allocate nothing and converge.
+static void expect_second_altro_solve_allocates_nothing(const Ocp& ocp, const AltroOptions& o) {
   AltroSolver s(ocp, o);
   Trajectory t;
   t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
@@ -56,6 +54,14 @@ TEST(Allocations, AugmentedLagrangianIterationsAllocateNothing) {
   const AltroResult r = s.solve(t);
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_EQ(r.status, SolveStatus::Converged);
+}
+
+TEST(Allocations, AugmentedLagrangianIterationsAllocateNothing) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  const Ocp ocp = make_potential_ocp(sc.game, analyze_potential(sc.game));
+  AltroOptions o;
+  o.projection = false;  // the projection's dense solve is sized by the active set (see altro.hpp)
+  expect_second_altro_solve_allocates_nothing(ocp, o);
 }
 
 // A crowd culls its pair terms (Ocp::pair_culling): the broad phase's scratch and the priced
@@ -69,14 +75,5 @@ TEST(Allocations, ACulledCrowdsIterationsAllocateNothing) {
   AltroOptions o;
   o.projection = false;
   o.inner.linear_solver = LinearSolver::Riccati;  // the sparse step re-analyses in each solve
-  AltroSolver s(ocp, o);
-  Trajectory t;
-  t.U = Mat::Constant(ocp.control_dim(), ocp.horizon(), 1e-3);
-  const Trajectory start = t;
-  s.solve(t);
-  t = start;
-  const long before = g_allocations.load();
-  const AltroResult r = s.solve(t);
-  EXPECT_EQ(g_allocations.load() - before, 0);
-  EXPECT_EQ(r.status, SolveStatus::Converged);
+  expect_second_altro_solve_allocates_nothing(ocp, o);
 }
