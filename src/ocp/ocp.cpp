@@ -221,29 +221,24 @@ void Ocp::rollout(const Mat& U, Mat& X) const {
   for (int k = 0; k < horizon_; ++k) step(k, X.col(k), U.col(k), X.col(k + 1));
 }
 
-double Ocp::stage_cost(int k, const CVecRef& x, const CVecRef& u) const {
+namespace {
+// The sum of the problem's cost terms at one stage, in their order: the culled list's, or all.
+double sum_of_costs(const Ocp& ocp, int k, bool terminal, const CVecRef& x, const CVecRef& u) {
   double v = 0.0;
   std::vector<int>& terms = culled_terms();
-  const detail::PairCulling* pc = pair_culling();
+  const detail::PairCulling* pc = ocp.pair_culling();
   if (pc && pc->costs_at(x, terms)) {
-    for (int t : terms) v += costs_[static_cast<size_t>(t)]->value(k, false, x, u);
+    for (int t : terms) v += ocp.costs()[static_cast<size_t>(t)]->value(k, terminal, x, u);
     return v;
   }
-  for (const auto& c : costs_) v += c->value(k, false, x, u);
+  for (const auto& c : ocp.costs()) v += c->value(k, terminal, x, u);
   return v;
 }
+}  // namespace
 
-double Ocp::terminal_cost(const CVecRef& x) const {
-  double v = 0.0;
-  std::vector<int>& terms = culled_terms();
-  const detail::PairCulling* pc = pair_culling();
-  if (pc && pc->costs_at(x, terms)) {
-    for (int t : terms) v += costs_[static_cast<size_t>(t)]->value(horizon_, true, x, zero_u_);
-    return v;
-  }
-  for (const auto& c : costs_) v += c->value(horizon_, true, x, zero_u_);
-  return v;
-}
+double Ocp::stage_cost(int k, const CVecRef& x, const CVecRef& u) const { return sum_of_costs(*this, k, false, x, u); }
+
+double Ocp::terminal_cost(const CVecRef& x) const { return sum_of_costs(*this, horizon_, true, x, zero_u_); }
 
 void Ocp::cost_derivatives(int k, const CVecRef& x, const CVecRef& u, HessianMode mode,
                            StageDerivatives& d) const {
@@ -311,32 +306,34 @@ double Ocp::max_violation(const Trajectory& t) const {
   return max_violation(t, scratch);
 }
 
+namespace {
+// max_violation stage by stage with the pair terms out of range skipped (their rows are <= 0);
+// false when a stage's positions cannot be placed by the broad phase (then every term counts).
+bool culled_max_violation(const Ocp& ocp, const detail::PairCulling& pc, const Trajectory& t, Vec& scratch,
+                          double& worst) {
+  std::vector<int>& terms = culled_terms();
+  const int T = ocp.horizon();
+  worst = 0.0;
+  for (int k = 0; k <= T; ++k) {
+    if (!pc.constraints_at(t.X.col(k), nullptr, terms)) return false;
+    const CVecRef& uk = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
+    for (int term : terms) {
+      const ConstraintPtr& con = ocp.constraints()[static_cast<size_t>(term)];
+      if (ocp.soft_price(static_cast<size_t>(term)) > 0 || !con->active_at(k, T)) continue;
+      auto c = scratch.head(con->dim());
+      con->evaluate(t.X.col(k), uk, c);
+      for (int r = 0; r < c.size(); ++r) worst = std::max(worst, violation(con->kind(), c(r)));
+    }
+  }
+  return true;
+}
+}  // namespace
+
 double Ocp::max_violation(const Trajectory& t, Vec& scratch) const {
   double worst = 0.0;
   const detail::PairCulling* pc = pair_culling();
-  if (pc) {
-    // Stage by stage, the pair terms out of range skipped (their rows are <= 0); a stage whose
-    // positions the broad phase cannot place is evaluated whole.
-    std::vector<int>& terms = culled_terms();
-    bool whole = false;
-    for (int k = 0; k <= horizon_ && !whole; ++k) {
-      const CVecRef& uk = k < horizon_ ? CVecRef(t.U.col(k)) : CVecRef(zero_u_);
-      if (!pc->constraints_at(t.X.col(k), nullptr, terms)) {
-        whole = true;
-        break;
-      }
-      for (int term : terms) {
-        if (soft_price(static_cast<size_t>(term)) > 0) continue;
-        const ConstraintPtr& con = constraints_[static_cast<size_t>(term)];
-        if (!con->active_at(k, horizon_)) continue;
-        auto c = scratch.head(con->dim());
-        con->evaluate(t.X.col(k), uk, c);
-        for (int r = 0; r < c.size(); ++r) worst = std::max(worst, violation(con->kind(), c(r)));
-      }
-    }
-    if (!whole) return worst;
-    worst = 0.0;
-  }
+  if (pc && culled_max_violation(*this, *pc, t, scratch, worst)) return worst;
+  worst = 0.0;
   for (size_t term = 0; term < constraints_.size(); ++term) {
     if (soft_price(term) > 0) continue;
     const ConstraintPtr& con = constraints_[term];

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <map>
 
 #include "gameplan/ocp/ocp.hpp"
@@ -20,7 +21,7 @@ double with_margin(double range) { return range * (1.0 + 1e-9) + 1e-12; }
 // range at one x. A stage's costs and constraints are asked for at the same x one after the
 // other, so the second query reuses the first's pairs.
 struct Scratch {
-  const PairCulling* owner = nullptr;
+  const void* owner = nullptr;
   double cell = 0.0;
   std::vector<double> coords;          // 3 per position
   std::vector<std::pair<double, int>> order;  // (first coordinate, position), sorted
@@ -32,16 +33,50 @@ struct Scratch {
   std::vector<int> found, merged;
 };
 
-// Appends the sorted union of the sorted lists a and b to out.
-void merge_unique(const std::vector<int>& a, const std::vector<int>& b, std::vector<int>& out) {
-  size_t i = 0, j = 0;
-  while (i < a.size() || j < b.size()) {
-    int v;
-    if (j == b.size() || (i < a.size() && a[i] < b[j])) v = a[i++];
-    else if (i == a.size() || b[j] < a[i]) v = b[j++];
-    else v = a[i++], ++j;
-    if (out.empty() || out.back() != v) out.push_back(v);
+// The pairs of positions closer than `cell` at x into s.near (kept from the last query when x
+// places every position where it was); false when a position is not finite or too large.
+bool near_pairs(const void* owner, const std::vector<std::vector<int>>& positions, double cell, const CVecRef& x,
+                Scratch& s) {
+  const size_t P = positions.size();
+  // The same x as the last query (the same problem, every coordinate equal): its pairs stand.
+  bool same = s.owner == owner && s.cell == cell && s.coords.size() == 3 * P;
+  for (size_t p = 0; p < P && same; ++p) {
+    const std::vector<int>& e = positions[p];
+    for (size_t r = 0; r < e.size() && same; ++r) same = s.coords[3 * p + r] == x(e[r]);
   }
+  if (same) return true;
+  s.owner = nullptr;
+  s.coords.assign(3 * P, 0.0);
+  s.order.resize(P);
+  constexpr double kLargest = 1e15;  // ranges; beyond it the sweep's sums lose the range
+  for (size_t p = 0; p < P; ++p) {
+    const std::vector<int>& e = positions[p];
+    for (size_t r = 0; r < e.size(); ++r) {
+      const double c = x(e[r]);
+      if (!std::isfinite(c) || std::abs(c) > kLargest * cell) return false;
+      s.coords[3 * p + r] = c;
+    }
+    s.order[p] = {s.coords[3 * p], static_cast<int>(p)};
+  }
+  // Sweep and prune along the first axis: after sorting, a position meets only the ones that
+  // follow it within one range on that axis (for a crowd at constant density, O(sqrt N) each).
+  std::sort(s.order.begin(), s.order.end());
+  s.near.clear();
+  const double cell2 = cell * cell;
+  for (size_t i = 0; i < P; ++i) {
+    const double* xa = &s.coords[3 * static_cast<size_t>(s.order[i].second)];
+    for (size_t j = i + 1; j < P && s.order[j].first - s.order[i].first < cell; ++j) {
+      const double* xb = &s.coords[3 * static_cast<size_t>(s.order[j].second)];
+      const double d2 = (xa[0] - xb[0]) * (xa[0] - xb[0]) + (xa[1] - xb[1]) * (xa[1] - xb[1]) +
+                        (xa[2] - xb[2]) * (xa[2] - xb[2]);
+      if (!(d2 < cell2)) continue;
+      const int p = s.order[i].second, q = s.order[j].second;
+      s.near.push_back({std::min(p, q), std::max(p, q), d2});
+    }
+  }
+  s.owner = owner;
+  s.cell = cell;
+  return true;
 }
 
 }  // namespace
@@ -137,7 +172,7 @@ bool PairCulling::at(const Kind& kind, const CVecRef& x, const std::vector<int>*
   static thread_local Scratch s;
   s.found.clear();
   if (!kind.pair_terms.empty()) {
-    if (!near_pairs(x, &s)) return false;
+    if (!near_pairs(this, positions_, cell_, x, s)) return false;
     for (const auto& n : s.near) {
       const auto& partners = kind.partners[static_cast<size_t>(n.p)];
       auto t = std::lower_bound(partners.begin(), partners.end(), std::make_pair(n.q, -1));
@@ -146,57 +181,14 @@ bool PairCulling::at(const Kind& kind, const CVecRef& x, const std::vector<int>*
     }
     std::sort(s.found.begin(), s.found.end());
   }
+  // The three lists are sorted and disjoint or equal where they meet: their union, in order.
+  const std::vector<int>* pairs = &s.found;
   if (priced && !priced->empty()) {
     s.merged.clear();
-    merge_unique(s.found, *priced, s.merged);
-    merge_unique(kind.other, s.merged, terms);
-  } else {
-    merge_unique(kind.other, s.found, terms);
+    std::set_union(s.found.begin(), s.found.end(), priced->begin(), priced->end(), std::back_inserter(s.merged));
+    pairs = &s.merged;
   }
-  return true;
-}
-
-bool PairCulling::near_pairs(const CVecRef& x, void* scratch) const {
-  Scratch& s = *static_cast<Scratch*>(scratch);
-  const size_t P = positions_.size();
-  // The same x as the last query (the same problem, every coordinate equal): its pairs stand.
-  bool same = s.owner == this && s.cell == cell_ && s.coords.size() == 3 * P;
-  for (size_t p = 0; p < P && same; ++p) {
-    const std::vector<int>& e = positions_[p];
-    for (size_t r = 0; r < e.size() && same; ++r) same = s.coords[3 * p + r] == x(e[r]);
-  }
-  if (same) return true;
-  s.owner = nullptr;
-  s.coords.assign(3 * P, 0.0);
-  s.order.resize(P);
-  constexpr double kLargest = 1e15;  // ranges; beyond it the sweep's sums lose the range
-  for (size_t p = 0; p < P; ++p) {
-    const std::vector<int>& e = positions_[p];
-    for (size_t r = 0; r < e.size(); ++r) {
-      const double c = x(e[r]);
-      if (!std::isfinite(c) || std::abs(c) > kLargest * cell_) return false;
-      s.coords[3 * p + r] = c;
-    }
-    s.order[p] = {s.coords[3 * p], static_cast<int>(p)};
-  }
-  // Sweep and prune along the first axis: after sorting, a position meets only the ones that
-  // follow it within one range on that axis (for a crowd at constant density, O(sqrt N) each).
-  std::sort(s.order.begin(), s.order.end());
-  s.near.clear();
-  const double cell2 = cell_ * cell_;
-  for (size_t i = 0; i < P; ++i) {
-    const double* xa = &s.coords[3 * static_cast<size_t>(s.order[i].second)];
-    for (size_t j = i + 1; j < P && s.order[j].first - s.order[i].first < cell_; ++j) {
-      const double* xb = &s.coords[3 * static_cast<size_t>(s.order[j].second)];
-      const double d2 = (xa[0] - xb[0]) * (xa[0] - xb[0]) + (xa[1] - xb[1]) * (xa[1] - xb[1]) +
-                        (xa[2] - xb[2]) * (xa[2] - xb[2]);
-      if (!(d2 < cell2)) continue;
-      const int p = s.order[i].second, q = s.order[j].second;
-      s.near.push_back({std::min(p, q), std::max(p, q), d2});
-    }
-  }
-  s.owner = this;
-  s.cell = cell_;
+  std::set_union(kind.other.begin(), kind.other.end(), pairs->begin(), pairs->end(), std::back_inserter(terms));
   return true;
 }
 

@@ -67,9 +67,6 @@ class PairCulling {
     std::vector<double> range2;    // per term: the squared range, with a round-off margin
   };
   bool at(const Kind& kind, const CVecRef& x, const std::vector<int>* priced, std::vector<int>& terms) const;
-  // The pairs of positions closer than the largest range at x into the thread's scratch;
-  // false when a position is not finite or too large.
-  bool near_pairs(const CVecRef& x, void* scratch) const;
   void add_pairs(const Ocp& ocp, bool is_cost);
 
   bool enabled_ = false;

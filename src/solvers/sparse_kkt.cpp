@@ -66,17 +66,8 @@ Eigen::Block<Mat> SparseKkt::dynamics_hessian(int k, int b) {
 }
 
 void SparseKkt::reset_pattern() {
-  // The analysed pattern is kept: a new solve whose first pattern is the same one (an outer
-  // iteration of the augmented Lagrangian after the one before) needs no new analysis.
-  // (coupled_ is the analysed pattern here: update_pattern analyses whenever it grows.)
-  if (have_analysis_) {
-    if (analysed_.empty()) analysed_ = coupled_;
-    else
-      for (size_t k = 0; k < coupled_.size(); ++k) analysed_[k].swap(coupled_[k]);
-  }
   for (auto& c : coupled_) std::fill(c.begin(), c.end(), 0);
   dirty_ = true;
-  check_analysed_ = have_analysis_;
 }
 
 namespace {
@@ -133,8 +124,9 @@ void SparseKkt::update_pattern(const std::vector<StageDerivatives>& l, const std
     for (int a = 0; a < N_; ++a)
       for (int bb = a + 1; bb < N_; ++bb) visit(a, bb);
   }
-  if (dirty_ && check_analysed_ && !moved && analysed_ == coupled_) dirty_ = false;
-  check_analysed_ = false;
+  // A pattern the current analysis was made for (a new solve's first, after an augmented-
+  // Lagrangian round that ended with the same pairs) needs no new one.
+  if (dirty_ && !moved && coupled_ == analysed_) dirty_ = false;
   if (dirty_) build();
 }
 
@@ -290,8 +282,8 @@ void SparseKkt::build() {
   stats_.matrix_nonzeros = static_cast<double>(e.size());
   stats_.factor_nonzeros = m.c.lnz;
   stats_.factor_flops = m.c.fl;
+  analysed_ = coupled_;
   dirty_ = false;
-  have_analysis_ = true;
 }
 
 bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx, double& dV1) {

@@ -101,10 +101,7 @@ class SparseKkt {
   const std::vector<Mat>* A_ = nullptr;
   const std::vector<Mat>* B_ = nullptr;
   bool dirty_ = true;
-  // The pattern the current analysis was made for, kept over reset_pattern(); compared with
-  // the first pattern after it.
-  std::vector<std::vector<std::uint8_t>> analysed_;
-  bool have_analysis_ = false, check_analysed_ = false;
+  std::vector<std::vector<std::uint8_t>> analysed_;  // the pattern the current analysis is for
   std::vector<Slot> slots_;
   std::vector<int> diagonal_;            // the slot of each unknown's diagonal entry
   std::vector<int> control_diagonal_;    // slots of the controls' diagonal (reg)
