@@ -74,6 +74,7 @@ add_library(gameplan
   src/verify/lq_check.cpp
   src/verify/stationarity.cpp
   src/verify/certificate.cpp
+  src/verify/verify.cpp
   src/equilibrium.cpp
   src/search/modes.cpp
   src/search/starts.cpp
@@ -82,6 +83,7 @@ add_library(gameplan
   src/restart.cpp
   src/io/scenario.cpp
   src/io/result.cpp
+  src/io/solve_options.cpp
   src/io/generate.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp

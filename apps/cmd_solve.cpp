@@ -12,8 +12,8 @@
 #include "mpi_session.hpp"
 #include "solve_options.hpp"
 #include "gameplan/equilibrium.hpp"
-#include "gameplan/game/decompose.hpp"
 #include "gameplan/io/result.hpp"
+#include "gameplan/verify/verify.hpp"
 
 namespace gameplan::cli {
 
@@ -111,8 +111,9 @@ int run_solve(const SolveArgs& a) {
     fmt::print("  {:<20}{}\n", "structure", to_string(r.analysis.structure));
     fmt::print("  {:<20}{}\n", "weights w^i", weights_text(g, r.analysis));
     fmt::print("  {:<20}{}\n", "method", r.method_reason);
-    fmt::print("  {:<20}{}: {} after {} iterations ({} inner){}\n", "solver", r.solver,
+    fmt::print("  {:<20}{}: {} after {} iterations ({} inner{}){}\n", "solver", r.solver,
                to_string(r.status), r.iterations, r.inner_iterations,
+               r.start_inner_iterations ? fmt::format(", {} of them for the solo start", r.start_inner_iterations) : "",
                r.restarts ? fmt::format(", {} best-response restart(s)", r.restarts) : "");
     if (r.groups.size() > 1 || r.group_merges > 0) {
       std::string sizes;
@@ -160,7 +161,7 @@ int run_solve(const SolveArgs& a) {
                  missed.empty() ? fmt::format("all reached (within {} m)", a.goal_tolerance)
                                 : "NOT ALL REACHED: " + missed);
     if (r.certificate) {
-      fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.solver.certificate_tolerance));
+      fmt::print("  {:<20}{}\n", "certificate", certificate_line(*r.certificate, a.solver.o.certificate_tolerance));
       print_certificate_table(*r.certificate);
     } else {
       fmt::print("  {:<20}not computed (--no-certify): the answer is not proven an equilibrium\n",
@@ -211,19 +212,7 @@ int run_verify(const VerifyArgs& a) {
   ss << in.rdbuf();
   const std::string text = a.equilibrium > 0 ? equilibrium_result(ss.str(), a.result, a.equilibrium) : ss.str();
   const Trajectory t = read_result_trajectory(text, a.result, sc.game);
-  CertificateOptions co;
-  co.relative_tolerance = a.tolerance;
-  co.stationarity_tolerance = a.kkt_tolerance;
-  if (sc.solve.constraint_tolerance > 0) co.solver.constraint_tolerance = sc.solve.constraint_tolerance;
-  co.solver.inner.second_order_dynamics = sc.solve.second_order_dynamics;
-  // The trajectory must be what the controls produce from the initial states.
-  Ocp check = make_agent_cost_ocp(sc.game, 0);
-  Mat X;
-  check.rollout(t.U, X);
-  const double dynamics_gap = (X - t.X).cwiseAbs().maxCoeff();
-  // Agents that never come within a pair term's range (+ 1 m) of each other are judged in
-  // their groups' games (a relaxation of the whole game's best responses: see certify_groups).
-  const auto groups = trajectory_groups(sc.game, t, EquilibriumOptions{}.decomposition_margin);
+  CertificateOptions co = verification_options(sc, a.tolerance, a.kkt_tolerance);
   const MpiSession mpi;  // under mpirun the ranks judge the agents between them; rank 0 reports
   if (mpi.active()) co.processes = &mpi;
   std::optional<ProgressLine> progress;
@@ -233,14 +222,11 @@ int run_verify(const VerifyArgs& a) {
       progress->show(fmt::format("certificate: {} of {} agents judged", judged, agents));
     };
   }
-  Certificate c = certify_groups(sc.game, groups, t, co);
+  const Verification v = verify_trajectory(sc.game, t, co);
+  const Certificate& c = v.certificate;
+  const double dynamics_gap = v.dynamics_gap;
   progress.reset();
   if (mpi.rank() != 0) return c.certified ? kOk : kResultFailed;
-  if (!(dynamics_gap <= 1e-6 * (1.0 + t.X.cwiseAbs().maxCoeff()))) {
-    c.certified = false;
-    c.reason = fmt::format("the states do not follow from the controls and initial states (gap {:.2e})",
-                           dynamics_gap);
-  }
   if (a.json) {
     nlohmann::json j = {{"command", "verify"}, {"scenario", a.scenario}, {"result", a.result},
                         {"dynamics_gap", dynamics_gap}, {"certificate", certificate_summary(c)}};

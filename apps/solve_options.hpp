@@ -2,27 +2,15 @@
 // The solver choices that `solve` and `equilibria` share: their flags and the options they make.
 #include <CLI/CLI.hpp>
 
-#include <optional>
-#include <string>
-
-#include "gameplan/equilibrium.hpp"
-#include "gameplan/io/scenario.hpp"
+#include "gameplan/io/solve_options.hpp"
 
 namespace gameplan::cli {
 
+// The flags set a SolveOverrides (gameplan/io/solve_options.hpp); --no-decompose is its
+// negation.
 struct SolverArgs {
   bool no_decompose = false;
-  int max_iterations = -1;
-  int equilibria = 0;  // > 0: search that many starts, the lowest potential wins
-  int fallback_starts = EquilibriumOptions{}.fallback_starts;
-  double certificate_tolerance = 1e-6;
-  double kkt_tolerance = CertificateOptions{}.stationarity_tolerance;
-  std::optional<unsigned> seed;
-  std::optional<double> perturbation;
-  std::string solver;         // empty: the scenario's solve.solver
-  std::string backend;        // empty: the scenario's solve.backend
-  std::string initial_guess;  // empty: the scenario's solve.initial_guess
-  std::string linear_solver;  // empty: the scenario's solve.linear_solver
+  SolveOverrides o;
 };
 
 /// Registers the flags of SolverArgs on a subcommand (`search`: also --equilibria and

@@ -95,6 +95,7 @@ std::string solo_start(const Game& game, const AltroOptions& options, const std:
   for (size_t n = 0; n < agents.size(); ++n) {
     U.middleRows(uoff[static_cast<size_t>(agents[n])], controls[n].rows()) = controls[n];
     res.inner_iterations += solo[n].inner_iterations;
+    res.start_inner_iterations += solo[n].inner_iterations;
     converged += solo[n].status == SolveStatus::Converged;
   }
   res.solve_time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -118,6 +118,9 @@ struct EquilibriumResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;          // outer iterations (iLQR: its iterations)
   int inner_iterations = 0;
+  /// Of inner_iterations, those spent on the start (the agents' solo optima, each a one-agent
+  /// problem): they grow with N by construction, the joint problem's are the rest.
+  int start_inner_iterations = 0;
   int restarts = 0;            // best-response restarts after a failed certificate
   /// Starts of the equilibrium search solved after the first answer (fallback_starts, or
   /// search_starts), and how many distinct certified equilibria they found. Their solve times

@@ -102,6 +102,7 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
             {"status", r.solver.empty() ? "not_potential" : to_string(r.status)},
             {"iterations", r.iterations},
             {"inner_iterations", r.inner_iterations},
+            {"start_inner_iterations", r.start_inner_iterations},
             {"restarts", r.restarts},
             {"search_starts", r.search_starts},
             {"search_found", r.search_found},

@@ -533,6 +533,20 @@ class WorldCheck {
 
 }  // namespace
 
+MpcOptions run_planner_options(const Game& game, const MpcRunOptions& opt) {
+  const size_t N = static_cast<size_t>(game.num_agents());
+  std::vector<bool> is_person(N, false);
+  for (const auto& p : opt.people)
+    if (p.agent >= 0 && static_cast<size_t>(p.agent) < N) is_person[static_cast<size_t>(p.agent)] = true;
+  MpcOptions o = opt.planner;
+  if (o.margin_agents.empty()) {  // the margin is for the robots' constraints
+    o.margin_agents.resize(N);
+    for (size_t i = 0; i < N; ++i) o.margin_agents[i] = !is_person[i];
+  }
+  if (o.predicted_agents.empty()) o.predicted_agents = is_person;
+  return o;
+}
+
 MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
   opt.validate(game);
   const int N = game.num_agents(), nx = game.joint_state_dim(), nu = game.joint_control_dim();
@@ -545,12 +559,7 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& opt) {
   if (robots.empty()) throw std::invalid_argument("mpc: every agent is a person: nothing to plan");
 
   // One planner, or (decentralised) one per robot, each its own copy of the problem.
-  MpcOptions planner_options = opt.planner;
-  if (planner_options.margin_agents.empty()) {
-    planner_options.margin_agents.assign(static_cast<size_t>(N), false);
-    for (int r : robots) planner_options.margin_agents[static_cast<size_t>(r)] = true;
-  }
-  if (planner_options.predicted_agents.empty()) planner_options.predicted_agents = is_person;
+  const MpcOptions planner_options = run_planner_options(game, opt);
   std::vector<std::unique_ptr<RecedingHorizonPlanner>> planners;
   const size_t copies = opt.decentralized ? robots.size() : 1;
   for (size_t c = 0; c < copies; ++c) planners.push_back(std::make_unique<RecedingHorizonPlanner>(game, planner_options));

@@ -199,6 +199,10 @@ MpcRunOptions mpc_run_options(const Scenario& scenario);
 /// times) while the start violates a shared constraint; the robots stay as they are.
 Game perturbed_people(const Game& game, const MpcRunOptions& options, double spread, unsigned seed);
 
+/// The planner of a run: its options with the people as the agents it predicts (their own
+/// constraints soft) and the clearance margin on the robots' constraints, unless set already.
+MpcOptions run_planner_options(const Game& game, const MpcRunOptions& options);
+
 /// Runs the loop from the game's initial state.
 MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& options);
 
