@@ -12,6 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(GAMEPLAN_BUILD_TESTS "Build the test suite" ON)
 option(GAMEPLAN_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(GAMEPLAN_WITH_MPI "gameplan bench shards its samples over MPI ranks (OpenMPI, if found)" ON)
+option(GAMEPLAN_BUILD_PYTHON "Build the Python module gameplan (pybind11-dev, python3-dev, python3-numpy)" ON)
 option(GAMEPLAN_BUILD_FUZZERS "Build the libFuzzer targets (clang only; see scripts/fuzz.sh)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -128,6 +129,40 @@ endif()
 target_compile_definitions(gameplan_cli PRIVATE
   GAMEPLAN_SOURCE_PYTHON_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python"
   GAMEPLAN_INSTALL_PYTHON_DIR="${CMAKE_INSTALL_PREFIX}/share/gameplan/python")
+
+# ---- Python module -------------------------------------------------------
+# build/python/gameplan: the package (python/gameplan), its compiled core and the plot script;
+# PYTHONPATH=build/python makes it importable (scripts/setup.sh prints the line).
+if(GAMEPLAN_BUILD_PYTHON)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)  # Debian's, with numpy (not the first python3 on PATH)
+  endif()
+  find_package(Python 3 COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.6 CONFIG)
+  if(NOT Python_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "the Python module needs python3-dev and pybind11-dev (bash scripts/setup.sh "
+                        "installs them), or configure with -DGAMEPLAN_BUILD_PYTHON=OFF")
+  endif()
+  set(GAMEPLAN_PYTHON_DIR ${CMAKE_BINARY_DIR}/python)
+  pybind11_add_module(gameplan_python NO_EXTRAS python/bindings/module.cpp)
+  set_target_properties(gameplan_python PROPERTIES OUTPUT_NAME _core
+    LIBRARY_OUTPUT_DIRECTORY ${GAMEPLAN_PYTHON_DIR}/gameplan)
+  target_link_libraries(gameplan_python PRIVATE gameplan)
+  target_compile_options(gameplan_python PRIVATE ${GAMEPLAN_WARNINGS})
+  # The package's Python files beside the core (a copy is cheap: every build makes it).
+  add_custom_target(gameplan_python_files ALL
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${GAMEPLAN_PYTHON_DIR}/gameplan
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/python/gameplan/__init__.py
+            ${CMAKE_CURRENT_SOURCE_DIR}/python/gameplan_plot.py ${GAMEPLAN_PYTHON_DIR}/gameplan/
+    VERBATIM)
+  add_dependencies(gameplan_python gameplan_python_files)
+  # On Debian's python3 path for a /usr/local prefix (and for /usr, with python3's own modules).
+  set(GAMEPLAN_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages"
+      CACHE STRING "where make install puts the Python package (relative to the prefix)")
+  install(TARGETS gameplan_python LIBRARY DESTINATION ${GAMEPLAN_PYTHON_INSTALL_DIR}/gameplan)
+  install(FILES python/gameplan/__init__.py python/gameplan_plot.py
+          DESTINATION ${GAMEPLAN_PYTHON_INSTALL_DIR}/gameplan)
+endif()
 
 # ---- install / find_package(gameplan) -----------------------------------
 include(GNUInstallDirs)

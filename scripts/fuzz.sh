@@ -9,7 +9,7 @@ seconds="${1:-60}"
 jobs="$(nproc 2>/dev/null || echo 2)"
 flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-sanitize-recover=all"
 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_COMPILER=clang++ \
-  -DGAMEPLAN_BUILD_TESTS=OFF -DGAMEPLAN_BUILD_BENCHMARKS=OFF -DGAMEPLAN_BUILD_FUZZERS=ON \
+  -DGAMEPLAN_BUILD_TESTS=OFF -DGAMEPLAN_BUILD_BENCHMARKS=OFF -DGAMEPLAN_BUILD_PYTHON=OFF -DGAMEPLAN_BUILD_FUZZERS=ON \
   -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
 cmake --build build-fuzz -j "$jobs"
 

@@ -16,7 +16,8 @@ cd "$(dirname "$0")/.."
 packages=(g++ cmake make pkg-config libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
           libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev python3 python3-matplotlib python3-numpy
           python3-pil libopenmpi-dev openmpi-bin coinor-libipopt-dev libsuitesparse-dev libmetis-dev
-          liblapack-dev libblas-dev libgfortran-12-dev)  # the last three: IPOPT's pkg-config link line
+          liblapack-dev libblas-dev libgfortran-12-dev  # these three: IPOPT's pkg-config link line
+          pybind11-dev python3-dev python3-pytest)      # the Python module and its tests
 [ "$mode" = fuzz ] && packages+=(clang libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do
@@ -35,8 +36,10 @@ jobs="$(nproc 2>/dev/null || echo 2)"
 if [ "$mode" = sanitize ]; then
   # -O1 keeps the instrumented build quick; no benchmarks; errors abort (no recovery).
   flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all"
-  # (MPI off: OpenMPI's own allocations would read as leaks)
+  # (MPI off: OpenMPI's own allocations would read as leaks; Python off: an instrumented module
+  # needs an instrumented interpreter)
   cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=None -DGAMEPLAN_BUILD_BENCHMARKS=OFF -DGAMEPLAN_WITH_MPI=OFF \
+    -DGAMEPLAN_BUILD_PYTHON=OFF \
     -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
   cmake --build build-sanitize -j "$jobs"
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
@@ -49,6 +52,7 @@ fi
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j "$jobs"
+echo "the Python module: export PYTHONPATH=$PWD/build/python  (then /usr/bin/python3 -c 'import gameplan')"
 
 if [ "$mode" = run ]; then
   ./build/gameplan lq-check --plot build/lq_check.png

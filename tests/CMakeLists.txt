@@ -46,6 +46,7 @@ set_tests_properties(cli PROPERTIES TIMEOUT 900)  # the sanitizer build: 250-360
 add_test(NAME consumer_find_package COMMAND ${CMAKE_COMMAND}
   -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
   "-DCXX_FLAGS=${CMAKE_CXX_FLAGS}" "-DLINKER_FLAGS=${CMAKE_EXE_LINKER_FLAGS}"
+  "-DPYTHON=$<$<BOOL:${GAMEPLAN_BUILD_PYTHON}>:${Python_EXECUTABLE}>" "-DPYTHON_INSTALL_DIR=${GAMEPLAN_PYTHON_INSTALL_DIR}"
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer_test.cmake)
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 
@@ -57,4 +58,11 @@ if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
     -DMPIEXEC=${MPIEXEC_EXECUTABLE} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/mpi_work
     -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi_test.cmake)
   set_tests_properties(mpi_ranks PROPERTIES TIMEOUT 600)
+endif()
+
+# The Python module with pytest (Debian's python3-pytest), on the shipped examples.
+if(GAMEPLAN_BUILD_PYTHON)
+  add_test(NAME python COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python PROPERTIES TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${GAMEPLAN_PYTHON_DIR};GAMEPLAN_EXAMPLES=${PROJECT_SOURCE_DIR}/examples")
 endif()

@@ -20,3 +20,16 @@ message(STATUS "${LAST_OUTPUT}")
 if(NOT LAST_OUTPUT MATCHES "certified: yes")
   message(FATAL_ERROR "the consumer example did not certify its equilibrium: ${LAST_OUTPUT}")
 endif()
+# The installed Python package imports and solves from the prefix alone.
+if(PYTHON)
+  set(ENV{PYTHONPATH} "${WORK}/prefix/${PYTHON_INSTALL_DIR}")
+  file(WRITE "${WORK}/installed.py" "import os\nimport gameplan\n"
+       "assert gameplan.__file__.startswith('${WORK}/prefix'), gameplan.__file__\n"
+       "r = gameplan.solve(gameplan.load('${SOURCE_DIR}/examples/four_unicycles.yaml'))\n"
+       "print('python certified:', r.certified)\n")
+  run(${PYTHON} "${WORK}/installed.py")
+  message(STATUS "${LAST_OUTPUT}")
+  if(NOT LAST_OUTPUT MATCHES "python certified: True")
+    message(FATAL_ERROR "the installed Python package did not certify the crossing: ${LAST_OUTPUT}")
+  endif()
+endif()
