@@ -141,6 +141,11 @@ struct Planner {
     std::lock_guard<std::mutex> hold(busy);
     planner->set_goal(agent, goal, x, step);
   }
+  void set_reference(int agent, const Mat& reference) {
+    py::gil_scoped_release unlocked;
+    std::lock_guard<std::mutex> hold(busy);
+    planner->set_reference(agent, reference);
+  }
   Trajectory plan() {
     py::gil_scoped_release unlocked;
     std::lock_guard<std::mutex> hold(busy);
@@ -294,6 +299,7 @@ PYBIND11_MODULE(_core, m) {
            py::arg("backend"), py::arg("time_budget_ms"))
       .def("solve", &Planner::solve, py::arg("state"), py::arg("step"))
       .def("set_goal", &Planner::set_goal, py::arg("agent"), py::arg("goal"), py::arg("state"), py::arg("step"))
+      .def("set_reference", &Planner::set_reference, py::arg("agent"), py::arg("reference"))
       .def("plan", [](Planner& p) {
         const Trajectory t = p.plan();
         return py::make_tuple(t.X, t.U);

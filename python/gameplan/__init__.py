@@ -414,8 +414,9 @@ class Planner:
     The world is the caller's: the planner only plans. Each call solves over the scenario's
     horizon from the given state, warm-started from the previous plan shifted by one step; the
     scenario's mpc.people are the agents it predicts (their constraints among themselves soft).
-    goals: {agent: goal state} moves goals from this step on. One thread at a time plans with
-    one planner (calls from several threads wait for each other).
+    goals: {agent: goal state} moves goals from this step on; references: {agent: (H+1) x n
+    states} replaces an agent's line for one plan. One thread at a time plans with one planner
+    (calls from several threads wait for each other).
     """
 
     def __init__(self, scene: Scenario, *, backend: Optional[str] = None,
@@ -425,7 +426,10 @@ class Planner:
                                    None if time_budget_ms is None else float(time_budget_ms))
         self.step = 0  # the loop's step (for the references' motion along each agent's line)
 
-    def plan(self, state, goals: Optional[dict] = None, step: Optional[int] = None) -> Plan:
+    def plan(self, state, goals: Optional[dict] = None, references: Optional[dict] = None,
+             step: Optional[int] = None) -> Plan:
+        """Plans from `state`. goals: {agent: goal state}, from this step on; references: {agent:
+        (H+1) x n states}, for this plan only, instead of the point moving along its line."""
         x = _joint_state(self._scene, state)
         k = self.step if step is None else int(step)
         names = self._scene._names
@@ -433,6 +437,10 @@ class Planner:
             if name not in names:
                 raise InputError(f"goals: no agent {name!r} (agents: {', '.join(names)})")
             self._core.set_goal(names.index(name), np.asarray(goal, dtype=np.float64), x, k)
+        for name, ref in (references or {}).items():
+            if name not in names:
+                raise InputError(f"references: no agent {name!r} (agents: {', '.join(names)})")
+            self._core.set_reference(names.index(name), np.asarray(ref, dtype=np.float64).T)
         s, library_ms = self._core.solve(x, k)
         self.step = k + 1
         X, U = self._core.plan()

@@ -213,6 +213,18 @@ void RecedingHorizonPlanner::set_goal(int agent, const Vec& goal, const Vec& x, 
   line_step_[static_cast<size_t>(agent)] = step;
 }
 
+void RecedingHorizonPlanner::set_reference(int agent, const Mat& reference) {
+  if (agent < 0 || agent >= game_.num_agents())
+    throw std::invalid_argument("mpc: no agent " + std::to_string(agent));
+  const Agent& a = game_.agents[static_cast<size_t>(agent)];
+  if (reference.rows() != a.dynamics->state_dim() || reference.cols() != game_.horizon + 1 || !reference.allFinite())
+    throw std::invalid_argument("mpc: the reference of '" + a.name + "' needs " + std::to_string(a.dynamics->state_dim()) +
+                                " x " + std::to_string(game_.horizon + 1) + " finite entries (state x steps of the horizon), got " +
+                                std::to_string(reference.rows()) + " x " + std::to_string(reference.cols()));
+  given_references_.resize(static_cast<size_t>(game_.num_agents()));
+  given_references_[static_cast<size_t>(agent)] = reference;
+}
+
 // Each agent's reference: points on the straight line from its start to its goal, from just
 // ahead of the agent's own projection on the line, moving at its reference speed (Sec.
 // Experiments: "a straight line connecting their initial and goal locations").
@@ -222,6 +234,11 @@ void RecedingHorizonPlanner::set_references(const Vec& x, int) {
   for (int i = 0; i < game_.num_agents(); ++i) {
     const Agent& a = game_.agents[static_cast<size_t>(i)];
     const int n = a.dynamics->state_dim();
+    if (static_cast<size_t>(i) < given_references_.size() && given_references_[static_cast<size_t>(i)].size() > 0) {
+      ocp_->tracking_cost(i)->set_reference(given_references_[static_cast<size_t>(i)]);
+      given_references_[static_cast<size_t>(i)].resize(0, 0);  // the next solve only
+      continue;
+    }
     const Vec& s = starts_[static_cast<size_t>(i)];
     const Vec& g = goals_[static_cast<size_t>(i)];
     const double v = options_.reference_speed.empty() ? 0.0 : options_.reference_speed[static_cast<size_t>(i)];

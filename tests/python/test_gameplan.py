@@ -304,3 +304,27 @@ def test_the_python_examples_run(script, tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     if script in ("crossing.py", "lq_check.py"):
         assert (tmp_path / "figure.png").stat().st_size > 1000
+
+
+def test_a_reference_given_for_one_plan_pulls_the_plan_toward_it():
+    scene = example("quadrotors_rod_humans.yaml")
+    start = scene.initial_states()
+    H = scene.horizon
+    plain = gameplan.Planner(scene, time_budget_ms=0).plan(start)
+    planner = gameplan.Planner(scene, time_budget_ms=0)
+    up = {}
+    for name in ("quad1", "quad2"):
+        x0 = start[scene.agents.index(name)]
+        ref = np.tile(x0, (H + 1, 1))
+        ref[:, 2] = 1.6  # 0.6 m above where they fly
+        up[name] = ref
+    lifted = planner.plan(start, references=up)
+    def z(plan):
+        return plan.agents[0].states[:, 2]  # quad1's height over the horizon
+    assert z(lifted)[-1] > z(plain)[-1] + 0.05
+    again = planner.plan(start)  # the reference was for one plan: back to the line
+    assert abs(z(again)[-1] - z(plain)[-1]) < abs(z(lifted)[-1] - z(plain)[-1])
+    with pytest.raises(ValueError, match=r"needs 6 x 6 finite entries"):
+        planner.plan(start, references={"quad1": np.zeros((3, 6))})
+    with pytest.raises(gameplan.InputError, match="no agent 'quad7'"):
+        planner.plan(start, references={"quad7": np.zeros((6, 6))})

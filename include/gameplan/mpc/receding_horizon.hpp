@@ -102,6 +102,9 @@ class RecedingHorizonPlanner {
   const Trajectory& plan() const { return plan_; }
   /// Moves agent i's goal from `step` on: its line now runs from its position in x to `goal`.
   void set_goal(int agent, const Vec& goal, const Vec& x, int step);
+  /// Agent i's reference for the next solve only, instead of the point on its line: the states
+  /// (n x (H+1), one column per step of the horizon) its tracking cost pulls it toward.
+  void set_reference(int agent, const Mat& reference);
   const Game& game() const { return game_; }
   const Vec& goal(int agent) const { return goals_.at(static_cast<size_t>(agent)); }
 
@@ -121,6 +124,7 @@ class RecedingHorizonPlanner {
   std::unique_ptr<AltroSolver> altro_;
   std::unique_ptr<IpoptSolver> ipopt_, cold_ipopt_;
   std::vector<Vec> starts_, goals_;
+  std::vector<Mat> given_references_;  // set_reference's, for the next solve (empty: the line)
   std::vector<int> line_step_;
   Trajectory plan_, guess_, previous_, scratch_;
   std::vector<size_t> soft_terms_;  // the constraint terms among predicted agents alone
