@@ -3,7 +3,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <numeric>
 #include <optional>
 
 #include "cli_common.hpp"
@@ -23,61 +22,6 @@ struct EquilibriaArgs {
   SolverArgs solver;
 };
 
-nlohmann::json mode_json(const Game& g, const InteractionMode& m) {
-  nlohmann::json pairs = nlohmann::json::array();
-  for (const auto& p : m.pairs) {
-    const auto name = [&](int i) { return g.agents[static_cast<size_t>(i)].name; };
-    pairs.push_back({{"agents", {name(p.i), name(p.j)}},
-                     {"side", p.side > 0 ? "left" : p.side < 0 ? "right" : "unresolved"},
-                     {"first", p.first < 0 ? nlohmann::json(nullptr) : nlohmann::json(name(p.first))},
-                     {"closest_step", p.closest_step},
-                     {"closest_distance", p.closest_distance}});
-  }
-  return pairs;
-}
-
-// The search as one JSON document, every equilibrium with its whole result (as `gameplan solve
-// --out` writes it, for `verify --equilibrium` and the plot).
-nlohmann::json search_json(const Scenario& sc, const EquilibriaArgs& a, const SearchResult& r) {
-  const Game& g = sc.game;
-  nlohmann::json eqs = nlohmann::json::array();
-  for (size_t e = 0; e < r.equilibria.size(); ++e) {
-    const FoundEquilibrium& f = r.equilibria[e];
-    nlohmann::json costs = nlohmann::json::object();
-    for (int i = 0; i < g.num_agents(); ++i)
-      costs[g.agents[static_cast<size_t>(i)].name] = f.result.agent_costs[static_cast<size_t>(i)];
-    nlohmann::json j = {{"rank", e + 1},
-                        {"potential", std::isfinite(f.result.potential_value) ? nlohmann::json(f.result.potential_value)
-                                                                             : nlohmann::json(nullptr)},
-                        {"agent_costs", costs},
-                        {"mode", f.mode.describe(g)},
-                        {"pairs", mode_json(g, f.mode)},
-                        {"start", r.starts[static_cast<size_t>(f.start)].description},
-                        {"reached_by", f.reached_by},
-                        {"total_cost", std::accumulate(f.result.agent_costs.begin(), f.result.agent_costs.end(), 0.0)},
-                        {"min_distance", std::isfinite(f.result.min_distance) ? nlohmann::json(f.result.min_distance)
-                                                                             : nlohmann::json(nullptr)},
-                        {"certificate", nlohmann::json::parse(certificate_json(*f.result.certificate))}};
-    j["result"] = nlohmann::json::parse(result_json(sc, f.result));
-    eqs.push_back(j);
-  }
-  nlohmann::json starts = nlohmann::json::array();
-  for (const SearchStart& s : r.starts)
-    starts.push_back({{"kind", s.kind},
-                      {"description", s.description},
-                      {"pruned", s.pruned},
-                      {"status", s.solved ? nlohmann::json(to_string(s.status)) : nlohmann::json(nullptr)},
-                      {"certified", s.certified},
-                      {"equilibrium", s.equilibrium >= 0 ? nlohmann::json(s.equilibrium + 1) : nlohmann::json(nullptr)},
-                      {"inner_iterations", s.inner_iterations},
-                      {"solve_time_ms", s.solve_time_ms},
-                      {"time_ms", s.time_ms}});
-  return {{"command", "equilibria"}, {"kind", "equilibria"},   {"scenario", a.scenario},
-          {"name", g.name},          {"starts_asked", a.starts}, {"solved", r.solved},
-          {"pruned", r.pruned},      {"wall_time_ms", r.wall_time_ms}, {"equilibria", eqs},
-          {"starts", starts}};
-}
-
 int run_equilibria(const EquilibriaArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
@@ -96,7 +40,7 @@ int run_equilibria(const EquilibriaArgs& a) {
   };
   const SearchResult r = search_equilibria(sc.game, o);
   progress.reset();
-  const nlohmann::json full = search_json(sc, a, r);
+  const nlohmann::json full = nlohmann::json::parse(search_json(sc, r, a.starts));
   if (!a.out.empty()) write_file_atomically(a.out, full.dump(1));
   if (!a.plot.empty()) plot_from_json("equilibria", a.out, full.dump(1), a.plot);
   if (a.json) {

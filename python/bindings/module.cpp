@@ -387,6 +387,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readonly("wall_time_ms", &SearchResult::wall_time_ms);
   m.def("equilibria", &equilibria, py::arg("scenario"), py::arg("overrides"), py::arg("starts"), py::arg("jobs"),
         py::arg("duplicate_tolerance"));
+  m.def("search_json", &search_json, py::arg("scenario"), py::arg("result"), py::arg("starts_asked"));
   m.def("mode_description", [](const Scenario& sc, const Mat& X, const Mat& U) {
     return interaction_mode(sc.game, joint_trajectory(sc, X, U)).describe(sc.game);
   }, py::arg("scenario"), py::arg("states"), py::arg("controls"));

@@ -476,6 +476,16 @@ class Equilibria:
     starts: int       # starts solved
     pruned: int       # starts skipped: their rollout was in a mode already found
     wall_time_ms: float
+    _scene: Any = field(repr=False, compare=False)
+    _core: Any = field(repr=False, compare=False)
+    _asked: int = field(repr=False, compare=False)
+
+    def to_json(self) -> str:
+        """The file of `gameplan equilibria --out` (gameplan verify --equilibrium K reads it)."""
+        return _core.search_json(self._scene._core, self._core, self._asked)
+
+    def save(self, path: str | os.PathLike) -> None:
+        _write_atomically(os.fspath(path), self.to_json())
 
     def __len__(self):
         return len(self.equilibria)
@@ -496,7 +506,7 @@ def equilibria(scene: Scenario, *, starts: int = 16, jobs: int = 0, duplicate_to
         res = Result(scene, e.result)
         mode = _core.mode_description(core, np.asarray(e.result.states), np.asarray(e.result.controls))
         found.append(Equilibrium(res, mode, e.reached_by))
-    return Equilibria(found, r.solved, r.pruned, r.wall_time_ms)
+    return Equilibria(found, r.solved, r.pruned, r.wall_time_ms, scene, r, int(starts))
 
 
 @dataclass(frozen=True)
@@ -621,16 +631,26 @@ def generate_crossings(groups: int = 4, *, spacing: float = 10.0) -> Scenario:
 _PLOT_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "gameplan_plot.py")
 
 
-def plot(result: Result, path: str | os.PathLike, *, gif: Optional[str] = None) -> None:
-    """Draws the trajectories (the figure of `gameplan solve --plot`) with matplotlib."""
-    if not isinstance(result, Result):
-        raise TypeError(f"expected a gameplan.Result, got {type(result).__name__}")
+def plot(what, path: str | os.PathLike, *, gif: Optional[str] = None) -> None:
+    """Draws a Result (its trajectories; gif: also an animation), an Equilibria (one panel per
+    equilibrium, lowest potential first) or a BenchReport (the solve times), with matplotlib:
+    the figures of `gameplan solve --plot`, `gameplan equilibria --plot`, `gameplan bench --plot`."""
+    if isinstance(what, Result):
+        kind, text = "trajectories", what.to_json()
+    elif isinstance(what, Equilibria):
+        kind, text = "equilibria", what.to_json()
+    elif isinstance(what, BenchReport):
+        kind, text = "bench", json.dumps(what.raw)
+    else:
+        raise TypeError(f"expected a gameplan.Result, Equilibria or BenchReport, got {type(what).__name__}")
+    if gif and kind != "trajectories":
+        raise InputError("gif: only a Result's trajectories are animated")
     path = os.fspath(path)
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        f.write(result.to_json())
+        f.write(text)
         data = f.name
     try:
-        cmd = ["/usr/bin/python3", _PLOT_SCRIPT, "trajectories", data, "-o", path]
+        cmd = ["/usr/bin/python3", _PLOT_SCRIPT, kind, data, "-o", path]
         if gif:
             cmd += ["--gif", os.fspath(gif)]
         done = subprocess.run(cmd, capture_output=True, text=True)

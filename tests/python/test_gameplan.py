@@ -328,3 +328,26 @@ def test_a_reference_given_for_one_plan_pulls_the_plan_toward_it():
         planner.plan(start, references={"quad1": np.zeros((3, 6))})
     with pytest.raises(gameplan.InputError, match="no agent 'quad7'"):
         planner.plan(start, references={"quad7": np.zeros((6, 6))})
+
+
+def test_the_search_and_the_benchmark_are_written_and_drawn(tmp_path):
+    import json
+    import subprocess
+    scene = example("three_unicycles.yaml")
+    found = gameplan.equilibria(scene, starts=4)
+    out = tmp_path / "eq.json"
+    found.save(out)
+    doc = json.loads(out.read_text())
+    assert doc["kind"] == "equilibria" and len(doc["equilibria"]) == len(found) >= 1
+    gameplan.plot(found, tmp_path / "eq.png")
+    assert (tmp_path / "eq.png").stat().st_size > 1000
+    cli = os.environ.get("GAMEPLAN_CLI")
+    if cli:  # the command line's verify reads what Python wrote
+        done = subprocess.run([cli, "verify", os.path.join(EXAMPLES, "three_unicycles.yaml"), str(out),
+                               "--equilibrium", "1"], capture_output=True, text=True)
+        assert done.returncode == 0 and "CERTIFIED" in done.stdout, done.stdout + done.stderr
+    report = gameplan.bench(scene, samples=2, solvers=["potential"])
+    gameplan.plot(report, tmp_path / "bench.png")
+    assert (tmp_path / "bench.png").stat().st_size > 1000
+    with pytest.raises(TypeError, match="Result, Equilibria or BenchReport"):
+        gameplan.plot("crossing.json", tmp_path / "x.png")

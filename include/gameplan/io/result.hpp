@@ -28,6 +28,12 @@ std::string trajectories_csv(const Game& game, const Trajectory& joint);
 Trajectory read_result_trajectory(const std::string& json_text, const std::string& source,
                                   const Game& game);
 
+struct SearchResult;
+/// The equilibrium search as one JSON document (gameplan equilibria --out): every equilibrium
+/// with its mode, certificate and whole result (as result_json writes it, for `verify
+/// --equilibrium` and the plot), and every start.
+std::string search_json(const Scenario& scenario, const SearchResult& result, int starts_asked);
+
 /// The certificate as JSON text (one object), shared by solve and verify.
 std::string certificate_json(const Certificate& c);
 
