@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
@@ -71,7 +72,10 @@ class Scenario:
             text = json.dumps(spec, default=plain, allow_nan=True)
         except (TypeError, ValueError) as e:
             raise InputError(f"{source}: {e}") from None
-        return cls(_core.Scenario.parse(text, source))  # JSON is YAML: one schema, one parser
+        try:
+            return cls(_core.Scenario.parse(text, source))  # JSON is YAML: one schema, one parser
+        except InputError as e:  # the key path says where; a line of the JSON text would not
+            raise InputError(re.sub(r"^(" + re.escape(source) + r"):\d+: ", r"\1: ", str(e))) from None
 
     name = property(lambda self: self._core.name)
     source = property(lambda self: self._core.source)
@@ -293,6 +297,14 @@ def _overrides(*, solver=None, backend=None, linear_solver=None, initial_guess=N
     return o
 
 
+def _check_int(name, value, low, high):
+    """None passes (the scenario's choice); anything else must be an integer in [low, high]."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise InputError(f"{name} must be an integer in [{low}, {high}], not {value!r}")
+
+
 def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[str] = None,
           initial_guess=None, linear_solver: Optional[str] = None, certify: bool = True,
           max_iterations: Optional[int] = None, seed: Optional[int] = None,
@@ -306,6 +318,10 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
     T x m controls array per agent. None keeps the scenario's solve: section.
     """
     core = _scene(scene)
+    _check_int("seed", seed, 0, 2**32 - 1)
+    _check_int("max_iterations", max_iterations, 1, 1000)
+    _check_int("equilibria", equilibria, 0, 100000)
+    _check_int("fallback_starts", fallback_starts, 0, 100000)
     warm, start = None, ""
     if isinstance(initial_guess, Result):
         warm = initial_guess._core.controls

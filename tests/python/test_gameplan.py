@@ -173,6 +173,14 @@ def test_bad_input_raises_with_the_message_of_the_command_line(tmp_path):
         gameplan.solve(scene, solver="newton")
     with pytest.raises(ValueError, match="max_iterations"):
         gameplan.solve(scene, max_iterations=0)
+    with pytest.raises(gameplan.InputError, match=r"max_iterations must be an integer in \[1, 1000\]"):
+        gameplan.solve(scene, max_iterations=10**12)
+    with pytest.raises(gameplan.InputError, match="seed must be an integer"):
+        gameplan.solve(scene, seed=-1)
+    with pytest.raises(gameplan.InputError, match=r"^<dict>: dt: expected a number, got 'NaN'"):
+        gameplan.Scenario.from_dict(dict(CROSSING, dt=float("nan")))
+    with pytest.raises(gameplan.InputError, match="too large to compute with"):
+        gameplan.Scenario.from_dict(dict(CROSSING, agents=[dict(CROSSING["agents"][0], initial_state=[1e308, 0, 0, 0])]))
     with pytest.raises(gameplan.InputError, match=r"agent1's controls are \(3, 2\)"):
         gameplan.solve(scene, initial_guess=[np.zeros((3, 2))] * 4)
     with pytest.raises(ValueError, match="not all finite"):
