@@ -30,8 +30,7 @@ using namespace gameplan;
 
 namespace {
 
-
-// Arguments that hold NaN, infinities or the wrong shape are the caller's error: say which.
+// A trajectory of the wrong shape is the caller's error: say which and what was expected.
 Trajectory joint_trajectory(const Scenario& sc, const Mat& X, const Mat& U) {
   const Game& g = sc.game;
   if (X.rows() != g.joint_state_dim() || X.cols() != g.horizon + 1)
@@ -49,11 +48,49 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+OcpBackend backend_named(const std::string& name) {
+  if (name != "altro" && name != "ipopt")
+    throw std::invalid_argument("backend must be one of altro, ipopt, not '" + name + "'");
+  return name == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
+}
+
+using ProgressCallback = std::function<void(const SolveProgress&)>;
+
+// A Python callable as the solve's progress report. The library calls it from its own threads
+// and must not see an exception: the callable's first one is kept, the later reports dropped,
+// and rethrow() raises it once the solve is over.
+struct ProgressRelay {
+  ProgressCallback callback;
+  std::mutex lock;
+  std::exception_ptr failed;
+
+  std::function<void(const SolveProgress&)> reporter() {
+    return [this](const SolveProgress& p) {
+      std::lock_guard<std::mutex> hold(lock);
+      if (failed) return;
+      try {
+        callback(p);  // pybind11's wrapper takes the GIL for the call
+      } catch (...) {
+        failed = std::current_exception();
+      }
+    };
+  }
+  void rethrow() const {
+    if (failed) std::rethrow_exception(failed);
+  }
+};
+
 // The result, and the wall time of the library's call alone (what the Python layer adds is
 // measured against it: scripts/python_overhead.py).
 std::pair<EquilibriumResult, double> solve(const Scenario& sc, const SolveOverrides& overrides, bool certify,
-                                           const std::optional<Mat>& initial_controls) {
+                                           const std::optional<Mat>& initial_controls,
+                                           const std::optional<ProgressCallback>& progress) {
   EquilibriumOptions o = equilibrium_options(sc, overrides, certify);
+  ProgressRelay relay;
+  if (progress) {
+    relay.callback = *progress;
+    o.progress = relay.reporter();
+  }
   if (initial_controls) {
     const Game& g = sc.game;
     if (initial_controls->rows() != g.joint_control_dim() || initial_controls->cols() != g.horizon)
@@ -64,10 +101,15 @@ std::pair<EquilibriumResult, double> solve(const Scenario& sc, const SolveOverri
     if (!initial_controls->allFinite()) throw std::invalid_argument("initial_guess: the controls are not all finite");
     o.initial_controls = *initial_controls;
   }
-  py::gil_scoped_release unlocked;  // the scenario is immutable: other threads may solve it too
-  const auto t0 = std::chrono::steady_clock::now();
-  EquilibriumResult r = solve_equilibrium(sc.game, o);
-  return {std::move(r), ms_since(t0)};
+  std::pair<EquilibriumResult, double> out;
+  {
+    py::gil_scoped_release unlocked;  // the scenario is immutable: other threads may solve it too
+    const auto t0 = std::chrono::steady_clock::now();
+    out.first = solve_equilibrium(sc.game, o);
+    out.second = ms_since(t0);
+  }
+  relay.rethrow();
+  return out;
 }
 
 Verification verify(const Scenario& sc, const Mat& X, const Mat& U, double tolerance, double kkt_tolerance) {
@@ -118,11 +160,7 @@ struct Planner {
 
   Planner(const Scenario& sc, const std::string& backend, std::optional<double> time_budget_ms) {
     MpcRunOptions ro = mpc_run_options(sc);
-    if (!backend.empty()) {
-      if (backend != "altro" && backend != "ipopt")
-        throw std::invalid_argument("backend must be one of altro, ipopt, not '" + backend + "'");
-      ro.planner.backend = backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
-    }
+    if (!backend.empty()) ro.planner.backend = backend_named(backend);
     if (time_budget_ms) {
       if (!(*time_budget_ms >= 0)) throw std::invalid_argument("time_budget_ms must be >= 0 (0: none)");
       ro.planner.time_budget_ms = ro.planner.ipopt_time_budget_ms = *time_budget_ms;
@@ -284,6 +322,25 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("states", [](const EquilibriumResult& r) { return r.trajectory.X; })
       .def_property_readonly("controls", [](const EquilibriumResult& r) { return r.trajectory.U; });
 
+  py::class_<SolveProgress>(m, "SolveProgress")
+      .def_property_readonly("phase",
+                             [](const SolveProgress& p) {
+                               switch (p.phase) {
+                                 case SolveProgress::Phase::Start: return "start";
+                                 case SolveProgress::Phase::Solve: return "solve";
+                                 case SolveProgress::Phase::Certificate: return "certificate";
+                                 default: return "search";
+                               }
+                             })
+      .def_readonly("restarts", &SolveProgress::restarts)
+      .def_property_readonly("outer_iterations", [](const SolveProgress& p) { return p.solver.outer_iterations; })
+      .def_property_readonly("inner_iterations", [](const SolveProgress& p) { return p.solver.inner_iterations; })
+      .def_property_readonly("max_violation", [](const SolveProgress& p) { return p.solver.max_violation; })
+      .def_property_readonly("stationarity", [](const SolveProgress& p) { return p.solver.stationarity; })
+      .def_readonly("judged", &SolveProgress::judged)
+      .def_readonly("agents", &SolveProgress::agents)
+      .def_readonly("searched", &SolveProgress::searched)
+      .def_readonly("search_starts", &SolveProgress::search_starts);
   py::class_<PlanStep>(m, "PlanStep")
       .def_property_readonly("status", [](const PlanStep& p) { return to_string(p.status); })
       .def_readonly("iterations", &PlanStep::iterations)
@@ -329,11 +386,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("mpc", [](const Scenario& sc, const std::string& backend, std::optional<int> steps,
                   std::optional<double> time_budget_ms) {
     MpcRunOptions o = mpc_run_options(sc);
-    if (!backend.empty()) {
-      if (backend != "altro" && backend != "ipopt")
-        throw std::invalid_argument("backend must be one of altro, ipopt, not '" + backend + "'");
-      o.planner.backend = backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
-    }
+    if (!backend.empty()) o.planner.backend = backend_named(backend);
     if (steps) o.steps = *steps;
     if (time_budget_ms) o.planner.time_budget_ms = o.planner.ipopt_time_budget_ms = *time_budget_ms;
     o.validate(sc.game);
@@ -435,7 +488,7 @@ PYBIND11_MODULE(_core, m) {
            const std::string& linear_solver, int max_iterations, std::optional<unsigned> seed,
            std::optional<double> perturbation, bool decompose, int equilibria, std::optional<int> fallback_starts,
            double certificate_tolerance, std::optional<double> kkt_tolerance, bool certify,
-           const std::optional<Mat>& initial_controls) {
+           const std::optional<Mat>& initial_controls, const std::optional<ProgressCallback>& progress) {
           SolveOverrides o;
           o.solver = solver;
           o.backend = backend;
@@ -449,7 +502,7 @@ PYBIND11_MODULE(_core, m) {
           if (fallback_starts) o.fallback_starts = *fallback_starts;
           o.certificate_tolerance = certificate_tolerance;
           if (kkt_tolerance) o.kkt_tolerance = *kkt_tolerance;
-          return solve(sc, o, certify, initial_controls);
+          return solve(sc, o, certify, initial_controls, progress);
         });
   m.def("verify", &verify, py::arg("scenario"), py::arg("states"), py::arg("controls"), py::arg("tolerance"),
         py::arg("kkt_tolerance"));

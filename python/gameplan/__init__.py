@@ -17,7 +17,9 @@ import json
 import os
 import re
 import subprocess
+import sys
 import tempfile
+import time
 from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence
 
@@ -206,6 +208,8 @@ class Result:
     method = _core_value("method", "which method ran and why")
     iterations = _core_value("iterations", "outer iterations")
     inner_iterations = _core_value("inner_iterations")
+    start_inner_iterations = _core_value("start_inner_iterations", "of inner_iterations, the solo-optimum start's")
+    restarts = _core_value("restarts", "best-response restarts after a certificate found a gain")
     solve_time_ms = _core_value("solve_time_ms", "the equilibrium solves alone (no certificate)")
     potential = _core_value("potential", "nan for the direct solvers")
     max_violation = _core_value("max_violation")
@@ -297,6 +301,37 @@ def _overrides(*, solver=None, backend=None, linear_solver=None, initial_guess=N
     return o
 
 
+class _ProgressLine:
+    """progress=True: one line on stderr, rewritten at most five times a second (as the CLI's)."""
+
+    def __init__(self, agents: int):
+        self.agents, self.last, self.shown = agents, 0.0, False
+
+    def __call__(self, p) -> None:
+        now = time.monotonic()
+        if now - self.last < 0.2:
+            return
+        self.last = now
+        restart = f", restart {p.restarts}" if p.restarts else ""
+        if p.phase == "start":
+            text = f"starting ({self.agents} agents)"
+        elif p.phase == "solve":
+            text = (f"solving: outer iteration {p.outer_iterations} ({p.inner_iterations} inner so far), "
+                    f"violation {p.max_violation:.1e}, stationarity {p.stationarity:.1e}{restart}")
+        elif p.phase == "certificate":
+            text = f"certificate: {p.judged} of {p.agents} agents judged{restart}"
+        else:
+            text = f"searching further starts: {p.searched} of at most {p.search_starts} solved"
+        sys.stderr.write("\r\x1b[K  " + text)
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r\x1b[K")
+            sys.stderr.flush()
+
+
 def _check_int(name, value, low, high):
     """None passes (the scenario's choice); anything else must be an integer in [low, high]."""
     if value is None:
@@ -310,12 +345,15 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
           max_iterations: Optional[int] = None, seed: Optional[int] = None,
           perturbation: Optional[float] = None, decompose: bool = True, equilibria: int = 0,
           fallback_starts: Optional[int] = None, certificate_tolerance: float = 1e-6,
-          kkt_tolerance: Optional[float] = None) -> Result:
+          kkt_tolerance: Optional[float] = None, progress=None) -> Result:
     """The equilibrium of the scenario, as `gameplan solve` finds it.
 
     solver: auto | potential | algames | mcp; backend: altro | ipopt; linear_solver: auto |
     riccati | sparse; initial_guess: auto | zero | solo, or a warm start: a Result, or one
-    T x m controls array per agent. None keeps the scenario's solve: section.
+    T x m controls array per agent. None keeps the scenario's solve: section. progress: True
+    shows a line on stderr as the command does (a many-agent solve takes minutes), or a callable
+    gets a SolveProgress (phase, outer and inner iterations, violation, ...) from the solver's
+    threads; an exception it raises ends the reports and is raised when the solve is over.
     """
     core = _scene(scene)
     _check_int("seed", seed, 0, 2**32 - 1)
@@ -329,10 +367,18 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
         start = initial_guess or ""
     else:
         _, warm = scene._joint([(None, u) for u in initial_guess], "initial_guess")
-    r, library_ms = _core.solve(core, solver or "", backend or "", start, linear_solver or "",
-                                -1 if max_iterations is None else int(max_iterations), seed, perturbation,
-                                bool(decompose), int(equilibria), fallback_starts, float(certificate_tolerance),
-                                kkt_tolerance, bool(certify), warm)
+    line = _ProgressLine(len(scene._names)) if progress is True else None
+    report = line or (progress if callable(progress) else None)
+    if progress not in (None, False, True) and report is None:
+        raise TypeError(f"progress: expected True, False, None or a callable, got {type(progress).__name__}")
+    try:
+        r, library_ms = _core.solve(core, solver or "", backend or "", start, linear_solver or "",
+                                    -1 if max_iterations is None else int(max_iterations), seed, perturbation,
+                                    bool(decompose), int(equilibria), fallback_starts, float(certificate_tolerance),
+                                    kkt_tolerance, bool(certify), warm, report)
+    finally:
+        if line:
+            line.close()
     return Result(scene, r, library_ms)
 
 

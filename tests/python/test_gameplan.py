@@ -359,3 +359,22 @@ def test_the_search_and_the_benchmark_are_written_and_drawn(tmp_path):
     assert (tmp_path / "bench.png").stat().st_size > 1000
     with pytest.raises(TypeError, match="Result, Equilibria or BenchReport"):
         gameplan.plot("crossing.json", tmp_path / "x.png")
+
+
+def test_a_solve_reports_its_progress_and_a_failing_report_is_raised_after_it():
+    scene = gameplan.generate_crowd(16, seed=2)
+    seen = []
+    r = gameplan.solve(scene, progress=seen.append)
+    phases = {p.phase for p in seen}
+    assert r.converged and "solve" in phases and "certificate" in phases
+    solving = [p for p in seen if p.phase == "solve"]
+    assert max(p.outer_iterations for p in solving) >= 1 and r.restarts >= 0
+    assert all(p.inner_iterations >= 0 and p.max_violation >= 0 for p in solving)
+
+    def broken(p):
+        raise RuntimeError("the display fell over")
+    with pytest.raises(RuntimeError, match="the display fell over"):
+        gameplan.solve(scene, progress=broken)
+    assert gameplan.solve(scene, progress=True).converged  # the line on stderr, cleared
+    with pytest.raises(TypeError, match="progress"):
+        gameplan.solve(scene, progress="yes")
