@@ -59,23 +59,45 @@ def planner_overhead():
     return w / c
 
 
+def cold_caches(calls):
+    """The same trivial call warm and right after 16 MB of memory traffic: what the first Python
+    steps after a long C++ computation pay for caches that computation filled."""
+    scene = gameplan.load(os.path.join(examples, "lq_game.yaml"))
+    x, big = np.zeros(4), np.ones(2_000_000)
+    warm, cold = [], []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        gameplan.min_clearance(scene, x)
+        warm.append((time.perf_counter() - t0) * 1e6)
+        big *= 1.0
+        t0 = time.perf_counter()
+        gameplan.min_clearance(scene, x)
+        cold.append((time.perf_counter() - t0) * 1e6)
+    print(f"a trivial call (min_clearance): median {statistics.median(warm):.1f} us warm, "
+          f"{statistics.median(cold):.1f} us right after 16 MB of memory traffic")
+
+
 def threads(calls):
+    """2 x calls crossing solves on one thread, then on two (alternated twice; the second round
+    reported, the first warms up)."""
     scene = gameplan.load(os.path.join(examples, "four_unicycles.yaml"))
-    t0 = time.perf_counter()
-    for _ in range(2 * calls):
-        gameplan.solve(scene, certify=False)
-    one = time.perf_counter() - t0
 
     def run():
         for _ in range(calls):
             gameplan.solve(scene, certify=False)
-    pair = [threading.Thread(target=run) for _ in range(2)]
-    t0 = time.perf_counter()
-    for t in pair:
-        t.start()
-    for t in pair:
-        t.join()
-    two = time.perf_counter() - t0
+
+    for _ in range(2):
+        t0 = time.perf_counter()
+        run()
+        run()
+        one = time.perf_counter() - t0
+        pair = [threading.Thread(target=run) for _ in range(2)]
+        t0 = time.perf_counter()
+        for t in pair:
+            t.start()
+        for t in pair:
+            t.join()
+        two = time.perf_counter() - t0
     print(f"{2 * calls} crossing solves: one thread {one:.2f} s, two threads {two:.2f} s ({one / two:.2f}x)")
 
 
@@ -87,6 +109,7 @@ def main():
     solve_overhead("four_unicycles.yaml", a.calls, certify=False)
     solve_overhead("four_unicycles.yaml", max(1, a.calls // 4))
     planner_overhead()
+    cold_caches(a.calls)
     threads(max(1, a.calls // 10))
 
 
