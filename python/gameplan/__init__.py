@@ -103,7 +103,11 @@ class Scenario:
         if len(per_agent) != len(self.agents):
             raise InputError(f"{what}: {len(per_agent)} agents given, the scenario has {len(self.agents)}")
         xs, us = [], []
-        for name, n, m, (x, u) in zip(self._names, self._xdims, self._udims, per_agent):
+        for name, n, m, pair in zip(self._names, self._xdims, self._udims, per_agent):
+            try:
+                x, u = pair
+            except (TypeError, ValueError):
+                raise InputError(f"{what}: {name}: expected (states, controls)") from None
             x = None if x is None else np.asarray(x, dtype=np.float64)
             u = np.asarray(u, dtype=np.float64)
             if u.shape != (self.horizon, m):
@@ -284,6 +288,7 @@ def _overrides(*, solver=None, backend=None, linear_solver=None, initial_guess=N
                seed=None, perturbation=None, decompose=True, equilibria=0, fallback_starts=None,
                certificate_tolerance=1e-6, kkt_tolerance=None) -> "_core.SolveOverrides":
     """Keyword arguments over the scenario's solve: section (None keeps the scenario's)."""
+    _check_solve_ints(seed, max_iterations, equilibria, fallback_starts)
     o = _core.SolveOverrides()
     o.solver, o.backend, o.linear_solver = solver or "", backend or "", linear_solver or ""
     o.initial_guess = initial_guess or ""
@@ -340,6 +345,13 @@ def _check_int(name, value, low, high):
         raise InputError(f"{name} must be an integer in [{low}, {high}], not {value!r}")
 
 
+def _check_solve_ints(seed, max_iterations, equilibria, fallback_starts):
+    _check_int("seed", seed, 0, 2**32 - 1)
+    _check_int("max_iterations", max_iterations, 1, 1000)
+    _check_int("equilibria", equilibria, 0, 100000)
+    _check_int("fallback_starts", fallback_starts, 0, 100000)
+
+
 def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[str] = None,
           initial_guess=None, linear_solver: Optional[str] = None, certify: bool = True,
           max_iterations: Optional[int] = None, seed: Optional[int] = None,
@@ -356,10 +368,7 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
     threads; an exception it raises ends the reports and is raised when the solve is over.
     """
     core = _scene(scene)
-    _check_int("seed", seed, 0, 2**32 - 1)
-    _check_int("max_iterations", max_iterations, 1, 1000)
-    _check_int("equilibria", equilibria, 0, 100000)
-    _check_int("fallback_starts", fallback_starts, 0, 100000)
+    _check_solve_ints(seed, max_iterations, equilibria, fallback_starts)
     warm, start = None, ""
     if isinstance(initial_guess, Result):
         warm = initial_guess._core.controls
