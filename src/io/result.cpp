@@ -1,11 +1,12 @@
 #include "gameplan/io/result.hpp"
-#include "gameplan/search.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <numeric>
+
+#include "gameplan/search.hpp"
 
 namespace gameplan {
 
@@ -309,10 +310,11 @@ std::string search_json(const Scenario& sc, const SearchResult& r, int starts_as
                       {"inner_iterations", s.inner_iterations},
                       {"solve_time_ms", s.solve_time_ms},
                       {"time_ms", s.time_ms}});
-  const nlohmann::json doc = {{"command", "equilibria"}, {"kind", "equilibria"},   {"scenario", sc.source},
-          {"name", g.name},          {"starts_asked", starts_asked}, {"solved", r.solved},
-          {"pruned", r.pruned},      {"wall_time_ms", r.wall_time_ms}, {"equilibria", eqs},
-          {"starts", starts}};
+  const nlohmann::json doc = {{"command", "equilibria"},    {"kind", "equilibria"},
+                              {"scenario", sc.source},      {"name", g.name},
+                              {"starts_asked", starts_asked}, {"solved", r.solved},
+                              {"pruned", r.pruned},         {"wall_time_ms", r.wall_time_ms},
+                              {"equilibria", eqs},          {"starts", starts}};
   return doc.dump(1);
 }
 
