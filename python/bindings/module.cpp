@@ -80,6 +80,27 @@ struct ProgressRelay {
   }
 };
 
+// solve()'s keyword arguments over the scenario's solve: section, as the Python package packs
+// them (gameplan._override_args): a tuple is cheaper to pass than a bound object set field by
+// field, which cost more than the call itself.
+SolveOverrides overrides_of(const py::tuple& t) {
+  if (t.size() != 12) throw std::logic_error("gameplan._core: the overrides tuple must have 12 entries");
+  SolveOverrides o;
+  o.solver = t[0].cast<std::string>();
+  o.backend = t[1].cast<std::string>();
+  o.initial_guess = t[2].cast<std::string>();
+  o.linear_solver = t[3].cast<std::string>();
+  o.max_iterations = t[4].cast<int>();
+  o.seed = t[5].cast<std::optional<unsigned>>();
+  o.perturbation = t[6].cast<std::optional<double>>();
+  o.decompose = t[7].cast<bool>();
+  o.equilibria = t[8].cast<int>();
+  if (!t[9].is_none()) o.fallback_starts = t[9].cast<int>();
+  o.certificate_tolerance = t[10].cast<double>();
+  if (!t[11].is_none()) o.kkt_tolerance = t[11].cast<double>();
+  return o;
+}
+
 // The result, and the wall time of the library's call alone (what the Python layer adds is
 // measured against it: scripts/python_overhead.py).
 std::pair<EquilibriumResult, double> solve(const Scenario& sc, const SolveOverrides& overrides, bool certify,
@@ -262,20 +283,6 @@ PYBIND11_MODULE(_core, m) {
                              })
       .def_property_readonly("initial_state", [](const Scenario& s) { return s.game.joint_initial_state(); });
 
-  py::class_<SolveOverrides>(m, "SolveOverrides")
-      .def(py::init<>())
-      .def_readwrite("decompose", &SolveOverrides::decompose)
-      .def_readwrite("max_iterations", &SolveOverrides::max_iterations)
-      .def_readwrite("equilibria", &SolveOverrides::equilibria)
-      .def_readwrite("fallback_starts", &SolveOverrides::fallback_starts)
-      .def_readwrite("certificate_tolerance", &SolveOverrides::certificate_tolerance)
-      .def_readwrite("kkt_tolerance", &SolveOverrides::kkt_tolerance)
-      .def_readwrite("seed", &SolveOverrides::seed)
-      .def_readwrite("perturbation", &SolveOverrides::perturbation)
-      .def_readwrite("solver", &SolveOverrides::solver)
-      .def_readwrite("backend", &SolveOverrides::backend)
-      .def_readwrite("initial_guess", &SolveOverrides::initial_guess)
-      .def_readwrite("linear_solver", &SolveOverrides::linear_solver);
 
   py::class_<AgentCertificate>(m, "AgentCertificate")
       .def_readonly("agent", &AgentCertificate::agent)
@@ -438,8 +445,11 @@ PYBIND11_MODULE(_core, m) {
       .def_readonly("solved", &SearchResult::solved)
       .def_readonly("pruned", &SearchResult::pruned)
       .def_readonly("wall_time_ms", &SearchResult::wall_time_ms);
-  m.def("equilibria", &equilibria, py::arg("scenario"), py::arg("overrides"), py::arg("starts"), py::arg("jobs"),
-        py::arg("duplicate_tolerance"));
+  m.def("equilibria",
+        [](const Scenario& sc, const py::tuple& overrides, int starts, int jobs, double duplicate_tolerance) {
+          return equilibria(sc, overrides_of(overrides), starts, jobs, duplicate_tolerance);
+        },
+        py::arg("scenario"), py::arg("overrides"), py::arg("starts"), py::arg("jobs"), py::arg("duplicate_tolerance"));
   m.def("search_json", &search_json, py::arg("scenario"), py::arg("result"), py::arg("starts_asked"));
   m.def("mode_description", [](const Scenario& sc, const Mat& X, const Mat& U) {
     return interaction_mode(sc.game, joint_trajectory(sc, X, U)).describe(sc.game);
@@ -481,29 +491,13 @@ PYBIND11_MODULE(_core, m) {
     return run_lq_check(g, o);
   }, py::arg("scenario").none(true), py::arg("horizon"), py::arg("samples"), py::arg("spread"), py::arg("seed"));
 
-  // solve()'s keyword arguments one by one: building a SolveOverrides from Python costs more
-  // (an attribute set each) than the call itself.
   m.def("solve",
-        [](const Scenario& sc, const std::string& solver, const std::string& backend, const std::string& initial_guess,
-           const std::string& linear_solver, int max_iterations, std::optional<unsigned> seed,
-           std::optional<double> perturbation, bool decompose, int equilibria, std::optional<int> fallback_starts,
-           double certificate_tolerance, std::optional<double> kkt_tolerance, bool certify,
-           const std::optional<Mat>& initial_controls, const std::optional<ProgressCallback>& progress) {
-          SolveOverrides o;
-          o.solver = solver;
-          o.backend = backend;
-          o.initial_guess = initial_guess;
-          o.linear_solver = linear_solver;
-          o.max_iterations = max_iterations;
-          o.seed = seed;
-          o.perturbation = perturbation;
-          o.decompose = decompose;
-          o.equilibria = equilibria;
-          if (fallback_starts) o.fallback_starts = *fallback_starts;
-          o.certificate_tolerance = certificate_tolerance;
-          if (kkt_tolerance) o.kkt_tolerance = *kkt_tolerance;
-          return solve(sc, o, certify, initial_controls, progress);
-        });
+        [](const Scenario& sc, const py::tuple& overrides, bool certify, const std::optional<Mat>& initial_controls,
+           const std::optional<ProgressCallback>& progress) {
+          return solve(sc, overrides_of(overrides), certify, initial_controls, progress);
+        },
+        py::arg("scenario"), py::arg("overrides"), py::arg("certify"), py::arg("initial_controls"),
+        py::arg("progress"));
   m.def("verify", &verify, py::arg("scenario"), py::arg("states"), py::arg("controls"), py::arg("tolerance"),
         py::arg("kkt_tolerance"));
   m.def("analysis_json",

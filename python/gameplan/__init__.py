@@ -100,8 +100,8 @@ class Scenario:
 
     def _joint(self, per_agent: Sequence, what: str):
         """Per-agent ((T+1) x n states, T x m controls) pairs -> the joint (dims x steps) arrays."""
-        if len(per_agent) != len(self.agents):
-            raise InputError(f"{what}: {len(per_agent)} agents given, the scenario has {len(self.agents)}")
+        if len(per_agent) != len(self._names):
+            raise InputError(f"{what}: {len(per_agent)} agents given, the scenario has {len(self._names)}")
         xs, us = [], []
         for name, n, m, pair in zip(self._names, self._xdims, self._udims, per_agent):
             try:
@@ -223,7 +223,7 @@ class Result:
 
     @property
     def certified(self) -> Optional[bool]:
-        c = self._core.certificate
+        c = self.certificate
         return None if c is None else c.certified
 
     @functools.cached_property
@@ -284,26 +284,16 @@ def _scene(scene) -> "_core.Scenario":
     raise TypeError(f"expected a gameplan.Scenario, got {type(scene).__name__}")
 
 
-def _overrides(*, solver=None, backend=None, linear_solver=None, initial_guess=None, max_iterations=None,
-               seed=None, perturbation=None, decompose=True, equilibria=0, fallback_starts=None,
-               certificate_tolerance=1e-6, kkt_tolerance=None) -> "_core.SolveOverrides":
-    """Keyword arguments over the scenario's solve: section (None keeps the scenario's)."""
+def _override_args(*, solver=None, backend=None, linear_solver=None, initial_guess=None, max_iterations=None,
+                   seed=None, perturbation=None, decompose=True, equilibria=0, fallback_starts=None,
+                   certificate_tolerance=1e-6, kkt_tolerance=None) -> tuple:
+    """Keyword arguments over the scenario's solve: section (None keeps the scenario's), packed
+    as the core's overrides_of() reads them."""
     _check_solve_ints(seed, max_iterations, equilibria, fallback_starts)
-    o = _core.SolveOverrides()
-    o.solver, o.backend, o.linear_solver = solver or "", backend or "", linear_solver or ""
-    o.initial_guess = initial_guess or ""
-    if max_iterations is not None:
-        o.max_iterations = int(max_iterations)
-    if seed is not None:
-        o.seed = int(seed)
-    if perturbation is not None:
-        o.perturbation = float(perturbation)
-    if fallback_starts is not None:
-        o.fallback_starts = int(fallback_starts)
-    if kkt_tolerance is not None:
-        o.kkt_tolerance = float(kkt_tolerance)
-    o.decompose, o.equilibria, o.certificate_tolerance = bool(decompose), int(equilibria), float(certificate_tolerance)
-    return o
+    return (solver or "", backend or "", initial_guess or "", linear_solver or "",
+            -1 if max_iterations is None else int(max_iterations), seed,
+            None if perturbation is None else float(perturbation), bool(decompose), int(equilibria),
+            fallback_starts, float(certificate_tolerance), None if kkt_tolerance is None else float(kkt_tolerance))
 
 
 class _ProgressLine:
@@ -368,23 +358,23 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
     threads; an exception it raises ends the reports and is raised when the solve is over.
     """
     core = _scene(scene)
-    _check_solve_ints(seed, max_iterations, equilibria, fallback_starts)
-    warm, start = None, ""
+    warm, start = None, None
     if isinstance(initial_guess, Result):
         warm = initial_guess._core.controls
     elif isinstance(initial_guess, str) or initial_guess is None:
-        start = initial_guess or ""
+        start = initial_guess
     else:
         _, warm = scene._joint([(None, u) for u in initial_guess], "initial_guess")
+    overrides = _override_args(solver=solver, backend=backend, linear_solver=linear_solver, initial_guess=start,
+                               max_iterations=max_iterations, seed=seed, perturbation=perturbation,
+                               decompose=decompose, equilibria=equilibria, fallback_starts=fallback_starts,
+                               certificate_tolerance=certificate_tolerance, kkt_tolerance=kkt_tolerance)
     line = _ProgressLine(len(scene._names)) if progress is True else None
     report = line or (progress if callable(progress) else None)
     if progress not in (None, False, True) and report is None:
         raise TypeError(f"progress: expected True, False, None or a callable, got {type(progress).__name__}")
     try:
-        r, library_ms = _core.solve(core, solver or "", backend or "", start, linear_solver or "",
-                                    -1 if max_iterations is None else int(max_iterations), seed, perturbation,
-                                    bool(decompose), int(equilibria), fallback_starts, float(certificate_tolerance),
-                                    kkt_tolerance, bool(certify), warm, report)
+        r, library_ms = _core.solve(core, overrides, bool(certify), warm, report)
     finally:
         if line:
             line.close()
@@ -403,10 +393,10 @@ def verify(scene: Scenario, trajectories, *, tolerance: float = 1e-6,
         X, U = np.asarray(trajectories.states).T, np.asarray(trajectories.controls).T
     else:
         if isinstance(trajectories, dict):
-            missing = [n for n in scene.agents if n not in trajectories]
+            missing = [n for n in scene._names if n not in trajectories]
             if missing:
                 raise InputError(f"trajectories: no entry for {', '.join(missing)}")
-            trajectories = [trajectories[n] for n in scene.agents]
+            trajectories = [trajectories[n] for n in scene._names]
         X, U = scene._joint(list(trajectories), "trajectories")
         if X is None:
             raise InputError("trajectories: every agent needs its states as well as its controls")
@@ -571,7 +561,7 @@ def equilibria(scene: Scenario, *, starts: int = 16, jobs: int = 0, duplicate_to
     per core), each kept when converged and certified, duplicates merged, ranked by potential.
     solve_options: solve()'s keyword arguments (solver, backend, seed, ...)."""
     core = _scene(scene)
-    r = _core.equilibria(core, _overrides(**solve_options), int(starts), int(jobs), float(duplicate_tolerance))
+    r = _core.equilibria(core, _override_args(**solve_options), int(starts), int(jobs), float(duplicate_tolerance))
     found = []
     for e in r.equilibria:
         res = Result(scene, e.result)
