@@ -358,8 +358,13 @@ class ProgressRelay {
   SolveProgress state_;
 };
 
-// The solve from the options' start, with its best-response restarts.
-EquilibriumResult solve_from_start(const Game& game, const EquilibriumOptions& given) {
+}  // namespace
+
+namespace detail {
+
+// The solve from the options' start, with its best-response restarts (see starts.hpp).
+EquilibriumResult solve_start(const Game& game, const EquilibriumOptions& given, CertificateGate* gate, bool* merged) {
+  if (merged) *merged = false;
   // With a progress display, the solvers and the certificate report to it through a relay.
   std::optional<ProgressRelay> relay;
   EquilibriumOptions with_progress;
@@ -394,7 +399,16 @@ EquilibriumResult solve_from_start(const Game& game, const EquilibriumOptions& g
   for (int attempt = 0;; ++attempt) {
     solve_once(solvers, opt, t, res);
     if (!opt.certify) break;
+    // The search keeps converged answers only: it judges no other (on the intersection a sample
+    // that ended infeasible took 2.5 s of best responses after a 27 ms solve).
+    if (gate && res.status != SolveStatus::Converged) break;
+    const bool gated = gate != nullptr;
+    if (gated && gate->certified_already(t)) {
+      if (merged) *merged = true;
+      break;
+    }
     res.certificate = certify_groups(game, res.groups, t, certificate);
+    if (gated) gate->judged(res.certificate->certified);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {
       // Best responses can fail to improve on a trajectory the solver never finished; a
       // non-converged answer is never passed off as an equilibrium.
@@ -416,6 +430,10 @@ EquilibriumResult solve_from_start(const Game& game, const EquilibriumOptions& g
   summarize(game, res);
   return res;
 }
+
+}  // namespace detail
+
+namespace {
 
 // The equilibrium search's further starts after the first answer: the first certified one
 // (fallback), or the lowest potential among all (asked for), the first answer included.
@@ -476,7 +494,7 @@ EquilibriumResult continue_search(const Game& game, const EquilibriumOptions& gi
 EquilibriumResult solve_equilibrium(const Game& game, const EquilibriumOptions& options) {
   if (options.fallback_starts < 0 || options.search_starts < 0)
     throw std::invalid_argument("fallback_starts and search_starts must be >= 0");
-  EquilibriumResult first = solve_from_start(game, options);
+  EquilibriumResult first = detail::solve_start(game, options);
   if (first.solver.empty()) return first;  // nothing was solved (not a WCPDG, potential asked for)
   if (options.search_starts > 0) return continue_search(game, options, std::move(first), options.search_starts);
   if (options.certify && !first.ok() && options.fallback_starts > 0)

@@ -2,10 +2,15 @@
 // equilibria, every answer certified and none twice.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 
+#include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
+#include "gameplan/io/solve_options.hpp"
 #include "gameplan/search.hpp"
+#include "search/starts.hpp"
 #include "test_games.hpp"
 
 using namespace gameplan;
@@ -44,6 +49,8 @@ TEST(Modes, TheLabelsOfATwoAgentCrossingAreRightInAllFourCases) {
     EXPECT_EQ(p.side, c.side) << (c.south ? "from the south" : "from the north") << ", b at the origin at " << c.b_at;
     EXPECT_EQ(p.first, c.first) << (c.south ? "from the south" : "from the north") << ", b at the origin at " << c.b_at;
     EXPECT_EQ(p.closest_step, (10 + c.b_at) / 2);
+    EXPECT_NEAR(p.crossing_i, 10.0, 1e-9);  // a reaches the origin at step 10, b at b_at
+    EXPECT_NEAR(p.crossing_j, c.b_at, 1e-9);
     EXPECT_NEAR(p.closest_distance, 0.1 * std::sqrt(2.0), 1e-12);
   }
   // Head-on, b 0.2 m to a's left: the paths never cross.
@@ -168,4 +175,131 @@ TEST(Search, ASolveThatIsNotCertifiedGoesOnWithTheSearchsStarts) {
   EXPECT_GE(best.search_found, 2) << "passing left and passing right";
   o.search_starts = -1;
   EXPECT_THROW(solve_equilibrium(g, o), std::invalid_argument);
+}
+
+namespace {
+
+// A gate that answers from a fixed list and records what it was asked.
+class ListGate final : public detail::CertificateGate {
+ public:
+  ListGate(const Game& g, std::vector<Trajectory> known) : game_(g), known_(std::move(known)) {}
+  bool certified_already(const Trajectory& t) override {
+    ++asked;
+    for (const Trajectory& k : known_) {
+      double gap = 0.0;
+      for (int i = 0; i < game_.num_agents(); ++i)
+        for (int p : game_.agents[static_cast<size_t>(i)].dynamics->position_indices()) {
+          const int row = game_.state_offsets()[static_cast<size_t>(i)] + p;
+          gap = std::max(gap, (k.X.row(row) - t.X.row(row)).cwiseAbs().maxCoeff());
+        }
+      if (gap <= 0.05) return true;
+    }
+    return false;
+  }
+  void judged(bool certified) override { verdicts.push_back(certified); }
+  int asked = 0;
+  std::vector<bool> verdicts;
+
+ private:
+  const Game& game_;
+  std::vector<Trajectory> known_;
+};
+
+}  // namespace
+
+// The search's gate between a start's answer and its certificate: an answer onto an equilibrium
+// certified already is returned without a certificate of its own (merged); one it does not know
+// is certified and the verdict reported back; one that did not converge is not judged at all.
+TEST(Search, AnAnswerOntoACertifiedEquilibriumIsMergedWithoutItsOwnCertificate) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  const Game& g = sc.game;
+  const EquilibriumResult first = solve_equilibrium(g, EquilibriumOptions{});
+  ASSERT_TRUE(first.ok());
+  EquilibriumOptions o;
+  o.fallback_starts = 0;
+  o.seed = 2;  // another tie-breaking draw: the same equilibrium, not the same bits
+  ListGate knows(g, {first.trajectory});
+  bool merged = false;
+  const EquilibriumResult again = detail::solve_start(g, o, &knows, &merged);
+  ASSERT_EQ(again.status, SolveStatus::Converged);
+  EXPECT_TRUE(merged);
+  EXPECT_FALSE(again.certificate.has_value());
+  EXPECT_EQ(knows.asked, 1);
+  EXPECT_TRUE(knows.verdicts.empty());
+
+  ListGate knows_nothing(g, {});
+  const EquilibriumResult judged = detail::solve_start(g, o, &knows_nothing, &merged);
+  EXPECT_FALSE(merged);
+  ASSERT_TRUE(judged.certificate.has_value());
+  ASSERT_EQ(knows_nothing.verdicts.size(), 1u);
+  EXPECT_EQ(knows_nothing.verdicts[0], judged.certificate->certified);
+
+  o.solver.max_outer_iterations = 1;  // cannot converge
+  o.solver.inner.max_iterations = 2;
+  ListGate unused(g, {first.trajectory});
+  const EquilibriumResult stopped = detail::solve_start(g, o, &unused, &merged);
+  EXPECT_NE(stopped.status, SolveStatus::Converged);
+  EXPECT_FALSE(merged);
+  EXPECT_FALSE(stopped.certificate.has_value());
+  EXPECT_EQ(unused.asked, 0);
+  EXPECT_FALSE(stopped.ok());
+}
+
+// ilqgames' intersection: the cars' paths cross, and which car goes first is the choice a
+// lateral offset does not make (the lanes pull it back). The order starts (the first car
+// delayed) find both outcomes; each is certified again from its trajectory alone.
+TEST(Search, TheIntersectionsTwoOrdersOfTheCarsAreBothFound) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/intersection.yaml");
+  const Game& g = sc.game;
+  SearchOptions o;
+  o.solve = equilibrium_options(sc, SolveOverrides{}, true);
+  o.starts = 16;
+  o.jobs = 2;
+  const SearchResult r = search_equilibria(g, o);
+  std::set<int> firsts;
+  for (const FoundEquilibrium& e : r.equilibria) {
+    EXPECT_TRUE(certify(g, e.result.trajectory).certified);
+    for (const PairPassing& p : e.mode.pairs)
+      if (g.agents[static_cast<size_t>(p.i)].name == "car1" && g.agents[static_cast<size_t>(p.j)].name == "car2")
+        firsts.insert(p.first);
+  }
+  EXPECT_EQ(firsts, (std::set<int>{0, 1})) << r.equilibria.size() << " equilibria; car1 first and car2 first wanted";
+  EXPECT_TRUE(std::any_of(r.starts.begin(), r.starts.end(), [](const SearchStart& s) { return s.kind == "order"; }));
+}
+
+// A crowd has more close pairs than mode starts: they are flips of one pair at a time on the
+// first equilibrium, whose other agents stay where they were. Every answer kept is certified
+// again on its own, none twice.
+TEST(Search, ACrowdsModeStartsFlipOnePairOfAnEquilibrium) {
+  CrowdSpec spec;
+  spec.agents = 16;
+  spec.seed = 3;
+  const Scenario sc = parse_scenario(crowd_scenario(spec), "crowd");
+  const Game& g = sc.game;
+  SearchOptions o;
+  o.solve = equilibrium_options(sc, SolveOverrides{}, true);
+  o.starts = 16;
+  o.jobs = 2;
+  const SearchResult r = search_equilibria(g, o);
+  int flips = 0;
+  for (const SearchStart& s : r.starts)
+    if (s.kind == "mode") {
+      EXPECT_EQ(s.description.rfind("flipped from the equilibrium of potential ", 0), 0u) << s.description;
+      ++flips;
+    }
+  EXPECT_GE(flips, 4);
+  ASSERT_GE(r.equilibria.size(), 2u);
+  for (size_t a = 0; a < r.equilibria.size(); ++a) {
+    const Certificate c = certify(g, r.equilibria[a].result.trajectory);
+    EXPECT_TRUE(c.certified) << "equilibrium " << a << ": " << c.reason;
+    for (size_t b = a + 1; b < r.equilibria.size(); ++b) {
+      double gap = 0.0;
+      for (int i = 0; i < g.num_agents(); ++i)
+        for (int p = 0; p < 2; ++p)
+          gap = std::max(gap, (r.equilibria[a].result.trajectory.X.row(4 * i + p) - r.equilibria[b].result.trajectory.X.row(4 * i + p))
+                                  .cwiseAbs()
+                                  .maxCoeff());
+      EXPECT_GT(gap, o.duplicate_tolerance);
+    }
+  }
 }

@@ -25,6 +25,8 @@ struct PairPassing {
   int first = -1;
   int closest_step = 0;
   double closest_distance = 0.0;
+  /// When the paths cross: the (fractional) steps at which i and j reach the crossing point.
+  double crossing_i = -1.0, crossing_j = -1.0;
   bool operator==(const PairPassing& o) const { return i == o.i && j == o.j && side == o.side && first == o.first; }
 };
 
@@ -65,10 +67,14 @@ struct SearchOptions {
   double duplicate_tolerance = 0.05;
   /// A pair counts in a mode when it comes within its range plus this (m).
   double mode_margin = 0.5;
-  /// Sampled starts: perturbations of the structured starts' controls with this standard
-  /// deviation relative to the largest of their root-mean-squares (absolute when all zero), drawn
-  /// `particles` per start solved, weighted by exp(-(P - P_min) / (temperature |P_min|)) on their
-  /// potential P and resampled.
+  /// Order starts (who passes first), once an equilibrium is found: at most this share of the
+  /// starts, one per pair whose paths cross on the best equilibrium, its first agent delayed.
+  double order_share = 0.25;
+  /// Sampled starts, once the structured ones are solved: perturbations of the equilibria found
+  /// (of the structured starts while none is), each of one random agent and its neighbours
+  /// there, with this standard deviation relative to the largest of the bases' root-mean-square
+  /// controls (absolute when all zero), drawn `particles` per start wanted, weighted by
+  /// exp(-(P - P_min) / (temperature |P_min|)) on their potential P and resampled.
   double sample_spread = 0.5;
   int particles = 8;
   double temperature = 0.1;
@@ -85,12 +91,17 @@ struct SearchOptions {
 
 /// One start of the search and what became of it.
 struct SearchStart {
-  std::string kind;          // "zero", "solo", "mode", "sample"
+  std::string kind;          // "zero", "solo", "mode" (sides), "order" (who first), "sample"
   std::string description;   // e.g. "agent1-agent2 pass with agent2 on agent1's left"
   bool pruned = false;       // skipped before solving (its rollout's mode was found already)
   bool solved = false;
   SolveStatus status = SolveStatus::MaxIterations;
+  /// Its answer is a certified equilibrium: by its own certificate, or (merged) by the one of the
+  /// equilibrium it converged onto.
   bool certified = false;
+  /// Converged within the duplicate tolerance of an equilibrium certified already: merged with
+  /// it before a certificate of its own (which would judge the same point again) ran.
+  bool merged = false;
   int equilibrium = -1;      // the index of the equilibrium it reached (ranked), -1: none
   int inner_iterations = 0;
   double solve_time_ms = 0.0;  // its equilibrium solve alone (restarts included)

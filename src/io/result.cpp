@@ -306,6 +306,7 @@ std::string search_json(const Scenario& sc, const SearchResult& r, int starts_as
                       {"pruned", s.pruned},
                       {"status", s.solved ? nlohmann::json(to_string(s.status)) : nlohmann::json(nullptr)},
                       {"certified", s.certified},
+                      {"merged", s.merged},
                       {"equilibrium", s.equilibrium >= 0 ? nlohmann::json(s.equilibrium + 1) : nlohmann::json(nullptr)},
                       {"inner_iterations", s.inner_iterations},
                       {"solve_time_ms", s.solve_time_ms},

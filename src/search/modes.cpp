@@ -85,7 +85,11 @@ InteractionMode interaction_mode(const Game& game, const Trajectory& joint, doub
     const double c = cross(v, rel);
     p.side = std::abs(c) <= 1e-9 * (v.norm() * rel.norm() + 1e-300) ? 0 : (c > 0 ? 1 : -1);
     double ta = 0.0, tb = 0.0;
-    if (crossing_times(A, B, p.closest_step, ta, tb) && ta != tb) p.first = ta < tb ? i : j;
+    if (crossing_times(A, B, p.closest_step, ta, tb) && ta != tb) {
+      p.first = ta < tb ? i : j;
+      p.crossing_i = ta;
+      p.crossing_j = tb;
+    }
     mode.pairs.push_back(p);
   }
   return mode;

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
 #include <numeric>
 #include <optional>
 #include <stdexcept>
@@ -25,6 +28,7 @@ void SearchOptions::validate() const {
   if (particles < 1) throw std::invalid_argument("search: particles must be >= 1");
   if (!(temperature > 0) || !std::isfinite(temperature))
     throw std::invalid_argument("search: temperature must be a number > 0");
+  if (!(order_share >= 0 && order_share <= 1)) throw std::invalid_argument("search: order_share must be in [0, 1]");
   if (!(sample_time_factor >= 0) || !std::isfinite(sample_time_factor))
     throw std::invalid_argument("search: sample_time_factor must be a number >= 0");
 }
@@ -90,24 +94,94 @@ std::vector<size_t> next_batch(const Game& game, const SearchOptions& options, c
   return batch;
 }
 
+// The equilibrium found already that `t` duplicates (no agent's position farther than the
+// tolerance at any step), -1: none.
+int duplicate_of(const Game& game, const std::vector<FoundEquilibrium>& found, const Trajectory& t, double tolerance) {
+  for (size_t e = 0; e < found.size(); ++e)
+    if (position_gap(game, found[e].result.trajectory, t) <= tolerance) return static_cast<int>(e);
+  return -1;
+}
+
+// The certificates running in one batch's jobs. A job whose answer converges onto one that an
+// earlier job of the batch is certifying waits for that verdict instead of judging the same
+// point again (the crowd's zero and solo starts, typically: the certificate is most of a solve's
+// time). Only earlier jobs are waited for, so that the equilibrium kept is the one of the
+// first start that reached it, whichever thread was quicker.
+class BatchVerdicts {
+ public:
+  BatchVerdicts(const Game& game, const std::vector<FoundEquilibrium>& found, double tolerance)
+      : game_(game), found_(found), tolerance_(tolerance) {}
+
+  class Gate final : public detail::CertificateGate {
+   public:
+    Gate(BatchVerdicts& verdicts, int job) : verdicts_(verdicts), job_(job) {}
+    Gate(const Gate&) = delete;
+    Gate& operator=(const Gate&) = delete;
+    ~Gate() override {  // a solve that ended (or threw) before its verdict: nobody waits for ever
+      const std::lock_guard<std::mutex> lock(verdicts_.mutex_);
+      for (size_t k : own_)
+        if (verdicts_.pending_[k].verdict == 0) verdicts_.pending_[k].verdict = -1;
+      verdicts_.changed_.notify_all();
+    }
+    bool certified_already(const Trajectory& t) override {
+      std::unique_lock<std::mutex> lock(verdicts_.mutex_);
+      if (duplicate_of(verdicts_.game_, verdicts_.found_, t, verdicts_.tolerance_) >= 0) return true;
+      for (size_t k = 0; k < verdicts_.pending_.size(); ++k) {
+        const Pending& p = verdicts_.pending_[k];  // (a deque: push_back keeps references)
+        if (p.job >= job_ || position_gap(verdicts_.game_, p.trajectory, t) > verdicts_.tolerance_) continue;
+        verdicts_.changed_.wait(lock, [&p] { return p.verdict != 0; });
+        if (p.verdict > 0) return true;
+      }
+      verdicts_.pending_.push_back({job_, t, 0});
+      own_.push_back(verdicts_.pending_.size() - 1);
+      return false;
+    }
+    void judged(bool certified) override {
+      const std::lock_guard<std::mutex> lock(verdicts_.mutex_);
+      verdicts_.pending_[own_.back()].verdict = certified ? 1 : -1;
+      verdicts_.changed_.notify_all();
+    }
+
+   private:
+    BatchVerdicts& verdicts_;
+    int job_;
+    std::vector<size_t> own_;
+  };
+
+ private:
+  struct Pending {
+    int job;
+    Trajectory trajectory;
+    int verdict;  // 0 being certified, 1 certified, -1 not
+  };
+  const Game& game_;
+  const std::vector<FoundEquilibrium>& found_;  // unchanged during the batch
+  double tolerance_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<Pending> pending_;
+};
+
 // One solved start into the result: kept when converged and certified, merged with an
-// equilibrium it duplicates.
-void record(const Game& game, const SearchOptions& options, size_t start, EquilibriumResult r, SearchResult& out) {
+// equilibrium it duplicates (`merged`: recognised before its certificate, which did not run).
+void record(const Game& game, const SearchOptions& options, size_t start, EquilibriumResult r, bool merged,
+            SearchResult& out) {
   SearchStart& s = out.starts[start];
   s.solved = true;
   s.status = r.status;
   s.inner_iterations = r.inner_iterations;
   s.solve_time_ms = r.solve_time_ms;
-  s.certified = r.ok();
+  s.merged = merged;
+  s.certified = merged || r.ok();
   ++out.solved;
-  if (!r.ok()) return;
+  if (!s.certified) return;
   r.initial_guess = s.description + (r.restarts ? "; " + r.initial_guess.substr(r.initial_guess.find("restarted")) : "");
-  for (size_t e = 0; e < out.equilibria.size(); ++e)
-    if (position_gap(game, out.equilibria[e].result.trajectory, r.trajectory) <= options.duplicate_tolerance) {
-      ++out.equilibria[e].reached_by;
-      s.equilibrium = static_cast<int>(e);
-      return;
-    }
+  const int e = duplicate_of(game, out.equilibria, r.trajectory, options.duplicate_tolerance);
+  if (e >= 0) {
+    ++out.equilibria[static_cast<size_t>(e)].reached_by;
+    s.equilibrium = e;
+    return;
+  }
   FoundEquilibrium f;
   f.mode = interaction_mode(game, r.trajectory, options.mode_margin);
   f.start = static_cast<int>(start);
@@ -137,6 +211,26 @@ void rank_equilibria(SearchResult& out) {
 
 }  // namespace
 
+namespace {
+
+// "the equilibrium of potential 95.109888" (of total cost, for the direct solvers).
+std::string equilibrium_name(const FoundEquilibrium& e) {
+  return "the equilibrium of " + std::string(std::isfinite(e.result.potential_value) ? "potential " : "total cost ") +
+         std::to_string(ranking_value(e.result));
+}
+
+// The bases of the next round of samples: the equilibria found so far (a sample near one is a
+// start near a mode, a few steps from the next; the crowd's other agents stay at an
+// equilibrium), or the structured starts while none is found.
+std::vector<detail::StartCandidate> sample_bases(const SearchResult& out, const std::vector<detail::StartCandidate>& structured) {
+  if (out.equilibria.empty()) return structured;
+  std::vector<detail::StartCandidate> bases;
+  for (const FoundEquilibrium& e : out.equilibria) bases.push_back({"equilibrium", equilibrium_name(e), e.result.trajectory.U});
+  return bases;
+}
+
+}  // namespace
+
 SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   options.validate();
   const auto t0 = std::chrono::steady_clock::now();
@@ -148,13 +242,20 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
     if (analysis.is_potential) potential.emplace(make_potential_ocp(game, analysis));
   }
 
-  // Half the starts for the ways of passing, then samples around the structured starts (as many
-  // as the budget, to stand in for pruned ones).
-  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, std::max(1, options.starts / 2));
-  const auto samples = detail::sampled_starts(game, potential ? &*potential : nullptr, queue, options.starts, options);
-  queue.insert(queue.end(), samples.begin(), samples.end());
+  // Half the starts for the ways of passing; then rounds of samples around what was found, as
+  // many as the budget left (to stand in for pruned ones).
+  const int mode_budget = std::max(1, options.starts / 2);
+  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, mode_budget);
   if (options.skip_zero)
     queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "zero"; }), queue.end());
+  const std::vector<detail::StartCandidate> structured = queue;
+  // A crowd's ways of passing (more close pairs than mode starts): one pair flipped at a time on
+  // the best equilibrium found by the first starts.
+  const bool flips_due = std::none_of(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "mode"; });
+  // When the queue runs out: the flips (when due), the order starts, then rounds of samples.
+  enum class Phase { Flips, Orders, Samples } phase = Phase::Flips;
+  constexpr int kSampleRounds = 3;
+  int sample_rounds = 0;
 
   SearchResult out;
   const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -164,10 +265,35 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   each.progress = nullptr;
   each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
   double slowest_structured_ms = 0.0;  // the sampled starts' budget is a multiple of it
-  while (out.solved < options.starts && out.starts.size() < queue.size() &&
-         !(options.stop_at_first && !out.equilibria.empty())) {
+  while (out.solved < options.starts && !(options.stop_at_first && !out.equilibria.empty())) {
+    if (out.starts.size() == queue.size()) {
+      std::vector<detail::StartCandidate> next;
+      auto best = [&]() -> const FoundEquilibrium& {
+        return *std::min_element(out.equilibria.begin(), out.equilibria.end(), [](const auto& a, const auto& b) {
+          return ranking_value(a.result) < ranking_value(b.result);
+        });
+      };
+      if (phase == Phase::Flips) {
+        phase = Phase::Orders;
+        if (flips_due && !out.equilibria.empty())
+          next = detail::flipped_starts(game, options, best().result.trajectory, equilibrium_name(best()), mode_budget);
+      } else if (phase == Phase::Orders) {
+        phase = Phase::Samples;
+        const int budget = static_cast<int>(std::floor(options.order_share * options.starts));
+        if (!out.equilibria.empty())
+          next = detail::delayed_starts(game, options, best().result.trajectory, equilibrium_name(best()), budget);
+      } else {
+        if (sample_rounds == kSampleRounds) break;
+        next = detail::sampled_starts(game, potential ? &*potential : nullptr, sample_bases(out, structured),
+                                      options.starts - out.solved, options, sample_rounds++);
+      }
+      queue.insert(queue.end(), next.begin(), next.end());
+      continue;
+    }
     const std::vector<size_t> batch = next_batch(game, options, rollout, queue, jobs, out);
     std::vector<EquilibriumResult> results(batch.size());
+    std::vector<char> merged(batch.size(), 0);
+    BatchVerdicts verdicts(game, out.equilibria, options.duplicate_tolerance);  // (found: unchanged until record)
     detail::run_parallel(
         static_cast<int>(batch.size()),
         [&](int n) {
@@ -177,14 +303,17 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
           if (queue[s].kind == "sample" && options.sample_time_factor > 0 && slowest_structured_ms > 0)
             o.solver.time_budget_ms = options.sample_time_factor * slowest_structured_ms;
           const auto ts = std::chrono::steady_clock::now();
-          results[static_cast<size_t>(n)] = solve_equilibrium(game, o);
+          bool m = false;
+          BatchVerdicts::Gate gate(verdicts, n);
+          results[static_cast<size_t>(n)] = detail::solve_start(game, o, &gate, &m);
+          merged[static_cast<size_t>(n)] = m;
           out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
         },
         jobs);
     for (size_t n = 0; n < batch.size(); ++n) {
       if (queue[batch[n]].kind != "sample")
         slowest_structured_ms = std::max(slowest_structured_ms, results[n].solve_time_ms);
-      record(game, options, batch[n], std::move(results[n]), out);
+      record(game, options, batch[n], std::move(results[n]), merged[n] != 0, out);
     }
     if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
   }

@@ -116,6 +116,9 @@ void add_mode_starts(const Game& game, const SearchOptions& options, const Mat& 
   make_agent_cost_ocp(game, 0).rollout(solo.U, solo.X);
   const auto ranges = pair_ranges(game);
   const InteractionMode close = interaction_mode(game, solo, so.decomposition_margin);
+  // More pairs than starts (a crowd): a random choice of every pair's side would change them all at
+  // once, far from any equilibrium; flipped_starts changes one pair of a found one instead.
+  if (static_cast<int>(close.pairs.size()) > budget) return;
   const auto choices = side_choices(static_cast<int>(close.pairs.size()), budget, options.seed);
   struct Job {
     size_t choice;
@@ -162,6 +165,126 @@ void add_mode_starts(const Game& game, const SearchOptions& options, const Mat& 
 }
 
 }  // namespace
+
+std::vector<StartCandidate> flipped_starts(const Game& game, const SearchOptions& options, const Trajectory& base,
+                                           const std::string& base_name, int budget) {
+  std::vector<StartCandidate> out;
+  if (budget <= 0) return out;
+  const auto ranges = pair_ranges(game);
+  std::vector<PairPassing> close = interaction_mode(game, base, options.solve.decomposition_margin).pairs;
+  close.erase(std::remove_if(close.begin(), close.end(), [](const PairPassing& p) { return p.side == 0; }), close.end());
+  std::stable_sort(close.begin(), close.end(),
+                   [](const PairPassing& a, const PairPassing& b) { return a.closest_distance < b.closest_distance; });
+  if (static_cast<int>(close.size()) > budget) close.resize(static_cast<size_t>(budget));
+  AltroOptions alone = options.solve.solver;
+  alone.on_outer_iteration = nullptr;
+  // Each pair's two agents along their paths on the base, moved across each other at the closest
+  // approach: j from i's left (at distance d) to its right at the pair's range, each by half.
+  std::vector<Mat> moved(2 * close.size());
+  run_parallel(static_cast<int>(moved.size()), [&](int n) {
+    const PairPassing& pp = close[static_cast<size_t>(n / 2)];
+    const int k = pp.closest_step;
+    Eigen::Vector2d heading = planar(game, base, pp.i, std::min(k + 1, game.horizon)) - planar(game, base, pp.i, std::max(k - 1, 0));
+    if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
+    const Eigen::Vector2d left = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+    const double across = 0.5 * (pp.closest_distance + ranges.at({pp.i, pp.j}));
+    const int agent = n % 2 ? pp.j : pp.i;
+    const double toward = (n % 2 ? -1.0 : 1.0) * pp.side;  // j to the other side of i, i away from it
+    moved[static_cast<size_t>(n)] = detoured_optimum(game, agent, base, {{k, toward * across * left}}, alone);
+  });
+  const auto uoff = game.control_offsets();
+  for (size_t p = 0; p < close.size(); ++p) {
+    Mat U = base.U;
+    for (int side = 0; side < 2; ++side) {
+      const int agent = side ? close[p].j : close[p].i;
+      const Mat& m = moved[2 * p + static_cast<size_t>(side)];
+      if (m.allFinite()) U.middleRows(uoff[static_cast<size_t>(agent)], m.rows()) = m;
+    }
+    PairPassing flipped = close[p];
+    flipped.side = -flipped.side;
+    out.push_back({"mode", "flipped from " + base_name + ": " + side_text(game, flipped, flipped.side), U});
+  }
+  return out;
+}
+
+namespace {
+
+// A weight that makes a reference worth following against the agent's own terms: ten times the
+// largest of its state, control and lane weights (a car's speed and lane terms, not only its
+// position weights, which may be zero).
+double tracking_weight(const Game& game, int agent) {
+  const OwnCost& c = game.agents[static_cast<size_t>(agent)].cost;
+  double w = 0.0;
+  if (c.Q.size()) w = std::max(w, c.Q.diagonal().maxCoeff());
+  if (c.Q_terminal.size()) w = std::max(w, c.Q_terminal.diagonal().maxCoeff() / game.horizon);
+  if (c.R.size()) w = std::max(w, c.R.diagonal().maxCoeff());
+  for (const Lane& l : c.lanes) w = std::max(w, l.weight);
+  return 10.0 * (w > 0 ? w : 1.0);
+}
+
+// Agent i's solo optimum tracking its own path on `base` `delay` steps late (its first position
+// held meanwhile), the rest of its cost kept.
+Mat delayed_optimum(const Game& game, int agent, const Trajectory& base, int delay, const AltroOptions& options) {
+  Game alone = subgame(game, {agent});
+  Agent& a = alone.agents[0];
+  const auto& pos = a.dynamics->position_indices();
+  const int n = a.dynamics->state_dim(), T = game.horizon;
+  Mat reference(n, T + 1);
+  for (int k = 0; k <= T; ++k) {
+    reference.col(k) = a.cost.reference.size() == 0                 ? Vec::Zero(n)
+                       : a.cost.reference.cols() == 1                ? Vec(a.cost.reference.col(0))
+                                                                     : Vec(a.cost.reference.col(k));
+    const Eigen::Vector2d p = planar(game, base, agent, std::max(0, k - delay));
+    reference(pos[0], k) = p.x();
+    reference(pos[1], k) = p.y();
+  }
+  a.cost.reference = reference;
+  const double w = tracking_weight(game, agent);
+  if (a.cost.Q.size() == 0) a.cost.Q = Mat::Zero(n, n);
+  if (a.cost.Q_terminal.size() == 0) a.cost.Q_terminal = Mat::Zero(n, n);
+  for (int p : {pos[0], pos[1]}) {
+    a.cost.Q(p, p) = std::max(a.cost.Q(p, p), w);
+    a.cost.Q_terminal(p, p) = std::max(a.cost.Q_terminal(p, p), w);
+  }
+  return solo_optimum(alone, 0, options);
+}
+
+}  // namespace
+
+std::vector<StartCandidate> delayed_starts(const Game& game, const SearchOptions& options, const Trajectory& base,
+                                           const std::string& base_name, int budget) {
+  std::vector<StartCandidate> out;
+  if (budget <= 0) return out;
+  std::vector<PairPassing> crossing = interaction_mode(game, base, options.solve.decomposition_margin).pairs;
+  crossing.erase(std::remove_if(crossing.begin(), crossing.end(), [](const PairPassing& p) { return p.first < 0; }),
+                 crossing.end());
+  // The closest calls first: the pairs that reach their crossing point nearest in time.
+  auto gap = [](const PairPassing& p) { return std::abs(p.crossing_i - p.crossing_j); };
+  std::stable_sort(crossing.begin(), crossing.end(), [&](const PairPassing& a, const PairPassing& b) { return gap(a) < gap(b); });
+  if (static_cast<int>(crossing.size()) > budget) crossing.resize(static_cast<size_t>(budget));
+  AltroOptions alone = options.solve.solver;
+  alone.on_outer_iteration = nullptr;
+  // The first agent late by twice its lead, so that it reaches the crossing as far behind the
+  // other as it was ahead (at least a step, at most half the horizon).
+  std::vector<Mat> delayed(crossing.size());
+  run_parallel(static_cast<int>(crossing.size()), [&](int n) {
+    const PairPassing& p = crossing[static_cast<size_t>(n)];
+    const int delay = std::clamp(static_cast<int>(std::ceil(2.0 * gap(p))), 1, std::max(1, game.horizon / 2));
+    delayed[static_cast<size_t>(n)] = delayed_optimum(game, p.first, base, delay, alone);
+  });
+  const auto uoff = game.control_offsets();
+  for (size_t n = 0; n < crossing.size(); ++n) {
+    const PairPassing& p = crossing[n];
+    if (!delayed[n].allFinite()) continue;
+    Mat U = base.U;
+    U.middleRows(uoff[static_cast<size_t>(p.first)], delayed[n].rows()) = delayed[n];
+    const int second = p.first == p.i ? p.j : p.i;
+    out.push_back({"order", "delayed from " + base_name + ": " + game.agents[static_cast<size_t>(second)].name +
+                                " before " + game.agents[static_cast<size_t>(p.first)].name,
+                   U});
+  }
+  return out;
+}
 
 std::vector<StartCandidate> structured_starts(const Game& game, const SearchOptions& options, int budget) {
   const EquilibriumOptions& so = options.solve;
@@ -219,21 +342,40 @@ std::vector<size_t> resample(const std::vector<double>& w, int count, std::mt199
 
 }  // namespace
 
+namespace {
+
+// For every agent, the agents that come within their pair term's range plus the margin of it
+// on t, itself included: a sample's perturbation stays among them.
+std::vector<std::vector<int>> neighbourhoods(const Game& game, const Trajectory& t, double margin) {
+  std::vector<std::vector<int>> near(static_cast<size_t>(game.num_agents()));
+  for (int i = 0; i < game.num_agents(); ++i) near[static_cast<size_t>(i)].push_back(i);
+  for (const PairPassing& p : interaction_mode(game, t, margin).pairs) {
+    near[static_cast<size_t>(p.i)].push_back(p.j);
+    near[static_cast<size_t>(p.j)].push_back(p.i);
+  }
+  return near;
+}
+
+}  // namespace
+
 std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
                                            const std::vector<StartCandidate>& around, int count,
-                                           const SearchOptions& options) {
+                                           const SearchOptions& options, int round) {
   std::vector<StartCandidate> out;
   if (count <= 0 || around.empty()) return out;
   std::vector<Ocp> agent_costs_ocp;
   if (!joint)
     for (int i = 0; i < game.num_agents(); ++i) agent_costs_ocp.push_back(make_agent_cost_ocp(game, i));
+  auto roll = [&](Trajectory& t) {
+    if (joint) joint->rollout(t.U, t.X);
+    else agent_costs_ocp[0].rollout(t.U, t.X);
+  };
   auto merit = [&](Trajectory& t, double& violation) {
+    roll(t);
     if (joint) {
-      joint->rollout(t.U, t.X);
       violation = joint->max_violation(t);
       return joint->total_cost(t);
     }
-    agent_costs_ocp[0].rollout(t.U, t.X);
     violation = 0.0;
     double sum = 0.0;
     for (const Ocp& o : agent_costs_ocp) sum += o.total_cost(t);
@@ -242,33 +384,49 @@ std::vector<StartCandidate> sampled_starts(const Game& game, const Ocp* joint,
   // One scale for all: the largest root-mean-square control among the bases (the solo optima's,
   // typically; the zero start's is only its tie-breaking noise), 1 when they are all zero.
   double control_scale = 0.0;
-  for (const StartCandidate& c : around)
+  std::vector<std::vector<std::vector<int>>> near;
+  for (const StartCandidate& c : around) {
     control_scale = std::max(control_scale, std::sqrt(c.U.squaredNorm() / std::max<Eigen::Index>(1, c.U.size())));
+    Trajectory t;
+    t.U = c.U;
+    roll(t);
+    near.push_back(neighbourhoods(game, t, options.mode_margin));
+  }
   if (!(control_scale > 0)) control_scale = 1.0;
   const double sigma = options.sample_spread * control_scale;
+  const auto uoff = game.control_offsets();
   // Smooth perturbations: per control row an offset, a ramp and a half sine over the horizon, so
-  // that a sample moves its paths (white noise on controls would average out).
-  std::mt19937 rng(options.seed + 7919U);
+  // that a sample moves its paths (white noise on controls would average out). A sample moves
+  // one agent and its neighbours on the base (in a small game everyone; in a crowd, one place):
+  // the others stay where they were, at an equilibrium once one is found.
+  std::mt19937 rng(options.seed + 7919U + 104729U * static_cast<unsigned>(round));
   std::normal_distribution<double> n01(0.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, game.num_agents() - 1);
   std::vector<StartCandidate> samples;
   std::vector<double> value, violation;
   const int pool = count * std::max(1, options.particles);
   for (int s = 0; s < pool; ++s) {
-    const StartCandidate& base = around[static_cast<size_t>(s) % around.size()];
+    const size_t b = static_cast<size_t>(s) % around.size();
+    const StartCandidate& base = around[b];
     Trajectory t;
     t.U = base.U;
     const int T = static_cast<int>(t.U.cols());
-    for (int r = 0; r < t.U.rows(); ++r) {
-      const double a = sigma * n01(rng), b = sigma * n01(rng), c = sigma * n01(rng);
-      for (int k = 0; k < T; ++k) {
-        const double f = (k + 0.5) / T;
-        t.U(r, k) += a + b * (2 * f - 1) + c * std::sin(M_PI * f);
+    for (int agent : near[b][static_cast<size_t>(pick(rng))]) {
+      const int m = game.agents[static_cast<size_t>(agent)].dynamics->control_dim();
+      for (int r = uoff[static_cast<size_t>(agent)]; r < uoff[static_cast<size_t>(agent)] + m; ++r) {
+        const double a = sigma * n01(rng), b2 = sigma * n01(rng), c = sigma * n01(rng);
+        for (int k = 0; k < T; ++k) {
+          const double f = (k + 0.5) / T;
+          t.U(r, k) += a + b2 * (2 * f - 1) + c * std::sin(M_PI * f);
+        }
       }
     }
     double v = 0.0;
     const double m = merit(t, v);
     if (!std::isfinite(m) || !t.U.allFinite()) continue;
-    samples.push_back({"sample", "a sample around " + base.kind + " (merit " + std::to_string(m) + ")", t.U});
+    samples.push_back({"sample", "a sample around " + (base.kind == "equilibrium" ? base.description : base.kind) +
+                                     " (merit " + std::to_string(m) + ")",
+                       t.U});
     value.push_back(m);
     violation.push_back(v);
   }
