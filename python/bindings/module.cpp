@@ -437,6 +437,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readonly("description", &SearchStart::description)
       .def_readonly("pruned", &SearchStart::pruned)
       .def_readonly("certified", &SearchStart::certified)
+      .def_readonly("merged", &SearchStart::merged)
       .def_readonly("equilibrium", &SearchStart::equilibrium)
       .def_readonly("solve_time_ms", &SearchStart::solve_time_ms);
   py::class_<SearchResult>(m, "SearchResult")

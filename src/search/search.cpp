@@ -229,6 +229,97 @@ std::vector<detail::StartCandidate> sample_bases(const SearchResult& out, const 
   return bases;
 }
 
+// The starts in the order they are tried: the structured ones (half the budget for the ways of
+// passing), then, each time they run out, the next phase's, built from what was found: the
+// crowd's flips (when due), the order starts, then rounds of samples as many as the budget
+// left (to stand in for pruned ones).
+class StartQueue {
+ public:
+  StartQueue(const Game& game, const SearchOptions& options, const Ocp* potential)
+      : game_(game), options_(options), potential_(potential), mode_budget_(std::max(1, options.starts / 2)) {
+    starts_ = detail::structured_starts(game, options, mode_budget_);
+    if (options.skip_zero)
+      starts_.erase(std::remove_if(starts_.begin(), starts_.end(), [](const auto& c) { return c.kind == "zero"; }), starts_.end());
+    structured_ = starts_;
+    // A crowd's ways of passing (more close pairs than mode starts): one pair flipped at a time
+    // on the best equilibrium the first starts found.
+    flips_due_ = std::none_of(starts_.begin(), starts_.end(), [](const auto& c) { return c.kind == "mode"; });
+  }
+  size_t size() const { return starts_.size(); }
+  const detail::StartCandidate& operator[](size_t s) const { return starts_[s]; }
+  const std::vector<detail::StartCandidate>& all() const { return starts_; }
+
+  /// The next phase's starts appended; false when no phase has any left.
+  bool refill(const SearchResult& out) {
+    for (;;) {
+      std::vector<detail::StartCandidate> next;
+      const bool found = !out.equilibria.empty();
+      if (phase_ == Phase::Flips) {
+        phase_ = Phase::Orders;
+        if (flips_due_ && found) next = detail::flipped_starts(game_, options_, best(out).result.trajectory, equilibrium_name(best(out)), mode_budget_);
+      } else if (phase_ == Phase::Orders) {
+        phase_ = Phase::Samples;
+        const int budget = static_cast<int>(std::floor(options_.order_share * options_.starts));
+        if (found) next = detail::delayed_starts(game_, options_, best(out).result.trajectory, equilibrium_name(best(out)), budget);
+      } else {
+        if (sample_rounds_ == kSampleRounds) return false;
+        next = detail::sampled_starts(game_, potential_, sample_bases(out, structured_), options_.starts - out.solved, options_,
+                                      sample_rounds_++);
+      }
+      if (next.empty()) continue;
+      starts_.insert(starts_.end(), next.begin(), next.end());
+      return true;
+    }
+  }
+
+ private:
+  static const FoundEquilibrium& best(const SearchResult& out) {
+    return *std::min_element(out.equilibria.begin(), out.equilibria.end(), [](const auto& a, const auto& b) {
+      return ranking_value(a.result) < ranking_value(b.result);
+    });
+  }
+  enum class Phase { Flips, Orders, Samples };
+  static constexpr int kSampleRounds = 3;
+  const Game& game_;
+  const SearchOptions& options_;
+  const Ocp* potential_;
+  int mode_budget_;
+  std::vector<detail::StartCandidate> starts_, structured_;
+  bool flips_due_ = false;
+  Phase phase_ = Phase::Flips;
+  int sample_rounds_ = 0;
+};
+
+// The batch's starts solved side by side, each with the search's gate before its certificate,
+// then recorded in the batch's order. A sampled start's solve gets a multiple of the slowest
+// structured one's time so far, which the batch's structured starts then update.
+void solve_batch(const Game& game, const SearchOptions& options, const EquilibriumOptions& each, const StartQueue& queue,
+                 const std::vector<size_t>& batch, int jobs, double& slowest_structured_ms, SearchResult& out) {
+  std::vector<EquilibriumResult> results(batch.size());
+  std::vector<char> merged(batch.size(), 0);
+  BatchVerdicts verdicts(game, out.equilibria, options.duplicate_tolerance);  // (found: unchanged until record)
+  detail::run_parallel(
+      static_cast<int>(batch.size()),
+      [&](int n) {
+        const size_t s = batch[static_cast<size_t>(n)];
+        EquilibriumOptions o = each;
+        o.initial_controls = queue[s].U;
+        if (queue[s].kind == "sample" && options.sample_time_factor > 0 && slowest_structured_ms > 0)
+          o.solver.time_budget_ms = options.sample_time_factor * slowest_structured_ms;
+        const auto ts = std::chrono::steady_clock::now();
+        bool m = false;
+        BatchVerdicts::Gate gate(verdicts, n);
+        results[static_cast<size_t>(n)] = detail::solve_start(game, o, &gate, &m);
+        merged[static_cast<size_t>(n)] = m;
+        out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+      },
+      jobs);
+  for (size_t n = 0; n < batch.size(); ++n) {
+    if (queue[batch[n]].kind != "sample") slowest_structured_ms = std::max(slowest_structured_ms, results[n].solve_time_ms);
+    record(game, options, batch[n], std::move(results[n]), merged[n] != 0, out);
+  }
+}
+
 }  // namespace
 
 SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
@@ -241,21 +332,7 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
     const PotentialAnalysis analysis = analyze_potential(game);
     if (analysis.is_potential) potential.emplace(make_potential_ocp(game, analysis));
   }
-
-  // Half the starts for the ways of passing; then rounds of samples around what was found, as
-  // many as the budget left (to stand in for pruned ones).
-  const int mode_budget = std::max(1, options.starts / 2);
-  std::vector<detail::StartCandidate> queue = detail::structured_starts(game, options, mode_budget);
-  if (options.skip_zero)
-    queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "zero"; }), queue.end());
-  const std::vector<detail::StartCandidate> structured = queue;
-  // A crowd's ways of passing (more close pairs than mode starts): one pair flipped at a time on
-  // the best equilibrium found by the first starts.
-  const bool flips_due = std::none_of(queue.begin(), queue.end(), [](const auto& c) { return c.kind == "mode"; });
-  // When the queue runs out: the flips (when due), the order starts, then rounds of samples.
-  enum class Phase { Flips, Orders, Samples } phase = Phase::Flips;
-  constexpr int kSampleRounds = 3;
-  int sample_rounds = 0;
+  StartQueue queue(game, options, potential ? &*potential : nullptr);
 
   SearchResult out;
   const int jobs = options.jobs > 0 ? options.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -264,57 +341,14 @@ SearchResult search_equilibria(const Game& game, const SearchOptions& options) {
   each.certify = true;
   each.progress = nullptr;
   each.fallback_starts = each.search_starts = 0;  // every start is one solve; the search is here
-  double slowest_structured_ms = 0.0;  // the sampled starts' budget is a multiple of it
+  double slowest_structured_ms = 0.0;
   while (out.solved < options.starts && !(options.stop_at_first && !out.equilibria.empty())) {
     if (out.starts.size() == queue.size()) {
-      std::vector<detail::StartCandidate> next;
-      auto best = [&]() -> const FoundEquilibrium& {
-        return *std::min_element(out.equilibria.begin(), out.equilibria.end(), [](const auto& a, const auto& b) {
-          return ranking_value(a.result) < ranking_value(b.result);
-        });
-      };
-      if (phase == Phase::Flips) {
-        phase = Phase::Orders;
-        if (flips_due && !out.equilibria.empty())
-          next = detail::flipped_starts(game, options, best().result.trajectory, equilibrium_name(best()), mode_budget);
-      } else if (phase == Phase::Orders) {
-        phase = Phase::Samples;
-        const int budget = static_cast<int>(std::floor(options.order_share * options.starts));
-        if (!out.equilibria.empty())
-          next = detail::delayed_starts(game, options, best().result.trajectory, equilibrium_name(best()), budget);
-      } else {
-        if (sample_rounds == kSampleRounds) break;
-        next = detail::sampled_starts(game, potential ? &*potential : nullptr, sample_bases(out, structured),
-                                      options.starts - out.solved, options, sample_rounds++);
-      }
-      queue.insert(queue.end(), next.begin(), next.end());
+      if (!queue.refill(out)) break;
       continue;
     }
-    const std::vector<size_t> batch = next_batch(game, options, rollout, queue, jobs, out);
-    std::vector<EquilibriumResult> results(batch.size());
-    std::vector<char> merged(batch.size(), 0);
-    BatchVerdicts verdicts(game, out.equilibria, options.duplicate_tolerance);  // (found: unchanged until record)
-    detail::run_parallel(
-        static_cast<int>(batch.size()),
-        [&](int n) {
-          const size_t s = batch[static_cast<size_t>(n)];
-          EquilibriumOptions o = each;
-          o.initial_controls = queue[s].U;
-          if (queue[s].kind == "sample" && options.sample_time_factor > 0 && slowest_structured_ms > 0)
-            o.solver.time_budget_ms = options.sample_time_factor * slowest_structured_ms;
-          const auto ts = std::chrono::steady_clock::now();
-          bool m = false;
-          BatchVerdicts::Gate gate(verdicts, n);
-          results[static_cast<size_t>(n)] = detail::solve_start(game, o, &gate, &m);
-          merged[static_cast<size_t>(n)] = m;
-          out.starts[s].time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
-        },
-        jobs);
-    for (size_t n = 0; n < batch.size(); ++n) {
-      if (queue[batch[n]].kind != "sample")
-        slowest_structured_ms = std::max(slowest_structured_ms, results[n].solve_time_ms);
-      record(game, options, batch[n], std::move(results[n]), merged[n] != 0, out);
-    }
+    const std::vector<size_t> batch = next_batch(game, options, rollout, queue.all(), jobs, out);
+    solve_batch(game, options, each, queue, batch, jobs, slowest_structured_ms, out);
     if (options.progress) options.progress({out.solved, options.starts, out.pruned, static_cast<int>(out.equilibria.size())});
   }
   rank_equilibria(out);
