@@ -78,6 +78,8 @@ add_library(gameplan
   src/verify/verify.cpp
   src/equilibrium.cpp
   src/search/modes.cpp
+  src/search/queue.cpp
+  src/search/workers.cpp
   src/search/starts.cpp
   src/search/search.cpp
   src/grouped_potential.cpp

@@ -55,7 +55,10 @@ struct SearchOptions {
   EquilibriumOptions solve;
   /// Starts solved at most (pruned ones do not count).
   int starts = 16;
-  /// Solves run side by side (0: one per core). Each solve's own threads share the cores.
+  /// Solves run side by side (0: one per core), each worker taking the next start as soon as it
+  /// is free; each solve's own threads share the cores. With one job the search is reproducible
+  /// bit for bit; with more, which starts are pruned or merged can depend on which solve ended
+  /// first (every equilibrium found keeps the answer of the first start that reached it).
   int jobs = 0;
   /// Stop at the first certified equilibrium (what `gameplan solve` does when its first solve
   /// fails) instead of trying every start.
@@ -84,7 +87,8 @@ struct SearchOptions {
   /// intersection 21 of 21 samples did, for minutes. 0: no budget.
   double sample_time_factor = 5.0;
   unsigned seed = 1;
-  /// Called after every batch of starts, from the calling thread.
+  /// Called after every start solved or pruned, one call at a time, from the worker that took it
+  /// (the calling thread is one of them).
   std::function<void(const SearchProgress&)> progress;
   void validate() const;
 };

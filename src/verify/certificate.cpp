@@ -163,7 +163,7 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
         }
       } else if (s > perturbed) {
         name = "solo optimum";
-        start.U = solo_optimum(game, i, opt.solver);
+        start.U = opt.solo_optima ? (*opt.solo_optima)[static_cast<size_t>(i)] : solo_optimum(game, i, opt.solver);
       }
       // Every start takes the candidate's least-squares multipliers (from the first-order
       // test): near the candidate, 80 -> 52 inner iterations per agent on the crossing; from
@@ -286,6 +286,8 @@ Certificate certify_with(const Game& game, const Trajectory& candidate, const Ce
     cert.max_relative_improvement = cert.max_stationarity = cert.max_kkt_residual = kNaN;
     return finish();
   }
+  if (opt.solo_optima && opt.solo_optima->size() != static_cast<size_t>(game.num_agents()))
+    throw std::invalid_argument("certificate: solo_optima must hold one matrix per agent");
   const double largest_control = largest_control_of_whole.value_or(
       candidate.U.size() ? candidate.U.cwiseAbs().maxCoeff() : 0.0);
   const int N = game.num_agents();
@@ -343,6 +345,11 @@ Certificate certify_groups(const Game& game, const std::vector<std::vector<int>>
   CertificateOptions in_group = opt;
   for (const auto& members : groups) {
     extract_group(game, members, candidate, part);
+    if (opt.solo_optima) {  // the group's agents' own, in the subgame's order
+      auto own = std::make_shared<std::vector<Mat>>();
+      for (int m : members) own->push_back((*opt.solo_optima)[static_cast<size_t>(m)]);
+      in_group.solo_optima = std::move(own);
+    }
     if (opt.on_agent)  // counted over the whole game
       in_group.on_agent = [&](int done, int) { opt.on_agent(judged + done, game.num_agents()); };
     const Certificate c = certify_with(subgame(game, members), part, in_group, largest_control);

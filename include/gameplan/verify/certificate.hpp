@@ -18,6 +18,7 @@
 // Nash equilibrium (strict, for the agents that passed the second-order test); a better
 // response far from the candidate and from the starts that were tried is not excluded.
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -56,6 +57,10 @@ struct CertificateOptions {
   /// in controls; the solo optimum found the second too). 0: the solo optimum alone does.
   int perturbed_starts_at_minimum = 0;
   bool solo_start = true;              // also start from the agent's solo optimum
+  /// The agents' solo optima (solo_optimum with `solver`, one m x T matrix per agent of the
+  /// game), computed once by a caller that certifies many candidates of one game (the
+  /// equilibrium search); null: each certificate solves them itself.
+  std::shared_ptr<const std::vector<Mat>> solo_optima;
   unsigned seed = 7;
   double active_tolerance = 1e-5;      // inequalities this close to 0 count as active (KKT)
   /// For the best responses. They start at or near a feasible candidate, so the initial
