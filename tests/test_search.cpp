@@ -175,6 +175,33 @@ TEST(Search, ASolveThatIsNotCertifiedGoesOnWithTheSearchsStarts) {
   EXPECT_GE(best.search_found, 2) << "passing left and passing right";
   o.search_starts = -1;
   EXPECT_THROW(solve_equilibrium(g, o), std::invalid_argument);
+  // The fallback's starts run side by side, but its answer is the first certified start's
+  // whichever finished first: the same bits every time.
+  o.search_starts = 0;
+  o.fallback_starts = 8;
+  for (int run = 0; run < 3; ++run) {
+    const EquilibriumResult again = solve_equilibrium(g, o);
+    EXPECT_EQ(again.trajectory.X, r.trajectory.X) << "run " << run;
+    EXPECT_EQ(again.initial_guess, r.initial_guess);
+    EXPECT_EQ(again.search_starts, r.search_starts);
+  }
+}
+
+// One job: the search is reproducible bit for bit.
+TEST(Search, OneJobIsReproducible) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  SearchOptions o;
+  o.starts = 8;
+  o.jobs = 1;
+  const SearchResult a = search_equilibria(sc.game, o), b = search_equilibria(sc.game, o);
+  ASSERT_EQ(a.equilibria.size(), b.equilibria.size());
+  for (size_t e = 0; e < a.equilibria.size(); ++e) EXPECT_EQ(a.equilibria[e].result.trajectory.X, b.equilibria[e].result.trajectory.X);
+  ASSERT_EQ(a.starts.size(), b.starts.size());
+  for (size_t s = 0; s < a.starts.size(); ++s) {
+    EXPECT_EQ(a.starts[s].description, b.starts[s].description);
+    EXPECT_EQ(a.starts[s].equilibrium, b.starts[s].equilibrium);
+    EXPECT_EQ(a.starts[s].pruned, b.starts[s].pruned);
+  }
 }
 
 namespace {
@@ -245,17 +272,26 @@ TEST(Search, AnAnswerOntoACertifiedEquilibriumIsMergedWithoutItsOwnCertificate) 
   EXPECT_FALSE(stopped.ok());
 }
 
+namespace {
+
+// The search of the README and the CLI: 16 starts, 2 jobs, the scene's own solve options.
+SearchResult sixteen_starts(const Scenario& sc) {
+  SearchOptions o;
+  o.solve = equilibrium_options(sc, SolveOverrides{}, true);
+  o.starts = 16;
+  o.jobs = 2;
+  return search_equilibria(sc.game, o);
+}
+
+}  // namespace
+
 // ilqgames' intersection: the cars' paths cross, and which car goes first is the choice a
 // lateral offset does not make (the lanes pull it back). The order starts (the first car
 // delayed) find both outcomes; each is certified again from its trajectory alone.
 TEST(Search, TheIntersectionsTwoOrdersOfTheCarsAreBothFound) {
   const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/intersection.yaml");
   const Game& g = sc.game;
-  SearchOptions o;
-  o.solve = equilibrium_options(sc, SolveOverrides{}, true);
-  o.starts = 16;
-  o.jobs = 2;
-  const SearchResult r = search_equilibria(g, o);
+  const SearchResult r = sixteen_starts(sc);
   std::set<int> firsts;
   for (const FoundEquilibrium& e : r.equilibria) {
     EXPECT_TRUE(certify(g, e.result.trajectory).certified);
@@ -276,11 +312,7 @@ TEST(Search, ACrowdsModeStartsFlipOnePairOfAnEquilibrium) {
   spec.seed = 3;
   const Scenario sc = parse_scenario(crowd_scenario(spec), "crowd");
   const Game& g = sc.game;
-  SearchOptions o;
-  o.solve = equilibrium_options(sc, SolveOverrides{}, true);
-  o.starts = 16;
-  o.jobs = 2;
-  const SearchResult r = search_equilibria(g, o);
+  const SearchResult r = sixteen_starts(sc);
   int flips = 0;
   for (const SearchStart& s : r.starts)
     if (s.kind == "mode") {
@@ -299,7 +331,7 @@ TEST(Search, ACrowdsModeStartsFlipOnePairOfAnEquilibrium) {
           gap = std::max(gap, (r.equilibria[a].result.trajectory.X.row(4 * i + p) - r.equilibria[b].result.trajectory.X.row(4 * i + p))
                                   .cwiseAbs()
                                   .maxCoeff());
-      EXPECT_GT(gap, o.duplicate_tolerance);
+      EXPECT_GT(gap, SearchOptions{}.duplicate_tolerance);
     }
   }
 }
