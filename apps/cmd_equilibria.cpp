@@ -52,7 +52,7 @@ int run_equilibria(const EquilibriaArgs& a) {
   }
   const Game& g = sc.game;
   fmt::print("gameplan equilibria: {} ({})\n", g.name, a.scenario);
-  fmt::print("  {:<20}{} solved, {} pruned before solving (their rollout was in a mode already tried), {:.0f} ms wall\n",
+  fmt::print("  {:<20}{} solved, {} pruned before solving (their rollout was in the mode of an equilibrium found), {:.0f} ms wall\n",
              "starts", r.solved, r.pruned, r.wall_time_ms);
   fmt::print("  {:<20}{} distinct, converged and certified, lowest {} first\n", "equilibria",
              r.equilibria.size(), std::isfinite(r.empty() ? 0.0 : r.equilibria[0].result.potential_value)
@@ -68,7 +68,10 @@ int run_equilibria(const EquilibriaArgs& a) {
                std::isfinite(pot) ? "potential" : "total cost", std::isfinite(pot) ? pot : ranking_value(f.result),
                f.reached_by, r.starts[static_cast<size_t>(f.start)].kind);
     fmt::print("      cost J^i: {}\n", costs);
-    fmt::print("      mode: {}\n", f.mode.describe(g));
+    if (e == 0)
+      fmt::print("      mode: {}\n", f.mode.describe(g));
+    else
+      fmt::print("      mode: as #1 but {}\n", f.mode.difference(g, r.equilibria[0].mode));
     fmt::print("      certificate: max relative gain {:.1e}, max relative KKT residual {:.1e}{}\n",
                f.result.certificate->max_relative_improvement, f.result.certificate->max_stationarity,
                std::isfinite(f.result.min_distance) ? fmt::format("; min distance {:.4f} m", f.result.min_distance) : "");

@@ -53,6 +53,11 @@ TEST(Modes, TheLabelsOfATwoAgentCrossingAreRightInAllFourCases) {
     EXPECT_NEAR(p.crossing_j, c.b_at, 1e-9);
     EXPECT_NEAR(p.closest_distance, 0.1 * std::sqrt(2.0), 1e-12);
   }
+  // What changed between two modes, in the same words.
+  const InteractionMode b_first = interaction_mode(g, crossing(true, 8), 0.0), a_first = interaction_mode(g, crossing(true, 12), 0.0);
+  EXPECT_EQ(a_first.difference(g, b_first), "a0-a1: a1 on a0's right, a0 first");
+  EXPECT_EQ(a_first.difference(g, a_first), "the same passings");
+  EXPECT_EQ(InteractionMode{}.difference(g, a_first), "a0-a1: not close");
   // Head-on, b 0.2 m to a's left: the paths never cross.
   Trajectory t = crossing(true, 8);
   for (int k = 0; k <= 20; ++k) {

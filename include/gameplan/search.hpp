@@ -36,6 +36,9 @@ struct InteractionMode {
   bool operator==(const InteractionMode& o) const { return pairs == o.pairs; }
   /// One readable line, e.g. "agent1-agent2: agent2 on agent1's left, agent1 first; ...".
   std::string describe(const Game& game) const;
+  /// The pairs that passed otherwise than in `from` (or came close in one mode only), in the
+  /// same words; "the same passings" when none did.
+  std::string difference(const Game& game, const InteractionMode& from) const;
 };
 
 /// The mode of a joint trajectory. A pair counts when a pair term joins it (a proximity cost, a

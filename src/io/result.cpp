@@ -289,6 +289,7 @@ std::string search_json(const Scenario& sc, const SearchResult& r, int starts_as
                                                                              : nlohmann::json(nullptr)},
                         {"agent_costs", costs},
                         {"mode", f.mode.describe(g)},
+                        {"mode_against_first", e == 0 ? nlohmann::json(nullptr) : nlohmann::json(f.mode.difference(g, r.equilibria[0].mode))},
                         {"pairs", mode_json(g, f.mode)},
                         {"start", r.starts[static_cast<size_t>(f.start)].description},
                         {"reached_by", f.reached_by},

@@ -1,4 +1,5 @@
 // The interaction mode of a joint trajectory: how every close pair passed.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -95,19 +96,40 @@ InteractionMode interaction_mode(const Game& game, const Trajectory& joint, doub
   return mode;
 }
 
+namespace {
+
+std::string passing_text(const Game& game, const PairPassing& p) {
+  const std::string& a = game.agents[static_cast<size_t>(p.i)].name;
+  const std::string& b = game.agents[static_cast<size_t>(p.j)].name;
+  std::string out = a + "-" + b + ": ";
+  out += p.side > 0 ? b + " on " + a + "'s left" : p.side < 0 ? b + " on " + a + "'s right" : "side unresolved";
+  out += p.first < 0 ? ", paths do not cross" : ", " + game.agents[static_cast<size_t>(p.first)].name + " first";
+  return out;
+}
+
+}  // namespace
+
 std::string InteractionMode::describe(const Game& game) const {
   if (pairs.empty()) return "no pair came close";
   std::string out;
-  for (const auto& p : pairs) {
-    const std::string& a = game.agents[static_cast<size_t>(p.i)].name;
-    const std::string& b = game.agents[static_cast<size_t>(p.j)].name;
-    if (!out.empty()) out += "; ";
-    out += a + "-" + b + ": ";
-    out += p.side > 0 ? b + " on " + a + "'s left" : p.side < 0 ? b + " on " + a + "'s right" : "side unresolved";
-    out += p.first < 0 ? ", paths do not cross"
-                       : ", " + game.agents[static_cast<size_t>(p.first)].name + " first";
-  }
+  for (const auto& p : pairs) out += (out.empty() ? "" : "; ") + passing_text(game, p);
   return out;
+}
+
+std::string InteractionMode::difference(const Game& game, const InteractionMode& from) const {
+  auto find = [](const std::vector<PairPassing>& in, const PairPassing& p) {
+    return std::find_if(in.begin(), in.end(), [&](const PairPassing& q) { return q.i == p.i && q.j == p.j; });
+  };
+  std::string out;
+  for (const auto& p : pairs) {
+    const auto q = find(from.pairs, p);
+    if (q == from.pairs.end() || !(*q == p)) out += (out.empty() ? "" : "; ") + passing_text(game, p);
+  }
+  for (const auto& q : from.pairs)
+    if (find(pairs, q) == pairs.end())
+      out += (out.empty() ? "" : "; ") + game.agents[static_cast<size_t>(q.i)].name + "-" +
+             game.agents[static_cast<size_t>(q.j)].name + ": not close";
+  return out.empty() ? "the same passings" : out;
 }
 
 }  // namespace gameplan
