@@ -79,16 +79,97 @@ AgentOutcome get_outcome(detail::ByteReader& r) {
   return o;
 }
 
+// A perturbed start: the candidate plus a draw of std perturbation x (1 + |u|), halved until
+// the start stays in the neighbourhood (see perturbation_cost_growth).
+void perturbed_start(const Ocp& br, const Trajectory& own, double allowed, const CertificateOptions& opt,
+                     std::mt19937& rng, std::normal_distribution<double>& n01, Mat& draw, Trajectory& start) {
+  for (int r = 0; r < draw.rows(); ++r)
+    for (int k = 0; k < draw.cols(); ++k) draw(r, k) = opt.perturbation * (1.0 + std::abs(own.U(r, k))) * n01(rng);
+  for (int halvings = 0;; ++halvings) {
+    start.U = own.U + draw;
+    br.rollout(start.U, start.X);
+    const double J = br.total_cost(start);
+    if ((std::isfinite(J) && J <= allowed) || halvings == kMaxHalvings) break;
+    draw *= 0.5;
+  }
+}
+
+// The agent's best responses from its starts (the candidate when its first-order test failed,
+// the perturbed copies, its solo optimum), each taking the candidate's least-squares
+// multipliers `st` (near the candidate, 80 -> 52 inner iterations per agent on the crossing; from
+// the solo optimum too, which most often ends at the candidate: crossing 21 -> 12 per agent; the
+// intersection 359 -> 404 in all, the circle N = 16 3206 -> 3189; the verdicts on 200 random
+// crossings unchanged). The multipliers only start the augmented Lagrangian's updates: they do
+// not fix which side of another agent it ends on. The lowest feasible cost into ac.
+void best_responses(const Game& game, const Ocp& br, const Trajectory& own, int i, const Stationarity& st,
+                    double cost_unit, const CertificateOptions& opt, AgentCertificate& ac) {
+  std::mt19937 rng(opt.seed + 7919u * static_cast<unsigned>(i));
+  std::normal_distribution<double> n01(0.0, 1.0);
+  AltroSolver solver(br, opt.solver);
+  const int solo = opt.solo_start ? 1 : 0;
+  // The cheap test first: at a candidate that passes it, the local solve started there only
+  // re-converges the augmented Lagrangian to the same point (measured, from zero multipliers:
+  // 6 outer / 15 inner iterations per agent on the crossing, a fifth of the certificate,
+  // for no gain); the perturbed starts probe its neighbourhood. It runs when the first-order
+  // test fails, where it measures the gain, or when it is the only start.
+  const bool first_order_passed = ac.stationarity <= opt.stationarity_tolerance;
+  const int first = first_order_passed && opt.perturbed_starts + solo > 0 ? 1 : 0;
+  // Second order: at a KKT point whose Lagrangian Hessian is positive definite on the priced
+  // constraints' tangent space the candidate is a strict local minimiser of the agent's
+  // problem, which is what the perturbed starts probe for; they run only where that is not
+  // shown (a saddle, a flat direction, a penalty too small to tell).
+  ac.second_order_sufficient = first_order_passed && opt.second_order_test &&
+                               solver.second_order_sufficient(own, st.multipliers, opt.second_order_penalty);
+  const int perturbed = ac.second_order_sufficient ? std::min(opt.perturbed_starts, opt.perturbed_starts_at_minimum)
+                                                   : opt.perturbed_starts;
+  Mat draw(own.U.rows(), own.U.cols());
+  for (int s = first; s <= perturbed + solo; ++s) {
+    Trajectory start = own;
+    std::string name = "candidate";
+    if (s > 0 && s <= perturbed) {
+      name = "perturbed start " + std::to_string(s);
+      perturbed_start(br, own, ac.cost + opt.perturbation_cost_growth * cost_unit, opt, rng, n01, draw, start);
+    } else if (s > perturbed) {
+      name = "solo optimum";
+      start.U = opt.solo_optima ? (*opt.solo_optima)[static_cast<size_t>(i)] : solo_optimum(game, i, opt.solver);
+    }
+    const AltroResult res = solver.solve(start, st.multipliers);
+    ++ac.starts;
+    ac.inner_iterations += res.inner_iterations;
+    if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
+    if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
+    ++ac.feasible_starts;
+    if (res.cost < ac.best_response_cost) {
+      ac.best_response_cost = res.cost;
+      ac.best_response_controls = start.U;
+      ac.best_start = name;
+    }
+  }
+}
+
+// Why the agent is not certified ("" when it is).
+std::string failure_of(const AgentCertificate& ac, const CertificateOptions& opt) {
+  const std::string who = "agent '" + ac.agent + "'";
+  if (!std::isfinite(ac.cost)) return who + ": its cost J^i is not finite (" + sci(ac.cost) + ")";
+  if (!std::isfinite(ac.stationarity)) return who + ": its KKT residual is not finite";
+  if (ac.feasible_starts == 0 && !ac.second_order_sufficient)  // (a proven minimum is one)
+    return who + ": none of its " + std::to_string(ac.starts) + " best-response solves ended feasible, so its gain is not bounded";
+  if (!(ac.relative_improvement <= opt.relative_tolerance))
+    return who + " can lower its cost by " + percent(ac.relative_improvement) + " alone (best response from the " +
+           ac.best_start + ")";
+  if (!(ac.stationarity <= opt.stationarity_tolerance))
+    return who + ": its first-order (KKT) residual is " + sci(ac.stationarity) + " of its gradient terms, above " +
+           sci(opt.stationarity_tolerance) + ": the trajectory is not stationary for it";
+  return "";
+}
+
 AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
                            const CertificateOptions& opt, double largest_control) {
   AgentOutcome out;
   AgentCertificate& ac = out.certificate;
-  std::mt19937 rng(opt.seed + 7919u * static_cast<unsigned>(i));
-  std::normal_distribution<double> n01(0.0, 1.0);
   const auto uoff = game.control_offsets();
   const auto ta = std::chrono::steady_clock::now();
   ac.agent = game.agents[static_cast<size_t>(i)].name;
-  const std::string who = "agent '" + ac.agent + "'";
   const Ocp br = make_best_response_ocp(game, i, candidate);
   const int m = game.agents[static_cast<size_t>(i)].dynamics->control_dim();
   Trajectory own;
@@ -121,89 +202,15 @@ AgentOutcome certify_agent(const Game& game, const Trajectory& candidate, int i,
   // when J^i ~ 0. No absolute floor, so the same game with every cost times 1e-12 gets the
   // same verdict.
   const double cost_unit = std::max(std::abs(ac.cost), 0.5 * st.curvature * control_size * control_size);
-
   ac.best_response_cost = ac.cost;
   ac.best_start = "candidate";
-  if (std::isfinite(ac.cost)) {
-    AltroSolver solver(br, opt.solver);
-    const int solo = opt.solo_start ? 1 : 0;
-    // The cheap test first: at a candidate that passes it, the local solve started there only
-    // re-converges the augmented Lagrangian to the same point (measured, from zero multipliers:
-    // 6 outer / 15 inner iterations per agent on the crossing, a fifth of the certificate,
-    // for no gain); the perturbed starts probe its neighbourhood. It runs when the first-order
-    // test fails, where it measures the gain, or when it is the only start.
-    const bool first_order_passed = ac.stationarity <= opt.stationarity_tolerance;
-    const int first = first_order_passed && opt.perturbed_starts + solo > 0 ? 1 : 0;
-    // Second order: at a KKT point whose Lagrangian Hessian is positive definite on the priced
-    // constraints' tangent space the candidate is a strict local minimiser of the agent's
-    // problem, which is what the perturbed starts probe for; they run only where that is not
-    // shown (a saddle, a flat direction, a penalty too small to tell).
-    ac.second_order_sufficient = first_order_passed && opt.second_order_test &&
-                                 solver.second_order_sufficient(own, st.multipliers, opt.second_order_penalty);
-    const int perturbed = ac.second_order_sufficient
-                              ? std::min(opt.perturbed_starts, opt.perturbed_starts_at_minimum)
-                              : opt.perturbed_starts;
-    Mat draw(own.U.rows(), own.U.cols());
-    for (int s = first; s <= perturbed + solo; ++s) {
-      Trajectory start = own;
-      std::string name = "candidate";
-      if (s > 0 && s <= perturbed) {
-        name = "perturbed start " + std::to_string(s);
-        for (int r = 0; r < draw.rows(); ++r)
-          for (int k = 0; k < draw.cols(); ++k)
-            draw(r, k) = opt.perturbation * (1.0 + std::abs(own.U(r, k))) * n01(rng);
-        // Halved until the start stays in the neighbourhood (see perturbation_cost_growth).
-        const double allowed = ac.cost + opt.perturbation_cost_growth * cost_unit;
-        for (int halvings = 0;; ++halvings) {
-          start.U = own.U + draw;
-          br.rollout(start.U, start.X);
-          const double J = br.total_cost(start);
-          if ((std::isfinite(J) && J <= allowed) || halvings == kMaxHalvings) break;
-          draw *= 0.5;
-        }
-      } else if (s > perturbed) {
-        name = "solo optimum";
-        start.U = opt.solo_optima ? (*opt.solo_optima)[static_cast<size_t>(i)] : solo_optimum(game, i, opt.solver);
-      }
-      // Every start takes the candidate's least-squares multipliers (from the first-order
-      // test): near the candidate, 80 -> 52 inner iterations per agent on the crossing; from
-      // the solo optimum too, which most often ends at the candidate (crossing: 21 -> 12 per
-      // agent; the intersection 359 -> 404 in all, the circle N = 16 3206 -> 3189; the
-      // verdicts on 200 random crossings unchanged). The multipliers only start the
-      // augmented Lagrangian's updates: they do not fix which side of another agent it ends on.
-      const AltroResult res = solver.solve(start, st.multipliers);
-      ++ac.starts;
-      ac.inner_iterations += res.inner_iterations;
-      if (res.status == SolveStatus::NonFinite || !std::isfinite(res.cost)) continue;
-      if (!(res.max_violation <= opt.solver.constraint_tolerance)) continue;
-      ++ac.feasible_starts;
-      if (res.cost < ac.best_response_cost) {
-        ac.best_response_cost = res.cost;
-        ac.best_response_controls = start.U;
-        ac.best_start = name;
-      }
-    }
-  }
+  if (std::isfinite(ac.cost)) best_responses(game, br, own, i, st, cost_unit, opt, ac);
   ac.improvement = ac.cost - ac.best_response_cost;
   ac.relative_improvement = !std::isfinite(ac.improvement) ? kNaN
                             : ac.improvement == 0.0       ? 0.0
                             : cost_unit > 0               ? ac.improvement / cost_unit
                                                           : std::numeric_limits<double>::infinity();
-
-  if (!std::isfinite(ac.cost))
-    out.failure = std::string(who + ": its cost J^i is not finite (" + sci(ac.cost) + ")");
-  else if (!std::isfinite(ac.stationarity))
-    out.failure = std::string(who + ": its KKT residual is not finite");
-  else if (ac.feasible_starts == 0 && !ac.second_order_sufficient)  // (a proven minimum is one)
-    out.failure = std::string(who + ": none of its " + std::to_string(ac.starts) +
-                       " best-response solves ended feasible, so its gain is not bounded");
-  else if (!(ac.relative_improvement <= opt.relative_tolerance))
-    out.failure = std::string(who + " can lower its cost by " + percent(ac.relative_improvement) +
-                       " alone (best response from the " + ac.best_start + ")");
-  else if (!(ac.stationarity <= opt.stationarity_tolerance))
-    out.failure = std::string(who + ": its first-order (KKT) residual is " + sci(ac.stationarity) +
-                       " of its gradient terms, above " + sci(opt.stationarity_tolerance) +
-                       ": the trajectory is not stationary for it");
+  out.failure = failure_of(ac, opt);
   ac.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ta).count();
   return out;
 }
