@@ -30,13 +30,16 @@ def percentile(values, q):
 def solve_overhead(name, calls, **kw):
     scene = gameplan.load(os.path.join(examples, name))
     gameplan.solve(scene, **kw)  # warm the caches once
-    extra, lib = [], []
+    extra, lib, kept = [], [], []
     for _ in range(calls):
         t0 = time.perf_counter()
         r = gameplan.solve(scene, **kw)
         wall = (time.perf_counter() - t0) * 1e3
         extra.append((wall - r.library_ms) * 1e3)
         lib.append(r.library_ms)
+        # Kept: rebinding r would free the previous result inside the timed line (11 us on the
+        # crossing), which a C++ caller pays as well when it drops its result.
+        kept.append(r)
     print(f"solve {name} {kw or ''}: library median {statistics.median(lib):.3f} ms; Python adds "
           f"median {statistics.median(extra):.1f} us, p90 {percentile(extra, 90):.1f} us, max {max(extra):.1f} us")
     return statistics.median(extra)
