@@ -2,9 +2,11 @@
 // Several equilibria of one game. A potential game has as many local equilibria as its
 // potential has local minima — in a crossing one per way the agents pass each other — and a
 // local solver finds the one its start leads to. The search solves the game from many starts
-// (structured ones: zero controls, the solo optima, one per way the close pairs can pass; and
-// samples around them, drawn toward low potential as a particle filter would), keeps every
-// answer that converged and is certified, merges duplicates and ranks them by potential. Each
+// (structured ones: zero controls, the solo optima, one per way the close pairs can pass or, in
+// a crowd, one pair of the best equilibrium flipped; one per crossing pair with its first agent
+// delayed; and samples around the equilibria found, drawn toward low potential as a particle
+// filter would), keeps every answer that converged and is certified, merges duplicates and
+// ranks them by potential. Each
 // answer is labelled by its mode: for every pair that came close, on which side each passed the
 // other and who went first.
 #include <functional>
