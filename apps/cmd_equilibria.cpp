@@ -90,12 +90,13 @@ void register_equilibria(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<EquilibriaArgs>();
   CLI::App* c = app.add_subcommand(
       "equilibria", "Search for several equilibria: many starts (zero, solo, one per way the close pairs can "
-                    "pass, samples toward low potential) solved side by side, the certified answers merged and "
-                    "ranked by potential, each labelled by how its pairs passed.");
+                    "pass, one per crossing pair with the agent that went first delayed, samples around the "
+                    "equilibria found) solved side by side, the certified answers merged and ranked by potential, "
+                    "each labelled by how its pairs passed.");
   c->add_option("scenario", args->scenario, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
   c->add_option("--starts", args->starts, "starts solved at most (pruned starts do not count)")
       ->capture_default_str()->check(CLI::Range(1, 100000));
-  c->add_option("--jobs", args->jobs, "solves side by side (0: one per core)")->capture_default_str()
+  c->add_option("--jobs", args->jobs, "solves side by side (0: one per core); 1 is reproducible bit for bit")->capture_default_str()
       ->check(CLI::Range(0, 4096));
   c->add_option("--duplicate-tolerance", args->duplicate_tolerance,
                 "two answers are one equilibrium when no position differs by more (m)")
