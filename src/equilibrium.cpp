@@ -74,8 +74,7 @@ std::string solo_start(const Game& game, const AltroOptions& options, const std:
     std::iota(agents.begin(), agents.end(), 0);
   }
   const auto uoff = game.control_offsets();
-  AltroOptions alone = options;
-  alone.on_outer_iteration = nullptr;  // the progress display follows the game's solve, not these
+  const AltroOptions alone = detail::without_progress(options);  // the display follows the game's solve
   std::vector<AltroResult> solo(agents.size());
   std::vector<Mat> controls(agents.size());
   detail::run_distributed(
@@ -402,13 +401,12 @@ EquilibriumResult solve_start(const Game& game, const EquilibriumOptions& given,
     // The search keeps converged answers only: it judges no other (on the intersection a sample
     // that ended infeasible took 2.5 s of best responses after a 27 ms solve).
     if (gate && res.status != SolveStatus::Converged) break;
-    const bool gated = gate != nullptr;
-    if (gated && gate->certified_already(t)) {
+    if (gate && gate->certified_already(t)) {
       if (merged) *merged = true;
       break;
     }
     res.certificate = certify_groups(game, res.groups, t, certificate);
-    if (gated) gate->judged(res.certificate->certified);
+    if (gate) gate->judged(res.certificate->certified);
     if (res.status != SolveStatus::Converged && res.certificate->certified) {
       // Best responses can fail to improve on a trajectory the solver never finished; a
       // non-converged answer is never passed off as an equilibrium.

@@ -211,22 +211,24 @@ TEST(Search, OneJobIsReproducible) {
 
 namespace {
 
+// Largest difference of any agent's position at any step (the search's duplicate measure).
+double position_gap(const Game& g, const Trajectory& a, const Trajectory& b) {
+  double gap = 0.0;
+  for (int i = 0; i < g.num_agents(); ++i)
+    for (int p : g.agents[static_cast<size_t>(i)].dynamics->position_indices()) {
+      const int row = g.state_offsets()[static_cast<size_t>(i)] + p;
+      gap = std::max(gap, (a.X.row(row) - b.X.row(row)).cwiseAbs().maxCoeff());
+    }
+  return gap;
+}
+
 // A gate that answers from a fixed list and records what it was asked.
 class ListGate final : public detail::CertificateGate {
  public:
   ListGate(const Game& g, std::vector<Trajectory> known) : game_(g), known_(std::move(known)) {}
   bool certified_already(const Trajectory& t) override {
     ++asked;
-    for (const Trajectory& k : known_) {
-      double gap = 0.0;
-      for (int i = 0; i < game_.num_agents(); ++i)
-        for (int p : game_.agents[static_cast<size_t>(i)].dynamics->position_indices()) {
-          const int row = game_.state_offsets()[static_cast<size_t>(i)] + p;
-          gap = std::max(gap, (k.X.row(row) - t.X.row(row)).cwiseAbs().maxCoeff());
-        }
-      if (gap <= 0.05) return true;
-    }
-    return false;
+    return std::any_of(known_.begin(), known_.end(), [&](const Trajectory& k) { return position_gap(game_, k, t) <= 0.05; });
   }
   void judged(bool certified) override { verdicts.push_back(certified); }
   int asked = 0;
@@ -329,14 +331,8 @@ TEST(Search, ACrowdsModeStartsFlipOnePairOfAnEquilibrium) {
   for (size_t a = 0; a < r.equilibria.size(); ++a) {
     const Certificate c = certify(g, r.equilibria[a].result.trajectory);
     EXPECT_TRUE(c.certified) << "equilibrium " << a << ": " << c.reason;
-    for (size_t b = a + 1; b < r.equilibria.size(); ++b) {
-      double gap = 0.0;
-      for (int i = 0; i < g.num_agents(); ++i)
-        for (int p = 0; p < 2; ++p)
-          gap = std::max(gap, (r.equilibria[a].result.trajectory.X.row(4 * i + p) - r.equilibria[b].result.trajectory.X.row(4 * i + p))
-                                  .cwiseAbs()
-                                  .maxCoeff());
-      EXPECT_GT(gap, SearchOptions{}.duplicate_tolerance);
-    }
+    for (size_t b = a + 1; b < r.equilibria.size(); ++b)
+      EXPECT_GT(position_gap(g, r.equilibria[a].result.trajectory, r.equilibria[b].result.trajectory),
+                SearchOptions{}.duplicate_tolerance);
   }
 }

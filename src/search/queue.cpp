@@ -44,14 +44,15 @@ StartQueue::StartQueue(const Game& game, const SearchOptions& options, const Ocp
 bool StartQueue::refill(const SearchResult& out) {
   for (;;) {
     std::vector<StartCandidate> next;
-    const bool found = !out.equilibria.empty();
+    const FoundEquilibrium* lowest = out.equilibria.empty() ? nullptr : &best(out);
     if (phase_ == Phase::Flips) {
       phase_ = Phase::Orders;
-      if (flips_due_ && found) next = flipped_starts(game_, options_, best(out).result.trajectory, equilibrium_name(best(out)), mode_budget_);
+      if (flips_due_ && lowest)
+        next = flipped_starts(game_, options_, lowest->result.trajectory, equilibrium_name(*lowest), mode_budget_);
     } else if (phase_ == Phase::Orders) {
       phase_ = Phase::Samples;
       const int budget = static_cast<int>(std::floor(options_.order_share * options_.starts));
-      if (found) next = delayed_starts(game_, options_, best(out).result.trajectory, equilibrium_name(best(out)), budget);
+      if (lowest) next = delayed_starts(game_, options_, lowest->result.trajectory, equilibrium_name(*lowest), budget);
     } else {
       if (sample_rounds_ == kSampleRounds) return false;
       next = sampled_starts(game_, potential_, sample_bases(out, structured_), options_.starts - out.solved, options_,

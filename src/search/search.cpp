@@ -64,8 +64,7 @@ void rank_equilibria(SearchResult& out) {
 // The solo optima every certificate of the search starts a best response from, solved once
 // instead of once per certificate (the same solves: the same verdicts).
 std::shared_ptr<const std::vector<Mat>> certificate_solo_optima(const Game& game, const CertificateOptions& certificate) {
-  AltroOptions alone = certificate.solver;
-  alone.on_outer_iteration = nullptr;
+  const AltroOptions alone = detail::without_progress(certificate.solver);
   auto optima = std::make_shared<std::vector<Mat>>(static_cast<size_t>(game.num_agents()));
   detail::run_parallel(game.num_agents(), [&](int i) { (*optima)[static_cast<size_t>(i)] = solo_optimum(game, i, alone); });
   return optima;

@@ -29,6 +29,27 @@ Eigen::Vector2d planar(const Game& game, const Trajectory& t, int agent, int k) 
   return {t.X(off + pos[0], k), t.X(off + pos[1], k)};
 }
 
+// The unit normal to the left of the agent's motion at step k on t; of `fallback` where it stands
+// still, of the x axis where that is zero too.
+Eigen::Vector2d left_of_motion(const Game& game, const Trajectory& t, int agent, int k, Eigen::Vector2d fallback) {
+  Eigen::Vector2d heading = planar(game, t, agent, std::min(k + 1, game.horizon)) - planar(game, t, agent, std::max(k - 1, 0));
+  if (heading.norm() < 1e-9) heading = fallback;
+  if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
+  return Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+}
+
+// The pairs that come close on `base` (within range plus the decomposition margin) and that
+// `keep` accepts, the lowest `key` first, at most `budget` of them.
+template <class Keep, class Key>
+std::vector<PairPassing> ranked_pairs(const Game& game, const SearchOptions& options, const Trajectory& base, int budget,
+                                      Keep keep, Key key) {
+  std::vector<PairPassing> pairs = interaction_mode(game, base, options.solve.decomposition_margin).pairs;
+  pairs.erase(std::remove_if(pairs.begin(), pairs.end(), [&](const PairPassing& p) { return !keep(p); }), pairs.end());
+  std::stable_sort(pairs.begin(), pairs.end(), [&](const PairPassing& a, const PairPassing& b) { return key(a) < key(b); });
+  if (static_cast<int>(pairs.size()) > budget) pairs.resize(static_cast<size_t>(budget));
+  return pairs;
+}
+
 // A lane's weight that makes a detour worth taking: ten times the agent's largest weight on a
 // position per step (the stage Q, or the terminal Q spread over the horizon).
 double detour_weight(const Game& game, int agent) {
@@ -132,10 +153,8 @@ void add_mode_starts(const Game& game, const SearchOptions& options, const Mat& 
       const PairPassing& pp = close.pairs[p];
       const int k = pp.closest_step;
       // j on i's left (sign +1): i moves to its right, j to i's left.
-      Eigen::Vector2d heading = planar(game, solo, pp.i, std::min(k + 1, game.horizon)) - planar(game, solo, pp.i, std::max(k - 1, 0));
-      if (heading.norm() < 1e-9) heading = planar(game, solo, pp.j, k) - planar(game, solo, pp.i, k);
-      if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
-      const Eigen::Vector2d left = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+      const Eigen::Vector2d left =
+          left_of_motion(game, solo, pp.i, k, planar(game, solo, pp.j, k) - planar(game, solo, pp.i, k));
       // Half the range each: at the closest approach the pair is at the edge of its range, on
       // the chosen sides (a full range each made the symmetric head-on pair slide back to the
       // saddle between them: the goals pulled harder than the term that no longer acted).
@@ -171,22 +190,17 @@ std::vector<StartCandidate> flipped_starts(const Game& game, const SearchOptions
   std::vector<StartCandidate> out;
   if (budget <= 0) return out;
   const auto ranges = pair_ranges(game);
-  std::vector<PairPassing> close = interaction_mode(game, base, options.solve.decomposition_margin).pairs;
-  close.erase(std::remove_if(close.begin(), close.end(), [](const PairPassing& p) { return p.side == 0; }), close.end());
-  std::stable_sort(close.begin(), close.end(),
-                   [](const PairPassing& a, const PairPassing& b) { return a.closest_distance < b.closest_distance; });
-  if (static_cast<int>(close.size()) > budget) close.resize(static_cast<size_t>(budget));
-  AltroOptions alone = options.solve.solver;
-  alone.on_outer_iteration = nullptr;
+  const std::vector<PairPassing> close = ranked_pairs(
+      game, options, base, budget, [](const PairPassing& p) { return p.side != 0; },
+      [](const PairPassing& p) { return p.closest_distance; });
+  const AltroOptions alone = without_progress(options.solve.solver);
   // Each pair's two agents along their paths on the base, moved across each other at the closest
   // approach: j from i's left (at distance d) to its right at the pair's range, each by half.
   std::vector<Mat> moved(2 * close.size());
   run_parallel(static_cast<int>(moved.size()), [&](int n) {
     const PairPassing& pp = close[static_cast<size_t>(n / 2)];
     const int k = pp.closest_step;
-    Eigen::Vector2d heading = planar(game, base, pp.i, std::min(k + 1, game.horizon)) - planar(game, base, pp.i, std::max(k - 1, 0));
-    if (heading.norm() < 1e-9) heading = Eigen::Vector2d::UnitX();
-    const Eigen::Vector2d left = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+    const Eigen::Vector2d left = left_of_motion(game, base, pp.i, k, Eigen::Vector2d::UnitX());
     const double across = 0.5 * (pp.closest_distance + ranges.at({pp.i, pp.j}));
     const int agent = n % 2 ? pp.j : pp.i;
     const double toward = (n % 2 ? -1.0 : 1.0) * pp.side;  // j to the other side of i, i away from it
@@ -255,15 +269,11 @@ std::vector<StartCandidate> delayed_starts(const Game& game, const SearchOptions
                                            const std::string& base_name, int budget) {
   std::vector<StartCandidate> out;
   if (budget <= 0) return out;
-  std::vector<PairPassing> crossing = interaction_mode(game, base, options.solve.decomposition_margin).pairs;
-  crossing.erase(std::remove_if(crossing.begin(), crossing.end(), [](const PairPassing& p) { return p.first < 0; }),
-                 crossing.end());
   // The closest calls first: the pairs that reach their crossing point nearest in time.
   auto gap = [](const PairPassing& p) { return std::abs(p.crossing_i - p.crossing_j); };
-  std::stable_sort(crossing.begin(), crossing.end(), [&](const PairPassing& a, const PairPassing& b) { return gap(a) < gap(b); });
-  if (static_cast<int>(crossing.size()) > budget) crossing.resize(static_cast<size_t>(budget));
-  AltroOptions alone = options.solve.solver;
-  alone.on_outer_iteration = nullptr;
+  const std::vector<PairPassing> crossing =
+      ranked_pairs(game, options, base, budget, [](const PairPassing& p) { return p.first >= 0; }, gap);
+  const AltroOptions alone = without_progress(options.solve.solver);
   // The first agent late by twice its lead, so that it reaches the crossing as far behind the
   // other as it was ahead (at least a step, at most half the horizon).
   std::vector<Mat> delayed(crossing.size());
@@ -295,8 +305,7 @@ std::vector<StartCandidate> structured_starts(const Game& game, const SearchOpti
   starts.push_back({"zero", "zero controls (the default cold start of a small game)", zero});
 
   // Solo optima, side by side.
-  AltroOptions alone = so.solver;
-  alone.on_outer_iteration = nullptr;
+  const AltroOptions alone = without_progress(so.solver);
   std::vector<Mat> own(static_cast<size_t>(N));
   run_parallel(N, [&](int i) { own[static_cast<size_t>(i)] = solo_optimum(game, i, alone); });
   const auto uoff = game.control_offsets();

@@ -26,6 +26,13 @@ class CertificateGate {
 EquilibriumResult solve_start(const Game& game, const EquilibriumOptions& options, CertificateGate* gate = nullptr,
                               bool* merged = nullptr);
 
+/// The options for a solve the progress display does not follow (a solo optimum, a start's
+/// detour): `options` without its outer-iteration callback.
+inline AltroOptions without_progress(AltroOptions options) {
+  options.on_outer_iteration = nullptr;
+  return options;
+}
+
 struct StartCandidate {
   std::string kind, description;
   Mat U;  // joint controls (nu x T)
