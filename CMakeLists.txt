@@ -64,6 +64,8 @@ add_library(gameplan
   src/solvers/augmented_lagrangian.cpp
   src/solvers/algames.cpp
   src/solvers/game_kkt.cpp
+  src/solvers/game_riccati.cpp
+  src/solvers/game_newton.cpp
   src/solvers/mcp.cpp
   src/solvers/ipopt.cpp
   src/game/game.cpp

@@ -12,6 +12,7 @@ add_executable(gameplan_tests
   test_certificate.cpp
   test_stationarity.cpp
   test_algames.cpp
+  test_game_riccati.cpp
   test_properties.cpp
   test_scenario.cpp
   test_ipopt.cpp

@@ -1,7 +1,5 @@
 #include "gameplan/solvers/algames.hpp"
 
-#include <Eigen/SparseCore>
-#include <Eigen/SparseLU>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -9,6 +7,7 @@
 
 #include "augmented_lagrangian.hpp"
 #include "game_kkt.hpp"
+#include "game_newton.hpp"
 
 namespace gameplan {
 
@@ -34,11 +33,10 @@ void AlgamesOptions::validate() const {
 }
 
 struct AlgamesSolver::Workspace {
-  explicit Workspace(const Game& g) : kkt(g) {}
+  explicit Workspace(const Game& g) : kkt(g), newton(kkt) {}
   detail::GameKkt kkt;                        // the players' first-order conditions
+  detail::GameNewton newton;                  // their Newton step
   std::vector<std::vector<Mat>> lambda, mu;   // each player's own copy of its constraints'
-  detail::FixedPatternMatrix J;
-  Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> lu;
   Vec z, dz, z_trial, G, G_trial;
   Trajectory traj;
 };
@@ -64,22 +62,21 @@ AlgamesSolver::AlgamesSolver(const Game& g, AlgamesOptions options)
         w.mu[static_cast<size_t>(p)], HessianMode::Exact));
   const int n = q.stage_unknowns();
   w.z = w.dz = w.z_trial = w.G = w.G_trial = Vec::Zero(n);
-  // The sparsity pattern, once: every structural entry (zeros included).
-  std::vector<Eigen::Triplet<double>> pattern;
-  q.visit_jacobian(w.z, 0.0, [&](int r, int c, double) { pattern.emplace_back(r, c, 0.0); });
-  w.J.build(n, pattern);
-  w.lu.analyzePattern(w.J.matrix());
+  w.newton.set_inertia_correction(options_.inertia_correction);
 }
 
 AlgamesSolver::~AlgamesSolver() = default;
 
 void AlgamesSolver::residual(const Vec& z, Vec& G) { w_->kkt.residual(z, G); }
 
-void AlgamesSolver::assemble_jacobian(const Vec& z) {
+bool AlgamesSolver::newton_step(AlgamesResult& res) {
   Workspace& w = *w_;
-  w.J.zero();
-  size_t t = 0;
-  w.kkt.visit_jacobian(z, options_.regularization, [&](int, int, double v) { w.J.add(t++, v); });
+  w.kkt.linearize(w.z, options_.regularization);
+  detail::GameNewtonStats stats;
+  const bool ok = w.newton.step(w.G, w.dz, stats);
+  res.shifted_steps += stats.shifted_players > 0;
+  res.sparse_fallbacks += stats.sparse_fallback;
+  return ok;
 }
 
 double AlgamesSolver::violation(const Vec& z) {
@@ -152,13 +149,10 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
         inner_converged = true;
         break;
       }
-      assemble_jacobian(w.z);
-      w.lu.factorize(w.J.matrix());
-      if (w.lu.info() != Eigen::Success) {
+      if (!newton_step(res)) {
         status = SolveStatus::RegularizationLimit;
         break;
       }
-      w.dz = w.lu.solve(-w.G);
       ++res.inner_iterations;
       const double g0 = w.G.norm();
       bool accepted = false;

@@ -42,6 +42,15 @@ GameKkt::GameKkt(const Game& g) : joint(g.horizon, g.dt) {
   x0 = g.joint_initial_state();
   zero_u = Vec::Zero(nu);
   scratch = Vec::Zero(max_dim);
+  stages.resize(static_cast<size_t>(T + 1));
+  for (auto& s : stages) {
+    s.A = Mat::Zero(nx, nx);
+    s.B = Mat::Zero(nx, nu);
+    s.Quu = Mat::Zero(nu, nu);
+    s.Qux = Mat::Zero(nu, nx);
+    s.Qxx.assign(static_cast<size_t>(N), Mat::Zero(nx, nx));
+    s.Qxu.assign(static_cast<size_t>(N), Mat::Zero(nx, nu));
+  }
 }
 
 void GameKkt::from_controls(const Mat& U, Vec& z) {
@@ -85,6 +94,35 @@ void GameKkt::residual(const Vec& z, Vec& G) {
         if (k >= 1) G.segment(row_x(p, k), nx).noalias() += A.transpose() * mk;
       }
       if (k >= 1) G.segment(row_x(p, k), nx) -= z.segment(mu(p, k - 1), nx);
+    }
+  }
+}
+
+void GameKkt::linearize(const Vec& z, double reg) {
+  for (int k = 0; k <= T; ++k) {
+    StageBlocks& s = stages[static_cast<size_t>(k)];
+    const auto xk = state(z, k);
+    const auto uk = control(z, k);
+    if (k < T) joint.linearize(k, xk, uk, s.A, s.B);
+    for (int p = 0; p < N; ++p) {
+      const size_t pi = static_cast<size_t>(p);
+      objective[pi]->derivatives(k, xk, uk, d);
+      const int uo = uoff[pi], mp = m[pi];
+      if (k < T) {
+        dynamics_curvature(z, p, k);
+        s.Quu.middleRows(uo, mp) = d.luu.middleRows(uo, mp) + Huu.middleRows(uo, mp);
+        s.Quu.block(uo, uo, mp, mp).diagonal().array() += reg;
+        s.Qux.middleRows(uo, mp) = d.lux.middleRows(uo, mp) + Hux.middleRows(uo, mp);
+      }
+      if (k >= 1) {
+        if (k < T) {
+          s.Qxx[pi] = d.lxx + Hxx;
+          s.Qxu[pi] = (d.lux + Hux).transpose();
+        } else {
+          s.Qxx[pi] = d.lxx;
+        }
+        s.Qxx[pi].diagonal().array() += reg;
+      }
     }
   }
 }

@@ -49,10 +49,31 @@ struct GameKkt {
   /// max |stationarity rows| and max |dynamics rows| of G.
   void measure(const Vec& G, double& optimality, double& dynamics) const;
 
-  /// Visits every structural entry of the stage rows' Jacobian in one fixed order,
-  /// emit(row, col, value); `reg` is added to every player's primal Hessian diagonal.
+  /// The stage rows' Jacobian at z by stage, into `stages`: `reg` is added to every player's
+  /// primal Hessian diagonal (its own controls' rows and its state rows).
+  void linearize(const Vec& z, double reg);
+  /// Linearizes, then visits every structural entry of the stage rows' Jacobian in one fixed
+  /// order, emit(row, col, value) (the general sparse matrix of the stage blocks).
   template <class Emit>
-  void visit_jacobian(const Vec& z, double reg, Emit&& emit);
+  void visit_jacobian(const Vec& z, double reg, Emit&& emit) {
+    linearize(z, reg);
+    emit_jacobian(emit);
+  }
+  /// Every structural entry of the stage blocks as they are now (no linearization).
+  template <class Emit>
+  void emit_jacobian(Emit&& emit) const;
+
+  /// The Jacobian's blocks at stage k (0..T). Rows of the players' control conditions are
+  /// stacked by player as the controls are: Quu.row(uoff[p] + i) is player p's i-th.
+  ///   player p's control rows:  Quu dU_k + Qux dX_k + B_p' dmu^p_k
+  ///   the dynamics rows:        A dX_k + B dU_k - dX_{k+1}
+  ///   player p's state rows:    Qxx[p] dX_k + Qxu[p] dU_k + A' dmu^p_k - dmu^p_{k-1}
+  /// (k = T: no dynamics, no control rows, Qxu and A unused; k = 0: no state rows, Qux unused).
+  struct StageBlocks {
+    Mat A, B, Quu, Qux;
+    std::vector<Mat> Qxx, Qxu;
+  };
+  std::vector<StageBlocks> stages;
 
   // scratch
   StageDerivatives d;
@@ -79,8 +100,8 @@ class FixedPatternMatrix {
 };
 
 template <class Emit>
-void GameKkt::visit_jacobian(const Vec& z, double reg, Emit&& emit) {
-  auto block = [&](int r0, int c0, const auto& M) {
+void GameKkt::emit_jacobian(Emit&& emit) const {
+  auto block = [&](int r0, int c0, const Mat& M) {
     for (int j = 0; j < M.cols(); ++j)
       for (int i = 0; i < M.rows(); ++i) emit(r0 + i, c0 + j, M(i, j));
   };
@@ -88,33 +109,29 @@ void GameKkt::visit_jacobian(const Vec& z, double reg, Emit&& emit) {
     for (int i = 0; i < size; ++i) emit(r0 + i, c0 + i, -1.0);
   };
   for (int k = 0; k <= T; ++k) {
-    const auto xk = state(z, k);
-    const auto uk = control(z, k);
+    const StageBlocks& s = stages[static_cast<size_t>(k)];
     if (k < T) {
-      joint.linearize(k, xk, uk, A, B);
-      if (k >= 1) block(row_dyn(k), x(k), A);
-      block(row_dyn(k), u(k), B);
+      if (k >= 1) block(row_dyn(k), x(k), s.A);
+      block(row_dyn(k), u(k), s.B);
       minus_identity(row_dyn(k), x(k + 1), nx);
     }
     for (int p = 0; p < N; ++p) {
-      objective[static_cast<size_t>(p)]->derivatives(k, xk, uk, d);
-      if (k < T) dynamics_curvature(z, p, k);
       const int uo = uoff[static_cast<size_t>(p)], mp = m[static_cast<size_t>(p)];
-      // (lazy expressions: no temporaries; the regularisation is a second visit of the
-      // diagonal, so pattern and values see the same entries)
       if (k < T) {
-        block(row_u(k) + uo, u(k), d.luu.middleRows(uo, mp) + Huu.middleRows(uo, mp));
-        for (int i = 0; i < mp; ++i) emit(row_u(k) + uo + i, u(k) + uo + i, reg);
-        if (k >= 1) block(row_u(k) + uo, x(k), d.lux.middleRows(uo, mp) + Hux.middleRows(uo, mp));
-        block(row_u(k) + uo, mu(p, k), B.middleCols(uo, mp).transpose());
+        for (int j = 0; j < nu; ++j)
+          for (int i = 0; i < mp; ++i) emit(row_u(k) + uo + i, u(k) + j, s.Quu(uo + i, j));
+        if (k >= 1)
+          for (int j = 0; j < nx; ++j)
+            for (int i = 0; i < mp; ++i) emit(row_u(k) + uo + i, x(k) + j, s.Qux(uo + i, j));
+        for (int j = 0; j < nx; ++j)
+          for (int i = 0; i < mp; ++i) emit(row_u(k) + uo + i, mu(p, k) + j, s.B(j, uo + i));
       }
       if (k >= 1) {
-        if (k < T) block(row_x(p, k), x(k), d.lxx + Hxx);
-        else block(row_x(p, k), x(k), d.lxx);
-        for (int i = 0; i < nx; ++i) emit(row_x(p, k) + i, x(k) + i, reg);
+        block(row_x(p, k), x(k), s.Qxx[static_cast<size_t>(p)]);
         if (k < T) {
-          block(row_x(p, k), u(k), (d.lux + Hux).transpose());
-          block(row_x(p, k), mu(p, k), A.transpose());
+          block(row_x(p, k), u(k), s.Qxu[static_cast<size_t>(p)]);
+          for (int j = 0; j < nx; ++j)
+            for (int i = 0; i < nx; ++i) emit(row_x(p, k) + i, mu(p, k) + j, s.A(j, i));
         }
         minus_identity(row_x(p, k), mu(p, k - 1), nx);
       }

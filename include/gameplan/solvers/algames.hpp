@@ -10,8 +10,10 @@
 // with its own copy of the constraints it is part of (its own multipliers): the equilibria are
 // generalized Nash equilibria in which players may price a shared constraint differently,
 // where the potential's single multiplier picks one of them. Newton steps on the whole
-// residual with primal regularisation and a sparse LU factorisation, a backtracking line
-// search on the residual norm, then dual ascent with clamped multipliers and penalty increases.
+// residual, each player's Hessian shifted until its own problem is locally convex (the game's
+// inertia correction) and the step computed stage by stage (a coupled Riccati recursion; a
+// sparse LU where a stage is singular), a backtracking line search on the residual norm, then
+// dual ascent with clamped multipliers and penalty increases.
 #include <memory>
 #include <vector>
 
@@ -27,6 +29,8 @@ struct AlgamesOptions {
   double penalty_scaling = 10.0;
   double penalty_max = 1e7;
   double regularization = 1e-3;       // added to every player's primal Hessian
+  /// Shift a player's Hessian where its own problem is not locally convex (game_newton.hpp).
+  bool inertia_correction = true;
   int max_line_search = 25;           // halvings of the step
   double sufficient_decrease = 0.01;  // |G(z + a dz)| <= (1 - this a) |G(z)|
   double optimality_tolerance = 1e-3;  // max |stationarity rows|
@@ -44,6 +48,8 @@ struct AlgamesResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int outer_iterations = 0;
   int inner_iterations = 0;   // Newton steps
+  int shifted_steps = 0;      // steps in which some player's Hessian was shifted
+  int sparse_fallbacks = 0;   // steps whose stage recursion was singular (a sparse LU took them)
   double optimality = 0.0;    // max |stationarity rows| at the end (absolute, cost units)
   double dynamics_residual = 0.0;
   double max_violation = 0.0;  // of the returned trajectory (states rolled out from the controls)
@@ -61,7 +67,7 @@ class AlgamesSolver {
  private:
   struct Workspace;
   void residual(const Vec& z, Vec& G);
-  void assemble_jacobian(const Vec& z);
+  bool newton_step(AlgamesResult& res);  // w.dz from w.z and w.G; false when no step exists
   /// Max violation at z; also leaves z's trajectory in the workspace for the two below.
   double violation(const Vec& z);
   /// At the trajectory violation() last saw: max over inequality rows of min(multiplier
