@@ -1,5 +1,7 @@
 #include "game_kkt.hpp"
 
+#include <stdexcept>
+
 #include "../game/game_terms.hpp"
 
 namespace gameplan::detail {
@@ -26,6 +28,10 @@ GameKkt::GameKkt(const Game& g) : joint(g.horizon, g.dt) {
     player.push_back(std::move(ocp));
     player_sources.push_back(std::move(sources));
     m.push_back(g.agents[static_cast<size_t>(p)].dynamics->control_dim());
+    n.push_back(g.agents[static_cast<size_t>(p)].dynamics->state_dim());
+    xoff.push_back(joint.blocks()[static_cast<size_t>(p)].state_offset);
+    if (joint.blocks()[static_cast<size_t>(p)].control_offset != uoff[static_cast<size_t>(p)])
+      throw std::logic_error("game kkt: agent blocks out of order");
   }
   d.resize(nx, nu);
   A = Mat::Zero(nx, nx);
@@ -124,6 +130,16 @@ void GameKkt::linearize(const Vec& z, double reg) {
         s.Qxx[pi].diagonal().array() += reg;
       }
     }
+  }
+}
+
+void GameKkt::shift_primal(int p, double delta) {
+  const size_t pi = static_cast<size_t>(p);
+  const int uo = uoff[pi], mp = m[pi];
+  for (int k = 0; k <= T; ++k) {
+    StageBlocks& s = stages[static_cast<size_t>(k)];
+    if (k < T) s.Quu.block(uo, uo, mp, mp).diagonal().array() += delta;
+    if (k >= 1) s.Qxx[pi].diagonal().array() += delta;
   }
 }
 

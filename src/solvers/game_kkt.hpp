@@ -26,7 +26,8 @@ struct GameKkt {
   std::vector<std::unique_ptr<Ocp>> player;   // J^p and the constraints p is part of
   std::vector<std::vector<int>> player_sources;
   std::vector<std::unique_ptr<StageObjective>> objective;  // set by the solver
-  std::vector<int> uoff, m;
+  std::vector<int> uoff, m;   // player p's controls: m[p] from uoff[p]
+  std::vector<int> xoff, n;   // player p's own states: n[p] from xoff[p] (A and B are block diagonal)
   int N = 0, T = 0, nx = 0, nu = 0, stride = 0;
   int stage_unknowns() const { return T * stride; }
   int u(int k) const { return k * stride; }
@@ -52,6 +53,9 @@ struct GameKkt {
   /// The stage rows' Jacobian at z by stage, into `stages`: `reg` is added to every player's
   /// primal Hessian diagonal (its own controls' rows and its state rows).
   void linearize(const Vec& z, double reg);
+  /// Adds delta to player p's primal Hessian diagonal in the stage blocks (its control rows'
+  /// own controls and its state rows), at every stage.
+  void shift_primal(int p, double delta);
   /// Linearizes, then visits every structural entry of the stage rows' Jacobian in one fixed
   /// order, emit(row, col, value) (the general sparse matrix of the stage blocks).
   template <class Emit>

@@ -24,7 +24,7 @@ GameNewton::GameNewton(GameKkt& q) : q_(q), riccati_(q) {
 
 bool GameNewton::player_convex(int p) {
   const size_t pi = static_cast<size_t>(p);
-  const int uo = q_.uoff[pi], mp = q_.m[pi], T = q_.T;
+  const int uo = q_.uoff[pi], mp = q_.m[pi], xo = q_.xoff[pi], np = q_.n[pi], T = q_.T;
   auto& llt = llt_[pi];
   Mat& Suu = Suu_[pi];
   auto VB = VB_.leftCols(mp);
@@ -33,32 +33,23 @@ bool GameNewton::player_convex(int p) {
   V_ = q_.stages[static_cast<size_t>(T)].Qxx[pi];
   for (int k = T - 1; k >= 0; --k) {
     const auto& st = q_.stages[static_cast<size_t>(k)];
-    const auto Bp = st.B.middleCols(uo, mp);
-    VB.noalias() = V_ * Bp;
+    const StageProducts prod{q_, st};
+    const auto Bp = st.B.block(xo, uo, np, mp);  // the rest of B's columns p are zero
+    VB.noalias() = V_.middleCols(xo, np) * Bp;
     Suu = st.Quu.block(uo, uo, mp, mp);
-    Suu.noalias() += Bp.transpose() * VB;
+    Suu.noalias() += Bp.transpose() * VB.middleRows(xo, np);
     llt.compute(Suu);
     if (llt.info() != Eigen::Success || !std::isfinite(Suu.sum())) return false;
     if (k == 0) break;
-    VA_.noalias() = V_ * st.A;
+    prod.right_A(V_, VA_);
     Sux = st.Qux.middleRows(uo, mp);
-    Sux.noalias() += Bp.transpose() * VA_;
+    prod.add_left_Bpt(pi, VA_, Sux);
     V_ = st.Qxx[pi];
-    V_.noalias() += st.A.transpose() * VA_;
+    prod.add_left_At(VA_, V_);
     Z = llt.solve(Sux);
     V_.noalias() -= Sux.transpose() * Z;
   }
   return true;
-}
-
-void GameNewton::shift_player(int p, double delta) {
-  const size_t pi = static_cast<size_t>(p);
-  const int uo = q_.uoff[pi], mp = q_.m[pi];
-  for (int k = 0; k <= q_.T; ++k) {
-    auto& st = q_.stages[static_cast<size_t>(k)];
-    if (k < q_.T) st.Quu.block(uo, uo, mp, mp).diagonal().array() += delta;
-    if (k >= 1) st.Qxx[pi].diagonal().array() += delta;
-  }
 }
 
 bool GameNewton::step(const Vec& G, Vec& dz, GameNewtonStats& stats) {
@@ -70,7 +61,7 @@ bool GameNewton::step(const Vec& G, Vec& dz, GameNewtonStats& stats) {
       double delta = last == 0.0 ? kFirstShift : std::max(kMinShift, last / 3.0), applied = 0.0;
       const double growth = last == 0.0 ? kFirstGrowth : kGrowth;
       for (;;) {
-        shift_player(p, delta - applied);
+        q_.shift_primal(p, delta - applied);
         applied = delta;
         if (player_convex(p)) break;
         delta *= growth;

@@ -40,7 +40,6 @@ class GameNewton {
 
  private:
   bool player_convex(int p);  // player p's own Riccati recursion, by Cholesky at every stage
-  void shift_player(int p, double delta);
 
   GameKkt& q_;
   GameRiccati riccati_;

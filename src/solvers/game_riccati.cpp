@@ -12,32 +12,33 @@ GameRiccati::GameRiccati(const GameKkt& q) {
   M_.assign(stages, std::vector<Mat>(players, Mat::Zero(nx, nx)));
   mvec_.assign(stages, std::vector<Vec>(players, Vec::Zero(nx)));
   kff_.assign(stages, Vec::Zero(nu));
+  W_.assign(players, Mat::Zero(nx, nu));
+  MA_.assign(players, Mat::Zero(nx, nx));
   S_ = Mat::Zero(nu, nu);
   P_ = Mat::Zero(nu, nx);
-  W_ = Mat::Zero(nx, nu);
-  MA_ = Mat::Zero(nx, nx);
-  Acl_ = Mat::Zero(nx, nx);
+  X_ = Mat::Zero(nx, nx);
   s_ = Vec::Zero(nu);
   w_ = v_ = dx_ = Vec::Zero(nx);
 }
 
 bool GameRiccati::factorize(const GameKkt& q, double min_rcond) {
   const int T = q.T;
+  const size_t players = static_cast<size_t>(q.N);
   failed_ = -1;
-  for (int p = 0; p < q.N; ++p) M_[static_cast<size_t>(T)][static_cast<size_t>(p)] = q.stages[static_cast<size_t>(T)].Qxx[static_cast<size_t>(p)];
+  for (size_t p = 0; p < players; ++p) M_[static_cast<size_t>(T)][p] = q.stages[static_cast<size_t>(T)].Qxx[p];
   for (int k = T - 1; k >= 0; --k) {
     const auto& st = q.stages[static_cast<size_t>(k)];
+    const StageProducts prod{q, st};
     const auto& next = M_[static_cast<size_t>(k + 1)];
-    for (int p = 0; p < q.N; ++p) {
-      const int uo = q.uoff[static_cast<size_t>(p)], mp = q.m[static_cast<size_t>(p)];
-      const auto Bp = st.B.middleCols(uo, mp);
-      W_.noalias() = next[static_cast<size_t>(p)] * st.B;
+    for (size_t p = 0; p < players; ++p) {
+      const int uo = q.uoff[p], mp = q.m[p];
+      prod.right_B(next[p], W_[p]);
       S_.middleRows(uo, mp) = st.Quu.middleRows(uo, mp);
-      S_.middleRows(uo, mp).noalias() += Bp.transpose() * W_;
+      prod.add_left_Bpt(p, W_[p], S_.middleRows(uo, mp));
       if (k >= 1) {
-        MA_.noalias() = next[static_cast<size_t>(p)] * st.A;
+        prod.right_A(next[p], MA_[p]);
         P_.middleRows(uo, mp) = st.Qux.middleRows(uo, mp);
-        P_.middleRows(uo, mp).noalias() += Bp.transpose() * MA_;
+        prod.add_left_Bpt(p, MA_[p], P_.middleRows(uo, mp));
       }
     }
     auto& lu = lu_[static_cast<size_t>(k)];
@@ -51,15 +52,14 @@ bool GameRiccati::factorize(const GameKkt& q, double min_rcond) {
     Mat& K = K_[static_cast<size_t>(k)];
     K.noalias() = lu.solve(P_);
     K = -K;
-    Acl_ = st.A;
-    Acl_.noalias() += st.B * K;
+    // M^p_k = Qxx^p + A' M^p (A + B K) + Qxu^p K, with M^p (A + B K) = M^p A + (M^p B) K.
     auto& here = M_[static_cast<size_t>(k)];
-    for (int p = 0; p < q.N; ++p) {
-      const size_t pi = static_cast<size_t>(p);
-      MA_.noalias() = next[pi] * Acl_;
-      here[pi] = st.Qxx[pi];
-      here[pi].noalias() += st.A.transpose() * MA_;
-      here[pi].noalias() += st.Qxu[pi] * K;
+    for (size_t p = 0; p < players; ++p) {
+      X_ = MA_[p];
+      X_.noalias() += W_[p] * K;
+      here[p] = st.Qxx[p];
+      prod.add_left_At(X_, here[p]);
+      here[p].noalias() += st.Qxu[p] * K;
     }
   }
   return true;

@@ -9,8 +9,20 @@
 #include <string>
 
 #include "game_kkt.hpp"
+#include "mcp_stagewise.hpp"
 
 namespace gameplan {
+
+std::string to_string(McpMethod m) {
+  switch (m) {
+    case McpMethod::Auto: return "auto";
+    case McpMethod::Smoothing: return "smoothing";
+    case McpMethod::InteriorPoint: return "interior-point";
+    case McpMethod::Semismooth: return "semismooth";
+    case McpMethod::SemismoothSparse: return "semismooth-sparse";
+  }
+  return "?";
+}
 
 void McpOptions::validate() const {
   auto bad = [](const std::string& w) { throw std::invalid_argument("mcp options: " + w); };
@@ -21,6 +33,9 @@ void McpOptions::validate() const {
   if (!(regularization >= 0)) bad("regularization must be >= 0");
   if (!(proximal_initial > 0) || !(proximal_max >= proximal_initial))
     bad("need 0 < proximal_initial <= proximal_max");
+  if (!(barrier_initial > 0)) bad("barrier_initial must be > 0");
+  if (!(barrier_decrease > 0 && barrier_decrease < 1)) bad("barrier_decrease must be in (0, 1)");
+  if (!(fraction_to_boundary > 0 && fraction_to_boundary < 1)) bad("fraction_to_boundary must be in (0, 1)");
 }
 
 namespace {
@@ -114,9 +129,18 @@ struct McpSolver::Workspace {
   }
 };
 
-McpSolver::McpSolver(const Game& g, McpOptions options)
-    : options_(options), w_(std::make_unique<Workspace>(g)) {
+struct McpSolver::Interior {
+  Interior(const Game& g, const McpOptions& o, McpMethod m) : solver(g, o, m) {}
+  detail::StagewiseMcp solver;
+};
+
+McpSolver::McpSolver(const Game& g, McpOptions options) : options_(options) {
   options_.validate();
+  if (options_.method != McpMethod::SemismoothSparse) {
+    ip_ = std::make_unique<Interior>(g, options_, options_.method == McpMethod::Auto ? McpMethod::Semismooth : options_.method);
+    return;
+  }
+  w_ = std::make_unique<Workspace>(g);
   Workspace& w = *w_;
   w.primal_regularization = options_.regularization;
   detail::GameKkt& q = w.kkt;
@@ -177,6 +201,12 @@ void McpSolver::assemble_jacobian(const Vec& z, double proximal) {
 }
 
 McpResult McpSolver::solve(Trajectory& joint) {
+  McpResult r = ip_ ? ip_->solver.solve(joint) : solve_semismooth(joint);
+  r.method = to_string(options_.method == McpMethod::Auto ? McpMethod::Semismooth : options_.method);
+  return r;
+}
+
+McpResult McpSolver::solve_semismooth(Trajectory& joint) {
   const auto t0 = std::chrono::steady_clock::now();
   Workspace& w = *w_;
   detail::GameKkt& q = w.kkt;

@@ -36,6 +36,9 @@ struct AlgamesOptions {
   double optimality_tolerance = 1e-3;  // max |stationarity rows|
   double dynamics_tolerance = 1e-3;    // max |f(x_k, u_k) - x_{k+1}|
   double constraint_tolerance = 1e-3;  // max violation
+  /// Outer iteration j's inner solve stops at max(tolerance, this 0.1^j) (0: at the tolerance
+  /// from the first).
+  double inner_tolerance_initial = 0.0;
   /// Algames.jl's defaults (the values above): what the paper compared against.
   static AlgamesOptions published() { return {}; }
   /// The same method with every tolerance `tol` (and room to reach it), for a comparison at

@@ -8,28 +8,50 @@
 // (equalities: c = 0 with a free multiplier). One shared multiplier per row gives the
 // variational (normalised) generalized Nash equilibrium: every player prices a shared constraint
 // alike. Solved by a semismooth Newton method on the Fischer-Burmeister reformulation
-// phi(a, b) = a + b - sqrt(a^2 + b^2) with an exact sparse Jacobian (the constraints' own
-// curvature lambda grad^2 c is left out), a non-monotone Armijo line search on 1/2 |F|^2, and a
-// proximal perturbation of the Jacobian when it is singular or gives no descent.
+// phi(a, b) = a + b - sqrt(a^2 + b^2), a non-monotone Armijo line search on 1/2 |F|^2, and a
+// proximal perturbation when the step is singular or gives no descent. Each step eliminates the
+// rows' multipliers at their stages and comes from the stage recursion with each player's
+// curvature checked (mcp_stagewise.hpp); a smoothing (path-following) and an interior-point
+// homotopy in tau -> 0 are the other methods, and the first version (a sparse LU of the whole
+// system) is kept for comparison.
 #include <memory>
+#include <string>
 
 #include "gameplan/game/game.hpp"
 #include "gameplan/solvers/status.hpp"
 
 namespace gameplan {
 
+enum class McpMethod {
+  Auto,           // semismooth: of the three below, the one that certified most random crossings
+  Smoothing,      // smoothed Fischer-Burmeister, tau -> 0, each step stage by stage (mcp_stagewise.hpp)
+  InteriorPoint,  // slacks, s lambda = tau -> 0, each step stage by stage (mcp_stagewise.hpp)
+  Semismooth,     // plain Fischer-Burmeister (PATH-style), each step stage by stage
+  SemismoothSparse,  // the same with a sparse LU of the whole system (the first version)
+};
+std::string to_string(McpMethod m);
+
 struct McpOptions {
+  McpMethod method = McpMethod::Auto;
   double tolerance = 1e-6;        // |F|_inf at convergence (PATH's default convergence tolerance)
   int max_iterations = 500;       // Newton steps (PATH's major iteration limit)
   int nonmonotone_memory = 5;     // the line search compares with the largest of the last merits
   double armijo = 1e-4;
   int max_line_search = 30;
-  /// Added to every player's primal Hessian in the Newton matrix (the step only; the solution
-  /// is that of the unperturbed conditions), as ALGAMES does with 1e-3. Measured on 20 random
-  /// crossings (150 iterations): 1 converges 14, 1e-3 5 of 10, 0.1 3 of 10, 10 none.
+  /// Added to every player's primal Hessian in the semismooth methods' Newton matrix (the step
+  /// only; the solution is that of the unperturbed conditions), as ALGAMES does with 1e-3.
+  /// Measured on 20 random crossings (150 iterations): 1 converges 14, 1e-3 5 of 10, 0.1 3 of
+  /// 10, 10 none. The homotopies use none.
   double regularization = 1.0;
   double proximal_initial = 1e-8; // first perturbation of the Jacobian's diagonal when needed
   double proximal_max = 1e4;
+  // The interior point's barrier: tau starts here, falls by this factor (or to tau^1.5), and
+  // every step stops short of the boundary s, lambda = 0 by this fraction (IPOPT's 0.995).
+  double barrier_initial = 1.0;
+  /// Shift a player's Hessian where its own problem is not locally convex (game_newton.hpp).
+  bool inertia_correction = true;
+  double barrier_decrease = 0.2;
+  double fraction_to_boundary = 0.995;
   void validate() const;
 };
 
@@ -37,6 +59,9 @@ struct McpResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;
   int proximal_steps = 0;         // steps taken with a perturbed Jacobian
+  int shifted_steps = 0;          // interior point: steps in which a player's Hessian was shifted
+  int barrier_updates = 0;        // interior point: decreases of tau
+  std::string method;             // to_string(McpMethod) of the method that ran
   double residual = 0.0;          // |F|_inf at the end
   double max_violation = 0.0;     // of the returned trajectory (states rolled out from the controls)
   double solve_time_ms = 0.0;
@@ -52,10 +77,13 @@ class McpSolver {
 
  private:
   struct Workspace;
+  struct Interior;
+  McpResult solve_semismooth(Trajectory& joint);
   void residual(const Vec& z, Vec& F);
   void assemble_jacobian(const Vec& z, double proximal);
   McpOptions options_;
-  std::unique_ptr<Workspace> w_;
+  std::unique_ptr<Workspace> w_;     // the semismooth method's
+  std::unique_ptr<Interior> ip_;     // the interior point's
 };
 
 }  // namespace gameplan

@@ -1,0 +1,70 @@
+#pragma once
+// Internal: the game's mixed complementarity problem (mcp.hpp: every player's stationarity with
+// its own dynamics multipliers, one shared multiplier per row of every shared constraint) solved
+// along a homotopy in tau -> 0, with every Newton step taken stage by stage.
+//
+// Each row's complementarity is relaxed by tau, two ways (McpMethod):
+//   smoothing (a path-following method, Chen-Harker-Kanzow-Smale): the smoothed
+//     Fischer-Burmeister phi_tau(-c, lambda) = -c + lambda - sqrt(c^2 + lambda^2 + 2 tau) = 0,
+//     whose zeros have -c > 0, lambda > 0, -c lambda = tau; iterates may be infeasible;
+//   interior point (MixedComplementarityProblems.jl's way): a slack s, c + s = 0 and
+//     s lambda = tau, with s, lambda > 0 kept by a fraction-to-the-boundary rule;
+// an equality row is c - tau nu = 0 (a penalty that vanishes with tau). tau falls
+// (Fiacco-McCormick: max(tol/10, min(0.2 tau, tau^1.5))) once the relaxed system is solved to
+// 10 tau. In either form the Newton step of a row gives its multiplier as
+// dlambda = sigma + rho dc with dc = c_x dx_k + c_u du_k and rho >= 0, so every row is
+// eliminated at its own stage: rho grad c' grad c joins the Hessian of each player in the row,
+// the players' conditions keep their stage structure, and game_newton.hpp's recursion (each
+// player's curvature checked) gives the step. A backtracking line search on |F_tau|^2, and a
+// shift of every player's Hessian when it fails.
+#include <memory>
+#include <vector>
+
+#include "gameplan/solvers/mcp.hpp"
+#include "game_kkt.hpp"
+#include "game_newton.hpp"
+
+namespace gameplan::detail {
+
+class StagewiseMcp {
+ public:
+  /// method: Smoothing, InteriorPoint, or Semismooth (tau = 0 throughout: plain
+  /// Fischer-Burmeister, the primal regularisation of McpOptions, a non-monotone line search).
+  StagewiseMcp(const Game& g, const McpOptions& options, McpMethod method);
+  McpResult solve(Trajectory& joint);
+
+ private:
+  // One shared constraint term at one step: rows offset .. offset + dim of c and lambda.
+  struct Block {
+    int term, k, offset, dim;
+    bool equality;
+    std::vector<int> players;         // the agents in the constraint (their conditions carry it)
+    std::vector<int> curved;          // state entries of its curvature
+    std::vector<int> control_curved;  // control entries of its curvature
+  };
+  void evaluate(const Vec& z);  // c, Cx, Cu of every block at z
+  /// F_tau at (z, lambda, s) (after evaluate(z)): Fz, the rows' F1 (interior: c + s) and F2;
+  /// returns |F_tau|^2.
+  double residual(const Vec& z, const Vec& lambda, const Vec& s, double tau);
+  /// The rows' rho and sigma, the condensed stage blocks, the step (dz, dl, ds).
+  bool newton_step(double tau, double proximal, GameNewtonStats& stats);
+  void condense_block(const Block& b);
+  double max_step_to_boundary(double fraction) const;
+  double relaxed_residual() const;    // |F_tau|_inf
+  double natural_residual() const;    // the MCP's own: |stationarity|, |min(-c, lambda)|, |c| (equalities)
+
+  McpOptions options_;
+  bool interior_;  // the interior-point form
+  bool homotopy_;  // tau -> 0 (else semismooth: tau = 0)
+  GameKkt kkt_;
+  GameNewton newton_;
+  std::vector<Block> blocks_;
+  std::vector<char> equality_;  // per row
+  int rows_ = 0;
+  Vec c_, rho_, sigma_, ds_, dl_;
+  Mat Cx_, Cu_, H_, Hu_, CxR_, CuR_;  // (CxR_, CuR_: rho-weighted rows of one block)
+  Vec z_, lambda_, s_, dz_, z_trial_, lambda_trial_, s_trial_;
+  Vec Fz_, F1_, F2_, G_;
+};
+
+}  // namespace gameplan::detail
