@@ -86,7 +86,7 @@ int run_bench_command(BenchArgs& a) {
     bool known = false;
     for (const auto& n : bench_solver_names()) known = known || n == s;
     if (!known)
-      throw UsageError("--solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight, mcp)");
+      throw UsageError("--solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
   }
   const Scenario sc = load_scenario(a.scenario);
   const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank() == 0;
@@ -145,7 +145,7 @@ void register_bench(CLI::App& app, int& exit_code) {
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   c->add_option("--heading", a->spec.heading, "headings perturbed within +- this (rad)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  c->add_option("--solvers", a->solvers, "comma-separated: potential, algames, algames-tight, mcp")
+  c->add_option("--solvers", a->solvers, "comma-separated: " + bench_solver_list())
       ->capture_default_str();
   c->add_flag("--warm", a->spec.warm,
               "also solve each sample warm-started from the previous sample's solution (reported apart)");

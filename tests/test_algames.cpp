@@ -9,6 +9,7 @@
 #include "gameplan/equilibrium.hpp"
 #include "gameplan/games/lq_nash.hpp"
 #include "gameplan/io/scenario.hpp"
+#include "gameplan/io/solve_options.hpp"
 #include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/mcp.hpp"
 
@@ -110,17 +111,67 @@ TEST(Algames, NonFiniteStartIsReportedNotCrashed) {
 
 // ---- the PATH-style complementarity solver -------------------------------------------------
 
-TEST(Mcp, MatchesTheExactNashEquilibriumOfANonPotentialLqGame) {
+class McpMethods : public ::testing::TestWithParam<McpMethod> {};
+
+TEST_P(McpMethods, MatchTheExactNashEquilibriumOfANonPotentialLqGame) {
   const Scenario sc = load("../tests/data/lq_not_potential.yaml");
   const Trajectory exact = LqNashSolver(lq_game_from(sc.game)).solve(sc.game.joint_initial_state());
   McpOptions o;
+  o.method = GetParam();
   o.regularization = 0.0;  // then one Newton step is exact on a linear-quadratic game
   McpSolver solver(sc.game, o);
   Trajectory t = zero_controls(sc.game);
   const McpResult r = solver.solve(t);
   EXPECT_EQ(r.status, SolveStatus::Converged);
   EXPECT_EQ(r.iterations, 1);
+  EXPECT_EQ(r.method, to_string(GetParam() == McpMethod::Auto ? McpMethod::Semismooth : GetParam()));
   EXPECT_LT((t.U - exact.U).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + exact.U.cwiseAbs().maxCoeff()));
+}
+
+INSTANTIATE_TEST_SUITE_P(All, McpMethods,
+                         ::testing::Values(McpMethod::Auto, McpMethod::Smoothing, McpMethod::InteriorPoint,
+                                           McpMethod::SemismoothSparse));
+
+// Every example that is a game the direct solvers take, as `gameplan solve --solver X` runs them
+// (restarts from the certificate's best responses), certified. (The MCP on the intersection is
+// left to the CLI test's time budget: 10 s here.)
+class DirectSolversOnExamples : public ::testing::TestWithParam<std::tuple<const char*, EquilibriumMethod>> {};
+
+TEST_P(DirectSolversOnExamples, AreCertified) {
+  const auto [file, method] = GetParam();
+  const Scenario sc = load(file);
+  SolveOverrides cli;
+  cli.solver = method == EquilibriumMethod::Mcp ? "mcp" : "algames";
+  const EquilibriumResult r = solve_equilibrium(sc.game, equilibrium_options(sc, cli, true));
+  EXPECT_EQ(r.solver, method == EquilibriumMethod::Mcp ? "mcp" : "algames");
+  EXPECT_EQ(r.status, SolveStatus::Converged);
+  ASSERT_TRUE(r.certificate);
+  EXPECT_TRUE(r.certificate->certified) << r.certificate->reason;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Examples, DirectSolversOnExamples,
+    ::testing::Values(std::make_tuple("three_unicycles.yaml", EquilibriumMethod::Algames),
+                      std::make_tuple("three_unicycles.yaml", EquilibriumMethod::Mcp),
+                      std::make_tuple("crossing_not_potential.yaml", EquilibriumMethod::Mcp),
+                      std::make_tuple("intersection.yaml", EquilibriumMethod::Algames),
+                      std::make_tuple("rod_transport.yaml", EquilibriumMethod::Algames),
+                      std::make_tuple("four_unicycles.yaml", EquilibriumMethod::Algames),
+                      std::make_tuple("four_unicycles.yaml", EquilibriumMethod::Mcp)));
+
+// Random crossings, one solve each from the common start (as gameplan bench runs them): the
+// ALGAMES-style solver at 1e-6 with each player's curvature checked reaches certified equilibria.
+// (Measured on 200 such starts: 192 certified; these eight seeds are among them.)
+TEST(Algames, CertifiesRandomCrossingsFromOneSolve) {
+  const Scenario sc = load("four_unicycles.yaml");
+  BenchSpec spec;
+  for (int sample = 0; sample < 8; ++sample) {
+    const EquilibriumResult r = solve_equilibrium(perturbed_game(sc.game, spec, sample), bench_solver_options("algames-tight"));
+    EXPECT_EQ(r.status, SolveStatus::Converged) << "sample " << sample;
+    ASSERT_TRUE(r.certificate);
+    EXPECT_TRUE(r.certificate->certified) << "sample " << sample << ": " << r.certificate->reason;
+    EXPECT_EQ(r.restarts, 0);
+  }
 }
 
 TEST(Mcp, AgreesWithThePotentialSolverWhereTheEquilibriumIsUnique) {
@@ -189,6 +240,15 @@ TEST(Bench, StartsAreSeededPerSampleAndFeasible) {
   EXPECT_TRUE(initial_state_violations(a).empty());
   spec.solvers = {"newton"};
   EXPECT_THROW(spec.validate(), std::invalid_argument);
+  try {
+    bench_solver_options("newton");
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("mcp-interior"), std::string::npos) << e.what();
+  }
+  spec.solvers = {"auto", "mcp-smoothing", "mcp-interior", "mcp-sparse"};
+  EXPECT_NO_THROW(spec.validate());
+  EXPECT_EQ(bench_solver_options("auto").method, EquilibriumMethod::Auto);
+  EXPECT_EQ(bench_solver_options("mcp-interior").mcp.method, McpMethod::InteriorPoint);
 }
 
 TEST(Bench, RunsEverySolverOnTheSameStartsAndCountsCertificates) {

@@ -65,7 +65,9 @@ struct EquilibriumOptions {
   OcpBackend backend = OcpBackend::Altro;
   AltroOptions solver;        // the potential solver (ALTRO-style backend)
   IpoptOptions ipopt;         // the potential solver (IPOPT backend)
-  AlgamesOptions algames;     // the direct solver (Algames.jl's published defaults)
+  /// The direct solver at the certificate's accuracy (AlgamesOptions::published() is Algames.jl's
+  /// 1e-3, whose answers the certificate rejects: their violations are up to 1e-3).
+  AlgamesOptions algames = AlgamesOptions::at_tolerance(1e-6);
   McpOptions mcp;             // the PATH-style solver (PATH's defaults)
   /// The crossing games are symmetric; a tiny seeded perturbation of the zero initial guess
   /// breaks the tie deterministically (0 disables it).

@@ -158,7 +158,7 @@ std::string bench(const Scenario& sc, BenchSpec spec, const std::string& initial
   for (const auto& s : spec.solvers) {
     bool known = false;
     for (const auto& n : bench_solver_names()) known = known || n == s;
-    if (!known) throw std::invalid_argument("solvers: unknown solver '" + s + "' (known: potential, algames, algames-tight, mcp)");
+    if (!known) throw std::invalid_argument("solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
   }
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
   if (!initial_guess.empty() && initial_guess != "auto" && initial_guess != "zero" && initial_guess != "solo")

@@ -27,19 +27,32 @@ void BenchSpec::validate() const {
   for (const auto& s : solvers) bench_solver_options(s);  // throws for an unknown name
 }
 
-std::vector<std::string> bench_solver_names() { return {"potential", "algames", "algames-tight", "mcp"}; }
+std::vector<std::string> bench_solver_names() {
+  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-sparse"};
+}
+
+std::string bench_solver_list() {
+  std::string list;
+  for (const auto& n : bench_solver_names()) list += (list.empty() ? "" : ", ") + n;
+  return list;
+}
 
 std::string bench_solver_description(const std::string& name) {
   if (name == "potential") return "potential minimisation (gameplan's ALTRO-style solver, its defaults)";
   if (name == "algames") return "ALGAMES-style direct solver, Algames.jl's published defaults (tolerances 1e-3)";
   if (name == "algames-tight") return "ALGAMES-style direct solver at tolerance 1e-6 (the potential solver's constraint tolerance)";
-  if (name == "mcp") return "PATH-style complementarity solver (semismooth Newton, Fischer-Burmeister; PATH's tolerance 1e-6, 500 iterations)";
-  throw std::invalid_argument("bench: unknown solver '" + name + "' (known: potential, algames, algames-tight, mcp)");
+  if (name == "auto") return "as `gameplan solve` runs it (the potential for a WCPDG, else ALGAMES; restarts from the certificate's best responses and the search's starts counted)";
+  if (name == "mcp") return "PATH-style complementarity solver (semismooth Newton, Fischer-Burmeister, steps stage by stage; PATH's tolerance 1e-6, 500 iterations)";
+  if (name == "mcp-smoothing") return "the complementarity solver's smoothing homotopy (smoothed Fischer-Burmeister, tau -> 0)";
+  if (name == "mcp-interior") return "the complementarity solver's interior-point homotopy (slacks, s lambda = tau -> 0)";
+  if (name == "mcp-sparse") return "the complementarity solver's first version (semismooth, a sparse LU of the whole system)";
+  throw std::invalid_argument("bench: unknown solver '" + name + "' (known: " + bench_solver_list() + ")");
 }
 
 EquilibriumOptions bench_solver_options(const std::string& name) {
   bench_solver_description(name);  // validates the name
   EquilibriumOptions o;
+  if (name == "auto") return o;  // gameplan solve's defaults
   if (name == "potential") {
     // As `gameplan solve` runs it: a certificate that finds a gain restarts the solve from
     // that best response (at most 3 times), an answer still not certified goes on with the
@@ -49,8 +62,12 @@ EquilibriumOptions bench_solver_options(const std::string& name) {
     // The direct solvers as their own users run them: one solve from the common start.
     o.max_restarts = 0;
     o.fallback_starts = 0;
-    if (name == "mcp") {
+    if (name.rfind("mcp", 0) == 0) {
       o.method = EquilibriumMethod::Mcp;
+      o.mcp.method = name == "mcp-smoothing"  ? McpMethod::Smoothing
+                     : name == "mcp-interior" ? McpMethod::InteriorPoint
+                     : name == "mcp-sparse"   ? McpMethod::SemismoothSparse
+                                              : McpMethod::Auto;
     } else {
       o.method = EquilibriumMethod::Algames;
       o.algames = name == "algames" ? AlgamesOptions::published() : AlgamesOptions::at_tolerance(1e-6);

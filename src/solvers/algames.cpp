@@ -64,21 +64,39 @@ AlgamesSolver::AlgamesSolver(const Game& g, AlgamesOptions options)
         w.mu[static_cast<size_t>(p)], HessianMode::Exact));
   const int n = q.stage_unknowns();
   w.z = w.dz = w.z_trial = w.G = w.G_trial = Vec::Zero(n);
-  w.newton.set_inertia_correction(options_.inertia_correction);
 }
 
 AlgamesSolver::~AlgamesSolver() = default;
 
 void AlgamesSolver::residual(const Vec& z, Vec& G) { w_->kkt.residual(z, G); }
 
-bool AlgamesSolver::newton_step(AlgamesResult& res) {
+bool AlgamesSolver::newton_step(AlgamesResult& res, bool correct, bool& shifted) {
   Workspace& w = *w_;
   w.kkt.linearize(w.z, options_.regularization);
+  w.newton.set_inertia_correction(correct);
   detail::GameNewtonStats stats;
   const bool ok = w.newton.step(w.G, w.dz, stats);
-  res.shifted_steps += stats.shifted_players > 0;
+  shifted = stats.shifted_players > 0;
+  res.shifted_steps += shifted;
   res.sparse_fallbacks += stats.sparse_fallback;
   return ok;
+}
+
+bool AlgamesSolver::line_search() {
+  Workspace& w = *w_;
+  const double g0 = w.G.norm();
+  double alpha = 1.0;
+  for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= 0.5) {
+    w.z_trial = w.z + alpha * w.dz;
+    residual(w.z_trial, w.G_trial);
+    const double g1 = w.G_trial.norm();
+    if (std::isfinite(g1) && g1 <= (1.0 - options_.sufficient_decrease * alpha) * g0) {
+      w.z.swap(w.z_trial);
+      w.G.swap(w.G_trial);
+      return true;
+    }
+  }
+  return false;
 }
 
 double AlgamesSolver::violation(const Vec& z) {
@@ -155,25 +173,16 @@ AlgamesResult AlgamesSolver::solve(Trajectory& joint) {
                           res.dynamics_residual <= options_.dynamics_tolerance;
         break;
       }
-      if (!newton_step(res)) {
+      bool shifted = false;
+      if (!newton_step(res, options_.inertia_correction, shifted)) {
         status = SolveStatus::RegularizationLimit;
         break;
       }
       ++res.inner_iterations;
-      const double g0 = w.G.norm();
-      bool accepted = false;
-      double alpha = 1.0;
-      for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= 0.5) {
-        w.z_trial = w.z + alpha * w.dz;
-        residual(w.z_trial, w.G_trial);
-        const double g1 = w.G_trial.norm();
-        if (std::isfinite(g1) && g1 <= (1.0 - options_.sufficient_decrease * alpha) * g0) {
-          w.z.swap(w.z_trial);
-          w.G.swap(w.G_trial);
-          accepted = true;
-          break;
-        }
-      }
+      bool accepted = line_search();
+      // A shifted step need not lower |G| (it is not the Newton step of G): then the plain one,
+      // which does wherever the Jacobian is regular.
+      if (!accepted && shifted && newton_step(res, false, shifted)) accepted = line_search();
       if (!accepted) break;  // no decrease along the Newton direction: to the dual update
     }
     if (status == SolveStatus::NonFinite || status == SolveStatus::RegularizationLimit) break;

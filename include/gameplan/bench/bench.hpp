@@ -38,6 +38,7 @@ struct BenchSpec {
 /// tolerance 1e-6), "mcp" (the PATH-style solver at PATH's defaults). The direct solvers run
 /// once from the common start.
 std::vector<std::string> bench_solver_names();
+std::string bench_solver_list();  // the names, comma-separated
 std::string bench_solver_description(const std::string& name);
 /// Throws std::invalid_argument for an unknown name.
 EquilibriumOptions bench_solver_options(const std::string& name);

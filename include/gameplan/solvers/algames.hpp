@@ -70,7 +70,10 @@ class AlgamesSolver {
  private:
   struct Workspace;
   void residual(const Vec& z, Vec& G);
-  bool newton_step(AlgamesResult& res);  // w.dz from w.z and w.G; false when no step exists
+  /// w.dz from w.z and w.G, each player's Hessian shifted as needed when `correct` (`shifted`:
+  /// it was); false when no step exists.
+  bool newton_step(AlgamesResult& res, bool correct, bool& shifted);
+  bool line_search();  // along w.dz on |G|; false when no step lowers it enough
   /// Max violation at z; also leaves z's trajectory in the workspace for the two below.
   double violation(const Vec& z);
   /// At the trajectory violation() last saw: max over inequality rows of min(multiplier
