@@ -9,7 +9,9 @@
 #include "gameplan/game/potential.hpp"
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
+#include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/altro.hpp"
+#include "gameplan/solvers/mcp.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -76,4 +78,29 @@ TEST(Allocations, ACulledCrowdsIterationsAllocateNothing) {
   o.projection = false;
   o.inner.linear_solver = LinearSolver::Riccati;  // the sparse step re-analyses in each solve
   expect_second_altro_solve_allocates_nothing(ocp, o);
+}
+
+// The direct solvers: the stage recursion, the curvature check and the MCP's row elimination
+// work in their workspace (the crossing: constraints active, players' Hessians shifted).
+template <class Solver>
+static long second_solve_allocations(const Game& g, Solver& s, SolveStatus& status) {
+  Trajectory t;
+  t.U = Mat::Constant(g.joint_control_dim(), g.horizon, 1e-3);
+  const Trajectory start = t;
+  s.solve(t);
+  t = start;
+  const long before = g_allocations.load();
+  status = s.solve(t).status;
+  return g_allocations.load() - before;
+}
+
+TEST(Allocations, DirectSolversIterationsAllocateNothing) {
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  SolveStatus status = SolveStatus::MaxIterations;
+  AlgamesSolver algames(sc.game, AlgamesOptions::at_tolerance(1e-6));
+  EXPECT_EQ(second_solve_allocations(sc.game, algames, status), 0);
+  EXPECT_EQ(status, SolveStatus::Converged);
+  McpSolver mcp(sc.game);
+  EXPECT_EQ(second_solve_allocations(sc.game, mcp, status), 0);
+  EXPECT_EQ(status, SolveStatus::Converged);
 }

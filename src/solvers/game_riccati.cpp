@@ -21,7 +21,7 @@ GameRiccati::GameRiccati(const GameKkt& q) {
   w_ = v_ = dx_ = Vec::Zero(nx);
 }
 
-bool GameRiccati::factorize(const GameKkt& q, double min_rcond) {
+bool GameRiccati::factorize(const GameKkt& q, double min_pivot_ratio) {
   const int T = q.T;
   const size_t players = static_cast<size_t>(q.N);
   failed_ = -1;
@@ -43,8 +43,10 @@ bool GameRiccati::factorize(const GameKkt& q, double min_rcond) {
     }
     auto& lu = lu_[static_cast<size_t>(k)];
     lu.compute(S_);
-    const double rcond = lu.rcond();
-    if (!(rcond >= min_rcond)) {  // (also NaN)
+    // Singular (or not finite): the smallest pivot against the largest (Eigen's rcond()
+    // estimate would allocate).
+    const auto pivots = lu.matrixLU().diagonal().cwiseAbs();
+    if (!(pivots.minCoeff() >= min_pivot_ratio * pivots.maxCoeff())) {  // (also NaN)
       failed_ = k;
       return false;
     }

@@ -23,9 +23,9 @@ class GameRiccati {
  public:
   explicit GameRiccati(const GameKkt& q);
   /// Factorises the stage blocks in q.stages (GameKkt::linearize, plus whatever the solver added
-  /// to them). `min_rcond`: an S_k whose reciprocal condition estimate is below it counts as
-  /// singular.
-  bool factorize(const GameKkt& q, double min_rcond = 1e-13);
+  /// to them). An S_k whose smallest LU pivot is below `min_pivot_ratio` times its largest
+  /// counts as singular.
+  bool factorize(const GameKkt& q, double min_pivot_ratio = 1e-13);
   /// The stage part of dz with J dz = -G (G's stage rows as GameKkt::residual lays them out).
   void solve(const GameKkt& q, const Vec& G, Vec& dz);
   /// The stage whose S_k failed the last factorize (-1 when it succeeded).

@@ -29,6 +29,7 @@ StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod m
       kkt_(g), newton_(kkt_) {
   GameKkt& q = kkt_;
   newton_.set_inertia_correction(options_.inertia_correction);
+  merits_.assign(static_cast<size_t>(homotopy_ ? 1 : options_.nonmonotone_memory), 0.0);
   for (int p = 0; p < q.N; ++p)
     q.objective.push_back(std::make_unique<OcpCostObjective>(*q.player[static_cast<size_t>(p)], HessianMode::Exact));
   const auto& cons = q.joint.constraints();
@@ -224,7 +225,7 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
   }
   const double tau_min = homotopy_ ? options_.tolerance * 1e-3 : 0.0;
   // The line search's reference: the largest of the last merits (non-monotone, semismooth only).
-  std::vector<double> merits(static_cast<size_t>(homotopy_ ? 1 : options_.nonmonotone_memory), 0.0);
+  std::vector<double>& merits = merits_;
   SolveStatus status = SolveStatus::MaxIterations;
   double proximal = 0.0;
   for (int it = 0;; ++it) {
