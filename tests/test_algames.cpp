@@ -129,8 +129,7 @@ TEST_P(McpMethods, MatchTheExactNashEquilibriumOfANonPotentialLqGame) {
 }
 
 INSTANTIATE_TEST_SUITE_P(All, McpMethods,
-                         ::testing::Values(McpMethod::Auto, McpMethod::Smoothing, McpMethod::InteriorPoint,
-                                           McpMethod::SemismoothSparse));
+                         ::testing::Values(McpMethod::Auto, McpMethod::Smoothing, McpMethod::InteriorPoint));
 
 // Every example that is a game the direct solvers take, as `gameplan solve --solver X` runs them
 // (restarts from the certificate's best responses), certified. (The MCP on the intersection is
@@ -245,7 +244,7 @@ TEST(Bench, StartsAreSeededPerSampleAndFeasible) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("mcp-interior"), std::string::npos) << e.what();
   }
-  spec.solvers = {"auto", "mcp-smoothing", "mcp-interior", "mcp-sparse"};
+  spec.solvers = {"auto", "mcp-smoothing", "mcp-interior"};
   EXPECT_NO_THROW(spec.validate());
   EXPECT_EQ(bench_solver_options("auto").method, EquilibriumMethod::Auto);
   EXPECT_EQ(bench_solver_options("mcp-interior").mcp.method, McpMethod::InteriorPoint);

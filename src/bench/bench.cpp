@@ -28,7 +28,7 @@ void BenchSpec::validate() const {
 }
 
 std::vector<std::string> bench_solver_names() {
-  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-sparse"};
+  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior"};
 }
 
 std::string bench_solver_list() {
@@ -45,7 +45,6 @@ std::string bench_solver_description(const std::string& name) {
   if (name == "mcp") return "PATH-style complementarity solver (semismooth Newton, Fischer-Burmeister, steps stage by stage; PATH's tolerance 1e-6, 500 iterations)";
   if (name == "mcp-smoothing") return "the complementarity solver's smoothing homotopy (smoothed Fischer-Burmeister, tau -> 0)";
   if (name == "mcp-interior") return "the complementarity solver's interior-point homotopy (slacks, s lambda = tau -> 0)";
-  if (name == "mcp-sparse") return "the complementarity solver's first version (semismooth, a sparse LU of the whole system)";
   throw std::invalid_argument("bench: unknown solver '" + name + "' (known: " + bench_solver_list() + ")");
 }
 
@@ -66,7 +65,6 @@ EquilibriumOptions bench_solver_options(const std::string& name) {
       o.method = EquilibriumMethod::Mcp;
       o.mcp.method = name == "mcp-smoothing"  ? McpMethod::Smoothing
                      : name == "mcp-interior" ? McpMethod::InteriorPoint
-                     : name == "mcp-sparse"   ? McpMethod::SemismoothSparse
                                               : McpMethod::Auto;
     } else {
       o.method = EquilibriumMethod::Algames;

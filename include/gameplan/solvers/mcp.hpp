@@ -12,8 +12,7 @@
 // proximal perturbation when the step is singular or gives no descent. Each step eliminates the
 // rows' multipliers at their stages and comes from the stage recursion with each player's
 // curvature checked (mcp_stagewise.hpp); a smoothing (path-following) and an interior-point
-// homotopy in tau -> 0 are the other methods, and the first version (a sparse LU of the whole
-// system) is kept for comparison.
+// homotopy in tau -> 0 are the other methods.
 #include <memory>
 #include <string>
 
@@ -27,7 +26,6 @@ enum class McpMethod {
   Smoothing,      // smoothed Fischer-Burmeister, tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   InteriorPoint,  // slacks, s lambda = tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   Semismooth,     // plain Fischer-Burmeister (PATH-style), each step stage by stage
-  SemismoothSparse,  // the same with a sparse LU of the whole system (the first version)
 };
 std::string to_string(McpMethod m);
 
@@ -76,14 +74,10 @@ class McpSolver {
   McpResult solve(Trajectory& joint);
 
  private:
-  struct Workspace;
-  struct Interior;
-  McpResult solve_semismooth(Trajectory& joint);
-  void residual(const Vec& z, Vec& F);
-  void assemble_jacobian(const Vec& z, double proximal);
+  struct Impl;
   McpOptions options_;
-  std::unique_ptr<Workspace> w_;     // the semismooth method's
-  std::unique_ptr<Interior> ip_;     // the interior point's
+  McpMethod method_;  // the one that runs (Auto resolved)
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace gameplan
