@@ -173,6 +173,24 @@ TEST(Algames, CertifiesRandomCrossingsFromOneSolve) {
   }
 }
 
+TEST(Mcp, NonFiniteStartIsReportedNotCrashed) {
+  const Scenario sc = load("four_unicycles.yaml");
+  for (McpMethod m : {McpMethod::Semismooth, McpMethod::Smoothing, McpMethod::InteriorPoint}) {
+    McpOptions o;
+    o.method = m;
+    McpSolver solver(sc.game, o);
+    Trajectory t = zero_controls(sc.game);
+    t.U(1, 7) = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(solver.solve(t).status, SolveStatus::NonFinite) << to_string(m);
+    Trajectory wrong;
+    wrong.U = Mat::Zero(2, 3);
+    EXPECT_THROW(solver.solve(wrong), std::invalid_argument);
+  }
+  McpOptions bad;
+  bad.barrier_decrease = 1.5;
+  EXPECT_THROW(McpSolver(sc.game, bad), std::invalid_argument);
+}
+
 TEST(Mcp, AgreesWithThePotentialSolverWhereTheEquilibriumIsUnique) {
   const Scenario sc = load("lq_game.yaml");
   EquilibriumOptions po;
