@@ -39,6 +39,7 @@ struct AlgamesSolver::Workspace {
   detail::GameKkt kkt;                        // the players' first-order conditions
   detail::GameNewton newton;                  // their Newton step
   std::vector<std::vector<Mat>> lambda, mu;   // each player's own copy of its constraints'
+  std::vector<std::vector<Mat>> estimate;     // (multiplier_estimates())
   Vec z, dz, z_trial, G, G_trial;
   Trajectory traj;
 };
@@ -55,6 +56,7 @@ AlgamesSolver::AlgamesSolver(const Game& g, AlgamesOptions options)
       lam.push_back(Mat::Zero(c->dim(), q.T + 1));
       mu.push_back(Mat::Constant(c->dim(), q.T + 1, options_.penalty_initial));
     }
+    w.estimate.push_back(lam);
     w.lambda.push_back(std::move(lam));
     w.mu.push_back(std::move(mu));
   }
@@ -97,6 +99,14 @@ bool AlgamesSolver::line_search() {
     }
   }
   return false;
+}
+
+const std::vector<std::vector<Mat>>& AlgamesSolver::multiplier_estimates() {
+  Workspace& w = *w_;
+  w.kkt.to_trajectory(w.z, w.traj);
+  for (size_t p = 0; p < w.kkt.player.size(); ++p)
+    detail::multiplier_estimates(*w.kkt.player[p], w.traj, w.lambda[p], w.mu[p], w.estimate[p], w.kkt.scratch);
+  return w.estimate;
 }
 
 double AlgamesSolver::violation(const Vec& z) {

@@ -155,6 +155,15 @@ void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& l
   });
 }
 
+void multiplier_estimates(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
+                          const std::vector<Mat>& mu, std::vector<Mat>& estimate, Vec& scratch) {
+  const auto& cons = ocp.constraints();
+  for (size_t i = 0; i < cons.size(); ++i) estimate[i].setZero();
+  for_each_row(ocp, t, scratch, [](size_t) { return true; }, [&](size_t i, int k, int r, double c) {
+    estimate[i](r, k) = updated_multiplier(cons[i]->kind(), c, lambda[i](r, k), mu[i](r, k), multiplier_cap(ocp, i, 1.0));
+  });
+}
+
 double soft_residual(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda, const std::vector<Mat>& mu,
                      Vec& scratch, double cost_factor) {
   const auto& cons = ocp.constraints();

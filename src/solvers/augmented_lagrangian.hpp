@@ -122,6 +122,10 @@ class AugmentedObjective final : public StageObjective {
 /// penalty_factor, penalty_max) (penalty_factor 1 keeps the penalties). scratch holds the
 /// largest constraint dimension; cost_factor is the objective's (it scales the soft terms'
 /// prices).
+/// estimate[i](r, k) = the first-order update of lambda[i](r, k) along t (what the multiplier
+/// would be after one more update), for every row of every term; zero where a term does not act.
+void multiplier_estimates(const Ocp& ocp, const Trajectory& t, const std::vector<Mat>& lambda,
+                          const std::vector<Mat>& mu, std::vector<Mat>& estimate, Vec& scratch);
 void update_multipliers(const Ocp& ocp, const Trajectory& t, std::vector<Mat>& lambda,
                         std::vector<Mat>& mu, double penalty_factor, double penalty_max, Vec& scratch,
                         double cost_factor = 1.0);

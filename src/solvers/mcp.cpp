@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "gameplan/solvers/algames.hpp"
 #include "mcp_stagewise.hpp"
 
 namespace gameplan {
@@ -29,11 +30,16 @@ void McpOptions::validate() const {
   if (!(barrier_initial > 0)) bad("barrier_initial must be > 0");
   if (!(barrier_decrease > 0 && barrier_decrease < 1)) bad("barrier_decrease must be in (0, 1)");
   if (!(fraction_to_boundary > 0 && fraction_to_boundary < 1)) bad("fraction_to_boundary must be in (0, 1)");
+  if (!(crash_tolerance > 0)) bad("crash_tolerance must be > 0");
 }
 
 struct McpSolver::Impl {
-  Impl(const Game& g, const McpOptions& o, McpMethod m) : solver(g, o, m) {}
+  Impl(const Game& g, const McpOptions& o, McpMethod m) : solver(g, o, m) {
+    if (o.crash) crash = std::make_unique<AlgamesSolver>(g, AlgamesOptions::at_tolerance(o.crash_tolerance));
+  }
   detail::StagewiseMcp solver;
+  std::unique_ptr<AlgamesSolver> crash;  // the crash start's solver (null without one)
+  Trajectory crashed;
 };
 
 McpSolver::McpSolver(const Game& g, McpOptions options) : options_(options) {
@@ -45,8 +51,26 @@ McpSolver::McpSolver(const Game& g, McpOptions options) : options_(options) {
 McpSolver::~McpSolver() = default;
 
 McpResult McpSolver::solve(Trajectory& joint) {
+  // The crash start (PATH's idea: a cheap phase that brings the start near the answer): the
+  // players' conditions solved to crash_tolerance with augmented-Lagrangian terms for the
+  // shared constraints, whose multipliers start equal for all players in a row and stay so.
+  double crash_ms = 0.0;
+  SolveStatus crash_status = SolveStatus::MaxIterations;
+  if (impl_->crash) {
+    impl_->crashed = joint;
+    const AlgamesResult c = impl_->crash->solve(impl_->crashed);
+    crash_ms = c.solve_time_ms;
+    crash_status = c.status;
+    if (impl_->crashed.U.allFinite()) {
+      joint.U = impl_->crashed.U;
+      impl_->solver.seed_multipliers(impl_->crash->multiplier_estimates());
+    }
+  }
   McpResult r = impl_->solver.solve(joint);
   r.method = to_string(method_);
+  r.crash = impl_->crash != nullptr;
+  r.crash_status = crash_status;
+  r.solve_time_ms += crash_ms;
   return r;
 }
 

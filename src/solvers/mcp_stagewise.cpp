@@ -43,12 +43,23 @@ StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod m
       if (k == 0 && !cons[t]->on_controls()) continue;  // x_0 is given: nothing moves the row
       blocks_.push_back({static_cast<int>(t), k, rows_, cons[t]->dim(), equality, agents,
                          cons[t]->curvature_indices(), cons[t]->control_curvature_indices()});
+      // The same term in the first of its players' own problems (same source, same label).
+      if (!agents.empty()) {
+        const size_t p = static_cast<size_t>(agents.front());
+        const auto& own = q.player[p]->constraints();
+        for (size_t i = 0; i < own.size(); ++i)
+          if (q.player_sources[p][i] == q.joint_sources[t] && own[i]->describe() == cons[t]->describe()) {
+            blocks_.back().player = agents.front();
+            blocks_.back().player_term = static_cast<int>(i);
+            break;
+          }
+      }
       rows_ += cons[t]->dim();
       equality_.insert(equality_.end(), static_cast<size_t>(cons[t]->dim()), equality);
     }
   }
   c_ = rho_ = sigma_ = ds_ = dl_ = Vec::Zero(rows_);
-  lambda_ = s_ = lambda_trial_ = s_trial_ = F1_ = F2_ = Vec::Zero(rows_);
+  lambda_ = s_ = lambda_trial_ = s_trial_ = F1_ = F2_ = seed_ = Vec::Zero(rows_);
   Cx_ = Mat::Zero(rows_, q.nx);
   Cu_ = Mat::Zero(rows_, q.nu);
   CxR_ = Mat::Zero(max_dim, q.nx);
@@ -209,6 +220,40 @@ double StagewiseMcp::max_step_to_boundary(double fraction) const {
   return alpha;
 }
 
+bool StagewiseMcp::line_search(double tau, double reference, double merit) {
+  double alpha = max_step_to_boundary(std::max(options_.fraction_to_boundary, 1.0 - tau));
+  for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= 0.5) {
+    z_trial_ = z_ + alpha * dz_;
+    s_trial_ = s_ + alpha * ds_;
+    lambda_trial_ = lambda_ + alpha * dl_;
+    evaluate(z_trial_);
+    const double trial = residual(z_trial_, lambda_trial_, s_trial_, tau);
+    if (std::isfinite(trial) && trial <= reference - 2.0 * options_.armijo * alpha * merit) return true;
+  }
+  return false;
+}
+
+void StagewiseMcp::seed_multipliers(const std::vector<std::vector<Mat>>& per_player) {
+  seed_.setZero();
+  for (const Block& b : blocks_)
+    if (b.player >= 0)
+      seed_.segment(b.offset, b.dim) =
+          per_player[static_cast<size_t>(b.player)][static_cast<size_t>(b.player_term)].col(b.k).head(b.dim);
+  seeded_ = seed_.allFinite();
+}
+
+void StagewiseMcp::start(const Mat& U, double tau) {
+  kkt_.from_controls(U, z_);
+  evaluate(z_);
+  for (int i = 0; i < rows_; ++i) {
+    s_(i) = std::max(-c_(i), kSlackFloor);
+    const bool equality = equality_[static_cast<size_t>(i)];
+    if (seeded_) lambda_(i) = equality ? seed_(i) : std::max(seed_(i), tau / s_(i));
+    else lambda_(i) = equality ? 0.0 : tau / s_(i);  // (semismooth: 0)
+  }
+  seeded_ = false;
+}
+
 McpResult StagewiseMcp::solve(Trajectory& joint) {
   const auto t0 = std::chrono::steady_clock::now();
   GameKkt& q = kkt_;
@@ -216,13 +261,8 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
   if (joint.U.rows() != q.nu || joint.U.cols() != q.T)
     throw std::invalid_argument("mcp: initial controls must be " + std::to_string(q.nu) + " x " +
                                 std::to_string(q.T));
-  q.from_controls(joint.U, z_);
-  evaluate(z_);
   double tau = homotopy_ ? options_.barrier_initial : 0.0;
-  for (int i = 0; i < rows_; ++i) {
-    s_(i) = std::max(-c_(i), kSlackFloor);
-    lambda_(i) = equality_[static_cast<size_t>(i)] ? 0.0 : tau / s_(i);  // (semismooth: 0)
-  }
+  start(joint.U, tau);
   const double tau_min = homotopy_ ? options_.tolerance * 1e-3 : 0.0;
   // The line search's reference: the largest of the last merits (non-monotone, semismooth only).
   std::vector<double>& merits = merits_;
@@ -254,18 +294,7 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
       GameNewtonStats stats;
       if (newton_step(tau, proximal, stats)) {
         res.shifted_steps += stats.shifted_players > 0;
-        double alpha = max_step_to_boundary(std::max(options_.fraction_to_boundary, 1.0 - tau));
-        for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= 0.5) {
-          z_trial_ = z_ + alpha * dz_;
-          s_trial_ = s_ + alpha * ds_;
-          lambda_trial_ = lambda_ + alpha * dl_;
-          evaluate(z_trial_);
-          const double trial = residual(z_trial_, lambda_trial_, s_trial_, tau);
-          if (std::isfinite(trial) && trial <= reference - 2.0 * options_.armijo * alpha * merit) {
-            accepted = true;
-            break;
-          }
-        }
+        accepted = line_search(tau, reference, merit);
       }
       if (accepted) break;
       // No decrease along the step: shift every player's primal Hessian (a proximal step),

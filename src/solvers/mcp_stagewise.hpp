@@ -32,6 +32,10 @@ class StagewiseMcp {
   /// Fischer-Burmeister, the primal regularisation of McpOptions, a non-monotone line search).
   StagewiseMcp(const Game& g, const McpOptions& options, McpMethod method);
   McpResult solve(Trajectory& joint);
+  /// The next solve starts its multipliers from these, the per-player estimates of a crash
+  /// start (AlgamesSolver::multiplier_estimates(), built from the same game: [p][i] for player
+  /// p's i-th constraint term), not from zero.
+  void seed_multipliers(const std::vector<std::vector<Mat>>& per_player);
 
  private:
   // One shared constraint term at one step: rows offset .. offset + dim of c and lambda.
@@ -41,6 +45,7 @@ class StagewiseMcp {
     std::vector<int> players;         // the agents in the constraint (their conditions carry it)
     std::vector<int> curved;          // state entries of its curvature
     std::vector<int> control_curved;  // control entries of its curvature
+    int player = -1, player_term = -1;  // the same term in one of its players' own problems
   };
   void evaluate(const Vec& z);  // c, Cx, Cu of every block at z
   /// F_tau at (z, lambda, s) (after evaluate(z)): Fz, the rows' F1 (interior: c + s) and F2;
@@ -50,6 +55,10 @@ class StagewiseMcp {
   bool newton_step(double tau, double proximal, GameNewtonStats& stats);
   void condense_block(const Block& b);
   double max_step_to_boundary(double fraction) const;
+  /// Backtracks along (dz, ds, dl) into the trial point: true at sufficient decrease of |F_tau|^2
+  /// against `reference` (the non-monotone one).
+  bool line_search(double tau, double reference, double merit);
+  void start(const Mat& U, double tau);  // z from the controls; slacks and multipliers
   double relaxed_residual() const;    // |F_tau|_inf
   double natural_residual() const;    // the MCP's own: |stationarity|, |min(-c, lambda)|, |c| (equalities)
 
@@ -66,6 +75,8 @@ class StagewiseMcp {
   Vec z_, lambda_, s_, dz_, z_trial_, lambda_trial_, s_trial_;
   Vec Fz_, F1_, F2_, G_;
   std::vector<double> merits_;  // the line search's last merits (a ring)
+  Vec seed_;                    // seed_multipliers()
+  bool seeded_ = false;
 };
 
 }  // namespace gameplan::detail

@@ -66,6 +66,9 @@ class AlgamesSolver {
   /// Solves from joint.U (the states start as its rollout, the multipliers at zero). On return
   /// joint.U holds the controls and joint.X their rollout (exactly dynamically feasible).
   AlgamesResult solve(Trajectory& joint);
+  /// Each player's multiplier estimates max(0, lambda + mu c) at the last solve's answer:
+  /// [p][i] for the i-th constraint term of player p's own problem, dim x (T + 1).
+  const std::vector<std::vector<Mat>>& multiplier_estimates();
 
  private:
   struct Workspace;
