@@ -42,7 +42,7 @@ std::string bench_solver_description(const std::string& name) {
   if (name == "algames") return "ALGAMES-style direct solver, Algames.jl's published defaults (tolerances 1e-3)";
   if (name == "algames-tight") return "ALGAMES-style direct solver at tolerance 1e-6 (the potential solver's constraint tolerance)";
   if (name == "auto") return "as `gameplan solve` runs it (the potential for a WCPDG, else ALGAMES; restarts from the certificate's best responses and the search's starts counted)";
-  if (name == "mcp") return "PATH-style complementarity solver (semismooth Newton, Fischer-Burmeister, steps stage by stage; PATH's tolerance 1e-6, 500 iterations)";
+  if (name == "mcp") return "PATH-style complementarity solver (a crash start by the ALGAMES-style solver to 1e-2, then semismooth Newton, Fischer-Burmeister, steps stage by stage; PATH's tolerance 1e-6, 500 iterations)";
   if (name == "mcp-smoothing") return "the complementarity solver's smoothing homotopy (smoothed Fischer-Burmeister, tau -> 0)";
   if (name == "mcp-interior") return "the complementarity solver's interior-point homotopy (slacks, s lambda = tau -> 0)";
   throw std::invalid_argument("bench: unknown solver '" + name + "' (known: " + bench_solver_list() + ")");
