@@ -35,7 +35,12 @@ void McpOptions::validate() const {
 
 struct McpSolver::Impl {
   Impl(const Game& g, const McpOptions& o, McpMethod m) : solver(g, o, m) {
-    if (o.crash) crash = std::make_unique<AlgamesSolver>(g, AlgamesOptions::at_tolerance(o.crash_tolerance));
+    if (!o.crash) return;
+    // A crash need not converge: where the ALGAMES-style iterations struggle, few of them.
+    AlgamesOptions a = AlgamesOptions::at_tolerance(o.crash_tolerance);
+    a.max_outer_iterations = 5;
+    a.max_inner_iterations = 20;
+    crash = std::make_unique<AlgamesSolver>(g, a);
   }
   detail::StagewiseMcp solver;
   std::unique_ptr<AlgamesSolver> crash;  // the crash start's solver (null without one)
