@@ -12,6 +12,7 @@
 #include "gameplan/io/solve_options.hpp"
 #include "gameplan/solvers/algames.hpp"
 #include "gameplan/solvers/mcp.hpp"
+#include "solvers/game_kkt.hpp"
 
 using namespace gameplan;
 
@@ -93,6 +94,36 @@ TEST(Algames, AutoSolvesANonPotentialCrossingDirectlyAndCertifiesIt) {
   const EquilibriumResult none = solve_equilibrium(sc.game, potential_only);
   EXPECT_TRUE(none.solver.empty());
   EXPECT_FALSE(none.ok());
+}
+
+// Each player's copy of a shared row sees the same constraint value and starts from the same
+// multiplier and penalty, so the copies stay equal: the answers are variational equilibria (one
+// price per shared row), as the MCP's are; which is what lets the MCP's crash start seed its
+// shared multipliers from them.
+TEST(Algames, PlayersCopiesOfASharedRowStayEqual) {
+  const Scenario sc = load("four_unicycles.yaml");
+  AlgamesSolver solver(sc.game, AlgamesOptions::at_tolerance(1e-6));
+  Trajectory t = zero_controls(sc.game);
+  t.U.setConstant(1e-3);
+  ASSERT_EQ(solver.solve(t).status, SolveStatus::Converged);
+  const auto& estimates = solver.multiplier_estimates();
+  const detail::GameKkt q(sc.game);  // the same players' problems, in the solver's order
+  int rows = 0;
+  double largest = 0.0;
+  for (size_t a = 0; a < q.player.size(); ++a)
+    for (size_t b = a + 1; b < q.player.size(); ++b) {
+      const auto& ca = q.player[a]->constraints();
+      const auto& cb = q.player[b]->constraints();
+      for (size_t i = 0; i < ca.size(); ++i)
+        for (size_t j = 0; j < cb.size(); ++j) {
+          if (ca[i]->describe() != cb[j]->describe()) continue;  // a row both are in
+          EXPECT_EQ(estimates[a][i], estimates[b][j]) << ca[i]->describe();
+          largest = std::max(largest, estimates[a][i].maxCoeff());
+          ++rows;
+        }
+    }
+  EXPECT_EQ(rows, 6);       // the crossing's six pairs
+  EXPECT_GT(largest, 0.0);  // some row is active: the comparison is not of zeros
 }
 
 TEST(Algames, NonFiniteStartIsReportedNotCrashed) {

@@ -7,9 +7,10 @@
 // multiplier mu^nu_k on the joint dynamics at every step. The residual stacks every player's
 // stationarity, grad_{x, u^nu} [J^nu + sum_k mu^nu_k' (f(x_k, u_k) - x_{k+1}) + AL^nu] = 0, and
 // the dynamics. Shared constraints enter through augmented Lagrangian terms AL^nu, each player
-// with its own copy of the constraints it is part of (its own multipliers): the equilibria are
-// generalized Nash equilibria in which players may price a shared constraint differently,
-// where the potential's single multiplier picks one of them. Newton steps on the whole
+// with its own copy of the constraints it is part of (its own multipliers). The copies of a
+// shared row see the same constraint value and start alike, so they stay equal: the answers are
+// the variational equilibria (one price per shared row), as the MCP's (test
+// Algames.PlayersCopiesOfASharedRowStayEqual). Newton steps on the whole
 // residual, each player's Hessian shifted until its own problem is locally convex (the game's
 // inertia correction) and the step computed stage by stage (a coupled Riccati recursion; a
 // sparse LU where a stage is singular), a backtracking line search on the residual norm, then
