@@ -179,7 +179,8 @@ bool StagewiseMcp::newton_step(double tau, double proximal, GameNewtonStats& sta
   if (proximal > 0)
     for (int p = 0; p < q.N; ++p) q.shift_primal(p, proximal);
   // Each row's multiplier from its linearised row: dlambda = sigma + rho dc. The multiplier's
-  // own entry gets eps >= 1e-8 (the proximal shift when there is one), so a row whose relaxed
+  // own entry gets eps >= 1e-12 (the proximal shift when there is one; 1e-8 left the
+  // certificate a relative KKT residual of 1e-5 on crossing_not_potential), so a row whose relaxed
   // form is degenerate (tau = 0: an equality, or the Fischer-Burmeister kink) is eliminated too.
   const double eps = std::max(kRowRegularization, proximal);
   for (int i = 0; i < rows_; ++i) {

@@ -50,8 +50,9 @@ struct McpOptions {
   /// Shift a player's Hessian where its own problem is not locally convex (game_newton.hpp).
   bool inertia_correction = true;
   /// A crash start before the Newton iterations: the ALGAMES-style solver to this tolerance
-  /// (its shared constraints' multipliers equal for every player in a row). Measured on 12
-  /// random crossings: 11 certified in 158 ms against 62 % of 200 in 763 ms without it.
+  /// (its shared constraints' multipliers equal for every player in a row), whose multiplier
+  /// estimates seed the rows'. Measured on 200 random crossings: 197 certified, 111 ms mean,
+  /// against 124 certified, 763 ms without it.
   bool crash = true;
   double crash_tolerance = 1e-2;
   double barrier_decrease = 0.2;
