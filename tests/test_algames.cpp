@@ -126,15 +126,22 @@ TEST(Algames, PlayersCopiesOfASharedRowStayEqual) {
   EXPECT_GT(largest, 0.0);  // some row is active: the comparison is not of zeros
 }
 
+// A NaN in the start is reported as such (not a crash, not a converged answer); controls of the
+// wrong size are refused.
+template <class Solver>
+void expect_bad_starts_reported(const Game& g, Solver& solver, const std::string& what) {
+  Trajectory t = zero_controls(g);
+  t.U(1, 7) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(solver.solve(t).status, SolveStatus::NonFinite) << what;
+  Trajectory wrong;
+  wrong.U = Mat::Zero(2, 3);
+  EXPECT_THROW(solver.solve(wrong), std::invalid_argument) << what;
+}
+
 TEST(Algames, NonFiniteStartIsReportedNotCrashed) {
   const Scenario sc = load("four_unicycles.yaml");
   AlgamesSolver solver(sc.game);
-  Trajectory t = zero_controls(sc.game);
-  t.U(0, 3) = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_EQ(solver.solve(t).status, SolveStatus::NonFinite);
-  Trajectory wrong;
-  wrong.U = Mat::Zero(1, 1);
-  EXPECT_THROW(solver.solve(wrong), std::invalid_argument);
+  expect_bad_starts_reported(sc.game, solver, "algames");
   AlgamesOptions bad;
   bad.sufficient_decrease = 2.0;
   EXPECT_THROW(AlgamesSolver(sc.game, bad), std::invalid_argument);
@@ -210,12 +217,7 @@ TEST(Mcp, NonFiniteStartIsReportedNotCrashed) {
     McpOptions o;
     o.method = m;
     McpSolver solver(sc.game, o);
-    Trajectory t = zero_controls(sc.game);
-    t.U(1, 7) = std::numeric_limits<double>::quiet_NaN();
-    EXPECT_EQ(solver.solve(t).status, SolveStatus::NonFinite) << to_string(m);
-    Trajectory wrong;
-    wrong.U = Mat::Zero(2, 3);
-    EXPECT_THROW(solver.solve(wrong), std::invalid_argument);
+    expect_bad_starts_reported(sc.game, solver, to_string(m));
   }
   McpOptions bad;
   bad.barrier_decrease = 1.5;
