@@ -12,6 +12,8 @@ constexpr double kFirstGrowth = 100.0, kGrowth = 8.0;
 
 GameNewton::GameNewton(GameKkt& q) : q_(q), riccati_(q) {
   last_shift_.assign(static_cast<size_t>(q.N), 0.0);
+  // (reserved: Eigen's LLT(size) leaves its info unset, so it must not be moved by a regrowth)
+  llt_.reserve(static_cast<size_t>(q.N));
   for (int p = 0; p < q.N; ++p) {
     const int mp = q.m[static_cast<size_t>(p)];
     llt_.emplace_back(mp);
