@@ -46,7 +46,8 @@ TEST_P(GameRiccatiStep, EqualsTheSparseLuSolveOfTheSameMatrix) {
     Vec G = Vec::Zero(q.stage_unknowns());
     q.residual(z, G);
     std::vector<Eigen::Triplet<double>> entries;
-    q.visit_jacobian(z, 1e-3, [&](int r, int c, double v) { entries.emplace_back(r, c, v); });
+    q.linearize(z, 1e-3);
+    q.emit_jacobian([&](int r, int c, double v) { entries.emplace_back(r, c, v); });
     Eigen::SparseMatrix<double> J(q.stage_unknowns(), q.stage_unknowns());
     J.setFromTriplets(entries.begin(), entries.end());
     Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(J);

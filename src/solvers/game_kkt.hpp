@@ -56,13 +56,6 @@ struct GameKkt {
   /// Adds delta to player p's primal Hessian diagonal in the stage blocks (its control rows'
   /// own controls and its state rows), at every stage.
   void shift_primal(int p, double delta);
-  /// Linearizes, then visits every structural entry of the stage rows' Jacobian in one fixed
-  /// order, emit(row, col, value) (the general sparse matrix of the stage blocks).
-  template <class Emit>
-  void visit_jacobian(const Vec& z, double reg, Emit&& emit) {
-    linearize(z, reg);
-    emit_jacobian(emit);
-  }
   /// Every structural entry of the stage blocks as they are now (no linearization).
   template <class Emit>
   void emit_jacobian(Emit&& emit) const;

@@ -22,6 +22,17 @@ Smoothed smoothed_fischer_burmeister(double a, double b, double tau) {
   if (!(r > 0)) return {a + b, 1.0 - M_SQRT1_2, 1.0 - M_SQRT1_2};  // tau = 0 at the kink
   return {a + b - r, 1.0 - a / r, 1.0 - b / r};
 }
+// The index of joint constraint term t in player p's own problem (same source, same label), or -1.
+int own_term(const GameKkt& q, size_t t, int p) {
+  if (p < 0) return -1;
+  const size_t pi = static_cast<size_t>(p);
+  const auto& own = q.player[pi]->constraints();
+  const auto& term = q.joint.constraints()[t];
+  for (size_t i = 0; i < own.size(); ++i)
+    if (q.player_sources[pi][i] == q.joint_sources[t] && own[i]->describe() == term->describe())
+      return static_cast<int>(i);
+  return -1;
+}
 }  // namespace
 
 StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod method)
@@ -41,19 +52,9 @@ StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod m
     for (int k = 0; k <= q.T; ++k) {
       if (!cons[t]->active_at(k, q.T)) continue;
       if (k == 0 && !cons[t]->on_controls()) continue;  // x_0 is given: nothing moves the row
-      blocks_.push_back({static_cast<int>(t), k, rows_, cons[t]->dim(), equality, agents,
-                         cons[t]->curvature_indices(), cons[t]->control_curvature_indices()});
-      // The same term in the first of its players' own problems (same source, same label).
-      if (!agents.empty()) {
-        const size_t p = static_cast<size_t>(agents.front());
-        const auto& own = q.player[p]->constraints();
-        for (size_t i = 0; i < own.size(); ++i)
-          if (q.player_sources[p][i] == q.joint_sources[t] && own[i]->describe() == cons[t]->describe()) {
-            blocks_.back().player = agents.front();
-            blocks_.back().player_term = static_cast<int>(i);
-            break;
-          }
-      }
+      const int player = agents.empty() ? -1 : agents.front();
+      blocks_.push_back({static_cast<int>(t), k, rows_, cons[t]->dim(), agents, cons[t]->curvature_indices(),
+                         cons[t]->control_curvature_indices(), player, own_term(q, t, player)});
       rows_ += cons[t]->dim();
       equality_.insert(equality_.end(), static_cast<size_t>(cons[t]->dim()), equality);
     }
@@ -221,14 +222,14 @@ double StagewiseMcp::max_step_to_boundary(double fraction) const {
   return alpha;
 }
 
-bool StagewiseMcp::line_search(double tau, double reference, double merit) {
+bool StagewiseMcp::line_search(double tau, double reference, double merit, double& trial) {
   double alpha = max_step_to_boundary(std::max(options_.fraction_to_boundary, 1.0 - tau));
   for (int ls = 0; ls < options_.max_line_search; ++ls, alpha *= 0.5) {
     z_trial_ = z_ + alpha * dz_;
     s_trial_ = s_ + alpha * ds_;
     lambda_trial_ = lambda_ + alpha * dl_;
     evaluate(z_trial_);
-    const double trial = residual(z_trial_, lambda_trial_, s_trial_, tau);
+    trial = residual(z_trial_, lambda_trial_, s_trial_, tau);
     if (std::isfinite(trial) && trial <= reference - 2.0 * options_.armijo * alpha * merit) return true;
   }
   return false;
@@ -237,7 +238,7 @@ bool StagewiseMcp::line_search(double tau, double reference, double merit) {
 void StagewiseMcp::seed_multipliers(const std::vector<std::vector<Mat>>& per_player) {
   seed_.setZero();
   for (const Block& b : blocks_)
-    if (b.player >= 0)
+    if (b.player_term >= 0)
       seed_.segment(b.offset, b.dim) =
           per_player[static_cast<size_t>(b.player)][static_cast<size_t>(b.player_term)].col(b.k).head(b.dim);
   seeded_ = seed_.allFinite();
@@ -265,13 +266,12 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
   double tau = homotopy_ ? options_.barrier_initial : 0.0;
   start(joint.U, tau);
   const double tau_min = homotopy_ ? options_.tolerance * 1e-3 : 0.0;
-  // The line search's reference: the largest of the last merits (non-monotone, semismooth only).
-  std::vector<double>& merits = merits_;
   SolveStatus status = SolveStatus::MaxIterations;
   double proximal = 0.0;
+  // The evaluation and the residual are always those of the current point: start()'s, then
+  // each accepted trial's (the line search's last), which the swaps below make current.
+  double merit = residual(z_, lambda_, s_, tau);
   for (int it = 0;; ++it) {
-    evaluate(z_);
-    double merit = residual(z_, lambda_, s_, tau);
     res.residual = natural_residual();
     if (!std::isfinite(res.residual) || !std::isfinite(merit)) {
       status = SolveStatus::NonFinite;
@@ -287,22 +287,24 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
       merit = residual(z_, lambda_, s_, tau);
       ++res.barrier_updates;
     }
-    if (it == 0) std::fill(merits.begin(), merits.end(), merit);
-    merits[static_cast<size_t>(it) % merits.size()] = merit;
+    // The line search's reference: the largest of the last merits (non-monotone, semismooth only).
+    if (it == 0) std::fill(merits_.begin(), merits_.end(), merit);
+    merits_[static_cast<size_t>(it) % merits_.size()] = merit;
     bool accepted = false;
+    double trial = merit;
     for (;;) {
-      const double reference = *std::max_element(merits.begin(), merits.end());
+      const double reference = *std::max_element(merits_.begin(), merits_.end());
       GameNewtonStats stats;
       if (newton_step(tau, proximal, stats)) {
         res.shifted_steps += stats.shifted_players > 0;
-        accepted = line_search(tau, reference, merit);
+        accepted = line_search(tau, reference, merit, trial);
       }
       if (accepted) break;
       // No decrease along the step: shift every player's primal Hessian (a proximal step),
       // from the current point's residual again (the line search overwrote it).
       evaluate(z_);
       merit = residual(z_, lambda_, s_, tau);
-      merits[static_cast<size_t>(it) % merits.size()] = merit;
+      merits_[static_cast<size_t>(it) % merits_.size()] = merit;
       proximal = std::max(proximal * 10.0, options_.proximal_initial);
       if (proximal > options_.proximal_max) break;
     }
@@ -316,6 +318,7 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
     z_.swap(z_trial_);
     s_.swap(s_trial_);
     lambda_.swap(lambda_trial_);
+    merit = trial;
   }
   for (int k = 0; k < q.T; ++k) joint.U.col(k) = z_.segment(q.u(k), q.nu);
   q.joint.rollout(joint.U, joint.X);

@@ -41,7 +41,6 @@ class StagewiseMcp {
   // One shared constraint term at one step: rows offset .. offset + dim of c and lambda.
   struct Block {
     int term, k, offset, dim;
-    bool equality;
     std::vector<int> players;         // the agents in the constraint (their conditions carry it)
     std::vector<int> curved;          // state entries of its curvature
     std::vector<int> control_curved;  // control entries of its curvature
@@ -56,8 +55,8 @@ class StagewiseMcp {
   void condense_block(const Block& b);
   double max_step_to_boundary(double fraction) const;
   /// Backtracks along (dz, ds, dl) into the trial point: true at sufficient decrease of |F_tau|^2
-  /// against `reference` (the non-monotone one).
-  bool line_search(double tau, double reference, double merit);
+  /// (`trial`) against `reference` (the non-monotone one); the evaluation is then the trial's.
+  bool line_search(double tau, double reference, double merit, double& trial);
   void start(const Mat& U, double tau);  // z from the controls; slacks and multipliers
   double relaxed_residual() const;    // |F_tau|_inf
   double natural_residual() const;    // the MCP's own: |stationarity|, |min(-c, lambda)|, |c| (equalities)
