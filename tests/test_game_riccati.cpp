@@ -3,6 +3,7 @@
 // per-player curvature check of game_newton.hpp.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SparseLU>
 #include <random>
 
@@ -100,4 +101,69 @@ TEST(GameNewton, ShiftsOnlyThePlayerWhoseOwnProblemIsNotConvex) {
   Eigen::SparseMatrix<double> J(q.stage_unknowns(), q.stage_unknowns());
   J.setFromTriplets(entries.begin(), entries.end());
   EXPECT_LT((J * dz + G).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + G.cwiseAbs().maxCoeff()));
+}
+
+// The curvature check against the definition: player p's reduced Hessian (its controls only,
+// the others' held, the linearised dynamics substituted) built densely, its smallest eigenvalue
+// against whether step() shifted p. Some players' Hessians negated at random, so both verdicts
+// occur; on three unicycles (the proximity cost is indefinite) and on cars.
+TEST(GameNewton, CurvatureCheckAgreesWithTheDenseReducedHessian) {
+  for (const char* file : {"three_unicycles.yaml", "intersection.yaml"}) {
+    const Scenario sc = load(file);
+    detail::GameKkt q(sc.game);
+    for (int p = 0; p < q.N; ++p)
+      q.objective.push_back(std::make_unique<OcpCostObjective>(*q.player[static_cast<size_t>(p)], HessianMode::Exact));
+    detail::GameNewton newton(q);
+    std::mt19937 rng(3);
+    int shifted_seen = 0, kept_seen = 0;
+    for (int trial = 0; trial < 10; ++trial) {
+      const Vec z = random_point(q, rng);
+      Vec G = Vec::Zero(q.stage_unknowns()), dz = G;
+      q.residual(z, G);
+      q.linearize(z, 0.0);
+      int expected = 0;
+      for (int p = 0; p < q.N; ++p) {
+        const size_t pi = static_cast<size_t>(p);
+        // The state part of p's Hessian scaled by -0.01 .. -100 (its control part kept): whether
+        // p's problem stays convex then depends on how the dynamics carry controls into states.
+        const double scale = (rng() & 1u) != 0u ? 1.0 : -std::pow(10.0, static_cast<double>(rng() % 5) - 2.0);
+        for (int k = 0; k <= q.T; ++k) {
+          auto& st = q.stages[static_cast<size_t>(k)];
+          if (k < q.T) st.Qux.middleRows(q.uoff[pi], q.m[pi]) *= std::abs(scale);
+          if (k >= 1) st.Qxx[pi] *= scale, st.Qxu[pi] *= std::abs(scale);
+        }
+        // Columns: du_p at each stage; dX rolled out through the joint linearised dynamics.
+        const int mp = q.m[pi], uo = q.uoff[pi], cols = q.T * mp;
+        std::vector<Mat> dX(static_cast<size_t>(q.T + 1), Mat::Zero(q.nx, cols));
+        Mat dU = Mat::Identity(cols, cols);
+        for (int k = 0; k < q.T; ++k) {
+          const auto& st = q.stages[static_cast<size_t>(k)];
+          dX[static_cast<size_t>(k + 1)] =
+              st.A * dX[static_cast<size_t>(k)] + st.B.middleCols(uo, mp) * dU.middleRows(k * mp, mp);
+        }
+        Mat R = Mat::Zero(cols, cols);
+        for (int k = 0; k <= q.T; ++k) {
+          const auto& st = q.stages[static_cast<size_t>(k)];
+          const Mat& x = dX[static_cast<size_t>(k)];
+          if (k >= 1) R += x.transpose() * st.Qxx[pi] * x;
+          if (k < q.T) {
+            const auto u = dU.middleRows(k * mp, mp);
+            R += u.transpose() * st.Quu.block(uo, uo, mp, mp) * u;
+            const Mat cross = u.transpose() * st.Qux.middleRows(uo, mp) * x;
+            R += cross + cross.transpose();
+          }
+        }
+        const double smallest = Eigen::SelfAdjointEigenSolver<Mat>(0.5 * (R + R.transpose())).eigenvalues()(0);
+        ASSERT_GT(std::abs(smallest), 1e-9) << file << " trial " << trial << " player " << p;
+        expected += smallest < 0;
+      }
+      detail::GameNewtonStats stats;
+      newton.step(G, dz, stats);
+      EXPECT_EQ(stats.shifted_players, expected) << file << " trial " << trial;
+      shifted_seen += expected;
+      kept_seen += q.N - expected;
+    }
+    EXPECT_GT(shifted_seen, 0) << file;
+    EXPECT_GT(kept_seen, 0) << file;
+  }
 }

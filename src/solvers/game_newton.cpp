@@ -24,32 +24,38 @@ GameNewton::GameNewton(GameKkt& q) : q_(q), riccati_(q) {
   Sux_ = Z_ = Mat::Zero(q.nu, q.nx);
 }
 
+// With the others' controls held, only p's own states move (x_0 is given and A, B are block
+// diagonal), so the recursion runs on p's state block alone: V^p = Qxx^p_pp + A_pp' V^p A_pp -
+// Sux' Suu^-1 Sux, Suu = Quu^pp + B_p' V^p B_p, Sux = Qux_{p,p} + B_p' V^p A_pp; exactly the
+// full recursion's check, at O(n_p^3) per stage instead of O(nx^3).
 bool GameNewton::player_convex(int p) {
   const size_t pi = static_cast<size_t>(p);
   const int uo = q_.uoff[pi], mp = q_.m[pi], xo = q_.xoff[pi], np = q_.n[pi], T = q_.T;
   auto& llt = llt_[pi];
   Mat& Suu = Suu_[pi];
-  auto VB = VB_.leftCols(mp);
-  auto Sux = Sux_.topRows(mp);
-  auto Z = Z_.topRows(mp);
-  V_ = q_.stages[static_cast<size_t>(T)].Qxx[pi];
+  auto V = V_.topLeftCorner(np, np);
+  auto VA = VA_.topLeftCorner(np, np);
+  auto VB = VB_.topLeftCorner(np, mp);
+  auto Sux = Sux_.topLeftCorner(mp, np);
+  auto Z = Z_.topLeftCorner(mp, np);
+  V = q_.stages[static_cast<size_t>(T)].Qxx[pi].block(xo, xo, np, np);
   for (int k = T - 1; k >= 0; --k) {
     const auto& st = q_.stages[static_cast<size_t>(k)];
-    const StageProducts prod{q_, st};
-    const auto Bp = st.B.block(xo, uo, np, mp);  // the rest of B's columns p are zero
-    VB.noalias() = V_.middleCols(xo, np) * Bp;
+    const auto App = st.A.block(xo, xo, np, np);
+    const auto Bp = st.B.block(xo, uo, np, mp);
+    VB.noalias() = V * Bp;
     Suu = st.Quu.block(uo, uo, mp, mp);
-    Suu.noalias() += Bp.transpose() * VB.middleRows(xo, np);
+    Suu.noalias() += Bp.transpose() * VB;
     llt.compute(Suu);
     if (llt.info() != Eigen::Success || !std::isfinite(Suu.sum())) return false;
     if (k == 0) break;
-    prod.right_A(V_, VA_);
-    Sux = st.Qux.middleRows(uo, mp);
-    prod.add_left_Bpt(pi, VA_, Sux);
-    V_ = st.Qxx[pi];
-    prod.add_left_At(VA_, V_);
+    VA.noalias() = V * App;
+    Sux = st.Qux.block(uo, xo, mp, np);
+    Sux.noalias() += Bp.transpose() * VA;
+    V = st.Qxx[pi].block(xo, xo, np, np);
+    V.noalias() += App.transpose() * VA;
     Z = llt.solve(Sux);
-    V_.noalias() -= Sux.transpose() * Z;
+    V.noalias() -= Sux.transpose() * Z;
   }
   return true;
 }

@@ -6,7 +6,8 @@
 // heads for any stationary point. IPOPT keeps a minimiser's step by counting the negative pivots
 // of the KKT matrix and shifting the Hessian of the Lagrangian by delta I until the inertia is
 // right. Here each player has its own problem, so each is checked on its own: player p's own
-// Riccati recursion (its controls only, the others' held) factorises S^p_k = Quu^pp + B_p' V B_p
+// Riccati recursion (its controls only, the others' held, so only its own states move) factorises
+// S^p_k = Quu^pp + B_p' V^p B_p
 // by Cholesky at every stage, which succeeds exactly when p's reduced Hessian is positive
 // definite. Where it fails, p's primal Hessian (its control rows and its state rows) is shifted
 // by delta_p, with IPOPT's rule (1e-4 the first time, then a third of the last shift; x100, then
