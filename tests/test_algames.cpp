@@ -251,6 +251,29 @@ TEST(Mcp, SolvesTheRodTransportAndTheCertificateAcceptsIt) {
   EXPECT_TRUE(m.certificate->certified) << m.certificate->reason;
 }
 
+// The semismooth method's local phase: near the answer the unregularised step, kept only where
+// it cuts the merit fourfold, replaces the regularised step's linear rate. On random crossings
+// (one solve each, as bench runs them) it needs fewer Newton steps, and its answers are certified.
+TEST(Mcp, LocalPhaseConvergesInFewerStepsAndItsAnswersAreCertified) {
+  const Scenario sc = load("four_unicycles.yaml");
+  BenchSpec spec;
+  int local_total = 0, regularised_total = 0;
+  for (int sample = 0; sample < 4; ++sample) {
+    const Game g = perturbed_game(sc.game, spec, sample);
+    EquilibriumOptions o = bench_solver_options("mcp");
+    const EquilibriumResult local = solve_equilibrium(g, o);
+    o.mcp.local_residual = 0.0;
+    const EquilibriumResult regularised = solve_equilibrium(g, o);
+    ASSERT_EQ(local.status, SolveStatus::Converged) << "sample " << sample;
+    ASSERT_EQ(regularised.status, SolveStatus::Converged) << "sample " << sample;
+    ASSERT_TRUE(local.certificate);
+    EXPECT_TRUE(local.certificate->certified) << "sample " << sample << ": " << local.certificate->reason;
+    local_total += local.inner_iterations;
+    regularised_total += regularised.inner_iterations;
+  }
+  EXPECT_LT(2 * local_total, regularised_total) << local_total << " against " << regularised_total;
+}
+
 // ---- gameplan bench ----------------------------------------------------------------------
 
 

@@ -25,6 +25,8 @@ void McpOptions::validate() const {
     bad("iteration limits and the line-search memory must be >= 1");
   if (!(armijo > 0 && armijo < 0.5)) bad("armijo must be in (0, 0.5)");
   if (!(regularization >= 0)) bad("regularization must be >= 0");
+  if (!(local_residual >= 0)) bad("local_residual must be >= 0");
+  if (!(local_decrease > 0 && local_decrease < 1)) bad("local_decrease must be in (0, 1)");
   if (!(proximal_initial > 0) || !(proximal_max >= proximal_initial))
     bad("need 0 < proximal_initial <= proximal_max");
   if (!(barrier_initial > 0)) bad("barrier_initial must be > 0");

@@ -173,10 +173,9 @@ void StagewiseMcp::condense_block(const Block& b) {
   }
 }
 
-bool StagewiseMcp::newton_step(double tau, double proximal, GameNewtonStats& stats) {
+bool StagewiseMcp::newton_step(double tau, double regularization, double proximal, GameNewtonStats& stats) {
   GameKkt& q = kkt_;
-  // (the semismooth method's primal regularisation, the others' none: see McpOptions)
-  q.linearize(z_, homotopy_ ? 0.0 : options_.regularization);
+  q.linearize(z_, regularization);
   if (proximal > 0)
     for (int p = 0; p < q.N; ++p) q.shift_primal(p, proximal);
   // Each row's multiplier from its linearised row: dlambda = sigma + rho dc. The multiplier's
@@ -292,19 +291,28 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
     merits_[static_cast<size_t>(it) % merits_.size()] = merit;
     bool accepted = false;
     double trial = merit;
+    // (the semismooth method's primal regularisation, the others' none: see McpOptions; near
+    // the answer its local phase tries the unregularised step first)
+    bool local = !homotopy_ && res.residual < options_.local_residual;
     for (;;) {
       const double reference = *std::max_element(merits_.begin(), merits_.end());
       GameNewtonStats stats;
-      if (newton_step(tau, proximal, stats)) {
+      if (newton_step(tau, homotopy_ || local ? 0.0 : options_.regularization, proximal, stats)) {
         res.shifted_steps += stats.shifted_players > 0;
         accepted = line_search(tau, reference, merit, trial);
+        if (local) accepted = accepted && trial <= options_.local_decrease * merit;
       }
       if (accepted) break;
-      // No decrease along the step: shift every player's primal Hessian (a proximal step),
-      // from the current point's residual again (the line search overwrote it).
+      // The current point's residual again (the line search overwrote it); then the regularised
+      // step, or with no decrease along that either, every player's primal Hessian shifted (a
+      // proximal step).
       evaluate(z_);
       merit = residual(z_, lambda_, s_, tau);
       merits_[static_cast<size_t>(it) % merits_.size()] = merit;
+      if (local) {
+        local = false;
+        continue;
+      }
       proximal = std::max(proximal * 10.0, options_.proximal_initial);
       if (proximal > options_.proximal_max) break;
     }
@@ -313,6 +321,7 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
       break;
     }
     ++res.iterations;
+    res.local_steps += local;
     res.proximal_steps += proximal > 0;
     proximal = proximal > options_.proximal_initial ? proximal / 10.0 : 0.0;
     z_.swap(z_trial_);

@@ -29,7 +29,8 @@ namespace gameplan::detail {
 class StagewiseMcp {
  public:
   /// method: Smoothing, InteriorPoint, or Semismooth (tau = 0 throughout: plain
-  /// Fischer-Burmeister, the primal regularisation of McpOptions, a non-monotone line search).
+  /// Fischer-Burmeister, the primal regularisation of McpOptions and its local phase, a
+  /// non-monotone line search).
   StagewiseMcp(const Game& g, const McpOptions& options, McpMethod method);
   McpResult solve(Trajectory& joint);
   /// The next solve starts its multipliers from these, the per-player estimates of a crash
@@ -51,7 +52,7 @@ class StagewiseMcp {
   /// returns |F_tau|^2.
   double residual(const Vec& z, const Vec& lambda, const Vec& s, double tau);
   /// The rows' rho and sigma, the condensed stage blocks, the step (dz, dl, ds).
-  bool newton_step(double tau, double proximal, GameNewtonStats& stats);
+  bool newton_step(double tau, double regularization, double proximal, GameNewtonStats& stats);
   void condense_block(const Block& b);
   double max_step_to_boundary(double fraction) const;
   /// Backtracks along (dz, ds, dl) into the trial point: true at sufficient decrease of |F_tau|^2

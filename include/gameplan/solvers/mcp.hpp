@@ -42,6 +42,14 @@ struct McpOptions {
   /// Measured on 20 random crossings (150 iterations): 1 converges 14, 1e-3 5 of 10, 0.1 3 of
   /// 10, 10 none. The homotopies use none.
   double regularization = 1.0;
+  /// The local phase (semismooth method): where the natural residual is below local_residual,
+  /// the step of the unregularised matrix is tried first, and kept only when it cuts the merit
+  /// |F|^2 to local_decrease of its value (Newton's local quadratic rate, which the regularised
+  /// step's linear one lacks); otherwise the regularised step is taken. 0 turns it off.
+  /// Measured on 200 random crossings after the crash start: 38 -> 5 iterations on a typical
+  /// start, mean 48 -> 29 ms, with the same count certified (197).
+  double local_residual = 3e-2;
+  double local_decrease = 0.25;
   double proximal_initial = 1e-8; // first perturbation of the Jacobian's diagonal when needed
   double proximal_max = 1e4;
   // The interior point's barrier: tau starts here, falls by this factor (or to tau^1.5), and
@@ -64,6 +72,7 @@ struct McpResult {
   SolveStatus status = SolveStatus::MaxIterations;
   int iterations = 0;
   int proximal_steps = 0;         // steps taken with a perturbed Jacobian
+  int local_steps = 0;            // semismooth: unregularised steps kept (McpOptions::local_residual)
   int shifted_steps = 0;          // interior point: steps in which a player's Hessian was shifted
   int barrier_updates = 0;        // interior point: decreases of tau
   std::string method;             // to_string(McpMethod) of the method that ran
