@@ -22,89 +22,42 @@ Smoothed smoothed_fischer_burmeister(double a, double b, double tau) {
   if (!(r > 0)) return {a + b, 1.0 - M_SQRT1_2, 1.0 - M_SQRT1_2};  // tau = 0 at the kink
   return {a + b - r, 1.0 - a / r, 1.0 - b / r};
 }
-// The index of joint constraint term t in player p's own problem (same source, same label), or -1.
-int own_term(const GameKkt& q, size_t t, int p) {
-  if (p < 0) return -1;
-  const size_t pi = static_cast<size_t>(p);
-  const auto& own = q.player[pi]->constraints();
-  const auto& term = q.joint.constraints()[t];
-  for (size_t i = 0; i < own.size(); ++i)
-    if (q.player_sources[pi][i] == q.joint_sources[t] && own[i]->describe() == term->describe())
-      return static_cast<int>(i);
-  return -1;
-}
 }  // namespace
 
 StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod method)
     : options_(options), interior_(method == McpMethod::InteriorPoint), homotopy_(method != McpMethod::Semismooth),
-      kkt_(g), newton_(kkt_) {
+      kkt_(g), newton_(kkt_), rows_(g, kkt_) {
   GameKkt& q = kkt_;
   newton_.set_inertia_correction(options_.inertia_correction);
   merits_.assign(static_cast<size_t>(homotopy_ ? 1 : options_.nonmonotone_memory), 0.0);
   for (int p = 0; p < q.N; ++p)
     q.objective.push_back(std::make_unique<OcpCostObjective>(*q.player[static_cast<size_t>(p)], HessianMode::Exact));
-  const auto& cons = q.joint.constraints();
-  int max_dim = 1;
-  for (size_t t = 0; t < cons.size(); ++t) {
-    max_dim = std::max(max_dim, cons[t]->dim());
-    const auto& agents = g.constraints[static_cast<size_t>(q.joint_sources[t])].agents;
-    const bool equality = cons[t]->kind() == ConstraintKind::Equality;
-    for (int k = 0; k <= q.T; ++k) {
-      if (!cons[t]->active_at(k, q.T)) continue;
-      if (k == 0 && !cons[t]->on_controls()) continue;  // x_0 is given: nothing moves the row
-      const int player = agents.empty() ? -1 : agents.front();
-      blocks_.push_back({static_cast<int>(t), k, rows_, cons[t]->dim(), agents, cons[t]->curvature_indices(),
-                         cons[t]->control_curvature_indices(), player, own_term(q, t, player)});
-      rows_ += cons[t]->dim();
-      equality_.insert(equality_.end(), static_cast<size_t>(cons[t]->dim()), equality);
-    }
-  }
-  c_ = rho_ = sigma_ = ds_ = dl_ = Vec::Zero(rows_);
-  lambda_ = s_ = lambda_trial_ = s_trial_ = F1_ = F2_ = seed_ = Vec::Zero(rows_);
-  Cx_ = Mat::Zero(rows_, q.nx);
-  Cu_ = Mat::Zero(rows_, q.nu);
-  CxR_ = Mat::Zero(max_dim, q.nx);
-  CuR_ = Mat::Zero(max_dim, q.nu);
+  rho_ = sigma_ = ds_ = dl_ = Vec::Zero(rows_.count);
+  lambda_ = s_ = lambda_trial_ = s_trial_ = F1_ = F2_ = seed_ = Vec::Zero(rows_.count);
+  CxR_ = Mat::Zero(rows_.max_dim, q.nx);
+  CuR_ = Mat::Zero(rows_.max_dim, q.nu);
   H_ = Mat::Zero(q.nx, q.nx);
   Hu_ = Mat::Zero(q.nu, q.nu);
   const int n = q.stage_unknowns();
   z_ = dz_ = z_trial_ = Fz_ = G_ = Vec::Zero(n);
 }
 
-void StagewiseMcp::evaluate(const Vec& z) {
-  const auto& cons = kkt_.joint.constraints();
-  for (const Block& b : blocks_) {
-    const auto& con = cons[static_cast<size_t>(b.term)];
-    const auto xk = kkt_.state(z, b.k);
-    const auto uk = kkt_.control(z, b.k);
-    con->evaluate(xk, uk, c_.segment(b.offset, b.dim));
-    con->jacobian(xk, uk, Cx_.middleRows(b.offset, b.dim), Cu_.middleRows(b.offset, b.dim));
-  }
-}
+void StagewiseMcp::evaluate(const Vec& z) { rows_.evaluate(kkt_, z); }
 
 double StagewiseMcp::residual(const Vec& z, const Vec& lambda, const Vec& s, double tau) {
   GameKkt& q = kkt_;
   q.residual(z, Fz_);
-  for (const Block& b : blocks_) {
-    const auto l = lambda.segment(b.offset, b.dim);
-    for (int p : b.players) {
-      const int uo = q.uoff[static_cast<size_t>(p)], mp = q.m[static_cast<size_t>(p)];
-      if (b.k < q.T)
-        Fz_.segment(q.row_u(b.k) + uo, mp).noalias() += Cu_.block(b.offset, uo, b.dim, mp).transpose() * l;
-      if (b.k >= 1)
-        Fz_.segment(q.row_x(p, b.k), q.nx).noalias() += Cx_.middleRows(b.offset, b.dim).transpose() * l;
-    }
-  }
-  for (int i = 0; i < rows_; ++i) {
-    if (equality_[static_cast<size_t>(i)]) {
+  rows_.add_multiplier_terms(q, lambda, Fz_);
+  for (int i = 0; i < rows_.count; ++i) {
+    if (rows_.equality[static_cast<size_t>(i)]) {
       F1_(i) = 0.0;
-      F2_(i) = c_(i) - tau * lambda(i);
+      F2_(i) = rows_.c(i) - tau * lambda(i);
     } else if (interior_) {
-      F1_(i) = c_(i) + s(i);
+      F1_(i) = rows_.c(i) + s(i);
       F2_(i) = s(i) * lambda(i) - tau;
     } else {
       F1_(i) = 0.0;
-      F2_(i) = smoothed_fischer_burmeister(tau * lambda(i) - c_(i), lambda(i), tau).value;
+      F2_(i) = smoothed_fischer_burmeister(tau * lambda(i) - rows_.c(i), lambda(i), tau).value;
     }
   }
   return Fz_.squaredNorm() + F1_.squaredNorm() + F2_.squaredNorm();
@@ -112,27 +65,27 @@ double StagewiseMcp::residual(const Vec& z, const Vec& lambda, const Vec& s, dou
 
 double StagewiseMcp::relaxed_residual() const {
   double worst = Fz_.cwiseAbs().maxCoeff();
-  for (int i = 0; i < rows_; ++i) worst = std::max({worst, std::abs(F1_(i)), std::abs(F2_(i))});
+  for (int i = 0; i < rows_.count; ++i) worst = std::max({worst, std::abs(F1_(i)), std::abs(F2_(i))});
   return worst;
 }
 
 double StagewiseMcp::natural_residual() const {
   double worst = 0.0;
   for (int i = 0; i < Fz_.size(); ++i) worst = max_keep_nan(worst, std::abs(Fz_(i)));
-  for (int i = 0; i < rows_; ++i)
-    worst = max_keep_nan(worst, equality_[static_cast<size_t>(i)] ? std::abs(c_(i))
-                                                                   : std::abs(std::min(-c_(i), lambda_(i))));
+  for (int i = 0; i < rows_.count; ++i)
+    worst = max_keep_nan(worst, rows_.equality[static_cast<size_t>(i)] ? std::abs(rows_.c(i))
+                                                                   : std::abs(std::min(-rows_.c(i), lambda_(i))));
   return worst;
 }
 
 // rho grad c' grad c, the multipliers' curvature and sigma's right-hand side of one block into
 // the stage blocks of each player in it.
-void StagewiseMcp::condense_block(const Block& b) {
+void StagewiseMcp::condense_block(const McpRows::Block& b) {
   GameKkt& q = kkt_;
   const auto& con = q.joint.constraints()[static_cast<size_t>(b.term)];
   const int k = b.k, d = b.dim;
-  const auto Cx = Cx_.middleRows(b.offset, d);
-  const auto Cu = Cu_.middleRows(b.offset, d);
+  const auto Cx = rows_.Cx.middleRows(b.offset, d);
+  const auto Cu = rows_.Cu.middleRows(b.offset, d);
   const auto sigma = sigma_.segment(b.offset, d);
   auto CxR = CxR_.topRows(d);
   auto CuR = CuR_.topRows(d);
@@ -183,27 +136,27 @@ bool StagewiseMcp::newton_step(double tau, double regularization, double proxima
   // certificate a relative KKT residual of 1e-5 on crossing_not_potential), so a row whose relaxed
   // form is degenerate (tau = 0: an equality, or the Fischer-Burmeister kink) is eliminated too.
   const double eps = std::max(kRowRegularization, proximal);
-  for (int i = 0; i < rows_; ++i) {
-    if (equality_[static_cast<size_t>(i)]) {  // dc - tau dnu = -F2
+  for (int i = 0; i < rows_.count; ++i) {
+    if (rows_.equality[static_cast<size_t>(i)]) {  // dc - tau dnu = -F2
       rho_(i) = 1.0 / (tau + eps);
       sigma_(i) = F2_(i) / (tau + eps);
     } else if (interior_) {  // ds = -F1 - dc, lambda ds + s dlambda = -F2
       rho_(i) = lambda_(i) / s_(i);
       sigma_(i) = (lambda_(i) * F1_(i) - F2_(i)) / s_(i);
     } else {  // F2 + phi_a (tau dlambda - dc) + phi_b dlambda = 0
-      const Smoothed f = smoothed_fischer_burmeister(tau * lambda_(i) - c_(i), lambda_(i), tau);
+      const Smoothed f = smoothed_fischer_burmeister(tau * lambda_(i) - rows_.c(i), lambda_(i), tau);
       rho_(i) = f.da / (f.da * tau + f.db + eps);
       sigma_(i) = -f.value / (f.da * tau + f.db + eps);
     }
   }
   G_ = Fz_;
-  for (const Block& b : blocks_) condense_block(b);
+  for (const McpRows::Block& b : rows_.blocks) condense_block(b);
   if (!newton_.step(G_, dz_, stats)) return false;
-  for (const Block& b : blocks_) {
+  for (const McpRows::Block& b : rows_.blocks) {
     auto dc = ds_.segment(b.offset, b.dim);
     dc.setZero();
-    if (b.k >= 1) dc.noalias() += Cx_.middleRows(b.offset, b.dim) * dz_.segment(q.x(b.k), q.nx);
-    if (b.k < q.T) dc.noalias() += Cu_.middleRows(b.offset, b.dim) * dz_.segment(q.u(b.k), q.nu);
+    if (b.k >= 1) dc.noalias() += rows_.Cx.middleRows(b.offset, b.dim) * dz_.segment(q.x(b.k), q.nx);
+    if (b.k < q.T) dc.noalias() += rows_.Cu.middleRows(b.offset, b.dim) * dz_.segment(q.u(b.k), q.nu);
     dl_.segment(b.offset, b.dim) = sigma_.segment(b.offset, b.dim) + rho_.segment(b.offset, b.dim).cwiseProduct(dc);
     dc = -F1_.segment(b.offset, b.dim) - dc;  // ds (used by the interior point only)
   }
@@ -213,8 +166,8 @@ bool StagewiseMcp::newton_step(double tau, double regularization, double proxima
 double StagewiseMcp::max_step_to_boundary(double fraction) const {
   if (!interior_) return 1.0;
   double alpha = 1.0;
-  for (int i = 0; i < rows_; ++i) {
-    if (equality_[static_cast<size_t>(i)]) continue;
+  for (int i = 0; i < rows_.count; ++i) {
+    if (rows_.equality[static_cast<size_t>(i)]) continue;
     if (ds_(i) < 0) alpha = std::min(alpha, -fraction * s_(i) / ds_(i));
     if (dl_(i) < 0) alpha = std::min(alpha, -fraction * lambda_(i) / dl_(i));
   }
@@ -235,20 +188,16 @@ bool StagewiseMcp::line_search(double tau, double reference, double merit, doubl
 }
 
 void StagewiseMcp::seed_multipliers(const std::vector<std::vector<Mat>>& per_player) {
-  seed_.setZero();
-  for (const Block& b : blocks_)
-    if (b.player_term >= 0)
-      seed_.segment(b.offset, b.dim) =
-          per_player[static_cast<size_t>(b.player)][static_cast<size_t>(b.player_term)].col(b.k).head(b.dim);
+  rows_.gather(per_player, seed_);
   seeded_ = seed_.allFinite();
 }
 
 void StagewiseMcp::start(const Mat& U, double tau) {
   kkt_.from_controls(U, z_);
   evaluate(z_);
-  for (int i = 0; i < rows_; ++i) {
-    s_(i) = std::max(-c_(i), kSlackFloor);
-    const bool equality = equality_[static_cast<size_t>(i)];
+  for (int i = 0; i < rows_.count; ++i) {
+    s_(i) = std::max(-rows_.c(i), kSlackFloor);
+    const bool equality = rows_.equality[static_cast<size_t>(i)];
     if (seeded_) lambda_(i) = equality ? seed_(i) : std::max(seed_(i), tau / s_(i));
     else lambda_(i) = equality ? 0.0 : tau / s_(i);  // (semismooth: 0)
   }

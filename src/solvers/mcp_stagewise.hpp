@@ -23,6 +23,7 @@
 #include "gameplan/solvers/mcp.hpp"
 #include "game_kkt.hpp"
 #include "game_newton.hpp"
+#include "mcp_rows.hpp"
 
 namespace gameplan::detail {
 
@@ -39,21 +40,13 @@ class StagewiseMcp {
   void seed_multipliers(const std::vector<std::vector<Mat>>& per_player);
 
  private:
-  // One shared constraint term at one step: rows offset .. offset + dim of c and lambda.
-  struct Block {
-    int term, k, offset, dim;
-    std::vector<int> players;         // the agents in the constraint (their conditions carry it)
-    std::vector<int> curved;          // state entries of its curvature
-    std::vector<int> control_curved;  // control entries of its curvature
-    int player = -1, player_term = -1;  // the same term in one of its players' own problems
-  };
   void evaluate(const Vec& z);  // c, Cx, Cu of every block at z
   /// F_tau at (z, lambda, s) (after evaluate(z)): Fz, the rows' F1 (interior: c + s) and F2;
   /// returns |F_tau|^2.
   double residual(const Vec& z, const Vec& lambda, const Vec& s, double tau);
   /// The rows' rho and sigma, the condensed stage blocks, the step (dz, dl, ds).
   bool newton_step(double tau, double regularization, double proximal, GameNewtonStats& stats);
-  void condense_block(const Block& b);
+  void condense_block(const McpRows::Block& b);
   double max_step_to_boundary(double fraction) const;
   /// Backtracks along (dz, ds, dl) into the trial point: true at sufficient decrease of |F_tau|^2
   /// (`trial`) against `reference` (the non-monotone one); the evaluation is then the trial's.
@@ -67,11 +60,9 @@ class StagewiseMcp {
   bool homotopy_;  // tau -> 0 (else semismooth: tau = 0)
   GameKkt kkt_;
   GameNewton newton_;
-  std::vector<Block> blocks_;
-  std::vector<char> equality_;  // per row
-  int rows_ = 0;
-  Vec c_, rho_, sigma_, ds_, dl_;
-  Mat Cx_, Cu_, H_, Hu_, CxR_, CuR_;  // (CxR_, CuR_: rho-weighted rows of one block)
+  McpRows rows_;
+  Vec rho_, sigma_, ds_, dl_;
+  Mat H_, Hu_, CxR_, CuR_;  // (CxR_, CuR_: rho-weighted rows of one block)
   Vec z_, lambda_, s_, dz_, z_trial_, lambda_trial_, s_trial_;
   Vec Fz_, F1_, F2_, G_;
   std::vector<double> merits_;  // the line search's last merits (a ring)
