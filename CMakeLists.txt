@@ -67,6 +67,7 @@ add_library(gameplan
   src/solvers/game_riccati.cpp
   src/solvers/game_newton.cpp
   src/solvers/mcp.cpp
+  src/solvers/mcp_ipopt.cpp
   src/solvers/mcp_rows.cpp
   src/solvers/mcp_stagewise.cpp
   src/solvers/ipopt.cpp

@@ -213,7 +213,7 @@ TEST(Algames, CertifiesRandomCrossingsFromOneSolve) {
 
 TEST(Mcp, NonFiniteStartIsReportedNotCrashed) {
   const Scenario sc = load("four_unicycles.yaml");
-  for (McpMethod m : {McpMethod::Semismooth, McpMethod::Smoothing, McpMethod::InteriorPoint}) {
+  for (McpMethod m : {McpMethod::Semismooth, McpMethod::Smoothing, McpMethod::InteriorPoint, McpMethod::Ipopt}) {
     McpOptions o;
     o.method = m;
     McpSolver solver(sc.game, o);
@@ -249,6 +249,35 @@ TEST(Mcp, SolvesTheRodTransportAndTheCertificateAcceptsIt) {
   EXPECT_LT(m.max_violation, 1e-6);
   ASSERT_TRUE(m.certificate);
   EXPECT_TRUE(m.certificate->certified) << m.certificate->reason;
+}
+
+// The IPOPT form of the same problem (every player's KKT conditions as an NLP): the exact Nash
+// equilibrium of an LQ game from zero; on the crossing, after the crash start, the answer the
+// stage-wise semismooth method finds, certified.
+TEST(Mcp, IpoptFormSolvesTheSameConditions) {
+  {
+    const Scenario sc = load("../tests/data/lq_not_potential.yaml");
+    const Trajectory exact = LqNashSolver(lq_game_from(sc.game)).solve(sc.game.joint_initial_state());
+    McpOptions o;
+    o.method = McpMethod::Ipopt;
+    o.crash = false;
+    McpSolver solver(sc.game, o);
+    Trajectory t = zero_controls(sc.game);
+    const McpResult r = solver.solve(t);
+    EXPECT_EQ(r.status, SolveStatus::Converged);
+    EXPECT_EQ(r.method, "ipopt");
+    EXPECT_LT((t.U - exact.U).cwiseAbs().maxCoeff(), 1e-6 * (1.0 + exact.U.cwiseAbs().maxCoeff()));
+  }
+  const Scenario sc = load("four_unicycles.yaml");
+  EquilibriumOptions o = bench_solver_options("mcp");
+  const EquilibriumResult semismooth = solve_equilibrium(sc.game, o);
+  o.mcp.method = McpMethod::Ipopt;
+  const EquilibriumResult ipopt = solve_equilibrium(sc.game, o);
+  ASSERT_EQ(ipopt.status, SolveStatus::Converged);
+  ASSERT_TRUE(ipopt.certificate);
+  EXPECT_TRUE(ipopt.certificate->certified) << ipopt.certificate->reason;
+  ASSERT_EQ(semismooth.status, SolveStatus::Converged);
+  EXPECT_LT((ipopt.trajectory.U - semismooth.trajectory.U).cwiseAbs().maxCoeff(), 1e-4);
 }
 
 // The semismooth method's local phase: near the answer the unregularised step, kept only where

@@ -1,5 +1,6 @@
 // The IPOPT backend: its transcription's derivatives against finite differences, and its
-// answers against the ALTRO-style solver and the Nash certificate on every example.
+// answers against the ALTRO-style solver and the Nash certificate on every example; the
+// complementarity problem's NLP (mcp_nlp.hpp) against finite differences.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include "gameplan/model/dynamics.hpp"
 #include "gameplan/solvers/ipopt.hpp"
 #include "solvers/ipopt_transcription.hpp"
+#include "solvers/mcp_nlp.hpp"
 
 using namespace gameplan;
 
@@ -250,5 +252,64 @@ TEST(Ipopt, ScenarioAndOptionsRejectBadValues) {
     FAIL() << "an unknown backend was accepted";
   } catch (const ScenarioError& e) {
     EXPECT_NE(std::string(e.what()).find("solve.backend"), std::string::npos) << e.what();
+  }
+}
+
+// The MCP's NLP (every player's KKT conditions, mcp_nlp.hpp): the objective's gradient and the
+// constraints' Jacobian at a random point (random controls' rollout, random dynamics and row
+// multipliers) against central differences of the values (every third row multiplier's column,
+// every 11th of the others, a different sample per scene); unicycles with
+// distances, a rod (an equality), cars.
+TEST(Ipopt, McpNlpDerivativesMatchFiniteDifferences) {
+  int phase = 0;
+  for (const char* file : {"three_unicycles.yaml", "rod_transport.yaml", "intersection.yaml"}) {
+    ++phase;
+    const Scenario sc = load_scenario(example(file));
+    Ipopt::SmartPtr<detail::McpNlp> nlp = new detail::McpNlp(sc.game);
+    Ipopt::Index n, m, nj, nh;
+    Ipopt::TNLP::IndexStyleEnum style;
+    ASSERT_TRUE(nlp->get_nlp_info(n, m, nj, nh, style));
+    detail::GameKkt& q = nlp->kkt();
+    std::mt19937 rng(17);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    Mat U(q.nu, q.T);
+    for (int i = 0; i < U.size(); ++i) U.data()[i] = 0.3 * n01(rng);
+    Vec w = Vec::Zero(n);
+    Vec z = Vec::Zero(q.stage_unknowns());
+    q.from_controls(U, z);
+    w.head(z.size()) = z;
+    for (int k = 0; k < q.T; ++k)
+      for (int p = 0; p < q.N; ++p)
+        for (int i = 0; i < q.nx; ++i) w(q.mu(p, k) + i) = n01(rng);
+    for (int i = static_cast<int>(z.size()); i < n; ++i) w(i) = 0.1 + std::abs(n01(rng));
+    std::vector<Ipopt::Index> jr(static_cast<size_t>(nj)), jc(static_cast<size_t>(nj));
+    std::vector<double> jv(static_cast<size_t>(nj));
+    ASSERT_TRUE(nlp->eval_jac_g(n, w.data(), true, m, nj, jr.data(), jc.data(), nullptr));
+    ASSERT_TRUE(nlp->eval_jac_g(n, w.data(), true, m, nj, nullptr, nullptr, jv.data()));
+    Eigen::SparseMatrix<double> J(m, n);  // (repeated entries summed, as IPOPT does)
+    std::vector<Eigen::Triplet<double>> entries;
+    for (size_t e = 0; e < jv.size(); ++e) entries.emplace_back(jr[e], jc[e], jv[e]);
+    J.setFromTriplets(entries.begin(), entries.end());
+    Vec grad(n), gp(m), gm(m);
+    ASSERT_TRUE(nlp->eval_grad_f(n, w.data(), true, grad.data()));
+    double worst_jac = 0.0, worst_grad = 0.0;
+    for (int j = 0; j < n; ++j) {
+      if (j % (j < q.stage_unknowns() ? 11 : 3) != phase) continue;  // a sample of the columns
+      const double h = 1e-6 * (1.0 + std::abs(w(j)));
+      Vec wp = w, wm = w;
+      wp(j) += h;
+      wm(j) -= h;
+      double fp = 0.0, fm = 0.0;
+      ASSERT_TRUE(nlp->eval_g(n, wp.data(), true, m, gp.data()));
+      ASSERT_TRUE(nlp->eval_f(n, wp.data(), false, fp));
+      ASSERT_TRUE(nlp->eval_g(n, wm.data(), true, m, gm.data()));
+      ASSERT_TRUE(nlp->eval_f(n, wm.data(), false, fm));
+      const Vec column = J.col(j);
+      const Vec fd = (gp - gm) / (2 * h);
+      worst_jac = std::max(worst_jac, (fd - column).cwiseAbs().maxCoeff() / (1.0 + column.cwiseAbs().maxCoeff()));
+      worst_grad = std::max(worst_grad, std::abs((fp - fm) / (2 * h) - grad(j)) / (1.0 + std::abs(grad(j))));
+    }
+    EXPECT_LT(worst_jac, 1e-5) << file;
+    EXPECT_LT(worst_grad, 1e-5) << file;
   }
 }

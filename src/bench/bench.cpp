@@ -28,7 +28,7 @@ void BenchSpec::validate() const {
 }
 
 std::vector<std::string> bench_solver_names() {
-  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior"};
+  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-ipopt"};
 }
 
 std::string bench_solver_list() {
@@ -45,6 +45,7 @@ std::string bench_solver_description(const std::string& name) {
   if (name == "mcp") return "PATH-style complementarity solver (a crash start by the ALGAMES-style solver to 1e-2, then semismooth Newton, Fischer-Burmeister, steps stage by stage; PATH's tolerance 1e-6, 500 iterations)";
   if (name == "mcp-smoothing") return "the complementarity solver's smoothing homotopy (smoothed Fischer-Burmeister, tau -> 0)";
   if (name == "mcp-interior") return "the complementarity solver's interior-point homotopy (slacks, s lambda = tau -> 0)";
+  if (name == "mcp-ipopt") return "IPOPT on every player's KKT conditions (the same complementarity problem as an NLP: complementarity as a penalty, L-BFGS Hessian, MUMPS; no crash start)";
   throw std::invalid_argument("bench: unknown solver '" + name + "' (known: " + bench_solver_list() + ")");
 }
 
@@ -65,7 +66,10 @@ EquilibriumOptions bench_solver_options(const std::string& name) {
       o.method = EquilibriumMethod::Mcp;
       o.mcp.method = name == "mcp-smoothing"  ? McpMethod::Smoothing
                      : name == "mcp-interior" ? McpMethod::InteriorPoint
+                     : name == "mcp-ipopt"    ? McpMethod::Ipopt
                                               : McpMethod::Auto;
+      // IPOPT as its users run it on the KKT conditions: from the common start, no crash.
+      if (name == "mcp-ipopt") o.mcp.crash = false;
     } else {
       o.method = EquilibriumMethod::Algames;
       o.algames = name == "algames" ? AlgamesOptions::published() : AlgamesOptions::at_tolerance(1e-6);

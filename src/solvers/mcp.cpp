@@ -4,6 +4,7 @@
 #include <string>
 
 #include "gameplan/solvers/algames.hpp"
+#include "mcp_ipopt.hpp"
 #include "mcp_stagewise.hpp"
 
 namespace gameplan {
@@ -14,6 +15,7 @@ std::string to_string(McpMethod m) {
     case McpMethod::Smoothing: return "smoothing";
     case McpMethod::InteriorPoint: return "interior-point";
     case McpMethod::Semismooth: return "semismooth";
+    case McpMethod::Ipopt: return "ipopt";
   }
   return "?";
 }
@@ -36,7 +38,9 @@ void McpOptions::validate() const {
 }
 
 struct McpSolver::Impl {
-  Impl(const Game& g, const McpOptions& o, McpMethod m) : solver(g, o, m) {
+  Impl(const Game& g, const McpOptions& o, McpMethod m) {
+    if (m == McpMethod::Ipopt) ipopt = std::make_unique<detail::IpoptMcp>(g, o);
+    else stagewise = std::make_unique<detail::StagewiseMcp>(g, o, m);
     if (!o.crash) return;
     // A crash need not converge: where the ALGAMES-style iterations struggle, few of them.
     AlgamesOptions a = AlgamesOptions::at_tolerance(o.crash_tolerance);
@@ -44,7 +48,8 @@ struct McpSolver::Impl {
     a.max_inner_iterations = 20;
     crash = std::make_unique<AlgamesSolver>(g, a);
   }
-  detail::StagewiseMcp solver;
+  std::unique_ptr<detail::StagewiseMcp> stagewise;  // one of the two forms
+  std::unique_ptr<detail::IpoptMcp> ipopt;
   std::unique_ptr<AlgamesSolver> crash;  // the crash start's solver (null without one)
   Trajectory crashed;
 };
@@ -70,10 +75,12 @@ McpResult McpSolver::solve(Trajectory& joint) {
     crash_status = c.status;
     if (impl_->crashed.U.allFinite()) {
       joint.U = impl_->crashed.U;
-      impl_->solver.seed_multipliers(impl_->crash->multiplier_estimates());
+      const auto& estimates = impl_->crash->multiplier_estimates();
+      if (impl_->ipopt) impl_->ipopt->seed_multipliers(estimates);
+      else impl_->stagewise->seed_multipliers(estimates);
     }
   }
-  McpResult r = impl_->solver.solve(joint);
+  McpResult r = impl_->ipopt ? impl_->ipopt->solve(joint) : impl_->stagewise->solve(joint);
   r.method = to_string(method_);
   r.crash = impl_->crash != nullptr;
   r.crash_status = crash_status;

@@ -27,6 +27,8 @@ enum class McpMethod {
   Smoothing,      // smoothed Fischer-Burmeister, tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   InteriorPoint,  // slacks, s lambda = tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   Semismooth,     // plain Fischer-Burmeister (PATH-style), each step stage by stage
+  Ipopt,          // the same conditions as an NLP for IPOPT (complementarity as a penalty,
+                  // limited-memory Hessian; mcp_ipopt.hpp): how a CasADi/IPOPT user would pose them
 };
 std::string to_string(McpMethod m);
 
