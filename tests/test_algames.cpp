@@ -170,8 +170,8 @@ INSTANTIATE_TEST_SUITE_P(All, McpMethods,
                          ::testing::Values(McpMethod::Auto, McpMethod::Smoothing, McpMethod::InteriorPoint));
 
 // Every example that is a game the direct solvers take, as `gameplan solve --solver X` runs them
-// (restarts from the certificate's best responses), certified. (The MCP on the intersection is
-// left to the CLI test's time budget: 10 s here.)
+// (restarts from the certificate's best responses), certified. (The MCP on the intersections is
+// left out for time: 1 s on intersection.yaml, 7.7 s with a restart on intersection_not_potential.yaml.)
 class DirectSolversOnExamples : public ::testing::TestWithParam<std::tuple<const char*, EquilibriumMethod>> {};
 
 TEST_P(DirectSolversOnExamples, AreCertified) {
@@ -192,6 +192,7 @@ INSTANTIATE_TEST_SUITE_P(
                       std::make_tuple("three_unicycles.yaml", EquilibriumMethod::Mcp),
                       std::make_tuple("crossing_not_potential.yaml", EquilibriumMethod::Mcp),
                       std::make_tuple("intersection.yaml", EquilibriumMethod::Algames),
+                      std::make_tuple("intersection_not_potential.yaml", EquilibriumMethod::Algames),
                       std::make_tuple("rod_transport.yaml", EquilibriumMethod::Algames),
                       std::make_tuple("four_unicycles.yaml", EquilibriumMethod::Algames),
                       std::make_tuple("four_unicycles.yaml", EquilibriumMethod::Mcp)));
@@ -351,6 +352,9 @@ TEST(Bench, StartsAreSeededPerSampleAndFeasible) {
   EXPECT_NO_THROW(spec.validate());
   EXPECT_EQ(bench_solver_options("auto").method, EquilibriumMethod::Auto);
   EXPECT_EQ(bench_solver_options("mcp-interior").mcp.method, McpMethod::InteriorPoint);
+  EXPECT_EQ(bench_solver_options("mcp-ipopt").mcp.method, McpMethod::Ipopt);
+  EXPECT_FALSE(bench_solver_options("mcp-ipopt").mcp.crash);  // as its users run it
+  EXPECT_TRUE(bench_solver_options("mcp-ipopt-crash").mcp.crash);
 }
 
 TEST(Bench, RunsEverySolverOnTheSameStartsAndCountsCertificates) {

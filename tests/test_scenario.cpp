@@ -43,7 +43,8 @@ void expect_error(const std::string& text, std::initializer_list<const char*> wo
 
 TEST(Scenario, ShippedExamplesLoad) {
   for (const char* f : {"lq_game.yaml", "three_unicycles.yaml", "four_unicycles.yaml", "rod_transport.yaml",
-                        "intersection.yaml"}) {
+                        "intersection.yaml", "crossing_not_potential.yaml", "intersection_not_potential.yaml",
+                        "quadrotors_rod_humans.yaml", "quadrotors_rod_three_people.yaml"}) {
     const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + f);
     EXPECT_GT(sc.game.num_agents(), 1) << f;
   }

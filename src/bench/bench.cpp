@@ -28,7 +28,7 @@ void BenchSpec::validate() const {
 }
 
 std::vector<std::string> bench_solver_names() {
-  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-ipopt"};
+  return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-ipopt", "mcp-ipopt-crash"};
 }
 
 std::string bench_solver_list() {
@@ -46,6 +46,7 @@ std::string bench_solver_description(const std::string& name) {
   if (name == "mcp-smoothing") return "the complementarity solver's smoothing homotopy (smoothed Fischer-Burmeister, tau -> 0)";
   if (name == "mcp-interior") return "the complementarity solver's interior-point homotopy (slacks, s lambda = tau -> 0)";
   if (name == "mcp-ipopt") return "IPOPT on every player's KKT conditions (the same complementarity problem as an NLP: complementarity as a penalty, L-BFGS Hessian, MUMPS; no crash start)";
+  if (name == "mcp-ipopt-crash") return "IPOPT on every player's KKT conditions after the complementarity solver's crash start (its multiplier estimates IPOPT's start)";
   throw std::invalid_argument("bench: unknown solver '" + name + "' (known: " + bench_solver_list() + ")");
 }
 
@@ -66,7 +67,7 @@ EquilibriumOptions bench_solver_options(const std::string& name) {
       o.method = EquilibriumMethod::Mcp;
       o.mcp.method = name == "mcp-smoothing"  ? McpMethod::Smoothing
                      : name == "mcp-interior" ? McpMethod::InteriorPoint
-                     : name == "mcp-ipopt"    ? McpMethod::Ipopt
+                     : name.rfind("mcp-ipopt", 0) == 0 ? McpMethod::Ipopt
                                               : McpMethod::Auto;
       // IPOPT as its users run it on the KKT conditions: from the common start, no crash.
       if (name == "mcp-ipopt") o.mcp.crash = false;

@@ -43,15 +43,10 @@ class McpNlp final : public Ipopt::TNLP {
   int unknowns() const { return nz_; }
   GameKkt& kkt() { return q_; }
   McpRows& rows() { return rows_; }
-  /// The MCP's own residual at (z, lambda): |stationarity and dynamics|, |min(-c, lambda)|, |c| (equalities).
+  /// The MCP's own residual at (z, lambda) (McpRows::natural_residual).
   double natural_residual(const Vec& z, const Vec& lambda) {
     load(z.data(), lambda.data());
-    double worst = 0.0;
-    for (int i = 0; i < nz_; ++i) worst = max_keep_nan(worst, std::abs(Fz_(i)));
-    for (int i = 0; i < rows_.count; ++i)
-      worst = max_keep_nan(worst, rows_.equality[static_cast<size_t>(i)] ? std::abs(rows_.c(i))
-                                                                          : std::abs(std::min(-rows_.c(i), lambda(i))));
-    return worst;
+    return rows_.natural_residual(Fz_, lambda);
   }
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac, Index& nnz_h, IndexStyleEnum& style) override {

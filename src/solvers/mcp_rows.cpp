@@ -1,6 +1,7 @@
 #include "mcp_rows.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace gameplan::detail {
 
@@ -60,6 +61,14 @@ void McpRows::add_multiplier_terms(const GameKkt& q, const Vec& lambda, Vec& Fz)
       if (b.k >= 1) Fz.segment(q.row_x(p, b.k), q.nx).noalias() += Cx.middleRows(b.offset, b.dim).transpose() * l;
     }
   }
+}
+
+double McpRows::natural_residual(const Vec& Fz, const Vec& lambda) const {
+  double worst = 0.0;
+  for (int i = 0; i < Fz.size(); ++i) worst = max_keep_nan(worst, std::abs(Fz(i)));
+  for (int i = 0; i < count; ++i)
+    worst = max_keep_nan(worst, equality[static_cast<size_t>(i)] ? std::abs(c(i)) : std::abs(std::min(-c(i), lambda(i))));
+  return worst;
 }
 
 void McpRows::gather(const std::vector<std::vector<Mat>>& per_player, Vec& lambda) const {

@@ -23,6 +23,10 @@ struct McpRows {
   void evaluate(const GameKkt& q, const Vec& z);
   /// Fz += every player's lambda' grad c over the rows it is in (Cx, Cu from evaluate).
   void add_multiplier_terms(const GameKkt& q, const Vec& lambda, Vec& Fz) const;
+  /// The MCP's own residual (the natural map) at the evaluated point: max of |Fz| (every
+  /// player's stationarity and the dynamics), |min(-c, lambda)| on the inequalities and |c| on
+  /// the equalities; NaN when any is.
+  double natural_residual(const Vec& Fz, const Vec& lambda) const;
   /// The rows' multipliers from per-player estimates ([p][i] for player p's i-th constraint
   /// term, as AlgamesSolver::multiplier_estimates() gives them); rows no player owns get 0.
   void gather(const std::vector<std::vector<Mat>>& per_player, Vec& lambda) const;

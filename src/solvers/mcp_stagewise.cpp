@@ -69,15 +69,6 @@ double StagewiseMcp::relaxed_residual() const {
   return worst;
 }
 
-double StagewiseMcp::natural_residual() const {
-  double worst = 0.0;
-  for (int i = 0; i < Fz_.size(); ++i) worst = max_keep_nan(worst, std::abs(Fz_(i)));
-  for (int i = 0; i < rows_.count; ++i)
-    worst = max_keep_nan(worst, rows_.equality[static_cast<size_t>(i)] ? std::abs(rows_.c(i))
-                                                                   : std::abs(std::min(-rows_.c(i), lambda_(i))));
-  return worst;
-}
-
 // rho grad c' grad c, the multipliers' curvature and sigma's right-hand side of one block into
 // the stage blocks of each player in it.
 void StagewiseMcp::condense_block(const McpRows::Block& b) {
@@ -220,7 +211,7 @@ McpResult StagewiseMcp::solve(Trajectory& joint) {
   // each accepted trial's (the line search's last), which the swaps below make current.
   double merit = residual(z_, lambda_, s_, tau);
   for (int it = 0;; ++it) {
-    res.residual = natural_residual();
+    res.residual = rows_.natural_residual(Fz_, lambda_);
     if (!std::isfinite(res.residual) || !std::isfinite(merit)) {
       status = SolveStatus::NonFinite;
       break;

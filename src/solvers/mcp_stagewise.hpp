@@ -53,7 +53,6 @@ class StagewiseMcp {
   bool line_search(double tau, double reference, double merit, double& trial);
   void start(const Mat& U, double tau);  // z from the controls; slacks and multipliers
   double relaxed_residual() const;    // |F_tau|_inf
-  double natural_residual() const;    // the MCP's own: |stationarity|, |min(-c, lambda)|, |c| (equalities)
 
   McpOptions options_;
   bool interior_;  // the interior-point form
