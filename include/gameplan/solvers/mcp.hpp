@@ -23,7 +23,7 @@
 namespace gameplan {
 
 enum class McpMethod {
-  Auto,           // semismooth: of the three below, the one that certified most random crossings
+  Auto,           // semismooth: of the methods below, the one that certified most random crossings
   Smoothing,      // smoothed Fischer-Burmeister, tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   InteriorPoint,  // slacks, s lambda = tau -> 0, each step stage by stage (mcp_stagewise.hpp)
   Semismooth,     // plain Fischer-Burmeister (PATH-style), each step stage by stage
@@ -48,8 +48,8 @@ struct McpOptions {
   /// the step of the unregularised matrix is tried first, and kept only when it cuts the merit
   /// |F|^2 to local_decrease of its value (Newton's local quadratic rate, which the regularised
   /// step's linear one lacks); otherwise the regularised step is taken. 0 turns it off.
-  /// Measured on 200 random crossings after the crash start: 38 -> 5 iterations on a typical
-  /// start, mean 48 -> 29 ms, with the same count certified (197).
+  /// Measured on 200 random crossings after the crash start (bench's starts, seed 1): a typical
+  /// start 38 -> 5 iterations; mean 48 -> 29 ms; 196 -> 197 certified.
   double local_residual = 3e-2;
   double local_decrease = 0.25;
   double proximal_initial = 1e-8; // first perturbation of the Jacobian's diagonal when needed
