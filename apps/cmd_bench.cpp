@@ -83,9 +83,7 @@ int run_bench_command(BenchArgs& a) {
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   a.spec.solvers = split_list(a.solvers);
   for (const auto& s : a.spec.solvers) {
-    bool known = false;
-    for (const auto& n : bench_solver_names()) known = known || n == s;
-    if (!known)
+    if (!is_bench_solver(s))
       throw UsageError("--solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
   }
   const Scenario sc = load_scenario(a.scenario);

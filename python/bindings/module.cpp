@@ -156,9 +156,7 @@ SearchResult equilibria(const Scenario& sc, const SolveOverrides& overrides, int
 // gameplan bench as the command runs it: the scenario's dynamics model, start and Newton step.
 std::string bench(const Scenario& sc, BenchSpec spec, const std::string& initial_guess) {
   for (const auto& s : spec.solvers) {
-    bool known = false;
-    for (const auto& n : bench_solver_names()) known = known || n == s;
-    if (!known) throw std::invalid_argument("solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
+    if (!is_bench_solver(s)) throw std::invalid_argument("solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
   }
   spec.second_order_dynamics = sc.solve.second_order_dynamics;
   if (!initial_guess.empty() && initial_guess != "auto" && initial_guess != "zero" && initial_guess != "solo")

@@ -31,6 +31,11 @@ std::vector<std::string> bench_solver_names() {
   return {"potential", "auto", "algames", "algames-tight", "mcp", "mcp-smoothing", "mcp-interior", "mcp-ipopt", "mcp-ipopt-crash"};
 }
 
+bool is_bench_solver(const std::string& name) {
+  const auto names = bench_solver_names();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
 std::string bench_solver_list() {
   std::string list;
   for (const auto& n : bench_solver_names()) list += (list.empty() ? "" : ", ") + n;

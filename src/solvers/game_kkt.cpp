@@ -117,7 +117,6 @@ void GameKkt::linearize(const Vec& z, double reg) {
       if (k < T) {
         dynamics_curvature(z, p, k);
         s.Quu.middleRows(uo, mp) = d.luu.middleRows(uo, mp) + Huu.middleRows(uo, mp);
-        s.Quu.block(uo, uo, mp, mp).diagonal().array() += reg;
         s.Qux.middleRows(uo, mp) = d.lux.middleRows(uo, mp) + Hux.middleRows(uo, mp);
       }
       if (k >= 1) {
@@ -127,10 +126,10 @@ void GameKkt::linearize(const Vec& z, double reg) {
         } else {
           s.Qxx[pi] = d.lxx;
         }
-        s.Qxx[pi].diagonal().array() += reg;
       }
     }
   }
+  for (int p = 0; p < N; ++p) shift_primal(p, reg);
 }
 
 void GameKkt::shift_primal(int p, double delta) {

@@ -25,8 +25,6 @@ class McpNlp final : public Ipopt::TNLP {
     nz_ = q_.stage_unknowns();
     z_ = Fz_ = Vec::Zero(nz_);
     lambda_ = Vec::Zero(rows_.count);
-    H_ = Mat::Zero(q_.nx, q_.nx);
-    Hu_ = Mat::Zero(q_.nu, q_.nu);
     start_z = Vec::Zero(nz_);
     start_lambda = Vec::Zero(rows_.count);
     // The pattern: the stage blocks' (fixed by their sizes), then the rows' columns in the
@@ -40,7 +38,6 @@ class McpNlp final : public Ipopt::TNLP {
   Vec result_z, result_lambda;   // IPOPT's last iterate
   bool finished = false;
 
-  int unknowns() const { return nz_; }
   GameKkt& kkt() { return q_; }
   McpRows& rows() { return rows_; }
   /// The MCP's own residual at (z, lambda) (McpRows::natural_residual).
@@ -118,7 +115,7 @@ class McpNlp final : public Ipopt::TNLP {
     }
     if (new_x) load(x, x + nz_);
     q_.linearize(z_, 0.0);
-    add_row_curvature();
+    for (const McpRows::Block& b : rows_.blocks) rows_.add_curvature(q_, z_, lambda_, b);
     size_t e = 0;
     q_.emit_jacobian([&](int, int, double v) { values[e++] = v; });
     for_row_entries([&](int, int, double v) { values[e++] = v; });
@@ -143,35 +140,6 @@ class McpNlp final : public Ipopt::TNLP {
     rows_.evaluate(q_, z_);
     q_.residual(z_, Fz_);
     rows_.add_multiplier_terms(q_, lambda_, Fz_);
-  }
-
-  // d(lambda' grad c)/dz into each player's stage blocks: the rows' curvature weighted by lambda.
-  void add_row_curvature() {
-    const auto& cons = q_.joint.constraints();
-    for (const McpRows::Block& b : rows_.blocks) {
-      const auto& con = cons[static_cast<size_t>(b.term)];
-      auto& st = q_.stages[static_cast<size_t>(b.k)];
-      const auto l = lambda_.segment(b.offset, b.dim);
-      if (b.k >= 1 && !b.curved.empty()) {
-        for (int i : b.curved)
-          for (int j : b.curved) H_(i, j) = 0.0;
-        con->add_curvature(q_.state(z_, b.k), l, H_);
-        for (int p : b.players)
-          for (int i : b.curved)
-            for (int j : b.curved) st.Qxx[static_cast<size_t>(p)](i, j) += H_(i, j);
-      }
-      if (b.k < q_.T && !b.control_curved.empty()) {
-        for (int i : b.control_curved)
-          for (int j : b.control_curved) Hu_(i, j) = 0.0;
-        con->add_control_curvature(q_.control(z_, b.k), l, Hu_);
-        for (int p : b.players) {
-          const int uo = q_.uoff[static_cast<size_t>(p)], mp = q_.m[static_cast<size_t>(p)];
-          for (int i : b.control_curved)
-            if (i >= uo && i < uo + mp)
-              for (int j : b.control_curved) st.Quu(i, j) += Hu_(i, j);
-        }
-      }
-    }
   }
 
   // The Jacobian's entries that involve the rows (after load): d(players' conditions)/dlambda
@@ -199,7 +167,6 @@ class McpNlp final : public Ipopt::TNLP {
   McpRows rows_;
   int nz_ = 0;
   Vec z_, lambda_, Fz_;
-  Mat H_, Hu_;
   std::vector<std::pair<int, int>> pattern_;
 };
 

@@ -38,6 +38,8 @@ McpRows::McpRows(const Game& g, const GameKkt& q) {
   c = Vec::Zero(count);
   Cx = Mat::Zero(count, q.nx);
   Cu = Mat::Zero(count, q.nu);
+  H_ = Mat::Zero(q.nx, q.nx);
+  Hu_ = Mat::Zero(q.nu, q.nu);
 }
 
 void McpRows::evaluate(const GameKkt& q, const Vec& z) {
@@ -59,6 +61,31 @@ void McpRows::add_multiplier_terms(const GameKkt& q, const Vec& lambda, Vec& Fz)
       if (b.k < q.T)
         Fz.segment(q.row_u(b.k) + uo, mp).noalias() += Cu.block(b.offset, uo, b.dim, mp).transpose() * l;
       if (b.k >= 1) Fz.segment(q.row_x(p, b.k), q.nx).noalias() += Cx.middleRows(b.offset, b.dim).transpose() * l;
+    }
+  }
+}
+
+void McpRows::add_curvature(GameKkt& q, const Vec& z, const Vec& lambda, const Block& b) {
+  const auto& con = q.joint.constraints()[static_cast<size_t>(b.term)];
+  auto& st = q.stages[static_cast<size_t>(b.k)];
+  const auto l = lambda.segment(b.offset, b.dim);
+  if (b.k >= 1 && !b.curved.empty()) {
+    for (int i : b.curved)
+      for (int j : b.curved) H_(i, j) = 0.0;
+    con->add_curvature(q.state(z, b.k), l, H_);
+    for (int p : b.players)
+      for (int i : b.curved)
+        for (int j : b.curved) st.Qxx[static_cast<size_t>(p)](i, j) += H_(i, j);
+  }
+  if (b.k < q.T && !b.control_curved.empty()) {
+    for (int i : b.control_curved)
+      for (int j : b.control_curved) Hu_(i, j) = 0.0;
+    con->add_control_curvature(q.control(z, b.k), l, Hu_);
+    for (int p : b.players) {
+      const int uo = q.uoff[static_cast<size_t>(p)], mp = q.m[static_cast<size_t>(p)];
+      for (int i : b.control_curved)
+        if (i >= uo && i < uo + mp)
+          for (int j : b.control_curved) st.Quu(i, j) += Hu_(i, j);
     }
   }
 }

@@ -9,7 +9,8 @@
 
 namespace gameplan::detail {
 
-struct McpRows {
+class McpRows {
+ public:
   // One shared constraint term at one step: rows offset .. offset + dim of c and lambda.
   struct Block {
     int term, k, offset, dim;
@@ -23,6 +24,9 @@ struct McpRows {
   void evaluate(const GameKkt& q, const Vec& z);
   /// Fz += every player's lambda' grad c over the rows it is in (Cx, Cu from evaluate).
   void add_multiplier_terms(const GameKkt& q, const Vec& lambda, Vec& Fz) const;
+  /// d(lambda' grad c)/d(x, u) of block b at z into the stage blocks of each player in it: the
+  /// row's state curvature into Qxx^p, its control curvature into p's rows of Quu.
+  void add_curvature(GameKkt& q, const Vec& z, const Vec& lambda, const Block& b);
   /// The MCP's own residual (the natural map) at the evaluated point: max of |Fz| (every
   /// player's stationarity and the dynamics), |min(-c, lambda)| on the inequalities and |c| on
   /// the equalities; NaN when any is.
@@ -37,6 +41,9 @@ struct McpRows {
   int max_dim = 1;             // the largest block
   Vec c;
   Mat Cx, Cu;  // count x nx, count x nu
+
+ private:
+  Mat H_, Hu_;  // one block's curvature (add_curvature)
 };
 
 }  // namespace gameplan::detail

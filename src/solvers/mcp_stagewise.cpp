@@ -36,8 +36,6 @@ StagewiseMcp::StagewiseMcp(const Game& g, const McpOptions& options, McpMethod m
   lambda_ = s_ = lambda_trial_ = s_trial_ = F1_ = F2_ = seed_ = Vec::Zero(rows_.count);
   CxR_ = Mat::Zero(rows_.max_dim, q.nx);
   CuR_ = Mat::Zero(rows_.max_dim, q.nu);
-  H_ = Mat::Zero(q.nx, q.nx);
-  Hu_ = Mat::Zero(q.nu, q.nu);
   const int n = q.stage_unknowns();
   z_ = dz_ = z_trial_ = Fz_ = G_ = Vec::Zero(n);
 }
@@ -73,7 +71,6 @@ double StagewiseMcp::relaxed_residual() const {
 // the stage blocks of each player in it.
 void StagewiseMcp::condense_block(const McpRows::Block& b) {
   GameKkt& q = kkt_;
-  const auto& con = q.joint.constraints()[static_cast<size_t>(b.term)];
   const int k = b.k, d = b.dim;
   const auto Cx = rows_.Cx.middleRows(b.offset, d);
   const auto Cu = rows_.Cu.middleRows(b.offset, d);
@@ -83,31 +80,16 @@ void StagewiseMcp::condense_block(const McpRows::Block& b) {
   CxR = rho_.segment(b.offset, d).asDiagonal() * Cx;
   CuR = rho_.segment(b.offset, d).asDiagonal() * Cu;
   auto& st = q.stages[static_cast<size_t>(k)];
-  if (k >= 1 && !b.curved.empty()) {
-    for (int i : b.curved)
-      for (int j : b.curved) H_(i, j) = 0.0;
-    con->add_curvature(q.state(z_, k), lambda_.segment(b.offset, d), H_);
-  }
-  if (k < q.T && !b.control_curved.empty()) {
-    for (int i : b.control_curved)
-      for (int j : b.control_curved) Hu_(i, j) = 0.0;
-    con->add_control_curvature(q.control(z_, k), lambda_.segment(b.offset, d), Hu_);
-  }
   for (int p : b.players) {
     const size_t pi = static_cast<size_t>(p);
     const int uo = q.uoff[pi], mp = q.m[pi];
     const auto Cup = Cu.middleCols(uo, mp);
     if (k >= 1) {
       st.Qxx[pi].noalias() += Cx.transpose() * CxR;
-      for (int i : b.curved)
-        for (int j : b.curved) st.Qxx[pi](i, j) += H_(i, j);
       G_.segment(q.row_x(p, k), q.nx).noalias() += Cx.transpose() * sigma;
     }
     if (k < q.T) {
       st.Quu.middleRows(uo, mp).noalias() += Cup.transpose() * CuR;
-      for (int i : b.control_curved)
-        if (i >= uo && i < uo + mp)
-          for (int j : b.control_curved) st.Quu(i, j) += Hu_(i, j);
       G_.segment(q.row_u(k) + uo, mp).noalias() += Cup.transpose() * sigma;
       if (k >= 1) {
         st.Qxu[pi].noalias() += Cx.transpose() * CuR;
@@ -115,6 +97,7 @@ void StagewiseMcp::condense_block(const McpRows::Block& b) {
       }
     }
   }
+  rows_.add_curvature(q, z_, lambda_, b);  // (after each player's rho terms, entry by entry as before)
 }
 
 bool StagewiseMcp::newton_step(double tau, double regularization, double proximal, GameNewtonStats& stats) {

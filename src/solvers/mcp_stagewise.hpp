@@ -61,7 +61,7 @@ class StagewiseMcp {
   GameNewton newton_;
   McpRows rows_;
   Vec rho_, sigma_, ds_, dl_;
-  Mat H_, Hu_, CxR_, CuR_;  // (CxR_, CuR_: rho-weighted rows of one block)
+  Mat CxR_, CuR_;  // rho-weighted rows of one block
   Vec z_, lambda_, s_, dz_, z_trial_, lambda_trial_, s_trial_;
   Vec Fz_, F1_, F2_, G_;
   std::vector<double> merits_;  // the line search's last merits (a ring)

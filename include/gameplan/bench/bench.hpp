@@ -32,12 +32,12 @@ struct BenchSpec {
   void validate() const;
 };
 
-/// The solvers the benchmark knows, each with its options: "potential" (gameplan's defaults, as
-/// `gameplan solve` runs it, restarts included), "algames" (Algames.jl's published defaults,
-/// tolerances 1e-3), "algames-tight" (the same method at the potential solver's constraint
-/// tolerance 1e-6), "mcp" (the PATH-style solver at PATH's defaults). The direct solvers run
-/// once from the common start.
+/// The solvers the benchmark knows, each with its options (bench_solver_description says what
+/// each is): "potential" and "auto" run as `gameplan solve` runs them, restarts included; the
+/// direct solvers ("algames", "algames-tight", "mcp" and its other methods) run once from the
+/// common start.
 std::vector<std::string> bench_solver_names();
+bool is_bench_solver(const std::string& name);
 std::string bench_solver_list();  // the names, comma-separated
 std::string bench_solver_description(const std::string& name);
 /// Throws std::invalid_argument for an unknown name.
