@@ -93,6 +93,11 @@ add_library(gameplan
   src/io/result.cpp
   src/io/solve_options.cpp
   src/io/generate.cpp
+  src/io/parameters.cpp
+  src/io/sensitivity_json.cpp
+  src/io/observations.cpp
+  src/fit/sensitivity.cpp
+  src/fit/fit.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp
   src/mpc/receding_horizon.cpp

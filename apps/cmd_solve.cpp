@@ -12,6 +12,8 @@
 #include "mpi_session.hpp"
 #include "solve_options.hpp"
 #include "gameplan/equilibrium.hpp"
+#include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/io/parameters.hpp"
 #include "gameplan/io/result.hpp"
 #include "gameplan/verify/verify.hpp"
 
@@ -21,6 +23,7 @@ namespace {
 
 struct SolveArgs {
   std::string scenario, out, csv, plot;
+  std::vector<std::string> sensitivity;  // parameter paths
   bool json = false, no_certify = false;
   double goal_tolerance = 0.1;
   SolverArgs solver;
@@ -53,12 +56,60 @@ void print_certificate_table(const Certificate& c) {
                a.second_order_sufficient ? "holds" : "-", a.feasible_starts, a.starts);
 }
 
+/// The equilibrium's derivatives with respect to the parameters asked for, as JSON; an
+/// "sensitivity_error" instead when there are none to give (a solve that did not converge, a game that is
+/// not a WCPDG, a degenerate KKT point).
+nlohmann::json sensitivities_of(const ScenarioDocument& doc, const std::vector<std::string>& paths,
+                                const Game& g, const EquilibriumResult& r) {
+  if (r.status != SolveStatus::Converged)
+    return {{"sensitivities", nullptr}, {"sensitivity_error", "not computed: the solve did not converge (" + to_string(r.status) + ")"}};
+  if (!r.analysis.is_potential)
+    return {{"sensitivities", nullptr},
+            {"sensitivity_error", "not computed: sensitivities are taken on the potential's KKT conditions, and "
+                                  "the game is not a WCPDG"}};
+  try {
+    const EquilibriumSensitivity s(parameterized_game(doc, paths), r.trajectory);
+    return nlohmann::json::parse(sensitivity_json(g, s));
+  } catch (const std::invalid_argument& e) {
+    return {{"sensitivities", nullptr}, {"sensitivity_error", std::string("not computed: ") + e.what()}};
+  }
+}
+
+void print_sensitivities(const nlohmann::json& s) {
+  if (s.contains("sensitivity_error")) {
+    fmt::print("  {:<20}{}\n", "sensitivities", s["sensitivity_error"].get<std::string>());
+    return;
+  }
+  const auto& st = s["sensitivity_stats"];
+  fmt::print("  {:<20}d trajectory / d parameter by the implicit function theorem ({} unknowns, {} active "
+             "rows, KKT residual {:.1e}, {:.1f} ms); largest |d state| per parameter:\n", "sensitivities",
+             st["unknowns"].get<int>(), st["active_rows"].get<int>(), st["kkt_residual"].get<double>(),
+             st["build_ms"].get<double>() + st["factor_ms"].get<double>());
+  for (const auto& [path, agents] : s["sensitivities"].items()) {
+    double largest = 0.0;
+    std::string who;
+    for (const auto& [name, d] : agents.items())
+      for (const auto& row : d["states"])
+        for (const auto& v : row)
+          if (std::abs(v.get<double>()) > largest) largest = std::abs(v.get<double>()), who = name;
+    fmt::print("    {:<40}{:.4g} ({})\n", path, largest, who);
+  }
+  if (!s["weakly_active"].empty())
+    fmt::print("  {:<20}{} weakly active row(s) (slack and multiplier both ~0): the derivative is one-sided "
+               "there (--json lists them)\n", "", s["weakly_active"].size());
+}
+
 int run_solve(const SolveArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.csv.empty()) check_output_path(a.csv, "--csv");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   const Scenario sc = load_scenario(a.scenario);
   const Game& g = sc.game;
+  std::optional<ScenarioDocument> doc;  // the parameters' paths, checked before the solve
+  if (!a.sensitivity.empty()) {
+    doc.emplace(ScenarioDocument::load(a.scenario));
+    for (const auto& path : a.sensitivity) (void)doc->locate(path);
+  }
   EquilibriumOptions opt = options_from(sc, a.solver, !a.no_certify);
   // Under mpirun every rank runs the solve and solves its share of the independent parts
   // (interaction groups, solo optima, the certificate's agents); rank 0 writes and reports.
@@ -97,7 +148,14 @@ int run_solve(const SolveArgs& a) {
     }
     return kResultFailed;
   }
-  const std::string result = result_json(sc, r);
+  nlohmann::json sensitivities;
+  if (doc) sensitivities = sensitivities_of(*doc, a.sensitivity, g, r);
+  std::string result = result_json(sc, r);
+  if (doc) {
+    nlohmann::json j = nlohmann::json::parse(result);
+    j.update(sensitivities);
+    result = j.dump(2);
+  }
   if (!a.out.empty()) write_file_atomically(a.out, result);
   if (!a.csv.empty()) write_file_atomically(a.csv, trajectories_csv(g, r.trajectory));
   if (!a.plot.empty()) plot_from_json("trajectories", a.out, result, a.plot);
@@ -105,6 +163,7 @@ int run_solve(const SolveArgs& a) {
     nlohmann::json j = nlohmann::json::parse(solve_summary_json(sc, r));
     j["command"] = "solve";
     if (!a.out.empty()) j["result_file"] = a.out;
+    if (doc) j.update(sensitivities);
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     fmt::print("gameplan solve: {} ({})\n", g.name, a.scenario);
@@ -167,6 +226,7 @@ int run_solve(const SolveArgs& a) {
       fmt::print("  {:<20}not computed (--no-certify): the answer is not proven an equilibrium\n",
                  "certificate");
     }
+    if (doc) print_sensitivities(sensitivities);
     if (!a.out.empty()) fmt::print("  {:<20}{}\n", "result", a.out);
     if (!a.csv.empty()) fmt::print("  {:<20}{}\n", "csv", a.csv);
     if (!a.plot.empty()) fmt::print("  {:<20}{}\n", "figure", a.plot);
@@ -251,6 +311,9 @@ void register_solve(CLI::App& app, int& exit_code) {
   c->add_option("--plot", args->plot, "write a figure of the trajectories (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->add_flag("--no-certify", args->no_certify, "skip the Nash certificate");
+  c->add_option("--sensitivity", args->sensitivity,
+                "the equilibrium's derivative with respect to this number of the scenario, named by its path "
+                "(agents.agent1.cost.goal.0, interactions.0.d_m, ...; repeatable); --json and --out get it");
   c->add_option("--goal-tolerance", args->goal_tolerance, "distance (m) within which a goal counts as reached")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   add_solver_options(*c, args->solver);

@@ -34,6 +34,13 @@ struct SearchResult;
 /// --equilibrium` and the plot), and every start.
 std::string search_json(const Scenario& scenario, const SearchResult& result, int starts_asked);
 
+class EquilibriumSensitivity;
+/// An equilibrium's sensitivities as one JSON object: "sensitivities": {PATH: {AGENT: {"states":
+/// (T+1) rows of n, "controls": T rows of m}}} (d trajectory / d parameter), "weakly_active"
+/// (the rows whose slack and multiplier are both within tolerance: the derivative is one-sided
+/// there) and "sensitivity_stats" (the KKT system's size, active rows, residual, timings).
+std::string sensitivity_json(const Game& game, const EquilibriumSensitivity& sensitivity);
+
 /// The certificate as JSON text (one object), shared by solve and verify.
 std::string certificate_json(const Certificate& c);
 

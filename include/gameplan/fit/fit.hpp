@@ -1,0 +1,81 @@
+#pragma once
+// Parameters of a game from observed trajectories: the inverse game on the potential. For a
+// WCPDG the equilibrium is the potential's KKT point z*(theta), so a maximum-likelihood fit
+// under Gaussian position noise is the least-squares problem
+//     min_theta  sum_obs |p_obs - p(z*(theta))|^2,
+// solved by Levenberg-Marquardt: each step's Jacobian is the equilibrium's sensitivity
+// (fit/sensitivity: one solve with the factored KKT matrix per parameter), each trial an
+// equilibrium solve warm-started from the last. Bounds (weights >= 0) by projection. The
+// Gauss-Newton approximation at the answer gives standard errors; a parameter the data do not
+// determine (a near-zero singular value of the scaled Jacobian: the whole cost scaled, say) is
+// named as not identifiable instead of being given a number that means nothing.
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/game/parameterized.hpp"
+
+namespace gameplan {
+
+/// One observed state entry: agent's joint state entry `entry` at step `step` (0..T).
+struct Observation {
+  int agent = 0, step = 0, entry = 0;
+  double value = 0.0;
+};
+
+struct FitProgress {
+  int iteration = 0, solves = 0;
+  double rms = 0.0;  // root-mean-square residual of the current parameters (observation units)
+};
+
+struct FitOptions {
+  /// Per parameter [lower, upper]; empty: unbounded. NaN entries: no bound on that side.
+  std::vector<std::pair<double, double>> bounds;
+  /// The observations' noise (standard deviation) for the standard errors; <= 0: estimated
+  /// from the residual (|r|^2 / (observations - parameters)).
+  double noise = 0.0;
+  int max_iterations = 50;
+  /// Converged when a step changes no parameter by more than this relative to max(|theta|, 1e-3)
+  /// or the cost's relative decrease is below it squared.
+  double step_tolerance = 1e-9;
+  /// A singular value of the column-scaled Jacobian below this times the largest: a direction
+  /// of the parameters the data do not determine.
+  double identifiability_tolerance = 1e-7;
+  /// The equilibrium solves (the potential: certify and the search are off inside the fit).
+  EquilibriumOptions solve;
+  std::function<void(const FitProgress&)> progress;
+};
+
+struct FitParameter {
+  std::string name;
+  double value = 0.0;
+  double standard_error = std::numeric_limits<double>::quiet_NaN();  // NaN when not identifiable
+  bool identifiable = true;
+  bool at_bound = false;
+};
+
+struct FitResult {
+  SolveStatus status = SolveStatus::MaxIterations;  // Converged, MaxIterations, or Failed
+  std::string message;
+  std::vector<FitParameter> parameters;
+  Vec values;
+  double rms = 0.0;             // root-mean-square residual at the answer
+  double initial_rms = 0.0;     // at the starting parameters
+  int iterations = 0, solves = 0;
+  double time_ms = 0.0;
+  Trajectory trajectory;        // the equilibrium at the answer
+};
+
+/// Throws std::invalid_argument for observations outside the game (an agent, step or entry it
+/// does not have), no observations, non-finite values, or a starting equilibrium that does not
+/// converge.
+FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& observations,
+                         const FitOptions& options = {});
+
+/// Default bounds for scenario paths: weights, coefficients and ranges are >= 0 (the cost's Q,
+/// R, Q_terminal, lane weights, interaction coefficients and d_m); other numbers are free.
+std::pair<double, double> default_bounds(const std::string& path);
+
+}  // namespace gameplan

@@ -1,0 +1,221 @@
+#include "gameplan/fit/fit.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "gameplan/fit/sensitivity.hpp"
+
+namespace gameplan {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Evaluation {
+  bool ok = false;
+  EquilibriumResult result;
+  Vec residual;  // observed minus predicted, one entry per observation
+  double cost = std::numeric_limits<double>::infinity();
+};
+
+Evaluation evaluate(const ParameterizedGame& family, const Vec& theta, const std::vector<Observation>& obs,
+                    const std::vector<int>& offsets, EquilibriumOptions solve, const Mat& warm) {
+  Evaluation e;
+  Game g;
+  try {
+    g = family.game(theta);
+  } catch (const std::exception&) {
+    return e;  // a theta the game refuses: a rejected trial
+  }
+  solve.initial_controls = warm;
+  try {
+    e.result = solve_equilibrium(g, solve);
+  } catch (const std::invalid_argument&) {
+    return e;
+  }
+  if (e.result.status != SolveStatus::Converged || !e.result.analysis.is_potential) return e;
+  e.residual.resize(static_cast<Eigen::Index>(obs.size()));
+  for (size_t o = 0; o < obs.size(); ++o)
+    e.residual(static_cast<Eigen::Index>(o)) =
+        obs[o].value - e.result.trajectory.X(offsets[static_cast<size_t>(obs[o].agent)] + obs[o].entry, obs[o].step);
+  e.cost = e.residual.squaredNorm();
+  e.ok = std::isfinite(e.cost);
+  return e;
+}
+
+/// d(predicted observations)/d theta from the equilibrium's sensitivities.
+Mat observation_jacobian(const EquilibriumSensitivity& s, const std::vector<Observation>& obs,
+                         const std::vector<int>& offsets) {
+  Mat J(static_cast<Eigen::Index>(obs.size()), s.num_parameters());
+  for (int p = 0; p < s.num_parameters(); ++p) {
+    const TrajectoryDerivative d = s.derivative(p);
+    for (size_t o = 0; o < obs.size(); ++o)
+      J(static_cast<Eigen::Index>(o), p) = d.dX(offsets[static_cast<size_t>(obs[o].agent)] + obs[o].entry, obs[o].step);
+  }
+  return J;
+}
+
+Vec project(const Vec& theta, const std::vector<std::pair<double, double>>& bounds) {
+  Vec out = theta;
+  for (size_t p = 0; p < bounds.size(); ++p) {
+    const auto [lo, hi] = bounds[p];
+    if (!std::isnan(lo)) out(static_cast<Eigen::Index>(p)) = std::max(out(static_cast<Eigen::Index>(p)), lo);
+    if (!std::isnan(hi)) out(static_cast<Eigen::Index>(p)) = std::min(out(static_cast<Eigen::Index>(p)), hi);
+  }
+  return out;
+}
+
+void check_observations(const Game& g, const std::vector<Observation>& obs) {
+  if (obs.empty()) throw std::invalid_argument("fit: no observations");
+  for (size_t o = 0; o < obs.size(); ++o) {
+    const Observation& ob = obs[o];
+    if (ob.agent < 0 || ob.agent >= g.num_agents())
+      throw std::invalid_argument("fit: observation " + std::to_string(o) + " names no agent of the game");
+    if (ob.step < 0 || ob.step > g.horizon)
+      throw std::invalid_argument("fit: observation " + std::to_string(o) + ": step " + std::to_string(ob.step) +
+                                  " outside 0.." + std::to_string(g.horizon));
+    if (ob.entry < 0 || ob.entry >= g.agents[static_cast<size_t>(ob.agent)].dynamics->state_dim())
+      throw std::invalid_argument("fit: observation " + std::to_string(o) + ": no state entry " +
+                                  std::to_string(ob.entry));
+    if (!std::isfinite(ob.value))
+      throw std::invalid_argument("fit: observation " + std::to_string(o) + " is not finite");
+  }
+}
+
+/// Standard errors and identifiability from the Gauss-Newton approximation at the answer.
+void uncertainty(const Mat& J, const Vec& r, double noise, double tolerance, FitResult& out) {
+  const int P = static_cast<int>(J.cols()), M = static_cast<int>(J.rows());
+  Vec scale(P);
+  for (int p = 0; p < P; ++p) scale(p) = J.col(p).norm() > 0 ? 1.0 / J.col(p).norm() : 1.0;
+  const Mat Js = J * scale.asDiagonal();
+  Eigen::JacobiSVD<Mat> svd(Js, Eigen::ComputeThinV);
+  const Vec& sv = svd.singularValues();
+  const double largest = sv.size() ? sv(0) : 0.0;
+  // A parameter is not identifiable when it has weight in a direction the data do not see.
+  std::vector<bool> identifiable(static_cast<size_t>(P), true);
+  for (int c = 0; c < sv.size(); ++c)
+    if (!(sv(c) > tolerance * largest))
+      for (int p = 0; p < P; ++p)
+        if (std::abs(svd.matrixV()(p, c)) > 1e-3) identifiable[static_cast<size_t>(p)] = false;
+  for (int p = 0; p < P; ++p)
+    if (J.col(p).norm() == 0.0) identifiable[static_cast<size_t>(p)] = false;
+  const double sigma2 = noise > 0 ? noise * noise : (M > P ? r.squaredNorm() / (M - P) : std::nan(""));
+  // Covariance sigma^2 (J'J)^-1 on the scaled parameters, through the SVD (kept directions only).
+  Vec var = Vec::Zero(P);
+  for (int c = 0; c < sv.size(); ++c)
+    if (sv(c) > tolerance * largest)
+      var += svd.matrixV().col(c).cwiseAbs2() / (sv(c) * sv(c));
+  for (int p = 0; p < P; ++p) {
+    FitParameter& fp = out.parameters[static_cast<size_t>(p)];
+    fp.identifiable = identifiable[static_cast<size_t>(p)];
+    fp.standard_error = fp.identifiable ? std::sqrt(sigma2 * var(p)) * scale(p) : std::nan("");
+  }
+}
+
+}  // namespace
+
+std::pair<double, double> default_bounds(const std::string& path) {
+  const double nan = std::nan("");
+  for (const char* key : {".Q.", ".R.", ".Q_terminal.", ".weight", ".coefficients", ".d_m"})
+    if ((path + ".").find(key) != std::string::npos) return {0.0, nan};
+  return {nan, nan};
+}
+
+FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& obs,
+                         const FitOptions& options) {
+  const auto t0 = Clock::now();
+  const int P = static_cast<int>(family.values.size());
+  if (!options.bounds.empty() && static_cast<int>(options.bounds.size()) != P)
+    throw std::invalid_argument("fit: one [lower, upper] bound per parameter is needed");
+  const Game g0 = family.game(family.values);
+  check_observations(g0, obs);
+  const std::vector<int> offsets = g0.state_offsets();
+  EquilibriumOptions solve = options.solve;
+  solve.certify = false;
+  solve.search_starts = 0;
+  solve.fallback_starts = 0;
+  solve.method = EquilibriumMethod::Potential;
+
+  FitResult out;
+  Vec theta = project(family.values, options.bounds);
+  Evaluation cur = evaluate(family, theta, obs, offsets, solve, Mat());
+  ++out.solves;
+  if (!cur.ok)
+    throw std::invalid_argument("fit: the equilibrium at the starting parameters did not converge (" +
+                                to_string(cur.result.status) + "), or the game is not a WCPDG");
+  const double M = static_cast<double>(obs.size());
+  out.initial_rms = std::sqrt(cur.cost / M);
+  double mu = 1e-3;
+  Mat J;
+  bool converged = false;
+  for (int it = 0; it < options.max_iterations && !converged; ++it) {
+    out.iterations = it + 1;
+    ParameterizedGame at = family;
+    at.values = theta;
+    const EquilibriumSensitivity sens(at, cur.result.trajectory);
+    // residual = obs - predicted: d residual / d theta = -J.
+    J = observation_jacobian(sens, obs, offsets);
+    const Mat JtJ = J.transpose() * J;
+    const Vec g = J.transpose() * cur.residual;  // = -grad of cost / 2
+    const Vec D = JtJ.diagonal().cwiseMax(1e-12 * std::max(JtJ.diagonal().maxCoeff(), 1e-300));
+    bool accepted = false;
+    for (int trial = 0; trial < 12 && !accepted; ++trial) {
+      Mat A = JtJ;
+      A.diagonal() += mu * D;
+      const Vec step = A.ldlt().solve(g);
+      const Vec next = project(theta + step, options.bounds);
+      const Vec moved = next - theta;
+      bool small = true;
+      for (int p = 0; p < P; ++p)
+        small = small && std::abs(moved(p)) <= options.step_tolerance * std::max(std::abs(theta(p)), 1e-3);
+      if (small) {
+        converged = true;
+        break;
+      }
+      Evaluation e = evaluate(family, next, obs, offsets, solve, cur.result.trajectory.U);
+      ++out.solves;
+      if (e.ok && e.cost < cur.cost) {
+        const double decrease = (cur.cost - e.cost) / std::max(cur.cost, 1e-300);
+        theta = next;
+        cur = std::move(e);
+        mu = std::max(mu / 3.0, 1e-12);
+        accepted = true;
+        if (decrease < options.step_tolerance * options.step_tolerance || cur.cost == 0.0) converged = true;
+      } else {
+        mu *= 4.0;
+      }
+    }
+    if (!accepted && !converged) break;  // no trial lowered the cost: stalled
+    if (options.progress) options.progress({out.iterations, out.solves, std::sqrt(cur.cost / M)});
+  }
+  out.status = converged ? SolveStatus::Converged : SolveStatus::MaxIterations;
+  out.message = converged ? "converged" : "stopped: no step lowered the residual further, or the iterations ran out";
+  out.values = theta;
+  out.rms = std::sqrt(cur.cost / M);
+  out.trajectory = cur.result.trajectory;
+  for (int p = 0; p < P; ++p) {
+    FitParameter fp;
+    fp.name = family.names[static_cast<size_t>(p)];
+    fp.value = theta(p);
+    if (!options.bounds.empty()) {
+      const auto [lo, hi] = options.bounds[static_cast<size_t>(p)];
+      fp.at_bound = (!std::isnan(lo) && theta(p) <= lo) || (!std::isnan(hi) && theta(p) >= hi);
+    }
+    out.parameters.push_back(fp);
+  }
+  {
+    ParameterizedGame at = family;
+    at.values = theta;
+    const EquilibriumSensitivity sens(at, cur.result.trajectory);
+    J = observation_jacobian(sens, obs, offsets);
+  }
+  uncertainty(J, cur.residual, options.noise, options.identifiability_tolerance, out);
+  out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace gameplan

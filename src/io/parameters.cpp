@@ -1,0 +1,184 @@
+#include "gameplan/io/parameters.hpp"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace gameplan {
+
+namespace {
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> keys;
+  std::string key;
+  for (char c : path) {
+    if (c == '.') {
+      keys.push_back(key);
+      key.clear();
+    } else {
+      key += c;
+    }
+  }
+  keys.push_back(key);
+  return keys;
+}
+
+bool is_index(const std::string& key) {
+  return !key.empty() && key.size() < 10 &&
+         std::all_of(key.begin(), key.end(), [](unsigned char c) { return std::isdigit(c); });
+}
+
+std::string joined(const std::vector<std::string>& keys, size_t n) {
+  std::string out;
+  for (size_t i = 0; i < n; ++i) out += (i ? "." : "") + keys[i];
+  return out;
+}
+
+/// The names a list's entries go by (their `name` keys), for a message.
+std::string entry_names(const YAML::Node& list) {
+  std::string names;
+  for (size_t i = 0; i < list.size(); ++i)
+    if (list[i].IsMap() && list[i]["name"].IsScalar())
+      names += (names.empty() ? "" : ", ") + list[i]["name"].Scalar();
+  return names;
+}
+
+}  // namespace
+
+std::string number_text(double value) { return fmt::format("{}", value); }
+
+ScenarioDocument::ScenarioDocument(std::string yaml_text, std::string source)
+    : original_(std::move(yaml_text)), source_(std::move(source)) {
+  (void)parse_scenario(original_, source_);  // a document is a scenario, or fails as one
+}
+
+ScenarioDocument ScenarioDocument::load(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ScenarioError(path + ": cannot open the file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ScenarioDocument(ss.str(), path);
+}
+
+ScenarioDocument::Location ScenarioDocument::locate(const std::string& path) const {
+  const std::vector<std::string> keys = split_path(path);
+  const auto fail = [&](size_t depth, const std::string& what) -> Location {
+    const std::string at = depth ? " (at '" + joined(keys, depth) + "')" : "";
+    throw ScenarioError(source_ + ": parameter '" + path + "'" + at + ": " + what);
+  };
+  YAML::Node node = YAML::Load(original_);
+  for (size_t d = 0; d < keys.size(); ++d) {
+    const std::string& key = keys[d];
+    if (key.empty()) return fail(d, "empty key (two dots, or a dot at an end)");
+    if (node.IsMap()) {
+      const YAML::Node next = static_cast<const YAML::Node&>(node)[key];
+      if (!next.IsDefined()) {
+        std::string have;
+        for (const auto& kv : node) have += (have.empty() ? "" : ", ") + kv.first.as<std::string>();
+        return fail(d, "no key '" + key + "' in the file (it has: " + have +
+                           "); a default the file does not write cannot be a parameter: write it");
+      }
+      node.reset(next);
+    } else if (node.IsSequence()) {
+      if (is_index(key)) {
+        const size_t i = std::stoul(key);
+        if (i >= node.size())
+          return fail(d, fmt::format("index {} past the end of a list of {}", i, node.size()));
+        node.reset(node[i]);
+      } else {
+        size_t found = node.size();
+        for (size_t i = 0; i < node.size() && found == node.size(); ++i) {
+          const YAML::Node entry = node[i];
+          if (entry.IsMap() && entry["name"].IsScalar() && entry["name"].Scalar() == key) found = i;
+        }
+        if (found == node.size()) {
+          const std::string names = entry_names(node);
+          return fail(d, "no entry named '" + key + "' in the list" +
+                             (names.empty() ? " (its entries have no names: use an index)"
+                                            : " (names: " + names + ")"));
+        }
+        node.reset(node[found]);
+      }
+    } else {
+      return fail(d, "'" + joined(keys, d) + "' is a single value, it has no key '" + key + "'");
+    }
+  }
+  if (!node.IsScalar()) return fail(keys.size(), "names a list or a mapping, not a number");
+  double value = 0.0;
+  try {
+    value = node.as<double>();
+  } catch (const YAML::Exception&) {
+    return fail(keys.size(), "is '" + node.Scalar() + "', not a number");
+  }
+  (void)value;
+  const auto pos = static_cast<size_t>(node.Mark().pos);
+  const std::string& text = node.Scalar();
+  if (original_.compare(pos, text.size(), text) != 0)
+    return fail(keys.size(), "the number is quoted or spread over lines: write it plainly to use it as a parameter");
+  return {pos, text.size()};
+}
+
+double ScenarioDocument::get(const std::string& path) const {
+  const Location at = locate(path);
+  for (const Change& c : changes_)
+    if (c.position == at.position) return std::stod(c.text);
+  return YAML::Load(original_.substr(at.position, at.length)).as<double>();
+}
+
+void ScenarioDocument::set(const std::string& path, double value) {
+  if (!std::isfinite(value))
+    throw ScenarioError(source_ + ": parameter '" + path + "': the value must be finite");
+  set(locate(path), value);
+}
+
+void ScenarioDocument::set(const Location& at, double value) {
+  if (!std::isfinite(value)) throw ScenarioError(source_ + ": a parameter's value must be finite");
+  const Change change{at.position, at.length, number_text(value)};
+  const auto it = std::lower_bound(changes_.begin(), changes_.end(), change,
+                                   [](const Change& a, const Change& b) { return a.position < b.position; });
+  if (it != changes_.end() && it->position == at.position)
+    *it = change;
+  else
+    changes_.insert(it, change);
+}
+
+std::string ScenarioDocument::text() const {
+  std::string out;
+  out.reserve(original_.size() + 16 * changes_.size());
+  size_t from = 0;
+  for (const Change& c : changes_) {
+    out.append(original_, from, c.position - from);
+    out += c.text;
+    from = c.position + c.length;
+  }
+  out.append(original_, from, std::string::npos);
+  return out;
+}
+
+Scenario ScenarioDocument::scenario() const { return parse_scenario(text(), source_); }
+
+}  // namespace gameplan
+
+namespace gameplan {
+
+ParameterizedGame parameterized_game(const ScenarioDocument& document, const std::vector<std::string>& paths) {
+  ParameterizedGame family;
+  family.names = paths;
+  family.values.resize(static_cast<Eigen::Index>(paths.size()));
+  for (size_t p = 0; p < paths.size(); ++p) family.values(static_cast<Eigen::Index>(p)) = document.get(paths[p]);
+  std::vector<ScenarioDocument::Location> at;
+  for (const auto& path : paths) at.push_back(document.locate(path));
+  family.game = [document, at](const Vec& theta) {
+    ScenarioDocument d = document;
+    for (size_t p = 0; p < at.size(); ++p) d.set(at[p], theta(static_cast<Eigen::Index>(p)));
+    return d.scenario().game;
+  };
+  return family;
+}
+
+}  // namespace gameplan
