@@ -234,7 +234,8 @@ int run_solve(const SolveArgs& a) {
       fmt::print("\nThe solver did not converge ({}): the trajectory is not an equilibrium.\n",
                  to_string(r.status));
   }
-  return r.ok() ? kOk : kResultFailed;
+  const bool sensitivities_missing = doc && sensitivities.contains("sensitivity_error");  // asked for, not given
+  return r.ok() && !sensitivities_missing ? kOk : kResultFailed;
 }
 
 struct VerifyArgs {
