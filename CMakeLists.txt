@@ -156,7 +156,7 @@ if(GAMEPLAN_BUILD_PYTHON)
                         "installs them), or configure with -DGAMEPLAN_BUILD_PYTHON=OFF")
   endif()
   set(GAMEPLAN_PYTHON_DIR ${CMAKE_BINARY_DIR}/python)
-  pybind11_add_module(gameplan_python NO_EXTRAS python/bindings/module.cpp)
+  pybind11_add_module(gameplan_python NO_EXTRAS python/bindings/module.cpp python/bindings/fit.cpp)
   set_target_properties(gameplan_python PROPERTIES OUTPUT_NAME _core
     LIBRARY_OUTPUT_DIRECTORY ${GAMEPLAN_PYTHON_DIR}/gameplan)
   target_link_libraries(gameplan_python PRIVATE gameplan)
@@ -165,6 +165,7 @@ if(GAMEPLAN_BUILD_PYTHON)
   add_custom_target(gameplan_python_files ALL
     COMMAND ${CMAKE_COMMAND} -E make_directory ${GAMEPLAN_PYTHON_DIR}/gameplan
     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/python/gameplan/__init__.py
+            ${CMAKE_CURRENT_SOURCE_DIR}/python/gameplan/torch.py
             ${CMAKE_CURRENT_SOURCE_DIR}/python/gameplan_plot.py ${GAMEPLAN_PYTHON_DIR}/gameplan/
     VERBATIM)
   add_dependencies(gameplan_python gameplan_python_files)
@@ -172,7 +173,7 @@ if(GAMEPLAN_BUILD_PYTHON)
   set(GAMEPLAN_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages"
       CACHE STRING "where make install puts the Python package (relative to the prefix)")
   install(TARGETS gameplan_python LIBRARY DESTINATION ${GAMEPLAN_PYTHON_INSTALL_DIR}/gameplan)
-  install(FILES python/gameplan/__init__.py python/gameplan_plot.py
+  install(FILES python/gameplan/__init__.py python/gameplan/torch.py python/gameplan_plot.py
           DESTINATION ${GAMEPLAN_PYTHON_INSTALL_DIR}/gameplan)
 endif()
 

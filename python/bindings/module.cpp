@@ -229,6 +229,8 @@ Vec step_dynamics(const Scenario& sc, const Vec& x, const Vec& u) {
 
 }  // namespace
 
+void bind_fit(py::module_& m);  // fit.cpp
+
 PYBIND11_MODULE(_core, m) {
   m.doc() = "gameplan's C++ core (use the gameplan package, not this module)";
   static py::exception<ScenarioError> input_error(m, "InputError", PyExc_ValueError);
@@ -508,4 +510,5 @@ PYBIND11_MODULE(_core, m) {
         [](const Scenario& sc, const EquilibriumResult& r) { return solve_summary_json(sc, r); },
         py::arg("scenario"), py::arg("result"));
   m.def("certificate_json", &certificate_json, py::arg("certificate"));
+  bind_fit(m);
 }

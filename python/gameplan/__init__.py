@@ -44,8 +44,9 @@ def _rows(a: np.ndarray) -> np.ndarray:
 class Scenario:
     """A game and its settings, as read from a scenario file (YAML) or a dict of the same schema."""
 
-    def __init__(self, core: "_core.Scenario"):
+    def __init__(self, core: "_core.Scenario", text: Optional[str] = None):
         self._core = core
+        self._text = text  # the file's text: what parameter paths name
         # Immutable once read: kept on the Python side (a call into the core costs microseconds).
         self._names = list(core.agent_names)
         self._xdims, self._udims = list(core.state_dims), list(core.control_dims)
@@ -55,11 +56,13 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Scenario":
-        return cls(_core.Scenario.load(os.fspath(path)))
+        core = _core.Scenario.load(os.fspath(path))
+        with open(os.fspath(path), encoding="utf-8") as f:
+            return cls(core, f.read())
 
     @classmethod
     def from_yaml(cls, text: str, source: str = "<string>") -> "Scenario":
-        return cls(_core.Scenario.parse(text, source))
+        return cls(_core.Scenario.parse(text, source), text)
 
     @classmethod
     def from_dict(cls, spec: dict, source: str = "<dict>") -> "Scenario":
@@ -75,7 +78,7 @@ class Scenario:
         except (TypeError, ValueError) as e:
             raise InputError(f"{source}: {e}") from None
         try:
-            return cls(_core.Scenario.parse(text, source))  # JSON is YAML: one schema, one parser
+            return cls(_core.Scenario.parse(text, source), text)  # JSON is YAML: one schema, one parser
         except InputError as e:  # the key path says where; a line of the JSON text would not
             raise InputError(re.sub(r"^(" + re.escape(source) + r"):\d+: ", r"\1: ", str(e))) from None
 
@@ -88,6 +91,22 @@ class Scenario:
     dynamics = property(lambda self: list(self._core.dynamics), doc="each agent's dynamics model")
     state_dims = property(lambda self: list(self._xdims))
     control_dims = property(lambda self: list(self._udims))
+
+    def _document(self) -> str:
+        if self._text is None:
+            raise InputError(f"{self.source}: this scenario has no file text, so its numbers have no paths")
+        return self._text
+
+    def parameter(self, path: str) -> float:
+        """The number at a parameter path (agents.agent1.cost.goal.0, interactions.0.d_m, ...)."""
+        return _core.parameter_values(self._document(), self.source, [path])[0]
+
+    def with_parameters(self, values: dict) -> "Scenario":
+        """A copy with the numbers at the given paths changed ({path: value}); the file's text,
+        comments included, is kept, and the parser checks the new values."""
+        paths = list(values)
+        text = _core.with_parameters(self._document(), self.source, paths, [float(values[p]) for p in paths])
+        return Scenario.from_yaml(text, self.source)
 
     def initial_states(self) -> list[np.ndarray]:
         x0 = np.asarray(self._core.initial_state)
@@ -261,6 +280,45 @@ class Result:
                 f"({self.inner_iterations} inner), {self.solve_time_ms:.1f} ms; potential "
                 f"{self.potential:.6g}; costs {costs}{more})")
 
+    def _sensitivity(self):
+        s = getattr(self, "_sens", None)
+        if s is None:
+            raise InputError("no sensitivities: solve(scene, sensitivities=[PATH, ...]) computes them")
+        return s
+
+    @property
+    def weakly_active(self) -> list:
+        """Constraint rows with slack and multiplier both ~0: the derivative is one-sided there."""
+        return self._sensitivity().weakly_active
+
+    def jacobian(self, path: str) -> dict:
+        """d(equilibrium)/d(parameter): {agent: (d states (T+1) x n, d controls T x m)}."""
+        s = self._sensitivity()
+        names = list(s.names)
+        if path not in names:
+            raise KeyError(f"no sensitivity for {path!r} (computed: {', '.join(names)})")
+        dX, dU = s.derivative(names.index(path))
+        return {name: pair for name, pair in zip(self._scene._names, self._scene._split(_rows(dX), _rows(dU)))}
+
+    def vjp(self, cotangents: dict) -> dict:
+        """The gradient of a loss l with {agent: (dl/d states, dl/d controls)} at the equilibrium
+        (either may be None) for every parameter at once: {path: dl/dtheta}, one adjoint solve."""
+        s = self._sensitivity()
+        sc = self._scene
+        X = np.zeros((sum(sc._xdims), sc.horizon + 1))
+        U = np.zeros((sum(sc._udims), sc.horizon))
+        for name, pair in cotangents.items():
+            if name not in sc._names:
+                raise KeyError(f"no agent {name!r} (agents: {', '.join(sc._names)})")
+            i = sc._names.index(name)
+            dx, du = pair
+            if dx is not None:
+                X[sc._xslices[i], :] = np.asarray(dx, dtype=np.float64).reshape(sc.horizon + 1, sc._xdims[i]).T
+            if du is not None:
+                U[sc._uslices[i], :] = np.asarray(du, dtype=np.float64).reshape(sc.horizon, sc._udims[i]).T
+        g = s.vjp(X, U)
+        return dict(zip(s.names, (float(v) for v in g)))
+
     def agent(self, name: str) -> AgentTrajectory:
         for a in self.agents:
             if a.name == name:
@@ -347,8 +405,12 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
           max_iterations: Optional[int] = None, seed: Optional[int] = None,
           perturbation: Optional[float] = None, decompose: bool = True, equilibria: int = 0,
           fallback_starts: Optional[int] = None, certificate_tolerance: float = 1e-6,
-          kkt_tolerance: Optional[float] = None, progress=None) -> Result:
+          kkt_tolerance: Optional[float] = None, progress=None, sensitivities=None) -> Result:
     """The equilibrium of the scenario, as `gameplan solve` finds it.
+
+    sensitivities: parameter paths (agents.agent1.cost.goal.0, interactions.0.d_m, ...) whose
+    derivatives the result gives (result.jacobian(path), result.vjp(...)), by the implicit
+    function theorem on the potential's KKT conditions at the answer.
 
     solver: auto | potential | algames | mcp; backend: altro | ipopt; linear_solver: auto |
     riccati | sparse; initial_guess: auto | zero | solo, or a warm start: a Result, or one
@@ -373,12 +435,20 @@ def solve(scene: Scenario, *, solver: Optional[str] = None, backend: Optional[st
     report = line or (progress if callable(progress) else None)
     if progress not in (None, False, True) and report is None:
         raise TypeError(f"progress: expected True, False, None or a callable, got {type(progress).__name__}")
+    paths = list(sensitivities or [])
+    if paths:
+        _core.parameter_values(scene._document(), scene.source, paths)  # bad paths fail before the solve
     try:
         r, library_ms = _core.solve(core, overrides, bool(certify), warm, report)
     finally:
         if line:
             line.close()
-    return Result(scene, r, library_ms)
+    result = Result(scene, r, library_ms)
+    if paths:
+        if r.status != "converged":
+            raise RuntimeError(f"no sensitivities: the solve did not converge ({r.status})")
+        result._sens = _core.Sensitivity(scene._document(), scene.source, paths, r.states, r.controls)
+    return result
 
 
 def verify(scene: Scenario, trajectories, *, tolerance: float = 1e-6,

@@ -1,0 +1,78 @@
+"""Sensitivities from Python: Result.jacobian / vjp against re-solved equilibria, parameter paths,
+and gameplan.torch under torch.autograd.gradcheck."""
+import os
+
+import numpy as np
+import pytest
+
+import gameplan
+from gameplan import _core
+
+EXAMPLES = os.environ.get("GAMEPLAN_EXAMPLES", os.path.join(os.path.dirname(__file__), "..", "..", "examples"))
+PATHS = ["agents.agent1.cost.goal.0", "interactions.0.d_m", "agents.agent2.cost.R.1"]
+
+
+def scene():
+    return gameplan.load(os.path.join(EXAMPLES, "three_unicycles.yaml"))
+
+
+def refined_states(sc, warm):
+    r = gameplan.solve(sc, certify=False, initial_guess=warm)
+    X, _ = _core.refine(sc._document(), sc.source, r._core.states, r._core.controls, 3)
+    return np.asarray(X).T
+
+
+def test_jacobian_matches_central_differences_of_resolved_equilibria():
+    sc = scene()
+    r = gameplan.solve(sc, certify=False, sensitivities=PATHS)
+    for path in PATHS:
+        v, h = sc.parameter(path), 1e-4
+        up = refined_states(sc.with_parameters({path: v + h}), r)
+        down = refined_states(sc.with_parameters({path: v - h}), r)
+        fd = (up - down) / (2 * h)
+        J = r.jacobian(path)
+        ift = np.concatenate([J[name][0] for name in sc.agents], axis=1)
+        assert np.max(np.abs(ift - fd)) <= 1e-5 * max(np.max(np.abs(fd)), 1e-6), path
+
+
+def test_vjp_is_the_jacobian_transposed():
+    sc = scene()
+    r = gameplan.solve(sc, certify=False, sensitivities=PATHS)
+    rng = np.random.default_rng(1)
+    w = {name: (rng.standard_normal((sc.horizon + 1, 4)), rng.standard_normal((sc.horizon, 2))) for name in sc.agents}
+    g = r.vjp(w)
+    for path in PATHS:
+        J = r.jacobian(path)
+        direct = sum(np.sum(J[n][0] * w[n][0]) + np.sum(J[n][1] * w[n][1]) for n in sc.agents)
+        assert g[path] == pytest.approx(direct, rel=1e-9, abs=1e-12)
+
+
+def test_parameter_paths_and_their_errors():
+    sc = scene()
+    assert sc.parameter("interactions.0.coefficients.agent1") == 20.0
+    moved = sc.with_parameters({"interactions.0.d_m": 1.5})
+    assert moved.parameter("interactions.0.d_m") == 1.5
+    with pytest.raises(gameplan.InputError, match="agent9"):
+        sc.parameter("agents.agent9.cost.goal.0")
+    with pytest.raises(gameplan.InputError, match="must be > 0"):
+        sc.with_parameters({"interactions.0.d_m": -1.0})
+    with pytest.raises(gameplan.InputError, match="past the end"):
+        gameplan.solve(sc, sensitivities=["agents.agent1.cost.goal.7"])
+    r = gameplan.solve(sc, certify=False)
+    with pytest.raises(gameplan.InputError, match="sensitivities="):
+        r.jacobian("interactions.0.d_m")
+
+
+def test_torch_layer_passes_gradcheck():
+    torch = pytest.importorskip("torch")
+    import gameplan.torch as gt
+    sc = scene()
+    paths = PATHS[:2]
+    theta = torch.tensor([sc.parameter(p) for p in paths], dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda th: gt.equilibrium(th, sc, paths)[::5, :2], (theta,),
+                                    eps=1e-5, atol=1e-6, rtol=1e-4)
+    # A loss through the equilibrium: its gradient is the VJP.
+    loss = gt.equilibrium(theta, sc, paths)[-1, 0]
+    loss.backward()
+    r = gameplan.solve(sc, certify=False, sensitivities=paths)
+    assert theta.grad[1].item() == pytest.approx(r.jacobian(paths[1])["agent1"][0][-1, 0], rel=1e-4)
