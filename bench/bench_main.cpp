@@ -2,9 +2,12 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <string>
 #include <vector>
 
 #include "gameplan/equilibrium.hpp"
+#include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/io/parameters.hpp"
 #include "gameplan/io/generate.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/receding_horizon.hpp"
@@ -92,6 +95,35 @@ void BM_CircleSwapSoloStartCertificate(benchmark::State& s) {
 }
 
 void BM_FourUnicycles(benchmark::State& s) { solve_example(s, "four_unicycles.yaml"); }
+// The crossing's equilibrium sensitivities (ratios to BM_FourUnicycles in one run): the KKT
+// system built and factored at the solution, then a VJP (one adjoint solve) or the Jacobian of
+// 10 parameters (10 solves); the games at theta +- h for dF/dtheta included.
+std::vector<std::string> crossing_parameters(int n) {
+  std::vector<std::string> all;
+  for (int a = 1; a <= 4; ++a) {
+    const std::string agent = "agents.agent" + std::to_string(a) + ".cost.";
+    all.insert(all.end(), {agent + "goal.0", agent + "goal.1", agent + "R.0"});
+  }
+  all.resize(static_cast<size_t>(n));
+  return all;
+}
+void sensitivity_bench(benchmark::State& s, bool jacobian) {
+  const auto doc = gameplan::ScenarioDocument::load(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml");
+  const auto family = gameplan::parameterized_game(doc, crossing_parameters(static_cast<int>(s.range(0))));
+  gameplan::EquilibriumOptions o;
+  o.certify = false;
+  const gameplan::Trajectory t = gameplan::solve_equilibrium(doc.scenario().game, o).trajectory;
+  const gameplan::Mat wx = gameplan::Mat::Ones(t.X.rows(), t.X.cols());
+  for (auto _ : s) {
+    const gameplan::EquilibriumSensitivity sens(family, t);
+    if (jacobian)
+      benchmark::DoNotOptimize(sens.jacobian());
+    else
+      benchmark::DoNotOptimize(sens.vjp(wx, gameplan::Mat()));
+  }
+}
+void BM_FourUnicyclesVjp(benchmark::State& s) { sensitivity_bench(s, false); }
+void BM_FourUnicyclesJacobian(benchmark::State& s) { sensitivity_bench(s, true); }
 // The same crossing by the direct solvers (ratios to BM_FourUnicycles in one run).
 void BM_FourUnicyclesAlgames(benchmark::State& s) {
   solve_scenario(s, gameplan::load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/four_unicycles.yaml"),
@@ -213,6 +245,8 @@ void BM_CrowdKktFactor(benchmark::State& s) {
 }
 
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FourUnicyclesVjp)->Arg(1)->Arg(10)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FourUnicyclesJacobian)->Arg(10)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);
