@@ -151,7 +151,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
   out.initial_rms = std::sqrt(cur.cost / M);
   double mu = 1e-3;
   Mat J;
-  bool converged = false;
+  bool converged = false, jacobian_current = false;  // J belongs to the current theta
   for (int it = 0; it < options.max_iterations && !converged; ++it) {
     out.iterations = it + 1;
     ParameterizedGame at = family;
@@ -159,6 +159,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
     const EquilibriumSensitivity sens(at, cur.result.trajectory);
     // residual = obs - predicted: d residual / d theta = -J.
     J = observation_jacobian(sens, obs, offsets);
+    jacobian_current = true;
     const Mat JtJ = J.transpose() * J;
     const Vec g = J.transpose() * cur.residual;  // = -grad of cost / 2
     const Vec D = JtJ.diagonal().cwiseMax(1e-12 * std::max(JtJ.diagonal().maxCoeff(), 1e-300));
@@ -182,6 +183,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
         const double decrease = (cur.cost - e.cost) / std::max(cur.cost, 1e-300);
         theta = next;
         cur = std::move(e);
+        jacobian_current = false;
         mu = std::max(mu / 3.0, 1e-12);
         accepted = true;
         if (decrease < options.step_tolerance * options.step_tolerance || cur.cost == 0.0) converged = true;
@@ -207,11 +209,10 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
     }
     out.parameters.push_back(fp);
   }
-  {
+  if (!jacobian_current) {
     ParameterizedGame at = family;
     at.values = theta;
-    const EquilibriumSensitivity sens(at, cur.result.trajectory);
-    J = observation_jacobian(sens, obs, offsets);
+    J = observation_jacobian(EquilibriumSensitivity(at, cur.result.trajectory), obs, offsets);
   }
   uncertainty(J, cur.residual, options.noise, options.identifiability_tolerance, out);
   out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

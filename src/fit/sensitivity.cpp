@@ -19,6 +19,11 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// The control at step k, or the problem's zero control at the terminal step.
+CVecRef control_at(const Ocp& ocp, const Trajectory& t, int k) {
+  return k < ocp.horizon() ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
+}
+
 /// A constraint row held as an equality of the KKT system.
 struct HeldRow {
   int term, step, row;
@@ -50,7 +55,7 @@ void kkt_residual(const Ocp& ocp, const Trajectory& t, const Mat& lambda,
   Vec c, next(nx);
   for (int k = 0; k <= T; ++k) {
     const CVecRef x = t.X.col(k);
-    const CVecRef u = k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control());
+    const CVecRef u = control_at(ocp, t, k);
     ocp.cost_derivatives(k, x, u, HessianMode::GaussNewton, d);
     F.segment(L.x(k), nx) = d.lx - lambda.col(k);
     if (k < T) {
@@ -77,7 +82,7 @@ void kkt_residual(const Ocp& ocp, const Trajectory& t, const Mat& lambda,
     const auto& con = ocp.constraints()[static_cast<size_t>(held[r].term)];
     const int k = held[r].step;
     c.resize(con->dim());
-    con->evaluate(t.X.col(k), k < T ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
+    con->evaluate(t.X.col(k), control_at(ocp, t, k), c);
     F(L.row(static_cast<int>(r))) = c(held[r].row);
   }
 }
@@ -99,6 +104,134 @@ void add_dense(std::vector<Eigen::Triplet<double>>& out, int r0, int c0, const M
       }
 }
 
+/// The active set at a solution: the rows held as equalities, the weakly active ones, and the
+/// multipliers (least squares on the rows with slack below the tolerance, non-negative for
+/// inequalities; zero on the rows not held).
+struct ActiveSet {
+  std::vector<HeldRow> held;
+  std::vector<WeakRow> weak;
+  std::vector<Mat> multipliers;
+  double scale = 0.0;  // of the stationarity conditions' terms
+};
+
+ActiveSet active_set(const Ocp& ocp, const Trajectory& eq, const SensitivityOptions& options) {
+  const int T = ocp.horizon();
+  const Stationarity st = stationarity(ocp, eq, options.slack_tolerance);
+  ActiveSet a;
+  a.multipliers = st.multipliers;
+  a.scale = std::max(st.scale, std::numeric_limits<double>::min());
+  Vec c;
+  for (size_t term = 0; term < ocp.constraints().size(); ++term) {
+    const auto& con = ocp.constraints()[term];
+    const int t = static_cast<int>(term);
+    for (int k = 0; k <= T; ++k) {
+      if (!con->active_at(k, T)) continue;
+      c.resize(con->dim());
+      con->evaluate(eq.X.col(k), control_at(ocp, eq, k), c);
+      for (int r = 0; r < con->dim(); ++r) {
+        const double m = st.multipliers[term](r, k), slack = -c(r);
+        if (con->kind() == ConstraintKind::Equality || (slack <= options.slack_tolerance &&
+                                                        m > options.multiplier_tolerance * a.scale)) {
+          a.held.push_back({t, k, r});
+        } else if (slack <= options.slack_tolerance) {
+          a.weak.push_back({con->describe(), t, k, r, slack, m});
+          a.multipliers[term](r, k) = 0.0;
+        }
+      }
+    }
+  }
+  return a;
+}
+
+/// The costates by the backward recursion lambda_k = l_x + A_k' lambda_{k+1} + C_x' nu_k, which
+/// makes the state conditions exact.
+Mat costates(const Ocp& ocp, const Trajectory& eq, const std::vector<Mat>& nu) {
+  const int T = ocp.horizon(), nx = ocp.state_dim(), nu_dim = ocp.control_dim();
+  Mat lambda(nx, T + 1);
+  StageDerivatives d;
+  d.resize(nx, nu_dim);
+  Mat A(nx, nx), B(nx, nu_dim), cx, cu;
+  for (int k = T; k >= 0; --k) {
+    const CVecRef u = control_at(ocp, eq, k);
+    ocp.cost_derivatives(k, eq.X.col(k), u, HessianMode::GaussNewton, d);
+    lambda.col(k) = d.lx;
+    if (k < T) {
+      ocp.linearize(k, eq.X.col(k), u, A, B);
+      lambda.col(k) += A.transpose() * lambda.col(k + 1);
+    }
+    for (size_t term = 0; term < ocp.constraints().size(); ++term) {
+      const auto& con = ocp.constraints()[term];
+      if (!con->active_at(k, T) || nu[term].col(k).isZero(0.0)) continue;
+      cx.resize(con->dim(), nx);
+      cu.resize(con->dim(), nu_dim);
+      con->jacobian(eq.X.col(k), u, cx, cu);
+      lambda.col(k) += cx.transpose() * nu[term].col(k);
+    }
+  }
+  return lambda;
+}
+
+/// The KKT matrix [H J'; J 0] at (z*, y*): the Lagrangian's exact Hessian (cost, dynamics
+/// curvature weighted by the costates, the held rows' curvature) and the equalities' Jacobian.
+Eigen::SparseMatrix<double> kkt_matrix(const Ocp& ocp, const Trajectory& eq, const Mat& lambda,
+                                       const ActiveSet& active, const Layout& L) {
+  const int T = L.T, nx = L.nx, nu = L.nu;
+  std::vector<Eigen::Triplet<double>> trip;
+  StageDerivatives d;
+  d.resize(nx, nu);
+  Mat A(nx, nx), B(nx, nu), cx, cu;
+  const Mat minus_identity = -Mat::Identity(nx, nx);
+  for (int k = 0; k <= T; ++k) {
+    const CVecRef x = eq.X.col(k);
+    const CVecRef u = control_at(ocp, eq, k);
+    ocp.cost_derivatives(k, x, u, HessianMode::Exact, d);
+    Mat Hxx = d.lxx;
+    Mat Huu = k < T ? d.luu : Mat(0, 0);
+    Mat Hux = k < T ? d.lux : Mat(0, nx);
+    if (k < T) {
+      for (const auto& b : ocp.blocks()) {
+        const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
+        Mat Hb(n + m, n + m);
+        b.dynamics->second_order(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
+                                 lambda.col(k + 1).segment(b.state_offset, n), Hb);
+        Hxx.block(b.state_offset, b.state_offset, n, n) += Hb.topLeftCorner(n, n);
+        Huu.block(b.control_offset, b.control_offset, m, m) += Hb.bottomRightCorner(m, m);
+        Hux.block(b.control_offset, b.state_offset, m, n) += Hb.bottomLeftCorner(m, n);
+      }
+    }
+    for (size_t term = 0; term < ocp.constraints().size(); ++term) {
+      const auto& con = ocp.constraints()[term];
+      const auto w = active.multipliers[term].col(k);
+      if (!con->active_at(k, T) || w.isZero(0.0)) continue;
+      con->add_curvature(x, w, Hxx);
+      if (k < T) con->add_control_curvature(u, w, Huu);
+    }
+    add_dense(trip, L.x(k), L.x(k), Hxx, false);
+    if (k < T) {
+      add_dense(trip, L.u(k), L.u(k), Huu, false);
+      add_dense(trip, L.u(k), L.x(k), Hux, true);
+      ocp.linearize(k, x, u, A, B);
+      add_dense(trip, L.lambda(k + 1), L.x(k), A, true);
+      add_dense(trip, L.lambda(k + 1), L.u(k), B, true);
+      add_dense(trip, L.lambda(k + 1), L.x(k + 1), minus_identity, true);
+    }
+  }
+  add_dense(trip, L.lambda(0), L.x(0), minus_identity, true);
+  for (size_t r = 0; r < active.held.size(); ++r) {
+    const HeldRow& h = active.held[r];
+    const auto& con = ocp.constraints()[static_cast<size_t>(h.term)];
+    cx.resize(con->dim(), nx);
+    cu.resize(con->dim(), nu);
+    con->jacobian(eq.X.col(h.step), control_at(ocp, eq, h.step), cx, cu);
+    add_dense(trip, L.row(static_cast<int>(r)), L.x(h.step), cx.row(h.row), true);
+    if (h.step < T) add_dense(trip, L.row(static_cast<int>(r)), L.u(h.step), cu.row(h.row), true);
+  }
+  Eigen::SparseMatrix<double> K(L.size(), L.size());
+  K.setFromTriplets(trip.begin(), trip.end());
+  K.makeCompressed();
+  return K;
+}
+
 }  // namespace
 
 struct EquilibriumSensitivity::Impl {
@@ -110,10 +243,6 @@ struct EquilibriumSensitivity::Impl {
   std::vector<WeakRow> weak;
   SensitivityStats stats;
 
-  Vec solve(const Vec& rhs) const {
-    Vec s = lu.solve(rhs);
-    return s;
-  }
   TrajectoryDerivative unpack(const Vec& dz) const {
     const Layout& L = layout;
     TrajectoryDerivative out{Mat(L.nx, L.T + 1), Mat(L.nu, L.T)};
@@ -123,92 +252,21 @@ struct EquilibriumSensitivity::Impl {
     }
     return out;
   }
+  /// dF/dtheta by central differences of the residual at the fixed solution (one-sided where
+  /// the game refuses theta - h or theta + h: a weight at its bound 0).
+  void parameter_derivatives(const ParameterizedGame& family, const Ocp& ocp, const Trajectory& eq,
+                             const Mat& lambda, const ActiveSet& active, double relative_step);
 };
 
-EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, const Trajectory& eq,
-                                               const SensitivityOptions& options)
-    : impl_(std::make_unique<Impl>()) {
-  Impl& I = *impl_;
-  I.names = family.names;
+void EquilibriumSensitivity::Impl::parameter_derivatives(const ParameterizedGame& family, const Ocp& ocp,
+                                                         const Trajectory& eq, const Mat& lambda,
+                                                         const ActiveSet& active, double relative_step) {
   const int P = static_cast<int>(family.values.size());
-  if (static_cast<int>(family.names.size()) != P)
-    throw std::invalid_argument("sensitivity: as many parameter names as values are needed");
-  const auto t_build = Clock::now();
-  const Game game = family.game(family.values);
-  const Ocp ocp = potential_of(game);
-  const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
-  if (eq.X.rows() != nx || eq.X.cols() != T + 1 || eq.U.rows() != nu || eq.U.cols() != T)
-    throw std::invalid_argument("sensitivity: the trajectory's sizes do not match the game's");
-  if (!eq.X.allFinite() || !eq.U.allFinite())
-    throw std::invalid_argument("sensitivity: the trajectory is not finite");
-
-  // The multipliers: least squares on the rows with slack below the tolerance (non-negative
-  // for inequalities), then the costates by the backward recursion
-  // lambda_k = l_x + A_k' lambda_{k+1} + C_x' nu_k, which makes the state conditions exact.
-  const Stationarity st = stationarity(ocp, eq, options.slack_tolerance);
-  std::vector<Mat> nu_held = st.multipliers;
-  const double scale = std::max(st.scale, std::numeric_limits<double>::min());
-  std::vector<HeldRow> held;
-  Vec c;
-  for (size_t term = 0; term < ocp.constraints().size(); ++term) {
-    const auto& con = ocp.constraints()[term];
-    for (int k = 0; k <= T; ++k) {
-      if (!con->active_at(k, T)) continue;
-      c.resize(con->dim());
-      con->evaluate(eq.X.col(k), k < T ? CVecRef(eq.U.col(k)) : CVecRef(ocp.no_control()), c);
-      for (int r = 0; r < con->dim(); ++r) {
-        const double m = st.multipliers[term](r, k);
-        if (con->kind() == ConstraintKind::Equality) {
-          held.push_back({static_cast<int>(term), k, r});
-          continue;
-        }
-        const double slack = -c(r);
-        if (slack > options.slack_tolerance) continue;
-        if (m > options.multiplier_tolerance * scale) {
-          held.push_back({static_cast<int>(term), k, r});
-        } else {
-          I.weak.push_back({con->describe(), static_cast<int>(term), k, r, slack, m});
-          nu_held[term](r, k) = 0.0;
-        }
-      }
-    }
-  }
-  Layout& L = I.layout;
-  L = {T, nx, nu, static_cast<int>(held.size())};
-  Mat lambda(nx, T + 1);
-  {
-    StageDerivatives d;
-    d.resize(nx, nu);
-    Mat A(nx, nx), B(nx, nu), cx, cu;
-    for (int k = T; k >= 0; --k) {
-      const CVecRef u = k < T ? CVecRef(eq.U.col(k)) : CVecRef(ocp.no_control());
-      ocp.cost_derivatives(k, eq.X.col(k), u, HessianMode::GaussNewton, d);
-      lambda.col(k) = d.lx;
-      if (k < T) {
-        ocp.linearize(k, eq.X.col(k), u, A, B);
-        lambda.col(k) += A.transpose() * lambda.col(k + 1);
-      }
-      for (size_t term = 0; term < ocp.constraints().size(); ++term) {
-        const auto& con = ocp.constraints()[term];
-        if (!con->active_at(k, T) || nu_held[term].col(k).isZero(0.0)) continue;
-        cx.resize(con->dim(), nx);
-        cu.resize(con->dim(), nu);
-        con->jacobian(eq.X.col(k), u, cx, cu);
-        lambda.col(k) += cx.transpose() * nu_held[term].col(k);
-      }
-    }
-  }
-
-  // dF/dtheta by central differences of the residual at the fixed solution (one-sided where
-  // the game refuses theta - h or theta + h: a weight at its bound 0).
-  Vec& F0 = I.F0;
-  kkt_residual(ocp, eq, lambda, nu_held, held, L, F0);
-  I.stats.kkt_residual = F0.head(L.primal()).lpNorm<Eigen::Infinity>() / scale;
-  I.stats.feasibility = F0.tail(L.size() - L.primal()).lpNorm<Eigen::Infinity>();
-  I.dF.resize(L.size(), P);
+  dF.resize(layout.size(), P);
   for (int p = 0; p < P; ++p) {
+    const std::string& name = family.names[static_cast<size_t>(p)];
     const double v = family.values(p);
-    const double h = options.relative_step * std::max(std::abs(v), 1e-2);
+    const double h = relative_step * std::max(std::abs(v), 1e-2);
     const auto residual_at = [&](double value, Vec& F) {
       Vec theta = family.values;
       theta(p) = value;
@@ -219,83 +277,52 @@ EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, 
         return false;
       }
       const Ocp o = potential_of(g);
-      if (o.state_dim() != nx || o.control_dim() != nu || o.horizon() != T ||
+      if (o.state_dim() != ocp.state_dim() || o.control_dim() != ocp.control_dim() || o.horizon() != ocp.horizon() ||
           o.constraints().size() != ocp.constraints().size())
-        throw std::invalid_argument("sensitivity: changing '" + family.names[static_cast<size_t>(p)] +
+        throw std::invalid_argument("sensitivity: changing '" + name +
                                     "' changes the game's structure (its terms or sizes), so it has no derivative here");
-      kkt_residual(o, eq, lambda, nu_held, held, L, F);
+      kkt_residual(o, eq, lambda, active.multipliers, active.held, layout, F);
       return true;
     };
     Vec Fp, Fm;
     const bool up = residual_at(v + h, Fp), down = residual_at(v - h, Fm);
     if (up && down)
-      I.dF.col(p) = (Fp - Fm) / (2 * h);
+      dF.col(p) = (Fp - Fm) / (2 * h);
     else if (up)
-      I.dF.col(p) = (Fp - F0) / h;
+      dF.col(p) = (Fp - F0) / h;
     else if (down)
-      I.dF.col(p) = (F0 - Fm) / h;
+      dF.col(p) = (F0 - Fm) / h;
     else
-      throw std::invalid_argument("sensitivity: the game refuses '" + family.names[static_cast<size_t>(p)] +
-                                  "' on both sides of its value");
+      throw std::invalid_argument("sensitivity: the game refuses '" + name + "' on both sides of its value");
   }
+}
+
+EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, const Trajectory& eq,
+                                               const SensitivityOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& I = *impl_;
+  I.names = family.names;
+  if (family.names.size() != static_cast<size_t>(family.values.size()))
+    throw std::invalid_argument("sensitivity: as many parameter names as values are needed");
+  const auto t_build = Clock::now();
+  const Ocp ocp = potential_of(family.game(family.values));
+  const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
+  if (eq.X.rows() != nx || eq.X.cols() != T + 1 || eq.U.rows() != nu || eq.U.cols() != T)
+    throw std::invalid_argument("sensitivity: the trajectory's sizes do not match the game's");
+  if (!eq.X.allFinite() || !eq.U.allFinite())
+    throw std::invalid_argument("sensitivity: the trajectory is not finite");
+
+  ActiveSet active = active_set(ocp, eq, options);
+  I.layout = {T, nx, nu, static_cast<int>(active.held.size())};
+  const Mat lambda = costates(ocp, eq, active.multipliers);
+  kkt_residual(ocp, eq, lambda, active.multipliers, active.held, I.layout, I.F0);
+  I.stats.kkt_residual = I.F0.head(I.layout.primal()).lpNorm<Eigen::Infinity>() / active.scale;
+  I.stats.feasibility = I.F0.tail(I.layout.size() - I.layout.primal()).lpNorm<Eigen::Infinity>();
+  I.parameter_derivatives(family, ocp, eq, lambda, active, options.relative_step);
   I.stats.build_ms = ms_since(t_build);
 
-  // The KKT matrix [H J'; J 0] at (z*, y*): the Lagrangian's exact Hessian (cost, dynamics
-  // curvature weighted by the costates, the held rows' curvature) and the equalities' Jacobian.
   const auto t_factor = Clock::now();
-  std::vector<Eigen::Triplet<double>> trip;
-  {
-    StageDerivatives d;
-    d.resize(nx, nu);
-    Mat A(nx, nx), B(nx, nu), cx, cu, Hc;
-    for (int k = 0; k <= T; ++k) {
-      const CVecRef x = eq.X.col(k);
-      const CVecRef u = k < T ? CVecRef(eq.U.col(k)) : CVecRef(ocp.no_control());
-      ocp.cost_derivatives(k, x, u, HessianMode::Exact, d);
-      Mat Hxx = d.lxx;
-      Mat Huu = k < T ? d.luu : Mat(0, 0);
-      Mat Hux = k < T ? d.lux : Mat(0, nx);
-      if (k < T) {
-        for (const auto& b : ocp.blocks()) {
-          const int n = b.dynamics->state_dim(), m = b.dynamics->control_dim();
-          Mat Hb(n + m, n + m);
-          b.dynamics->second_order(x.segment(b.state_offset, n), u.segment(b.control_offset, m),
-                                   lambda.col(k + 1).segment(b.state_offset, n), Hb);
-          Hxx.block(b.state_offset, b.state_offset, n, n) += Hb.topLeftCorner(n, n);
-          Huu.block(b.control_offset, b.control_offset, m, m) += Hb.bottomRightCorner(m, m);
-          Hux.block(b.control_offset, b.state_offset, m, n) += Hb.bottomLeftCorner(m, n);
-        }
-      }
-      for (size_t term = 0; term < ocp.constraints().size(); ++term) {
-        const auto& con = ocp.constraints()[term];
-        if (!con->active_at(k, T) || nu_held[term].col(k).isZero(0.0)) continue;
-        con->add_curvature(x, nu_held[term].col(k), Hxx);
-        if (k < T) con->add_control_curvature(u, nu_held[term].col(k), Huu);
-      }
-      add_dense(trip, L.x(k), L.x(k), Hxx, false);
-      if (k < T) {
-        add_dense(trip, L.u(k), L.u(k), Huu, false);
-        add_dense(trip, L.u(k), L.x(k), Hux, true);
-        ocp.linearize(k, x, u, A, B);
-        add_dense(trip, L.lambda(k + 1), L.x(k), A, true);
-        add_dense(trip, L.lambda(k + 1), L.u(k), B, true);
-        add_dense(trip, L.lambda(k + 1), L.x(k + 1), -Mat::Identity(nx, nx), true);
-      }
-    }
-    add_dense(trip, L.lambda(0), L.x(0), -Mat::Identity(nx, nx), true);
-    for (size_t r = 0; r < held.size(); ++r) {
-      const auto& con = ocp.constraints()[static_cast<size_t>(held[r].term)];
-      const int k = held[r].step;
-      cx.resize(con->dim(), nx);
-      cu.resize(con->dim(), nu);
-      con->jacobian(eq.X.col(k), k < T ? CVecRef(eq.U.col(k)) : CVecRef(ocp.no_control()), cx, cu);
-      add_dense(trip, L.row(static_cast<int>(r)), L.x(k), cx.row(held[r].row), true);
-      if (k < T) add_dense(trip, L.row(static_cast<int>(r)), L.u(k), cu.row(held[r].row), true);
-    }
-  }
-  Eigen::SparseMatrix<double> K(L.size(), L.size());
-  K.setFromTriplets(trip.begin(), trip.end());
-  K.makeCompressed();
+  const Eigen::SparseMatrix<double> K = kkt_matrix(ocp, eq, lambda, active, I.layout);
   I.lu.analyzePattern(K);
   I.lu.factorize(K);
   if (I.lu.info() != Eigen::Success)
@@ -303,8 +330,9 @@ EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, 
                                 "dependent active constraints or a flat direction of the potential), so the "
                                 "equilibrium has no derivative there");
   I.stats.factor_ms = ms_since(t_factor);
-  I.stats.unknowns = L.size();
-  I.stats.active_rows = L.rows;
+  I.stats.unknowns = I.layout.size();
+  I.stats.active_rows = I.layout.rows;
+  I.weak = std::move(active.weak);
 }
 
 EquilibriumSensitivity::~EquilibriumSensitivity() = default;
@@ -318,7 +346,7 @@ const SensitivityStats& EquilibriumSensitivity::stats() const { return impl_->st
 
 TrajectoryDerivative EquilibriumSensitivity::derivative(int p) const {
   if (p < 0 || p >= num_parameters()) throw std::out_of_range("sensitivity: no parameter " + std::to_string(p));
-  return impl_->unpack(-impl_->solve(impl_->dF.col(p)));
+  return impl_->unpack(-Vec(impl_->lu.solve(impl_->dF.col(p))));
 }
 
 std::vector<TrajectoryDerivative> EquilibriumSensitivity::jacobian() const {
@@ -327,7 +355,7 @@ std::vector<TrajectoryDerivative> EquilibriumSensitivity::jacobian() const {
   return out;
 }
 
-TrajectoryDerivative EquilibriumSensitivity::newton_step() const { return impl_->unpack(-impl_->solve(impl_->F0)); }
+TrajectoryDerivative EquilibriumSensitivity::newton_step() const { return impl_->unpack(-Vec(impl_->lu.solve(impl_->F0))); }
 
 Trajectory refine_equilibrium(const Game& game, const Trajectory& equilibrium, int iterations) {
   ParameterizedGame fixed{{}, Vec(0), [&game](const Vec&) { return game; }};
@@ -352,7 +380,7 @@ Vec EquilibriumSensitivity::vjp(const Mat& dX, const Mat& dU) const {
     if (has_u && k < L.T) g.segment(L.u(k), L.nu) = dU.col(k);
   }
   // K is symmetric: the adjoint is a solve with K itself.
-  const Vec a = impl_->solve(g);
+  const Vec a = impl_->lu.solve(g);
   return -(impl_->dF.transpose() * a);
 }
 

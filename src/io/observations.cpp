@@ -9,25 +9,17 @@
 #include <sstream>
 
 #include "gameplan/io/scenario.hpp"
+#include "text.hpp"
 
 namespace gameplan {
 
 namespace {
 
+/// A CSV line's cells, blanks and a carriage return trimmed.
 std::vector<std::string> cells(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  for (char c : line) {
-    if (c == ',') {
-      out.push_back(cell);
-      cell.clear();
-    } else if (c != '\r') {
-      cell += c;
-    }
-  }
-  out.push_back(cell);
-  for (auto& s : out) {  // trim blanks
-    const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
+  std::vector<std::string> out = detail::split(line, ',');
+  for (auto& s : out) {
+    const auto b = s.find_first_not_of(" \t\r"), e = s.find_last_not_of(" \t\r");
     s = b == std::string::npos ? "" : s.substr(b, e - b + 1);
   }
   return out;

@@ -9,24 +9,11 @@
 #include <fstream>
 #include <sstream>
 
+#include "text.hpp"
+
 namespace gameplan {
 
 namespace {
-
-std::vector<std::string> split_path(const std::string& path) {
-  std::vector<std::string> keys;
-  std::string key;
-  for (char c : path) {
-    if (c == '.') {
-      keys.push_back(key);
-      key.clear();
-    } else {
-      key += c;
-    }
-  }
-  keys.push_back(key);
-  return keys;
-}
 
 bool is_index(const std::string& key) {
   return !key.empty() && key.size() < 10 &&
@@ -66,7 +53,7 @@ ScenarioDocument ScenarioDocument::load(const std::string& path) {
 }
 
 ScenarioDocument::Location ScenarioDocument::locate(const std::string& path) const {
-  const std::vector<std::string> keys = split_path(path);
+  const std::vector<std::string> keys = detail::split(path, '.');
   const auto fail = [&](size_t depth, const std::string& what) -> Location {
     const std::string at = depth ? " (at '" + joined(keys, depth) + "')" : "";
     throw ScenarioError(source_ + ": parameter '" + path + "'" + at + ": " + what);
