@@ -97,6 +97,7 @@ add_library(gameplan
   src/io/sensitivity_json.cpp
   src/io/observations.cpp
   src/fit/sensitivity.cpp
+  src/fit/stagewise_kkt.cpp
   src/fit/fit.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp

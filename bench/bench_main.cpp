@@ -2,6 +2,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <chrono>
 #include <string>
 #include <vector>
 
@@ -220,6 +221,36 @@ gameplan::Scenario crowd(benchmark::State& s, const char* linear_solver) {
 }
 void BM_Crowd(benchmark::State& s) { solve_scenario(s, crowd(s, "auto")); }
 void BM_CrowdSparse(benchmark::State& s) { solve_scenario(s, crowd(s, "sparse")); }
+// A random crowd's sensitivities beside its solve (counters): the solve, then the KKT system
+// built and factored with a VJP of the 10 first agents' goal x entries, then their Jacobian.
+void BM_CrowdSensitivity(benchmark::State& s) {
+  gameplan::CrowdSpec spec;
+  spec.agents = static_cast<int>(s.range(0));
+  const gameplan::ScenarioDocument doc(gameplan::crowd_scenario(spec), "crowd");
+  std::vector<std::string> paths;
+  for (int i = 0; i < 10 && i < spec.agents; ++i) paths.push_back("agents.p" + std::to_string(i) + ".cost.goal.0");
+  const auto family = gameplan::parameterized_game(doc, paths);
+  gameplan::EquilibriumOptions o;
+  o.certify = false;
+  for (auto _ : s) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const gameplan::EquilibriumResult r = gameplan::solve_equilibrium(doc.scenario().game, o);
+    const auto t1 = std::chrono::steady_clock::now();
+    const gameplan::EquilibriumSensitivity sens(family, r.trajectory);
+    benchmark::DoNotOptimize(sens.vjp(gameplan::Mat::Ones(r.trajectory.X.rows(), r.trajectory.X.cols()), gameplan::Mat()));
+    const auto t2 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(sens.jacobian());
+    const auto t3 = std::chrono::steady_clock::now();
+    const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    s.counters["solve_ms"] = ms(t0, t1);
+    s.counters["vjp_ms"] = ms(t1, t2);
+    s.counters["jacobian10_ms"] = ms(t2, t3) + ms(t1, t2);
+    s.counters["active_rows"] = sens.stats().active_rows;
+    s.counters["build_ms"] = sens.stats().build_ms;
+    s.counters["factor_ms"] = sens.stats().factor_ms;
+    s.counters["riccati"] = sens.stats().linear_solve == "riccati";
+  }
+}
 // The sparse KKT factor of a crowd whose agents walk their solo paths (every agent's optimum
 // alone: the pairs those paths bring within range are coupled): its size and flops against the
 // Riccati's, from one linearisation (one inner iteration), and the time of that iteration.
@@ -247,6 +278,7 @@ void BM_CrowdKktFactor(benchmark::State& s) {
 BENCHMARK(BM_FourUnicycles)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesVjp)->Arg(1)->Arg(10)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FourUnicyclesJacobian)->Arg(10)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CrowdSensitivity)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_FourUnicyclesAlgames)->Unit(benchmark::kMillisecond)->Iterations(5);
 BENCHMARK(BM_RodTransportMcp)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Intersection)->Unit(benchmark::kMillisecond)->Iterations(5);

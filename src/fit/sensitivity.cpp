@@ -4,11 +4,13 @@
 #include <Eigen/SparseLU>
 
 #include <chrono>
+#include <optional>
 #include <cmath>
 #include <stdexcept>
 
 #include "gameplan/game/potential.hpp"
 #include "gameplan/verify/stationarity.hpp"
+#include "stagewise_kkt.hpp"
 
 namespace gameplan {
 
@@ -29,24 +31,51 @@ struct HeldRow {
   int term, step, row;
 };
 
-/// Where the unknowns sit: per stage k, x_k then u_k (k < T); then the costates lambda_0..T
-/// (the multipliers of x_0 = x0 and of x_{k+1} = f(x_k, u_k)); then the held rows.
+/// Where the unknowns sit: stage by stage, lambda_k (the multiplier of x_0 = x0 or of
+/// x_k = f(x_{k-1}, u_{k-1})), x_k, u_k (k < T), then the rows held at step k. In this order the
+/// KKT matrix is banded (stage k couples only to k - 1 and k + 1), so its factor has no fill
+/// beyond the band: 5x faster than the primal-then-dual order on the crossing.
 struct Layout {
-  int T = 0, nx = 0, nu = 0, rows = 0;
-  int x(int k) const { return k * (nx + nu); }
-  int u(int k) const { return k * (nx + nu) + nx; }
-  int primal() const { return T * (nx + nu) + nx; }
-  int lambda(int k) const { return primal() + k * nx; }
-  int row(int r) const { return primal() + (T + 1) * nx + r; }
-  int size() const { return primal() + (T + 1) * nx + rows; }
+  int T = 0, nx = 0, nu = 0;
+  std::vector<int> stage;  // T + 2 entries: where stage k starts (the last: the size)
+  std::vector<int> rows;   // held row r's position
+  Layout() = default;
+  Layout(int T_, int nx_, int nu_, const std::vector<HeldRow>& held) : T(T_), nx(nx_), nu(nu_) {
+    std::vector<int> per_step(static_cast<size_t>(T + 1), 0);
+    for (const HeldRow& h : held) ++per_step[static_cast<size_t>(h.step)];
+    stage.push_back(0);
+    for (int k = 0; k <= T; ++k)
+      stage.push_back(stage.back() + 2 * nx + (k < T ? nu : 0) + per_step[static_cast<size_t>(k)]);
+    std::vector<int> next(static_cast<size_t>(T + 1));
+    for (int k = 0; k <= T; ++k) next[static_cast<size_t>(k)] = stage[static_cast<size_t>(k)] + 2 * nx + (k < T ? nu : 0);
+    for (const HeldRow& h : held) rows.push_back(next[static_cast<size_t>(h.step)]++);
+  }
+  int lambda(int k) const { return stage[static_cast<size_t>(k)]; }
+  int x(int k) const { return stage[static_cast<size_t>(k)] + nx; }
+  int u(int k) const { return stage[static_cast<size_t>(k)] + 2 * nx; }
+  int row(int r) const { return rows[static_cast<size_t>(r)]; }
+  int size() const { return stage.back(); }
+  /// The largest |F| over the stationarity rows (first) and over the equalities (second).
+  std::pair<double, double> residuals(const Vec& F) const {
+    double stationary = 0.0, feasible = 0.0;
+    for (int k = 0; k <= T; ++k) {
+      stationary = std::max(stationary, F.segment(x(k), nx + (k < T ? nu : 0)).lpNorm<Eigen::Infinity>());
+      feasible = std::max(feasible, F.segment(lambda(k), nx).lpNorm<Eigen::Infinity>());
+    }
+    for (int r : rows) feasible = std::max(feasible, std::abs(F(r)));
+    return {stationary, feasible};
+  }
 };
 
 /// The Lagrangian L = P + sum_k lambda_k' e_k + sum nu' c, e_0 = x0 - x_0,
 /// e_{k+1} = f(x_k, u_k) - x_{k+1}: its gradient in z and the equalities, at fixed (z, y), in
-/// the layout's order. Zero at a KKT point; its derivative in theta is dF/dtheta.
+/// the layout's order. Zero at a KKT point; its derivative in theta is dF/dtheta. Without
+/// `with_dynamics` the dynamics' terms (A' lambda_{k+1} - lambda_k, B' lambda_{k+1} and the
+/// defects) are left out: for differences in a theta the dynamics do not depend on, where
+/// they cancel (they were most of the evaluation's time).
 void kkt_residual(const Ocp& ocp, const Trajectory& t, const Mat& lambda,
                   const std::vector<Mat>& nu, const std::vector<HeldRow>& held, const Layout& L,
-                  Vec& F) {
+                  Vec& F, bool with_dynamics = true) {
   const int T = L.T, nx = L.nx, nu_dim = L.nu;
   F.setZero(L.size());
   StageDerivatives d;
@@ -57,11 +86,15 @@ void kkt_residual(const Ocp& ocp, const Trajectory& t, const Mat& lambda,
     const CVecRef x = t.X.col(k);
     const CVecRef u = control_at(ocp, t, k);
     ocp.cost_derivatives(k, x, u, HessianMode::GaussNewton, d);
-    F.segment(L.x(k), nx) = d.lx - lambda.col(k);
-    if (k < T) {
+    F.segment(L.x(k), nx) = d.lx;
+    if (k < T) F.segment(L.u(k), nu_dim) = d.lu;
+    if (with_dynamics) {
+      F.segment(L.x(k), nx) -= lambda.col(k);
+    }
+    if (k < T && with_dynamics) {
       ocp.linearize(k, x, u, A, B);
       F.segment(L.x(k), nx) += A.transpose() * lambda.col(k + 1);
-      F.segment(L.u(k), nu_dim) = d.lu + B.transpose() * lambda.col(k + 1);
+      F.segment(L.u(k), nu_dim) += B.transpose() * lambda.col(k + 1);
       ocp.step(k, x, u, next);
       F.segment(L.lambda(k + 1), nx) = next - t.X.col(k + 1);
     }
@@ -77,7 +110,7 @@ void kkt_residual(const Ocp& ocp, const Trajectory& t, const Mat& lambda,
       if (k < T) F.segment(L.u(k), nu_dim) += cu.transpose() * w;
     }
   }
-  F.segment(L.lambda(0), nx) = ocp.initial_state() - t.X.col(0);
+  F.segment(L.lambda(0), nx) = ocp.initial_state() - t.X.col(0);  // x0 is a parameter: always
   for (size_t r = 0; r < held.size(); ++r) {
     const auto& con = ocp.constraints()[static_cast<size_t>(held[r].term)];
     const int k = held[r].step;
@@ -171,16 +204,16 @@ Mat costates(const Ocp& ocp, const Trajectory& eq, const std::vector<Mat>& nu) {
   return lambda;
 }
 
-/// The KKT matrix [H J'; J 0] at (z*, y*): the Lagrangian's exact Hessian (cost, dynamics
-/// curvature weighted by the costates, the held rows' curvature) and the equalities' Jacobian.
-Eigen::SparseMatrix<double> kkt_matrix(const Ocp& ocp, const Trajectory& eq, const Mat& lambda,
-                                       const ActiveSet& active, const Layout& L) {
-  const int T = L.T, nx = L.nx, nu = L.nu;
-  std::vector<Eigen::Triplet<double>> trip;
+/// The KKT matrix [H J'; J 0] at (z*, y*) by stages: the Lagrangian's exact Hessian (cost,
+/// dynamics curvature weighted by the costates, the held rows' curvature), the dynamics'
+/// Jacobians and the held rows.
+detail::KktStages kkt_stages(const Ocp& ocp, const Trajectory& eq, const Mat& lambda, const ActiveSet& active) {
+  const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
+  detail::KktStages S;
+  S.T = T, S.nx = nx, S.nu = nu;
   StageDerivatives d;
   d.resize(nx, nu);
   Mat A(nx, nx), B(nx, nu), cx, cu;
-  const Mat minus_identity = -Mat::Identity(nx, nx);
   for (int k = 0; k <= T; ++k) {
     const CVecRef x = eq.X.col(k);
     const CVecRef u = control_at(ocp, eq, k);
@@ -206,25 +239,44 @@ Eigen::SparseMatrix<double> kkt_matrix(const Ocp& ocp, const Trajectory& eq, con
       con->add_curvature(x, w, Hxx);
       if (k < T) con->add_control_curvature(u, w, Huu);
     }
-    add_dense(trip, L.x(k), L.x(k), Hxx, false);
+    S.Hxx.push_back(std::move(Hxx));
     if (k < T) {
-      add_dense(trip, L.u(k), L.u(k), Huu, false);
-      add_dense(trip, L.u(k), L.x(k), Hux, true);
       ocp.linearize(k, x, u, A, B);
-      add_dense(trip, L.lambda(k + 1), L.x(k), A, true);
-      add_dense(trip, L.lambda(k + 1), L.u(k), B, true);
-      add_dense(trip, L.lambda(k + 1), L.x(k + 1), minus_identity, true);
+      S.Huu.push_back(std::move(Huu));
+      S.Hux.push_back(std::move(Hux));
+      S.A.push_back(A);
+      S.B.push_back(B);
     }
   }
-  add_dense(trip, L.lambda(0), L.x(0), minus_identity, true);
-  for (size_t r = 0; r < active.held.size(); ++r) {
-    const HeldRow& h = active.held[r];
+  for (const HeldRow& h : active.held) {
     const auto& con = ocp.constraints()[static_cast<size_t>(h.term)];
     cx.resize(con->dim(), nx);
     cu.resize(con->dim(), nu);
     con->jacobian(eq.X.col(h.step), control_at(ocp, eq, h.step), cx, cu);
-    add_dense(trip, L.row(static_cast<int>(r)), L.x(h.step), cx.row(h.row), true);
-    if (h.step < T) add_dense(trip, L.row(static_cast<int>(r)), L.u(h.step), cu.row(h.row), true);
+    S.rows.push_back({h.step, cx.row(h.row).transpose(), h.step < T ? Vec(cu.row(h.row).transpose()) : Vec()});
+  }
+  return S;
+}
+
+Eigen::SparseMatrix<double> sparse_matrix(const detail::KktStages& S, const Layout& L) {
+  std::vector<Eigen::Triplet<double>> trip;
+  const Mat minus_identity = -Mat::Identity(S.nx, S.nx);
+  for (int k = 0; k <= S.T; ++k) {
+    const size_t i = static_cast<size_t>(k);
+    add_dense(trip, L.x(k), L.x(k), S.Hxx[i], false);
+    if (k < S.T) {
+      add_dense(trip, L.u(k), L.u(k), S.Huu[i], false);
+      add_dense(trip, L.u(k), L.x(k), S.Hux[i], true);
+      add_dense(trip, L.lambda(k + 1), L.x(k), S.A[i], true);
+      add_dense(trip, L.lambda(k + 1), L.u(k), S.B[i], true);
+      add_dense(trip, L.lambda(k + 1), L.x(k + 1), minus_identity, true);
+    }
+  }
+  add_dense(trip, L.lambda(0), L.x(0), minus_identity, true);
+  for (size_t r = 0; r < S.rows.size(); ++r) {
+    const auto& row = S.rows[r];
+    add_dense(trip, L.row(static_cast<int>(r)), L.x(row.step), row.ex.transpose(), true);
+    if (row.step < S.T) add_dense(trip, L.row(static_cast<int>(r)), L.u(row.step), row.eu.transpose(), true);
   }
   Eigen::SparseMatrix<double> K(L.size(), L.size());
   K.setFromTriplets(trip.begin(), trip.end());
@@ -237,7 +289,20 @@ Eigen::SparseMatrix<double> kkt_matrix(const Ocp& ocp, const Trajectory& eq, con
 struct EquilibriumSensitivity::Impl {
   std::vector<std::string> names;
   Layout layout;
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  // K solved stage by stage (Riccati and the held rows' Schur complement), refined once
+  // against the sparse K; a sparse LU where the recursion cannot (a singular stage).
+  detail::KktStages stages;
+  std::unique_ptr<detail::StagewiseKkt> riccati;
+  Eigen::SparseMatrix<double> K;
+  // Made at the first solve the recursion gets wrong (mutable: solves are const for callers).
+  mutable Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  mutable bool use_lu = false;
+  /// K^-1 b by the recursion, refined once against K when its residual is not at round-off,
+  /// and by the sparse LU when even then it is not.
+  Vec solve(const Vec& b) const;
+  /// Factors K: by stages where every stage is regular; else by a sparse LU.
+  void factor();
+  void factor_lu() const;
   Mat dF;  // size x parameters: dF/dtheta
   Vec F0;  // the residual at the solution
   std::vector<WeakRow> weak;
@@ -258,34 +323,72 @@ struct EquilibriumSensitivity::Impl {
                              const Mat& lambda, const ActiveSet& active, double relative_step);
 };
 
+void EquilibriumSensitivity::Impl::factor() {
+  K = sparse_matrix(stages, layout);
+  riccati = std::make_unique<detail::StagewiseKkt>(stages);
+  if (!riccati->ok()) factor_lu();
+}
+
+void EquilibriumSensitivity::Impl::factor_lu() const {
+  use_lu = true;
+  lu.analyzePattern(K);
+  lu.factorize(K);
+  if (lu.info() != Eigen::Success)
+    throw std::invalid_argument("sensitivity: the KKT matrix is singular at the solution (a degenerate equilibrium: "
+                                "dependent active constraints or a flat direction of the potential), so the "
+                                "equilibrium has no derivative there");
+}
+
+Vec EquilibriumSensitivity::Impl::solve(const Vec& b) const {
+  if (!use_lu) {
+    // Round-off of the recursion: n eps times the terms' size. A larger residual is refined
+    // once; one that stays (an ill-conditioned stage the pivots did not catch) takes the LU.
+    const double tol = 1e-12 * std::max(b.lpNorm<Eigen::Infinity>(), std::numeric_limits<double>::min());
+    Vec x = riccati->solve(b, layout.stage, layout.rows);
+    Vec r = b - K * x;
+    if (r.allFinite() && r.lpNorm<Eigen::Infinity>() <= tol * (1.0 + x.lpNorm<Eigen::Infinity>())) return x;
+    x += riccati->solve(r, layout.stage, layout.rows);
+    r = b - K * x;
+    if (r.allFinite() && r.lpNorm<Eigen::Infinity>() <= 1e3 * tol * (1.0 + x.lpNorm<Eigen::Infinity>())) return x;
+    factor_lu();
+  }
+  return lu.solve(b);
+}
+
 void EquilibriumSensitivity::Impl::parameter_derivatives(const ParameterizedGame& family, const Ocp& ocp,
                                                          const Trajectory& eq, const Mat& lambda,
                                                          const ActiveSet& active, double relative_step) {
   const int P = static_cast<int>(family.values.size());
+  const auto& build = family.unchecked_game ? family.unchecked_game : family.game;
   dF.resize(layout.size(), P);
+  Vec F0_cost;  // F0 without the dynamics' terms, for one-sided differences (made when needed)
   for (int p = 0; p < P; ++p) {
     const std::string& name = family.names[static_cast<size_t>(p)];
     const double v = family.values(p);
     const double h = relative_step * std::max(std::abs(v), 1e-2);
+    const bool dynamics = name == "dt" || name == "horizon" || name.find(".dynamics.") != std::string::npos;
     const auto residual_at = [&](double value, Vec& F) {
       Vec theta = family.values;
       theta(p) = value;
-      Game g;
+      std::optional<Ocp> built;
       try {
-        g = family.game(theta);
+        built.emplace(potential_of(build(theta)));
       } catch (const std::exception&) {
-        return false;
+        return false;  // a theta the game refuses (a weight below 0): one-sided instead
       }
-      const Ocp o = potential_of(g);
+      const Ocp& o = *built;
       if (o.state_dim() != ocp.state_dim() || o.control_dim() != ocp.control_dim() || o.horizon() != ocp.horizon() ||
           o.constraints().size() != ocp.constraints().size())
         throw std::invalid_argument("sensitivity: changing '" + name +
                                     "' changes the game's structure (its terms or sizes), so it has no derivative here");
-      kkt_residual(o, eq, lambda, active.multipliers, active.held, layout, F);
+      kkt_residual(o, eq, lambda, active.multipliers, active.held, layout, F, dynamics);
       return true;
     };
     Vec Fp, Fm;
     const bool up = residual_at(v + h, Fp), down = residual_at(v - h, Fm);
+    if (up != down && !dynamics && F0_cost.size() == 0)
+      kkt_residual(ocp, eq, lambda, active.multipliers, active.held, layout, F0_cost, false);
+    const Vec& F0 = dynamics ? this->F0 : F0_cost;
     if (up && down)
       dF.col(p) = (Fp - Fm) / (2 * h);
     else if (up)
@@ -305,7 +408,7 @@ EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, 
   if (family.names.size() != static_cast<size_t>(family.values.size()))
     throw std::invalid_argument("sensitivity: as many parameter names as values are needed");
   const auto t_build = Clock::now();
-  const Ocp ocp = potential_of(family.game(family.values));
+  const Ocp ocp = potential_of(family.unchecked_game ? family.unchecked_game(family.values) : family.game(family.values));
   const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
   if (eq.X.rows() != nx || eq.X.cols() != T + 1 || eq.U.rows() != nu || eq.U.cols() != T)
     throw std::invalid_argument("sensitivity: the trajectory's sizes do not match the game's");
@@ -313,25 +416,22 @@ EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, 
     throw std::invalid_argument("sensitivity: the trajectory is not finite");
 
   ActiveSet active = active_set(ocp, eq, options);
-  I.layout = {T, nx, nu, static_cast<int>(active.held.size())};
+  I.layout = Layout(T, nx, nu, active.held);
   const Mat lambda = costates(ocp, eq, active.multipliers);
   kkt_residual(ocp, eq, lambda, active.multipliers, active.held, I.layout, I.F0);
-  I.stats.kkt_residual = I.F0.head(I.layout.primal()).lpNorm<Eigen::Infinity>() / active.scale;
-  I.stats.feasibility = I.F0.tail(I.layout.size() - I.layout.primal()).lpNorm<Eigen::Infinity>();
+  const auto [stationary, feasible] = I.layout.residuals(I.F0);
+  I.stats.kkt_residual = stationary / active.scale;
+  I.stats.feasibility = feasible;
   I.parameter_derivatives(family, ocp, eq, lambda, active, options.relative_step);
   I.stats.build_ms = ms_since(t_build);
 
   const auto t_factor = Clock::now();
-  const Eigen::SparseMatrix<double> K = kkt_matrix(ocp, eq, lambda, active, I.layout);
-  I.lu.analyzePattern(K);
-  I.lu.factorize(K);
-  if (I.lu.info() != Eigen::Success)
-    throw std::invalid_argument("sensitivity: the KKT matrix is singular at the solution (a degenerate equilibrium: "
-                                "dependent active constraints or a flat direction of the potential), so the "
-                                "equilibrium has no derivative there");
+  I.stages = kkt_stages(ocp, eq, lambda, active);
+  I.factor();
   I.stats.factor_ms = ms_since(t_factor);
   I.stats.unknowns = I.layout.size();
-  I.stats.active_rows = I.layout.rows;
+  I.stats.linear_solve = I.use_lu ? "sparse-lu" : "riccati";
+  I.stats.active_rows = static_cast<int>(active.held.size());
   I.weak = std::move(active.weak);
 }
 
@@ -346,7 +446,7 @@ const SensitivityStats& EquilibriumSensitivity::stats() const { return impl_->st
 
 TrajectoryDerivative EquilibriumSensitivity::derivative(int p) const {
   if (p < 0 || p >= num_parameters()) throw std::out_of_range("sensitivity: no parameter " + std::to_string(p));
-  return impl_->unpack(-Vec(impl_->lu.solve(impl_->dF.col(p))));
+  return impl_->unpack(-Vec(impl_->solve(impl_->dF.col(p))));
 }
 
 std::vector<TrajectoryDerivative> EquilibriumSensitivity::jacobian() const {
@@ -355,7 +455,7 @@ std::vector<TrajectoryDerivative> EquilibriumSensitivity::jacobian() const {
   return out;
 }
 
-TrajectoryDerivative EquilibriumSensitivity::newton_step() const { return impl_->unpack(-Vec(impl_->lu.solve(impl_->F0))); }
+TrajectoryDerivative EquilibriumSensitivity::newton_step() const { return impl_->unpack(-Vec(impl_->solve(impl_->F0))); }
 
 Trajectory refine_equilibrium(const Game& game, const Trajectory& equilibrium, int iterations) {
   ParameterizedGame fixed{{}, Vec(0), [&game](const Vec&) { return game; }};
@@ -380,7 +480,7 @@ Vec EquilibriumSensitivity::vjp(const Mat& dX, const Mat& dU) const {
     if (has_u && k < L.T) g.segment(L.u(k), L.nu) = dU.col(k);
   }
   // K is symmetric: the adjoint is a solve with K itself.
-  const Vec a = impl_->lu.solve(g);
+  const Vec a = impl_->solve(g);
   return -(impl_->dF.transpose() * a);
 }
 

@@ -1,4 +1,5 @@
 #include "gameplan/game/game.hpp"
+#include "gameplan/game/parameterized.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
@@ -403,6 +404,53 @@ Trajectory agent_trajectory(const Game& g, const Trajectory& joint, int agent) {
   t.X = joint.X.middleRows(g.state_offsets()[static_cast<size_t>(agent)], d.state_dim());
   t.U = joint.U.middleRows(g.control_offsets()[static_cast<size_t>(agent)], d.control_dim());
   return t;
+}
+
+}  // namespace gameplan
+
+namespace gameplan {
+
+namespace {
+void add_all(std::vector<double*>& out, Mat& M) {
+  for (Eigen::Index i = 0; i < M.size(); ++i) out.push_back(M.data() + i);
+}
+void add_all(std::vector<double*>& out, Vec& v) {
+  for (Eigen::Index i = 0; i < v.size(); ++i) out.push_back(v.data() + i);
+}
+void add_all(std::vector<double*>& out, std::vector<double>& v) {
+  for (double& x : v) out.push_back(&x);
+}
+}  // namespace
+
+std::vector<double*> game_numbers(Game& g) {
+  std::vector<double*> out;
+  for (Agent& a : g.agents) {
+    add_all(out, a.initial_state);
+    add_all(out, a.cost.Q);
+    add_all(out, a.cost.R);
+    add_all(out, a.cost.Q_terminal);
+    add_all(out, a.cost.reference);
+    for (Lane& l : a.cost.lanes) {
+      add_all(out, l.points);
+      out.push_back(&l.weight);
+    }
+  }
+  for (JointStateCost& j : g.joint_costs) {
+    add_all(out, j.Q);
+    add_all(out, j.Q_terminal);
+  }
+  for (Interaction& in : g.interactions) {
+    out.push_back(&in.d_m);
+    add_all(out, in.c_ij);
+    add_all(out, in.c_ji);
+  }
+  for (SharedConstraint& c : g.constraints) {
+    out.push_back(&c.distance);
+    out.push_back(&c.height);
+    add_all(out, c.lower);
+    add_all(out, c.upper);
+  }
+  return out;
 }
 
 }  // namespace gameplan

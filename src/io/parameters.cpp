@@ -153,17 +153,76 @@ Scenario ScenarioDocument::scenario() const { return parse_scenario(text(), sour
 
 namespace gameplan {
 
+namespace {
+
+/// The numbers of `base` that the document's number at `at` is copied into, found by writing
+/// a probe value there and parsing: every number of the game that changes must become the
+/// probe itself. False when that does not hold (a number the game derives, the dynamics, a
+/// change of structure): such a parameter is only ever built by parsing.
+bool copied_into(const ScenarioDocument& doc, const ScenarioDocument::Location& at, const std::string& path,
+                 double value, Game& base, std::vector<double*>& fields) {
+  const std::string first = path.substr(0, path.find('.'));
+  if (first == "horizon" || first == "dt" || path.find(".dynamics.") != std::string::npos) return false;
+  const double probe = value + 0.5 * std::max(std::abs(value), 1.0) + 0.0123456789;
+  ScenarioDocument probed = doc;
+  probed.set(at, probe);
+  Game g;
+  try {
+    g = probed.scenario().game;
+  } catch (const ScenarioError&) {
+    return false;
+  }
+  const std::vector<double*> before = game_numbers(base), after = game_numbers(g);
+  if (before.size() != after.size() || g.agents.size() != base.agents.size()) return false;
+  fields.clear();
+  for (size_t i = 0; i < before.size(); ++i) {
+    if (*after[i] == *before[i] || (std::isnan(*after[i]) && std::isnan(*before[i]))) continue;
+    if (*after[i] != probe) return false;
+    fields.push_back(before[i]);
+  }
+  // A number the game does not hold at all (a solve: or mpc: setting) changes nothing.
+  return !fields.empty() || first == "solve" || first == "mpc";
+}
+
+}  // namespace
+
 ParameterizedGame parameterized_game(const ScenarioDocument& document, const std::vector<std::string>& paths) {
   ParameterizedGame family;
   family.names = paths;
   family.values.resize(static_cast<Eigen::Index>(paths.size()));
-  for (size_t p = 0; p < paths.size(); ++p) family.values(static_cast<Eigen::Index>(p)) = document.get(paths[p]);
   std::vector<ScenarioDocument::Location> at;
-  for (const auto& path : paths) at.push_back(document.locate(path));
+  for (size_t p = 0; p < paths.size(); ++p) {
+    at.push_back(document.locate(paths[p]));
+    family.values(static_cast<Eigen::Index>(p)) = document.get(paths[p]);
+  }
   family.game = [document, at](const Vec& theta) {
     ScenarioDocument d = document;
     for (size_t p = 0; p < at.size(); ++p) d.set(at[p], theta(static_cast<Eigen::Index>(p)));
     return d.scenario().game;
+  };
+  // The fast form: the document's game with theta copied into the numbers each path fills.
+  // A path the probe cannot map must keep its document value, or the game is parsed.
+  auto base = std::make_shared<Game>(document.scenario().game);
+  std::vector<std::vector<size_t>> fields(paths.size());
+  std::vector<bool> mapped(paths.size());
+  {
+    const std::vector<double*> numbers = game_numbers(*base);
+    for (size_t p = 0; p < paths.size(); ++p) {
+      std::vector<double*> f;
+      mapped[p] = copied_into(document, at[p], paths[p], family.values(static_cast<Eigen::Index>(p)), *base, f);
+      for (double* q : f) fields[p].push_back(static_cast<size_t>(std::find(numbers.begin(), numbers.end(), q) - numbers.begin()));
+    }
+  }
+  const Vec values0 = family.values;
+  const auto parse = family.game;
+  family.unchecked_game = [base, fields, mapped, values0, parse](const Vec& theta) {
+    for (size_t p = 0; p < mapped.size(); ++p)
+      if (!mapped[p] && theta(static_cast<Eigen::Index>(p)) != values0(static_cast<Eigen::Index>(p))) return parse(theta);
+    Game g = *base;
+    const std::vector<double*> numbers = game_numbers(g);
+    for (size_t p = 0; p < fields.size(); ++p)
+      for (size_t i : fields[p]) *numbers[i] = theta(static_cast<Eigen::Index>(p));
+    return g;
   };
   return family;
 }

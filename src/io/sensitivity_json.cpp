@@ -42,7 +42,8 @@ std::string sensitivity_json(const Game& game, const EquilibriumSensitivity& s) 
                         {"sensitivity_stats",
                          {{"unknowns", st.unknowns}, {"active_rows", st.active_rows},
                           {"kkt_residual", st.kkt_residual}, {"feasibility", st.feasibility},
-                          {"build_ms", st.build_ms}, {"factor_ms", st.factor_ms}}}};
+                          {"build_ms", st.build_ms}, {"factor_ms", st.factor_ms},
+                          {"linear_solve", st.linear_solve}}}};
   return out.dump();
 }
 

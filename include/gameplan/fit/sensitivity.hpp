@@ -7,7 +7,8 @@
 //     K [dz; dy] = -dF/dtheta,        K = [ H  J' ; J  0 ]  (the KKT matrix at the solution),
 // one linear solve per parameter for the Jacobian, and for the gradient of a loss l(z) the
 // adjoint K a = [dl/dz; 0] once, then dl/dtheta = -a' dF/dtheta for every parameter at once.
-// K is factored once (a sparse LU of the whole horizon). dF/dtheta is the derivative of the
+// K is factored once, stage by stage (a Riccati recursion, the held rows by their Schur
+// complement; a sparse LU of the whole horizon where a stage is singular). dF/dtheta is the derivative of the
 // Lagrangian's gradient at the fixed solution, by central differences in theta of the game
 // rebuilt at theta +- h (F is smooth in theta; its error is O(h^2), ~1e-10 relative), so that
 // every number of a scenario can be a parameter without a hand-written derivative per kind.
@@ -54,6 +55,9 @@ struct SensitivityStats {
   double feasibility = 0;    // largest |dynamics defect| or active-row violation
   double build_ms = 0;       // the games at theta +- h and dF/dtheta
   double factor_ms = 0;      // the KKT matrix's assembly and factorisation
+  /// "riccati": stage by stage (the held rows by their Schur complement), or "sparse-lu" where
+  /// the recursion meets a singular stage.
+  std::string linear_solve;
 };
 
 /// The equilibrium's sensitivities at a solution of G(theta0) (a WCPDG). Throws
