@@ -458,7 +458,9 @@ std::vector<TrajectoryDerivative> EquilibriumSensitivity::jacobian() const {
 TrajectoryDerivative EquilibriumSensitivity::newton_step() const { return impl_->unpack(-Vec(impl_->solve(impl_->F0))); }
 
 Trajectory refine_equilibrium(const Game& game, const Trajectory& equilibrium, int iterations) {
-  ParameterizedGame fixed{{}, Vec(0), [&game](const Vec&) { return game; }};
+  ParameterizedGame fixed;
+  fixed.values.resize(0);
+  fixed.game = [&game](const Vec&) { return game; };
   const Ocp ocp = potential_of(game);
   Trajectory t = equilibrium;
   for (int it = 0; it < iterations; ++it) {
