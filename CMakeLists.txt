@@ -99,6 +99,7 @@ add_library(gameplan
   src/fit/sensitivity.cpp
   src/fit/stagewise_kkt.cpp
   src/fit/fit.cpp
+  src/fit/scenario_fit.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp
   src/mpc/receding_horizon.cpp
@@ -126,6 +127,7 @@ add_executable(gameplan_cli
   apps/cmd_generate.cpp
   apps/cmd_bench.cpp
   apps/cmd_mpc.cpp
+  apps/cmd_fit.cpp
   apps/cli_common.cpp
   apps/mpi_session.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)

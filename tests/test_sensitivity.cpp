@@ -221,36 +221,3 @@ TEST(ScenarioParameters, PathsNameNumbersAndKeepTheText) {
 }  // namespace
 }  // namespace gameplan
 
-namespace gameplan {
-namespace {
-
-// The field's test of an inverse game: a game with known parameters solved, its positions
-// observed, the parameters fitted from a start away from them.
-TEST(Fit, RecoversTheTruthFromExactObservations) {
-  const ScenarioDocument doc = ScenarioDocument::load(example("three_unicycles.yaml"));
-  const std::vector<std::string> paths = {"agents.agent1.cost.goal.0", "agents.agent2.cost.R.1", "interactions.0.d_m"};
-  const ParameterizedGame truth = parameterized_game(doc, paths);
-  const Game g = truth.game(truth.values);
-  const EquilibriumResult r = tight_solve(g);
-  std::vector<Observation> obs;
-  const std::vector<int> off = g.state_offsets();
-  for (int i = 0; i < g.num_agents(); ++i)
-    for (int k = 0; k <= g.horizon; ++k)
-      for (int e : g.agents[static_cast<size_t>(i)].dynamics->position_indices())
-        obs.push_back({i, k, e, r.trajectory.X(off[static_cast<size_t>(i)] + e, k)});
-  ParameterizedGame start = truth;
-  start.values << 0.2, 1.2, 1.9;
-  FitOptions o;
-  for (const auto& p : paths) o.bounds.push_back(default_bounds(p));
-  o.solve.solver.inner.gradient_tolerance = 1e-11;
-  const FitResult f = fit_parameters(start, obs, o);
-  EXPECT_EQ(f.status, SolveStatus::Converged) << f.message;
-  for (int p = 0; p < 3; ++p)
-    EXPECT_NEAR(f.values(p), truth.values(p), 1e-6 * std::max(1.0, std::abs(truth.values(p)))) << paths[static_cast<size_t>(p)];
-  EXPECT_LT(f.rms, 1e-7);
-  std::printf("fit: %d iterations, %d solves, %.1f ms, rms %.2e -> %.2e\n", f.iterations, f.solves, f.time_ms,
-              f.initial_rms, f.rms);
-}
-
-}  // namespace
-}  // namespace gameplan

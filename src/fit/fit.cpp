@@ -3,11 +3,13 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
 
 #include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/solvers/altro.hpp"
 
 namespace gameplan {
 
@@ -38,6 +40,13 @@ Evaluation evaluate(const ParameterizedGame& family, const Vec& theta, const std
     return e;
   }
   if (e.result.status != SolveStatus::Converged || !e.result.analysis.is_potential) return e;
+  // One Newton step on the KKT conditions: the solve's 1e-7 to round-off, so that the
+  // residuals of nearby trials differ by the parameters, not by where the solver stopped.
+  try {
+    e.result.trajectory = refine_equilibrium(g, e.result.trajectory, 1);
+  } catch (const std::invalid_argument&) {
+    return e;  // a degenerate KKT point: a rejected trial
+  }
   e.residual.resize(static_cast<Eigen::Index>(obs.size()));
   for (size_t o = 0; o < obs.size(); ++o)
     e.residual(static_cast<Eigen::Index>(o)) =
@@ -45,6 +54,57 @@ Evaluation evaluate(const ParameterizedGame& family, const Vec& theta, const std
   e.cost = e.residual.squaredNorm();
   e.ok = std::isfinite(e.cost);
   return e;
+}
+
+/// Controls that make every agent follow its observations (each alone, its own dynamics: the
+/// observed entries tracked, the missing steps interpolated, a small control cost): a start on
+/// the observed equilibrium's branch (which way the agents pass each other), where a cold solve
+/// of the starting parameters may pick another.
+Mat tracking_start(const Game& g, const std::vector<Observation>& obs) {
+  const std::vector<int> uoff = g.control_offsets();
+  Mat U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const Agent& a = g.agents[static_cast<size_t>(i)];
+    std::vector<int> entries;
+    for (const Observation& o : obs)
+      if (o.agent == i && std::find(entries.begin(), entries.end(), o.entry) == entries.end()) entries.push_back(o.entry);
+    if (entries.empty()) continue;
+    std::sort(entries.begin(), entries.end());
+    const int S = static_cast<int>(entries.size());
+    Mat ref = Mat::Constant(S, g.horizon + 1, std::nan(""));
+    for (const Observation& o : obs)
+      if (o.agent == i)
+        ref(std::find(entries.begin(), entries.end(), o.entry) - entries.begin(), o.step) = o.value;
+    for (int r = 0; r < S; ++r) {  // linear between observed steps, held beyond the ends
+      int last = -1;
+      for (int k = 0; k <= g.horizon; ++k) {
+        if (std::isnan(ref(r, k))) continue;
+        if (last < 0)
+          ref.row(r).head(k).setConstant(ref(r, k));
+        else
+          for (int j = last + 1; j < k; ++j) ref(r, j) = ref(r, last) + (ref(r, k) - ref(r, last)) * (j - last) / (k - last);
+        last = k;
+      }
+      ref.row(r).tail(g.horizon - last).setConstant(ref(r, last));
+    }
+    Ocp ocp(g.horizon, g.dt);
+    ocp.add_free_block(a.dynamics);
+    ocp.set_initial_state(a.initial_state);
+    QuadraticCostSpec spec;
+    spec.state_indices = entries;
+    spec.Q = spec.Q_terminal = Mat::Identity(S, S);
+    spec.reference = ref;
+    const int m = a.dynamics->control_dim();
+    for (int c = 0; c < m; ++c) spec.control_indices.push_back(c);
+    spec.R = 1e-2 * Mat::Identity(m, m);
+    spec.label = "observations";
+    ocp.add_cost(std::make_shared<QuadraticCost>(spec));
+    Trajectory t;
+    t.U = Mat::Zero(m, g.horizon);
+    AltroSolver(ocp, AltroOptions{}).solve(t);
+    if (t.U.allFinite()) U.middleRows(uoff[static_cast<size_t>(i)], m) = t.U;
+  }
+  return U;
 }
 
 /// d(predicted observations)/d theta from the equilibrium's sensitivities.
@@ -144,6 +204,11 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
   Vec theta = project(family.values, options.bounds);
   Evaluation cur = evaluate(family, theta, obs, offsets, solve, Mat());
   ++out.solves;
+  if (options.start_from_observations) {
+    Evaluation tracked = evaluate(family, theta, obs, offsets, solve, tracking_start(g0, obs));
+    ++out.solves;
+    if (tracked.ok && (!cur.ok || tracked.cost < cur.cost)) cur = std::move(tracked);
+  }
   if (!cur.ok)
     throw std::invalid_argument("fit: the equilibrium at the starting parameters did not converge (" +
                                 to_string(cur.result.status) + "), or the game is not a WCPDG");
@@ -151,7 +216,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
   out.initial_rms = std::sqrt(cur.cost / M);
   double mu = 1e-3;
   Mat J;
-  bool converged = false, jacobian_current = false;  // J belongs to the current theta
+  bool converged = false, stalled = false, jacobian_current = false;  // J belongs to the current theta
   for (int it = 0; it < options.max_iterations && !converged; ++it) {
     out.iterations = it + 1;
     ParameterizedGame at = family;
@@ -160,9 +225,36 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
     // residual = obs - predicted: d residual / d theta = -J.
     J = observation_jacobian(sens, obs, offsets);
     jacobian_current = true;
-    const Mat JtJ = J.transpose() * J;
-    const Vec g = J.transpose() * cur.residual;  // = -grad of cost / 2
+    Mat JtJ = J.transpose() * J;
+    Vec g = J.transpose() * cur.residual;  // = -grad of cost / 2: the steepest step's direction
+    // A parameter at a bound that the gradient pushes through is held there (projected
+    // Levenberg-Marquardt on the free parameters).
+    for (int p = 0; p < P && !options.bounds.empty(); ++p) {
+      const auto [lo, hi] = options.bounds[static_cast<size_t>(p)];
+      if ((!std::isnan(lo) && theta(p) <= lo && g(p) < 0) || (!std::isnan(hi) && theta(p) >= hi && g(p) > 0)) {
+        JtJ.row(p).setZero();
+        JtJ.col(p).setZero();
+        JtJ(p, p) = 1.0;
+        g(p) = 0.0;
+      }
+    }
     const Vec D = JtJ.diagonal().cwiseMax(1e-12 * std::max(JtJ.diagonal().maxCoeff(), 1e-300));
+    // At a minimum: the gradient orthogonal to every parameter's column (MINPACK's gtol), or a
+    // Gauss-Newton step whose predicted decrease is below what the solves resolve.
+    double cosine = 0.0;
+    for (int p = 0; p < P; ++p)
+      if (J.col(p).norm() > 0)
+        cosine = std::max(cosine, std::abs(g(p)) / (J.col(p).norm() * std::sqrt(cur.cost)));
+    {
+      Mat A = JtJ;
+      A.diagonal() += 1e-12 * D;
+      const Vec gn = A.ldlt().solve(g);
+      const double predicted = 2.0 * gn.dot(g) - gn.dot(JtJ * gn);
+      if (!(cosine > options.gradient_tolerance) || predicted <= options.model_tolerance * cur.cost) {
+        converged = true;
+        break;
+      }
+    }
     bool accepted = false;
     for (int trial = 0; trial < 12 && !accepted; ++trial) {
       Mat A = JtJ;
@@ -191,11 +283,16 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
         mu *= 4.0;
       }
     }
-    if (!accepted && !converged) break;  // no trial lowered the cost: stalled
+    if (!accepted && !converged) {  // no trial lowered the cost
+      stalled = true;
+      break;
+    }
     if (options.progress) options.progress({out.iterations, out.solves, std::sqrt(cur.cost / M)});
   }
-  out.status = converged ? SolveStatus::Converged : SolveStatus::MaxIterations;
-  out.message = converged ? "converged" : "stopped: no step lowered the residual further, or the iterations ran out";
+  out.status = converged ? SolveStatus::Converged : stalled ? SolveStatus::Stalled : SolveStatus::MaxIterations;
+  out.message = converged ? "converged"
+                : stalled ? "stalled: no step lowered the residual, though the model said one should"
+                          : "the iterations ran out";
   out.values = theta;
   out.rms = std::sqrt(cur.cost / M);
   out.trajectory = cur.result.trajectory;

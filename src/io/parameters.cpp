@@ -155,17 +155,22 @@ namespace gameplan {
 
 namespace {
 
-/// The numbers of `base` that the document's number at `at` is copied into, found by writing
-/// a probe value there and parsing: every number of the game that changes must become the
-/// probe itself. False when that does not hold (a number the game derives, the dynamics, a
-/// change of structure): such a parameter is only ever built by parsing.
-bool copied_into(const ScenarioDocument& doc, const ScenarioDocument::Location& at, const std::string& path,
-                 double value, Game& base, std::vector<double*>& fields) {
-  const std::string first = path.substr(0, path.find('.'));
-  if (first == "horizon" || first == "dt" || path.find(".dynamics.") != std::string::npos) return false;
+/// The numbers of `base` that the document's numbers at `at` (one parameter: one path, or the
+/// paths that share it) are copied into, found by writing a probe value there and parsing:
+/// every number of the game that changes must become the probe itself. False when that does
+/// not hold (a number the game derives, the dynamics, a change of structure): such a parameter
+/// is only ever built by parsing.
+bool copied_into(const ScenarioDocument& doc, const std::vector<ScenarioDocument::Location>& at,
+                 const std::vector<std::string>& paths, double value, Game& base, std::vector<double*>& fields) {
+  bool outside_game = true;  // every path in solve: or mpc:
+  for (const std::string& path : paths) {
+    const std::string first = path.substr(0, path.find('.'));
+    if (first == "horizon" || first == "dt" || path.find(".dynamics.") != std::string::npos) return false;
+    outside_game = outside_game && (first == "solve" || first == "mpc" || first == "fit");
+  }
   const double probe = value + 0.5 * std::max(std::abs(value), 1.0) + 0.0123456789;
   ScenarioDocument probed = doc;
-  probed.set(at, probe);
+  for (const auto& l : at) probed.set(l, probe);
   Game g;
   try {
     g = probed.scenario().game;
@@ -180,37 +185,47 @@ bool copied_into(const ScenarioDocument& doc, const ScenarioDocument::Location& 
     if (*after[i] != probe) return false;
     fields.push_back(before[i]);
   }
-  // A number the game does not hold at all (a solve: or mpc: setting) changes nothing.
-  return !fields.empty() || first == "solve" || first == "mpc";
+  return !fields.empty() || outside_game;  // a number the game does not hold changes nothing
 }
 
 }  // namespace
 
 ParameterizedGame parameterized_game(const ScenarioDocument& document, const std::vector<std::string>& paths) {
+  std::vector<std::vector<std::string>> groups;
+  for (const auto& p : paths) groups.push_back({p});
+  return parameterized_game(document, groups);
+}
+
+ParameterizedGame parameterized_game(const ScenarioDocument& document,
+                                     const std::vector<std::vector<std::string>>& groups) {
   ParameterizedGame family;
-  family.names = paths;
-  family.values.resize(static_cast<Eigen::Index>(paths.size()));
-  std::vector<ScenarioDocument::Location> at;
-  for (size_t p = 0; p < paths.size(); ++p) {
-    at.push_back(document.locate(paths[p]));
-    family.values(static_cast<Eigen::Index>(p)) = document.get(paths[p]);
+  const size_t P = groups.size();
+  family.values.resize(static_cast<Eigen::Index>(P));
+  std::vector<std::vector<ScenarioDocument::Location>> at(P);
+  for (size_t p = 0; p < P; ++p) {
+    if (groups[p].empty()) throw ScenarioError(document.source() + ": a parameter needs a path");
+    family.names.push_back(groups[p].front());
+    for (const auto& path : groups[p]) at[p].push_back(document.locate(path));
+    family.values(static_cast<Eigen::Index>(p)) = document.get(groups[p].front());
   }
   family.game = [document, at](const Vec& theta) {
     ScenarioDocument d = document;
-    for (size_t p = 0; p < at.size(); ++p) d.set(at[p], theta(static_cast<Eigen::Index>(p)));
+    for (size_t p = 0; p < at.size(); ++p)
+      for (const auto& l : at[p]) d.set(l, theta(static_cast<Eigen::Index>(p)));
     return d.scenario().game;
   };
-  // The fast form: the document's game with theta copied into the numbers each path fills.
-  // A path the probe cannot map must keep its document value, or the game is parsed.
+  // The fast form: the document's game with theta copied into the numbers each parameter
+  // fills. A parameter the probe cannot map must keep its document value, or the game is parsed.
   auto base = std::make_shared<Game>(document.scenario().game);
-  std::vector<std::vector<size_t>> fields(paths.size());
-  std::vector<bool> mapped(paths.size());
+  std::vector<std::vector<size_t>> fields(P);
+  std::vector<bool> mapped(P);
   {
     const std::vector<double*> numbers = game_numbers(*base);
-    for (size_t p = 0; p < paths.size(); ++p) {
+    for (size_t p = 0; p < P; ++p) {
       std::vector<double*> f;
-      mapped[p] = copied_into(document, at[p], paths[p], family.values(static_cast<Eigen::Index>(p)), *base, f);
-      for (double* q : f) fields[p].push_back(static_cast<size_t>(std::find(numbers.begin(), numbers.end(), q) - numbers.begin()));
+      mapped[p] = copied_into(document, at[p], groups[p], family.values(static_cast<Eigen::Index>(p)), *base, f);
+      for (double* q : f)
+        fields[p].push_back(static_cast<size_t>(std::find(numbers.begin(), numbers.end(), q) - numbers.begin()));
     }
   }
   const Vec values0 = family.values;

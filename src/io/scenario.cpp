@@ -342,6 +342,47 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
 }
 
 namespace {
+// fit: parameters (paths), bounds {path: [lo, hi]} (null or none: no bound), shared groups,
+// noise. The paths are resolved against the file by the fit itself (ScenarioDocument).
+void read_fit_section(const Reader& rd, const YAML::Node& f, FitSettings& fs) {
+  rd.check_keys(f, "fit", {"parameters", "bounds", "shared", "noise"});
+  const auto paths = [&](const YAML::Node& n, const std::string& key) {
+    if (!n.IsSequence()) rd.fail(n, key, "expected a list of parameter paths (agents.agent1.cost.goal.0, ...)");
+    std::vector<std::string> out;
+    for (size_t i = 0; i < n.size(); ++i) out.push_back(rd.string(n[i], key + "[" + std::to_string(i) + "]"));
+    return out;
+  };
+  if (f["parameters"].IsDefined()) fs.parameters = paths(f["parameters"], "fit.parameters");
+  if (f["shared"].IsDefined()) {
+    const YAML::Node sh = f["shared"];
+    if (!sh.IsSequence()) rd.fail(sh, "fit.shared", "expected a list of lists of paths");
+    for (size_t i = 0; i < sh.size(); ++i) {
+      const std::string key = "fit.shared[" + std::to_string(i) + "]";
+      fs.shared.push_back(paths(sh[i], key));
+      if (fs.shared.back().size() < 2) rd.fail(sh[i], key, "a shared value needs at least two paths");
+    }
+  }
+  if (f["bounds"].IsDefined()) {
+    const YAML::Node b = f["bounds"];
+    rd.check_unique_keys(b, "fit.bounds");
+    for (const auto& kv : b) {
+      const std::string path = kv.first.as<std::string>(), key = "fit.bounds." + path;
+      if (!kv.second.IsSequence() || kv.second.size() != 2) rd.fail(kv.second, key, "expected [lower, upper]");
+      double lu[2];
+      for (size_t e = 0; e < 2; ++e) {
+        const YAML::Node v = kv.second[e];
+        lu[e] = v.IsNull() || (v.IsScalar() && v.Scalar() == "none") ? std::nan("") : rd.number(v, key);
+      }
+      if (lu[0] > lu[1]) rd.fail(kv.second, key, "lower bound above the upper");
+      fs.bounds.push_back({path, {lu[0], lu[1]}});
+    }
+  }
+  if (f["noise"].IsDefined()) {
+    fs.noise = rd.number(f["noise"], "fit.noise");
+    if (!(fs.noise >= 0)) rd.fail(f["noise"], "fit.noise", "must be >= 0 (metres)");
+  }
+}
+
 // mpc.people: the agents the world moves by its social-force model, with its parameters.
 void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
                      MpcSettings& ms) {
@@ -457,7 +498,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   }
   if (!root.IsMap()) throw ScenarioError(source + ": expected a mapping at the top level");
   rd.check_keys(root, "", {"name", "description", "horizon", "dt", "integrator", "agents",
-                           "interactions", "constraints", "solve", "mpc"});
+                           "interactions", "constraints", "solve", "mpc", "fit"});
   Scenario sc;
   sc.source = source;
   Game& g = sc.game;
@@ -814,6 +855,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   }
 
   if (root["mpc"].IsDefined()) read_mpc_section(rd, root["mpc"], g, index, sc.mpc);
+  if (root["fit"].IsDefined()) read_fit_section(rd, root["fit"], sc.fit);
 
   try {
     g.validate();

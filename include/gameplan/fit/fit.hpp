@@ -40,9 +40,18 @@ struct FitOptions {
   /// Converged when a step changes no parameter by more than this relative to max(|theta|, 1e-3)
   /// or the cost's relative decrease is below it squared.
   double step_tolerance = 1e-9;
+  /// ... or the gradient is orthogonal to every parameter's column of the Jacobian to this
+  /// cosine (MINPACK's gtol), or a Gauss-Newton step would lower the squared residual by less
+  /// than this fraction of it (below what the equilibrium solves resolve).
+  double gradient_tolerance = 1e-8;
+  double model_tolerance = 1e-10;
   /// A singular value of the column-scaled Jacobian below this times the largest: a direction
   /// of the parameters the data do not determine.
   double identifiability_tolerance = 1e-7;
+  /// The first equilibrium is also solved from controls that make each agent follow its own
+  /// observations, and the start nearer the observations kept: the observed way of passing,
+  /// which a cold solve of the starting parameters may miss.
+  bool start_from_observations = true;
   /// The equilibrium solves (the potential: certify and the search are off inside the fit).
   EquilibriumOptions solve;
   std::function<void(const FitProgress&)> progress;
@@ -57,7 +66,7 @@ struct FitParameter {
 };
 
 struct FitResult {
-  SolveStatus status = SolveStatus::MaxIterations;  // Converged, MaxIterations, or Failed
+  SolveStatus status = SolveStatus::MaxIterations;  // Converged, Stalled or MaxIterations
   std::string message;
   std::vector<FitParameter> parameters;
   Vec values;

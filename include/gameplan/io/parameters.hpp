@@ -53,6 +53,10 @@ class ScenarioDocument {
 /// theta written at the paths, parsed (the parser's checks refuse a theta it would refuse in a
 /// file). Throws ScenarioError for a path that names no number.
 ParameterizedGame parameterized_game(const ScenarioDocument& document, const std::vector<std::string>& paths);
+/// The same with parameters that several paths share: groups[p] are written with theta_p (its
+/// first path names it, and its value starts it).
+ParameterizedGame parameterized_game(const ScenarioDocument& document,
+                                     const std::vector<std::vector<std::string>>& groups);
 
 /// The shortest text that reads back as exactly `value` (YAML and JSON alike).
 std::string number_text(double value);

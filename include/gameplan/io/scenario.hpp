@@ -3,6 +3,8 @@
 // Every error names the file, the line, the key and what was expected.
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "gameplan/game/game.hpp"
 
@@ -55,12 +57,25 @@ struct MpcSettings {
   std::vector<MpcGoalChangeSettings> goal_changes;
 };
 
+/// The scenario's `fit:` section (gameplan fit): what to estimate from observations, each
+/// parameter named by its path in the file (gameplan/io/parameters.hpp).
+struct FitSettings {
+  std::vector<std::string> parameters;
+  /// [lower, upper] per path; NaN: no bound on that side.
+  std::vector<std::pair<std::string, std::pair<double, double>>> bounds;
+  /// Groups of paths that share one value (the first path names it); each path of a group may
+  /// also be in `parameters`, or not.
+  std::vector<std::vector<std::string>> shared;
+  double noise = 0.0;  // m; 0: estimated from the residual
+};
+
 struct Scenario {
   std::string source;       // file name, for messages
   std::string description;  // free text from the file
   Game game;
   SolveSettings solve;
   MpcSettings mpc;
+  FitSettings fit;
 };
 
 Scenario load_scenario(const std::string& path);

@@ -1,0 +1,141 @@
+// Fits of a game's parameters to observed trajectories (fit/fit, fit/scenario_fit): recovery
+// of known parameters, identifiability, shared values and bounds, the observations' reader.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "gameplan/equilibrium.hpp"
+#include "gameplan/fit/fit.hpp"
+#include "gameplan/fit/scenario_fit.hpp"
+#include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/io/observations.hpp"
+#include "gameplan/io/parameters.hpp"
+
+namespace gameplan {
+namespace {
+
+std::string example(const std::string& name) { return std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + name; }
+
+EquilibriumResult tight_solve(const Game& g) {
+  EquilibriumOptions o;
+  o.method = EquilibriumMethod::Potential;
+  o.certify = false;
+  o.solver.inner.gradient_tolerance = 1e-11;
+  EquilibriumResult r = solve_equilibrium(g, o);
+  r.trajectory = refine_equilibrium(g, r.trajectory, 3);
+  return r;
+}
+
+/// Every agent's planar position at every step of the game's equilibrium.
+std::vector<Observation> positions(const Game& g, const Trajectory& t) {
+  std::vector<Observation> obs;
+  const std::vector<int> off = g.state_offsets();
+  for (int i = 0; i < g.num_agents(); ++i)
+    for (int k = 0; k <= g.horizon; ++k)
+      for (int e : g.agents[static_cast<size_t>(i)].dynamics->position_indices())
+        obs.push_back({i, k, e, t.X(off[static_cast<size_t>(i)] + e, k)});
+  return obs;
+}
+
+}  // namespace
+}  // namespace gameplan
+
+namespace gameplan {
+namespace {
+
+// The field's test of an inverse game: a game with known parameters solved, its positions
+// observed, the parameters fitted from a start away from them.
+TEST(Fit, RecoversTheTruthFromExactObservations) {
+  const ScenarioDocument doc = ScenarioDocument::load(example("three_unicycles.yaml"));
+  const std::vector<std::string> paths = {"agents.agent1.cost.goal.0", "agents.agent2.cost.R.1", "interactions.0.d_m"};
+  const ParameterizedGame truth = parameterized_game(doc, paths);
+  const Game g = truth.game(truth.values);
+  const std::vector<Observation> obs = positions(g, tight_solve(g).trajectory);
+  FitOptions o;
+  for (const auto& p : paths) o.bounds.push_back(default_bounds(p));
+  // From near the truth, and from far enough that a cold solve of the start passes the other
+  // way (it stalled at 0.35 m before the fit started from the observations' own branch).
+  for (const Vec& from : {Vec((Vec(3) << 0.2, 1.2, 1.9).finished()), Vec((Vec(3) << 0.4, 1.5, 1.7).finished())}) {
+    ParameterizedGame start = truth;
+    start.values = from;
+    const FitResult f = fit_parameters(start, obs, o);
+    EXPECT_EQ(f.status, SolveStatus::Converged) << f.message;
+    for (int p = 0; p < 3; ++p)
+      EXPECT_NEAR(f.values(p), truth.values(p), 1e-6 * std::max(1.0, std::abs(truth.values(p))))
+          << paths[static_cast<size_t>(p)];
+    EXPECT_LT(f.rms, 1e-7);
+  }
+}
+
+// Agent 1's whole cost (its own terms and its caution c^1) scaled is the same game: the data
+// cannot tell the scale, and the fit says so instead of giving the weights standard errors.
+TEST(Fit, NamesParametersTheDataDoNotDetermine) {
+  const ScenarioDocument doc = ScenarioDocument::load(example("three_unicycles.yaml"));
+  const std::vector<std::string> paths = {"agents.agent1.cost.Q.0", "agents.agent1.cost.Q.1", "agents.agent1.cost.R.0",
+                                          "agents.agent1.cost.R.1", "agents.agent1.cost.Q_terminal.0",
+                                          "agents.agent1.cost.Q_terminal.1", "agents.agent1.cost.Q_terminal.3",
+                                          "interactions.0.coefficients.agent1"};
+  const ParameterizedGame family = parameterized_game(doc, paths);
+  const Game g = family.game(family.values);
+  const std::vector<Observation> obs = positions(g, tight_solve(g).trajectory);
+  FitOptions o;
+  for (const auto& p : paths) o.bounds.push_back(default_bounds(p));
+  o.noise = 0.05;
+  const FitResult f = fit_parameters(family, obs, o);
+  EXPECT_LT(f.rms, 1e-6);
+  for (const FitParameter& p : f.parameters) {
+    EXPECT_FALSE(p.identifiable) << p.name;
+    EXPECT_TRUE(std::isnan(p.standard_error)) << p.name;
+  }
+  // The same without the caution: the own terms alone are identified.
+  const std::vector<std::string> own(paths.begin(), paths.begin() + 4);
+  const ParameterizedGame some = parameterized_game(doc, own);
+  FitOptions o2 = o;
+  o2.bounds.resize(own.size());
+  const FitResult f2 = fit_parameters(some, obs, o2);
+  for (const FitParameter& p : f2.parameters) {
+    EXPECT_TRUE(p.identifiable) << p.name;
+    EXPECT_GT(p.standard_error, 0.0) << p.name;
+  }
+}
+
+TEST(Fit, SharedValuesAndBoundsFromTheScenario) {
+  std::string text = ScenarioDocument::load(example("three_unicycles.yaml")).text();
+  text += "fit:\n  shared: [[agents.agent2.cost.R.1, agents.agent3.cost.R.1]]\n"
+          "  parameters: [interactions.0.d_m]\n  bounds: {interactions.0.d_m: [0.5, 1.95]}\n";
+  const ScenarioDocument doc(text, "shared");
+  const Game g = doc.scenario().game;
+  const std::vector<Observation> obs = positions(g, tight_solve(g).trajectory);
+  ScenarioDocument start = doc;
+  start.set("agents.agent2.cost.R.1", 1.3);
+  start.set("agents.agent3.cost.R.1", 1.3);
+  start.set("interactions.0.d_m", 1.8);
+  const ScenarioFit f = fit_scenario(start, obs, {});
+  ASSERT_EQ(f.groups.size(), 2u);
+  EXPECT_EQ(f.groups[0].size(), 2u);
+  // The shared weight is found (the truth 1); d_m stops at its bound below the truth 2.
+  EXPECT_NEAR(f.result.values(0), 1.0, 0.05);
+  EXPECT_DOUBLE_EQ(f.result.values(1), 1.95);
+  EXPECT_TRUE(f.result.parameters[1].at_bound);
+  const ScenarioDocument fitted(f.fitted_text, "fitted");
+  EXPECT_EQ(fitted.get("agents.agent2.cost.R.1"), fitted.get("agents.agent3.cost.R.1"));
+  EXPECT_EQ(fitted.get("interactions.0.d_m"), 1.95);
+}
+
+TEST(Observations, ReadsLongFormAndRefusesWhatDoesNotFit) {
+  const Game g = load_scenario(example("three_unicycles.yaml")).game;
+  const auto obs = read_observations_csv("agent,step,x,y,x3\nagent2,4,1.5,-2,0.7\nagent1,0,0,,\n", "o.csv", g);
+  ASSERT_EQ(obs.size(), 4u);  // agent2: x, y, v; agent1: x (y and v empty)
+  EXPECT_EQ(obs[0].agent, 1);
+  EXPECT_EQ(obs[0].step, 4);
+  EXPECT_EQ(obs[2].entry, 3);
+  EXPECT_EQ(obs[2].value, 0.7);
+  for (const char* bad : {"step,agent,x\n", "agent,step,x,q\nagent1,0,0,0\n", "agent,step,x\nagent1,-1,0\n",
+                          "agent,step,x\nagent1,0\n", "agent,step,x9\nagent1,0,1\n", "agent,step,x\n"})
+    EXPECT_THROW(read_observations_csv(bad, "o.csv", g), ScenarioError) << bad;
+}
+
+}  // namespace
+}  // namespace gameplan
