@@ -4,7 +4,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "gameplan/fit/scenario_fit.hpp"
 #include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/io/observations.hpp"
 #include "gameplan/io/parameters.hpp"
 
 namespace py = pybind11;
@@ -71,6 +73,45 @@ void bind_fit(py::module_& m) {
         d["factor_ms"] = st.factor_ms;
         return d;
       });
+  m.def("fit",
+        [](const std::string& text, const std::string& source, const std::string& csv, const std::string& csv_source,
+           const std::vector<std::string>& paths, double noise, int max_iterations) {
+          const ScenarioDocument doc(text, source);
+          const std::vector<Observation> obs = read_observations_csv(csv, csv_source, doc.scenario().game);
+          FitOptions options;
+          options.max_iterations = max_iterations;
+          ScenarioFit f;
+          {
+            py::gil_scoped_release unlocked;
+            f = fit_scenario(doc, obs, {paths, noise}, options);
+          }
+          py::dict out;
+          py::list params;
+          for (size_t p = 0; p < f.result.parameters.size(); ++p) {
+            const FitParameter& fp = f.result.parameters[p];
+            py::dict d;
+            d["name"] = fp.name;
+            d["value"] = fp.value;
+            d["stderr"] = fp.standard_error;
+            d["identifiable"] = fp.identifiable;
+            d["at_bound"] = fp.at_bound;
+            d["shared_by"] = f.groups[p];
+            params.append(d);
+          }
+          out["parameters"] = params;
+          out["status"] = to_string(f.result.status);
+          out["message"] = f.result.message;
+          out["residual"] = f.result.rms;
+          out["initial_residual"] = f.result.initial_rms;
+          out["iterations"] = f.result.iterations;
+          out["solves"] = f.result.solves;
+          out["time_ms"] = f.result.time_ms;
+          out["fitted_text"] = f.fitted_text;
+          out["observations"] = obs.size();
+          return out;
+        },
+        py::arg("text"), py::arg("source"), py::arg("csv"), py::arg("csv_source"), py::arg("paths"), py::arg("noise"),
+        py::arg("max_iterations"));
   m.def("refine",
         [](const std::string& text, const std::string& source, const Mat& X, const Mat& U, int iterations) {
           const Game g = parse_scenario(text, source).game;

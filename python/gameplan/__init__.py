@@ -32,7 +32,7 @@ __all__ = [
     "InputError", "Scenario", "Analysis", "AgentTrajectory", "AgentVerdict", "Certificate",
     "Result", "Plan", "Planner", "Equilibrium", "Equilibria", "BenchReport", "LqCheck", "load",
     "analyze", "solve", "verify", "equilibria", "bench", "lq_check", "plot", "step", "min_clearance",
-    "MpcRun", "mpc", "generate_crowd", "generate_circle_swap", "generate_crossings",
+    "MpcRun", "mpc", "generate_crowd", "generate_circle_swap", "generate_crossings", "Fit", "fit",
 ]
 
 
@@ -806,3 +806,72 @@ def _write_atomically(path: str, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+class Fit:
+    """A fit of a scenario's parameters to observed trajectories (gameplan fit).
+
+    scenario: the fitted Scenario (the input's text with the fitted values); parameters, stderr:
+    {path: value} and {path: standard error, None where not identifiable}; identifiable:
+    {path: bool}; status: converged, stalled or max_iterations; residual: the root-mean-square
+    residual (observation units) at the answer, initial_residual at the start.
+    """
+
+    def __init__(self, scene: Scenario, core: dict):
+        self._core = core
+        self.scenario = Scenario.from_yaml(core["fitted_text"], scene.source)
+        ps = core["parameters"]
+        self.parameters = {p["name"]: p["value"] for p in ps}
+        self.stderr = {p["name"]: (p["stderr"] if p["identifiable"] else None) for p in ps}
+        self.identifiable = {p["name"]: p["identifiable"] for p in ps}
+        self.at_bound = {p["name"]: p["at_bound"] for p in ps}
+        self.shared_by = {p["name"]: list(p["shared_by"]) for p in ps}
+        for key in ("status", "message", "residual", "initial_residual", "iterations", "solves", "time_ms",
+                    "observations"):
+            setattr(self, key, core[key])
+
+    converged = property(lambda self: self.status == "converged")
+
+    def __repr__(self):
+        ps = ", ".join(f"{k} = {v:.6g}" + (f" +- {self.stderr[k]:.2g}" if self.stderr[k] is not None else " (not identifiable)")
+                       for k, v in self.parameters.items())
+        return f"Fit({self.status}; residual {self.initial_residual:.4g} -> {self.residual:.4g}; {ps})"
+
+
+def _observations_csv(scene: Scenario, observations) -> tuple[str, str]:
+    """CSV text of gameplan's observation form from a path or {agent: (steps x 2) positions}."""
+    if isinstance(observations, (str, os.PathLike)):
+        path = os.fspath(observations)
+        with open(path, encoding="utf-8") as f:
+            return f.read(), path
+    if isinstance(observations, dict):
+        lines = ["agent,step,x,y"]
+        for name, xy in observations.items():
+            a = np.asarray(xy, dtype=np.float64)
+            if a.ndim != 2 or a.shape[1] != 2:
+                raise InputError(f"observations: {name}: expected a (steps x 2) array of positions, got {a.shape}")
+            for k, (x, y) in enumerate(a):
+                if np.isfinite(x) and np.isfinite(y):
+                    lines.append(f"{name},{k},{x!r},{y!r}")
+                elif not (np.isnan(x) and np.isnan(y)):
+                    raise InputError(f"observations: {name}, step {k}: not finite (NaN marks a step not observed)")
+        return "\n".join(lines) + "\n", "<observations>"
+    raise TypeError("observations: a CSV path, or {agent: (steps x 2) positions with NaN rows for missing steps}")
+
+
+def fit(scene: Scenario, observations, *, parameters=None, method: str = "likelihood",
+        noise: Optional[float] = None, max_iterations: int = 50) -> Fit:
+    """The scenario's parameters (paths; default the scenario's fit: section) that make its
+    equilibrium pass through the observations, as `gameplan fit` does.
+
+    observations: a CSV file (agent,step,x,y[,x<r>]) or {agent: (steps x 2) positions}, NaN rows
+    for steps not observed. noise: the observations' standard deviation (m) for the standard
+    errors (default: the scenario's fit.noise, else estimated from the residual).
+    """
+    if method != "likelihood":
+        raise InputError(f"method {method!r}: only 'likelihood' is built")
+    _check_int("max_iterations", max_iterations, 1, 10000)
+    csv, source = _observations_csv(scene, observations)
+    core = _core.fit(scene._document(), scene.source, csv, source, list(parameters or []),
+                     0.0 if noise is None else float(noise), int(max_iterations))
+    return Fit(scene, core)

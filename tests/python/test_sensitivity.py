@@ -76,3 +76,24 @@ def test_torch_layer_passes_gradcheck():
     loss.backward()
     r = gameplan.solve(sc, certify=False, sensitivities=paths)
     assert theta.grad[1].item() == pytest.approx(r.jacobian(paths[1])["agent1"][0][-1, 0], rel=1e-4)
+
+
+def test_fit_recovers_the_example_and_writes_the_fitted_scenario():
+    sc = gameplan.load(os.path.join(EXAMPLES, "fit", "three_unicycles.yaml"))
+    f = gameplan.fit(sc, os.path.join(EXAMPLES, "fit", "three_unicycles_observed.csv"))
+    assert f.converged, f
+    truth = {"agents.agent1.cost.goal.0": 0.0, "agents.agent2.cost.R.1": 1.0, "interactions.0.d_m": 2.0}
+    for path, value in truth.items():
+        assert abs(f.parameters[path] - value) <= 3 * f.stderr[path], (path, f)
+        assert f.scenario.parameter(path) == f.parameters[path]
+    # From arrays: exact positions of the true game, every step, one step missing.
+    true_scene = gameplan.load(os.path.join(EXAMPLES, "three_unicycles.yaml"))
+    r = gameplan.solve(true_scene, certify=False)
+    obs = {a.name: a.states[:, :2].copy() for a in r.agents}
+    obs["agent2"][7] = np.nan
+    f2 = gameplan.fit(sc, obs)
+    assert f2.residual < 1e-5 and abs(f2.parameters["interactions.0.d_m"] - 2.0) < 1e-3, f2
+    with pytest.raises(gameplan.InputError, match="only 'likelihood'"):
+        gameplan.fit(sc, obs, method="residual")
+    with pytest.raises(gameplan.InputError, match="not in the scenario"):
+        gameplan.fit(sc, {"nobody": np.zeros((3, 2))})
