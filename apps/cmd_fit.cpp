@@ -37,6 +37,7 @@ nlohmann::json fit_summary(const FitArgs& a, const ScenarioFit& f) {
   }
   nlohmann::json j = {{"command", "fit"}, {"scenario", a.scenario}, {"observations", a.observations},
                       {"method", a.method}, {"status", to_string(r.status)}, {"message", r.message},
+                      {"warning", r.warning},
                       {"parameters", params}, {"residual", r.rms}, {"initial_residual", r.initial_rms},
                       {"iterations", r.iterations}, {"solves", r.solves}, {"time_ms", r.time_ms}};
   if (!a.out.empty()) j["fitted_scenario"] = a.out;
@@ -67,6 +68,7 @@ int run_fit(const FitArgs& a) {
   } else {
     fmt::print("gameplan fit: {} to {} ({} observations)\n", a.scenario, a.observations, obs.size());
     fmt::print("  {:<20}{} ({})\n", "status", to_string(r.status), r.message);
+    if (!r.warning.empty()) fmt::print("  {:<20}{}\n", "WARNING", r.warning);
     fmt::print("  {:<20}{:.4g} -> {:.4g} (root mean square, observation units)\n", "residual", r.initial_rms, r.rms);
     fmt::print("  {:<20}{} iterations, {} equilibrium solves, {:.0f} ms\n", "work", r.iterations, r.solves, r.time_ms);
     for (size_t p = 0; p < r.parameters.size(); ++p) {

@@ -101,6 +101,7 @@ void bind_fit(py::module_& m) {
           out["parameters"] = params;
           out["status"] = to_string(f.result.status);
           out["message"] = f.result.message;
+          out["warning"] = f.result.warning;
           out["residual"] = f.result.rms;
           out["initial_residual"] = f.result.initial_rms;
           out["iterations"] = f.result.iterations;

@@ -826,7 +826,7 @@ class Fit:
         self.identifiable = {p["name"]: p["identifiable"] for p in ps}
         self.at_bound = {p["name"]: p["at_bound"] for p in ps}
         self.shared_by = {p["name"]: list(p["shared_by"]) for p in ps}
-        for key in ("status", "message", "residual", "initial_residual", "iterations", "solves", "time_ms",
+        for key in ("status", "message", "warning", "residual", "initial_residual", "iterations", "solves", "time_ms",
                     "observations"):
             setattr(self, key, core[key])
 

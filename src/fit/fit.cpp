@@ -295,6 +295,10 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
                           : "the iterations ran out";
   out.values = theta;
   out.rms = std::sqrt(cur.cost / M);
+  // Gaussian noise sigma per observed entry: the rms residual of the truth is ~sigma.
+  if (options.noise > 0 && out.rms > 3.0 * options.noise)
+    out.warning = "the residual (" + std::to_string(out.rms) + ") is far above the noise (" +
+                  std::to_string(options.noise) + "): a local minimum of the fit, not the observed equilibrium";
   out.trajectory = cur.result.trajectory;
   for (int p = 0; p < P; ++p) {
     FitParameter fp;

@@ -71,6 +71,10 @@ struct FitResult {
   std::vector<FitParameter> parameters;
   Vec values;
   double rms = 0.0;             // root-mean-square residual at the answer
+  /// Non-empty when the answer is suspect though the iterations converged: a residual far
+  /// above the given noise (a local minimum: often the agents passing each other another way
+  /// than observed).
+  std::string warning;
   double initial_rms = 0.0;     // at the starting parameters
   int iterations = 0, solves = 0;
   double time_ms = 0.0;
