@@ -24,7 +24,7 @@ struct Evaluation {
   double cost = std::numeric_limits<double>::infinity();
 };
 
-Evaluation evaluate(const ParameterizedGame& family, const Vec& theta, const std::vector<Observation>& obs,
+Evaluation evaluate_case(const ParameterizedGame& family, const Vec& theta, const std::vector<Observation>& obs,
                     const std::vector<int>& offsets, EquilibriumOptions solve, const Mat& warm) {
   Evaluation e;
   Game g;
@@ -185,82 +185,173 @@ std::pair<double, double> default_bounds(const std::string& path) {
   return {nan, nan};
 }
 
+namespace {
+
+/// Every case's equilibrium at one theta (a trial of the fit).
+struct Trial {
+  std::vector<Evaluation> cases;
+  double cost = std::numeric_limits<double>::infinity();
+  bool ok = false;
+  Vec residual() const {
+    Eigen::Index n = 0;
+    for (const auto& e : cases) n += e.residual.size();
+    Vec r(n);
+    n = 0;
+    for (const auto& e : cases) {
+      r.segment(n, e.residual.size()) = e.residual;
+      n += e.residual.size();
+    }
+    return r;
+  }
+};
+
+/// The cases of a fit (one game and its observations each) and what solving them needs.
+struct Cases {
+  const std::vector<FitCase>& list;
+  std::vector<std::vector<int>> offsets;
+  EquilibriumOptions solve;
+  int* solves;
+
+  /// Warm from `from` (the last accepted trial) when given.
+  Trial evaluate(const Vec& theta, const Trial* from) const {
+    Trial t;
+    t.cost = 0.0;
+    t.ok = true;
+    for (size_t c = 0; c < list.size() && t.ok; ++c) {
+      const Mat warm = from ? from->cases[c].result.trajectory.U : Mat();
+      t.cases.push_back(evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, warm));
+      ++*solves;
+      t.ok = t.cases.back().ok;
+      t.cost += t.cases.back().cost;
+    }
+    if (!t.ok) t.cost = std::numeric_limits<double>::infinity();
+    return t;
+  }
+  /// The first trial: each case from a cold start and from its observations, the nearer kept.
+  Trial first(const Vec& theta, bool from_observations) const {
+    Trial t;
+    t.cost = 0.0;
+    t.ok = true;
+    for (size_t c = 0; c < list.size(); ++c) {
+      Evaluation e = evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, Mat());
+      ++*solves;
+      if (from_observations) {
+        const Game g = list[c].family.game(theta);
+        Evaluation tracked = evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve,
+                                                tracking_start(g, list[c].observations));
+        ++*solves;
+        if (tracked.ok && (!e.ok || tracked.cost < e.cost)) e = std::move(tracked);
+      }
+      t.ok = t.ok && e.ok;
+      t.cost += e.cost;
+      t.cases.push_back(std::move(e));
+    }
+    return t;
+  }
+  /// d(predicted observations)/d theta, the cases' rows stacked.
+  Mat jacobian(const Vec& theta, const Trial& at) const {
+    std::vector<Mat> blocks;
+    Eigen::Index rows = 0;
+    for (size_t c = 0; c < list.size(); ++c) {
+      ParameterizedGame family = list[c].family;
+      family.values = theta;
+      blocks.push_back(observation_jacobian(EquilibriumSensitivity(family, at.cases[c].result.trajectory),
+                                            list[c].observations, offsets[c]));
+      rows += blocks.back().rows();
+    }
+    Mat J(rows, theta.size());
+    rows = 0;
+    for (const Mat& b : blocks) {
+      J.middleRows(rows, b.rows()) = b;
+      rows += b.rows();
+    }
+    return J;
+  }
+};
+
+/// The normal equations with the parameters that sit at a bound the gradient pushes through
+/// held there (projected Levenberg-Marquardt on the free parameters).
+void hold_bounds(const Vec& theta, const std::vector<std::pair<double, double>>& bounds, Mat& JtJ, Vec& g) {
+  for (size_t p = 0; p < bounds.size(); ++p) {
+    const auto [lo, hi] = bounds[p];
+    const auto i = static_cast<Eigen::Index>(p);
+    if ((!std::isnan(lo) && theta(i) <= lo && g(i) < 0) || (!std::isnan(hi) && theta(i) >= hi && g(i) > 0)) {
+      JtJ.row(i).setZero();
+      JtJ.col(i).setZero();
+      JtJ(i, i) = 1.0;
+      g(i) = 0.0;
+    }
+  }
+}
+
+/// At a minimum: the gradient orthogonal to every parameter's column (MINPACK's gtol), or a
+/// Gauss-Newton step whose predicted decrease is below what the solves resolve.
+bool at_minimum(const Mat& J, const Mat& JtJ, const Vec& g, const Vec& D, double cost, const FitOptions& o) {
+  double cosine = 0.0;
+  for (Eigen::Index p = 0; p < J.cols(); ++p)
+    if (J.col(p).norm() > 0) cosine = std::max(cosine, std::abs(g(p)) / (J.col(p).norm() * std::sqrt(cost)));
+  Mat A = JtJ;
+  A.diagonal() += 1e-12 * D;
+  const Vec gn = A.ldlt().solve(g);
+  const double predicted = 2.0 * gn.dot(g) - gn.dot(JtJ * gn);
+  return !(cosine > o.gradient_tolerance) || predicted <= o.model_tolerance * cost;
+}
+
+}  // namespace
+
 FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& obs,
                          const FitOptions& options) {
+  return fit_parameters(std::vector<FitCase>{{family, obs}}, options);
+}
+
+FitResult fit_parameters(const std::vector<FitCase>& list, const FitOptions& options) {
   const auto t0 = Clock::now();
+  if (list.empty()) throw std::invalid_argument("fit: no cases");
+  const ParameterizedGame& family = list.front().family;
   const int P = static_cast<int>(family.values.size());
   if (!options.bounds.empty() && static_cast<int>(options.bounds.size()) != P)
     throw std::invalid_argument("fit: one [lower, upper] bound per parameter is needed");
-  const Game g0 = family.game(family.values);
-  check_observations(g0, obs);
-  const std::vector<int> offsets = g0.state_offsets();
-  EquilibriumOptions solve = options.solve;
-  solve.certify = false;
-  solve.search_starts = 0;
-  solve.fallback_starts = 0;
-  solve.method = EquilibriumMethod::Potential;
-
   FitResult out;
-  Vec theta = project(family.values, options.bounds);
-  Evaluation cur = evaluate(family, theta, obs, offsets, solve, Mat());
-  ++out.solves;
-  if (options.start_from_observations) {
-    Evaluation tracked = evaluate(family, theta, obs, offsets, solve, tracking_start(g0, obs));
-    ++out.solves;
-    if (tracked.ok && (!cur.ok || tracked.cost < cur.cost)) cur = std::move(tracked);
+  Cases cases{list, {}, options.solve, &out.solves};
+  double M = 0;
+  for (const FitCase& c : list) {
+    if (c.family.values.size() != P) throw std::invalid_argument("fit: every case needs the same parameters");
+    const Game g = c.family.game(c.family.values);
+    check_observations(g, c.observations);
+    cases.offsets.push_back(g.state_offsets());
+    M += static_cast<double>(c.observations.size());
   }
+  cases.solve.certify = false;
+  cases.solve.search_starts = 0;
+  cases.solve.fallback_starts = 0;
+  cases.solve.method = EquilibriumMethod::Potential;
+
+  Vec theta = project(family.values, options.bounds);
+  Trial cur = cases.first(theta, options.start_from_observations);
   if (!cur.ok)
-    throw std::invalid_argument("fit: the equilibrium at the starting parameters did not converge (" +
-                                to_string(cur.result.status) + "), or the game is not a WCPDG");
-  const double M = static_cast<double>(obs.size());
+    throw std::invalid_argument("fit: an equilibrium at the starting parameters did not converge, or the game is "
+                                "not a WCPDG");
   out.initial_rms = std::sqrt(cur.cost / M);
   double mu = 1e-3;
   Mat J;
   bool converged = false, stalled = false, jacobian_current = false;  // J belongs to the current theta
   for (int it = 0; it < options.max_iterations && !converged; ++it) {
     out.iterations = it + 1;
-    ParameterizedGame at = family;
-    at.values = theta;
-    const EquilibriumSensitivity sens(at, cur.result.trajectory);
-    // residual = obs - predicted: d residual / d theta = -J.
-    J = observation_jacobian(sens, obs, offsets);
+    J = cases.jacobian(theta, cur);  // residual = obs - predicted: d residual / d theta = -J
     jacobian_current = true;
     Mat JtJ = J.transpose() * J;
-    Vec g = J.transpose() * cur.residual;  // = -grad of cost / 2: the steepest step's direction
-    // A parameter at a bound that the gradient pushes through is held there (projected
-    // Levenberg-Marquardt on the free parameters).
-    for (int p = 0; p < P && !options.bounds.empty(); ++p) {
-      const auto [lo, hi] = options.bounds[static_cast<size_t>(p)];
-      if ((!std::isnan(lo) && theta(p) <= lo && g(p) < 0) || (!std::isnan(hi) && theta(p) >= hi && g(p) > 0)) {
-        JtJ.row(p).setZero();
-        JtJ.col(p).setZero();
-        JtJ(p, p) = 1.0;
-        g(p) = 0.0;
-      }
-    }
+    Vec g = J.transpose() * cur.residual();  // = -grad of cost / 2: the steepest step's direction
+    hold_bounds(theta, options.bounds, JtJ, g);
     const Vec D = JtJ.diagonal().cwiseMax(1e-12 * std::max(JtJ.diagonal().maxCoeff(), 1e-300));
-    // At a minimum: the gradient orthogonal to every parameter's column (MINPACK's gtol), or a
-    // Gauss-Newton step whose predicted decrease is below what the solves resolve.
-    double cosine = 0.0;
-    for (int p = 0; p < P; ++p)
-      if (J.col(p).norm() > 0)
-        cosine = std::max(cosine, std::abs(g(p)) / (J.col(p).norm() * std::sqrt(cur.cost)));
-    {
-      Mat A = JtJ;
-      A.diagonal() += 1e-12 * D;
-      const Vec gn = A.ldlt().solve(g);
-      const double predicted = 2.0 * gn.dot(g) - gn.dot(JtJ * gn);
-      if (!(cosine > options.gradient_tolerance) || predicted <= options.model_tolerance * cur.cost) {
-        converged = true;
-        break;
-      }
+    if (at_minimum(J, JtJ, g, D, cur.cost, options)) {
+      converged = true;
+      break;
     }
     bool accepted = false;
     for (int trial = 0; trial < 12 && !accepted; ++trial) {
       Mat A = JtJ;
       A.diagonal() += mu * D;
-      const Vec step = A.ldlt().solve(g);
-      const Vec next = project(theta + step, options.bounds);
+      const Vec next = project(theta + A.ldlt().solve(g), options.bounds);
       const Vec moved = next - theta;
       bool small = true;
       for (int p = 0; p < P; ++p)
@@ -269,8 +360,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
         converged = true;
         break;
       }
-      Evaluation e = evaluate(family, next, obs, offsets, solve, cur.result.trajectory.U);
-      ++out.solves;
+      Trial e = cases.evaluate(next, &cur);
       if (e.ok && e.cost < cur.cost) {
         const double decrease = (cur.cost - e.cost) / std::max(cur.cost, 1e-300);
         theta = next;
@@ -299,7 +389,7 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
   if (options.noise > 0 && out.rms > 3.0 * options.noise)
     out.warning = "the residual (" + std::to_string(out.rms) + ") is far above the noise (" +
                   std::to_string(options.noise) + "): a local minimum of the fit, not the observed equilibrium";
-  out.trajectory = cur.result.trajectory;
+  out.trajectory = cur.cases.front().result.trajectory;
   for (int p = 0; p < P; ++p) {
     FitParameter fp;
     fp.name = family.names[static_cast<size_t>(p)];
@@ -310,12 +400,8 @@ FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Obse
     }
     out.parameters.push_back(fp);
   }
-  if (!jacobian_current) {
-    ParameterizedGame at = family;
-    at.values = theta;
-    J = observation_jacobian(EquilibriumSensitivity(at, cur.result.trajectory), obs, offsets);
-  }
-  uncertainty(J, cur.residual, options.noise, options.identifiability_tolerance, out);
+  if (!jacobian_current) J = cases.jacobian(theta, cur);
+  uncertainty(J, cur.residual(), options.noise, options.identifiability_tolerance, out);
   out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   return out;
 }

@@ -81,11 +81,22 @@ struct FitResult {
   Trajectory trajectory;        // the equilibrium at the answer
 };
 
+/// One game and what was observed of its equilibrium: a fit of parameters several games share
+/// (a population's, over many recorded scenes) takes one case per game, each with the same
+/// parameter names.
+struct FitCase {
+  ParameterizedGame family;
+  std::vector<Observation> observations;
+};
+
 /// Throws std::invalid_argument for observations outside the game (an agent, step or entry it
 /// does not have), no observations, non-finite values, or a starting equilibrium that does not
 /// converge.
 FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& observations,
                          const FitOptions& options = {});
+/// The same over several cases (their residuals stacked, warm-started each from its own last
+/// equilibrium). `trajectory` of the result is the first case's.
+FitResult fit_parameters(const std::vector<FitCase>& cases, const FitOptions& options = {});
 
 /// Default bounds for scenario paths: weights, coefficients and ranges are >= 0 (the cost's Q,
 /// R, Q_terminal, lane weights, interaction coefficients and d_m); other numbers are free.
