@@ -96,10 +96,12 @@ add_library(gameplan
   src/io/parameters.cpp
   src/io/sensitivity_json.cpp
   src/io/observations.cpp
+  src/io/tracks.cpp
   src/fit/sensitivity.cpp
   src/fit/stagewise_kkt.cpp
   src/fit/fit.cpp
   src/fit/scenario_fit.cpp
+  src/fit/pedestrians.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp
   src/mpc/receding_horizon.cpp
@@ -128,6 +130,7 @@ add_executable(gameplan_cli
   apps/cmd_bench.cpp
   apps/cmd_mpc.cpp
   apps/cmd_fit.cpp
+  apps/cmd_predict.cpp
   apps/cli_common.cpp
   apps/mpi_session.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)

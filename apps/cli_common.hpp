@@ -71,5 +71,6 @@ void register_generate(CLI::App& app, int& exit_code);
 void register_bench(CLI::App& app, int& exit_code);
 void register_mpc(CLI::App& app, int& exit_code);
 void register_fit(CLI::App& app, int& exit_code);
+void register_predict(CLI::App& app, int& exit_code);
 
 }  // namespace gameplan::cli

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   register_bench(app, exit_code);
   register_mpc(app, exit_code);
   register_fit(app, exit_code);
+  register_predict(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "gameplan/fit/sensitivity.hpp"
 #include "gameplan/solvers/altro.hpp"
@@ -218,9 +219,13 @@ struct Cases {
     t.cost = 0.0;
     t.ok = true;
     for (size_t c = 0; c < list.size() && t.ok; ++c) {
-      const Mat warm = from ? from->cases[c].result.trajectory.U : Mat();
+      const Mat warm = from ? from->cases[c].result.trajectory.U : list[c].start;
       t.cases.push_back(evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, warm));
       ++*solves;
+      if (!t.cases.back().ok && from && list[c].start.size() > 0) {  // the case's own start instead
+        t.cases.back() = evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, list[c].start);
+        ++*solves;
+      }
       t.ok = t.cases.back().ok;
       t.cost += t.cases.back().cost;
     }
@@ -233,7 +238,7 @@ struct Cases {
     t.cost = 0.0;
     t.ok = true;
     for (size_t c = 0; c < list.size(); ++c) {
-      Evaluation e = evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, Mat());
+      Evaluation e = evaluate_case(list[c].family, theta, list[c].observations, offsets[c], solve, list[c].start);
       ++*solves;
       if (from_observations) {
         const Game g = list[c].family.game(theta);
@@ -301,36 +306,18 @@ bool at_minimum(const Mat& J, const Mat& JtJ, const Vec& g, const Vec& D, double
 
 FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& obs,
                          const FitOptions& options) {
-  return fit_parameters(std::vector<FitCase>{{family, obs}}, options);
+  return fit_parameters(std::vector<FitCase>{{family, obs, Mat()}}, options);
 }
 
-FitResult fit_parameters(const std::vector<FitCase>& list, const FitOptions& options) {
-  const auto t0 = Clock::now();
-  if (list.empty()) throw std::invalid_argument("fit: no cases");
-  const ParameterizedGame& family = list.front().family;
-  const int P = static_cast<int>(family.values.size());
-  if (!options.bounds.empty() && static_cast<int>(options.bounds.size()) != P)
-    throw std::invalid_argument("fit: one [lower, upper] bound per parameter is needed");
-  FitResult out;
-  Cases cases{list, {}, options.solve, &out.solves};
-  double M = 0;
-  for (const FitCase& c : list) {
-    if (c.family.values.size() != P) throw std::invalid_argument("fit: every case needs the same parameters");
-    const Game g = c.family.game(c.family.values);
-    check_observations(g, c.observations);
-    cases.offsets.push_back(g.state_offsets());
-    M += static_cast<double>(c.observations.size());
-  }
-  cases.solve.certify = false;
-  cases.solve.search_starts = 0;
-  cases.solve.fallback_starts = 0;
-  cases.solve.method = EquilibriumMethod::Potential;
+namespace {
 
-  Vec theta = project(family.values, options.bounds);
-  Trial cur = cases.first(theta, options.start_from_observations);
-  if (!cur.ok)
-    throw std::invalid_argument("fit: an equilibrium at the starting parameters did not converge, or the game is "
-                                "not a WCPDG");
+/// Levenberg-Marquardt from the first trial `cur` at theta (every case converged there).
+FitResult levenberg_marquardt(const Cases& cases, Vec theta, Trial cur, const FitOptions& options, FitResult& out,
+                              Clock::time_point t0) {
+  const ParameterizedGame& family = cases.list.front().family;
+  const int P = static_cast<int>(theta.size());
+  double M = 0;
+  for (const FitCase& c : cases.list) M += static_cast<double>(c.observations.size());
   out.initial_rms = std::sqrt(cur.cost / M);
   double mu = 1e-3;
   Mat J;
@@ -404,6 +391,51 @@ FitResult fit_parameters(const std::vector<FitCase>& list, const FitOptions& opt
   uncertainty(J, cur.residual(), options.noise, options.identifiability_tolerance, out);
   out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   return out;
+}
+
+}  // namespace
+
+FitResult fit_parameters(const std::vector<FitCase>& list, const FitOptions& options) {
+  const auto t0 = Clock::now();
+  if (list.empty()) throw std::invalid_argument("fit: no cases");
+  const int P = static_cast<int>(list.front().family.values.size());
+  if (!options.bounds.empty() && static_cast<int>(options.bounds.size()) != P)
+    throw std::invalid_argument("fit: one [lower, upper] bound per parameter is needed");
+  FitResult out;
+  EquilibriumOptions solve = options.solve;
+  solve.certify = false;
+  solve.search_starts = 0;
+  solve.fallback_starts = 0;
+  solve.method = EquilibriumMethod::Potential;
+  Cases cases{list, {}, solve, &out.solves};
+  for (const FitCase& c : list) {
+    if (c.family.values.size() != P) throw std::invalid_argument("fit: every case needs the same parameters");
+    const Game g = c.family.game(c.family.values);
+    check_observations(g, c.observations);
+    cases.offsets.push_back(g.state_offsets());
+  }
+  const Vec theta = project(list.front().family.values, options.bounds);
+  Trial cur = cases.first(theta, options.start_from_observations);
+  if (cur.ok) return levenberg_marquardt(cases, theta, std::move(cur), options, out, t0);
+  if (list.size() == 1)
+    throw std::invalid_argument("fit: the equilibrium at the starting parameters did not converge, or the game is "
+                                "not a WCPDG");
+  // Of several cases, those whose first equilibrium did not converge are left out, and counted.
+  std::vector<FitCase> kept;
+  Cases kept_cases{kept, {}, solve, &out.solves};
+  Trial first;
+  first.cost = 0.0;
+  first.ok = true;
+  for (size_t c = 0; c < list.size(); ++c)
+    if (cur.cases[c].ok) {
+      kept.push_back(list[c]);
+      kept_cases.offsets.push_back(cases.offsets[c]);
+      first.cost += cur.cases[c].cost;
+      first.cases.push_back(std::move(cur.cases[c]));
+    }
+  if (kept.empty()) throw std::invalid_argument("fit: no case's equilibrium converged at the starting parameters");
+  out.dropped_cases = static_cast<int>(list.size() - kept.size());
+  return levenberg_marquardt(kept_cases, theta, std::move(first), options, out, t0);
 }
 
 }  // namespace gameplan

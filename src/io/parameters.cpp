@@ -39,20 +39,31 @@ std::string entry_names(const YAML::Node& list) {
 
 std::string number_text(double value) { return fmt::format("{}", value); }
 
-ScenarioDocument::ScenarioDocument(std::string yaml_text, std::string source)
+NumberDocument::NumberDocument(std::string yaml_text, std::string source)
     : original_(std::move(yaml_text)), source_(std::move(source)) {
-  (void)parse_scenario(original_, source_);  // a document is a scenario, or fails as one
+  try {
+    (void)YAML::Load(original_);
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(source_ + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  }
 }
 
-ScenarioDocument ScenarioDocument::load(const std::string& path) {
+ScenarioDocument::ScenarioDocument(std::string yaml_text, std::string source)
+    : NumberDocument(std::move(yaml_text), std::move(source)) {
+  (void)scenario();  // a document is a scenario, or fails as one
+}
+
+std::string read_text_file(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ScenarioError(path + ": cannot open the file");
   std::stringstream ss;
   ss << in.rdbuf();
-  return ScenarioDocument(ss.str(), path);
+  return ss.str();
 }
 
-ScenarioDocument::Location ScenarioDocument::locate(const std::string& path) const {
+ScenarioDocument ScenarioDocument::load(const std::string& path) { return ScenarioDocument(read_text_file(path), path); }
+
+NumberDocument::Location NumberDocument::locate(const std::string& path) const {
   const std::vector<std::string> keys = detail::split(path, '.');
   const auto fail = [&](size_t depth, const std::string& what) -> Location {
     const std::string at = depth ? " (at '" + joined(keys, depth) + "')" : "";
@@ -110,20 +121,20 @@ ScenarioDocument::Location ScenarioDocument::locate(const std::string& path) con
   return {pos, text.size()};
 }
 
-double ScenarioDocument::get(const std::string& path) const {
+double NumberDocument::get(const std::string& path) const {
   const Location at = locate(path);
   for (const Change& c : changes_)
     if (c.position == at.position) return std::stod(c.text);
   return YAML::Load(original_.substr(at.position, at.length)).as<double>();
 }
 
-void ScenarioDocument::set(const std::string& path, double value) {
+void NumberDocument::set(const std::string& path, double value) {
   if (!std::isfinite(value))
     throw ScenarioError(source_ + ": parameter '" + path + "': the value must be finite");
   set(locate(path), value);
 }
 
-void ScenarioDocument::set(const Location& at, double value) {
+void NumberDocument::set(const Location& at, double value) {
   if (!std::isfinite(value)) throw ScenarioError(source_ + ": a parameter's value must be finite");
   const Change change{at.position, at.length, number_text(value)};
   const auto it = std::lower_bound(changes_.begin(), changes_.end(), change,
@@ -134,7 +145,7 @@ void ScenarioDocument::set(const Location& at, double value) {
     changes_.insert(it, change);
 }
 
-std::string ScenarioDocument::text() const {
+std::string NumberDocument::text() const {
   std::string out;
   out.reserve(original_.size() + 16 * changes_.size());
   size_t from = 0;
@@ -147,7 +158,7 @@ std::string ScenarioDocument::text() const {
   return out;
 }
 
-Scenario ScenarioDocument::scenario() const { return parse_scenario(text(), source_); }
+Scenario ScenarioDocument::scenario() const { return parse_scenario(text(), source()); }
 
 }  // namespace gameplan
 

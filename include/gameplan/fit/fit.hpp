@@ -77,6 +77,8 @@ struct FitResult {
   std::string warning;
   double initial_rms = 0.0;     // at the starting parameters
   int iterations = 0, solves = 0;
+  /// Of several cases, those left out because their first equilibrium did not converge.
+  int dropped_cases = 0;
   double time_ms = 0.0;
   Trajectory trajectory;        // the equilibrium at the answer
 };
@@ -87,6 +89,7 @@ struct FitResult {
 struct FitCase {
   ParameterizedGame family;
   std::vector<Observation> observations;
+  Mat start;  // the first solve's controls (empty: the solver's cold start)
 };
 
 /// Throws std::invalid_argument for observations outside the game (an agent, step or entry it

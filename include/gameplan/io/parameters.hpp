@@ -15,11 +15,11 @@
 
 namespace gameplan {
 
-class ScenarioDocument {
+/// A YAML file's numbers by path (any file: a scenario, a pedestrian model).
+class NumberDocument {
  public:
-  /// Throws ScenarioError when the text is not a scenario (as parse_scenario).
-  ScenarioDocument(std::string yaml_text, std::string source);
-  static ScenarioDocument load(const std::string& path);
+  /// Throws ScenarioError when the text is not YAML.
+  NumberDocument(std::string yaml_text, std::string source);
 
   /// The number at `path`. Throws ScenarioError naming the path and the key where it stops
   /// being one (a key not in the file, an index past a list, an entry that is not a number).
@@ -34,8 +34,6 @@ class ScenarioDocument {
   Location locate(const std::string& path) const;
   void set(const Location& at, double value);
 
-  /// The document as a scenario (parsed anew: every check of the parser applies to the values).
-  Scenario scenario() const;
   /// The document's text with the changed numbers written in.
   std::string text() const;
   const std::string& source() const { return source_; }
@@ -48,6 +46,19 @@ class ScenarioDocument {
   };
   std::vector<Change> changes_;  // sorted by position, one per number
 };
+
+/// A scenario file's numbers by path.
+class ScenarioDocument : public NumberDocument {
+ public:
+  /// Throws ScenarioError when the text is not a scenario (as parse_scenario).
+  ScenarioDocument(std::string yaml_text, std::string source);
+  static ScenarioDocument load(const std::string& path);
+  /// The document as a scenario (parsed anew: every check of the parser applies to the values).
+  Scenario scenario() const;
+};
+
+/// A file's text (ScenarioError when it cannot be read).
+std::string read_text_file(const std::string& path);
 
 /// The document's numbers at `paths` as a family of games: G(theta) is the document with
 /// theta written at the paths, parsed (the parser's checks refuse a theta it would refuse in a

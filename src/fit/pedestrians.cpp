@@ -1,0 +1,443 @@
+#include "gameplan/fit/pedestrians.hpp"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "gameplan/mpc/crowd.hpp"
+
+namespace gameplan {
+
+namespace {
+
+struct ModelNumber {
+  const char* path;
+  double PedestrianModel::*member;
+  double lower;  // the smallest value the model takes
+};
+
+const std::vector<ModelNumber>& model_numbers() {
+  static const std::vector<ModelNumber> numbers = {
+      {"pedestrian_model.weights.path", &PedestrianModel::path, 0.0},
+      {"pedestrian_model.weights.velocity", &PedestrianModel::velocity, 0.0},
+      {"pedestrian_model.weights.terminal", &PedestrianModel::terminal, 0.0},
+      {"pedestrian_model.weights.acceleration", &PedestrianModel::acceleration, 1e-9},
+      {"pedestrian_model.interaction.coefficient", &PedestrianModel::coefficient, 0.0},
+      {"pedestrian_model.interaction.range", &PedestrianModel::range, 0.05},
+      {"pedestrian_model.groups.distance", &PedestrianModel::group_distance, 0.0},
+      {"pedestrian_model.groups.speed_difference", &PedestrianModel::group_speed_difference, 0.0},
+  };
+  return numbers;
+}
+
+const ModelNumber& model_number(const std::string& path) {
+  for (const auto& n : model_numbers())
+    if (path == n.path) return n;
+  std::string known;
+  for (const auto& n : model_numbers()) known += std::string(known.empty() ? "" : ", ") + n.path;
+  throw ScenarioError("pedestrian model: no number '" + path + "' (the model has: " + known + ")");
+}
+
+/// The last observed position and velocity (from the last two positions; 0 without them).
+void start_of(const Mat& P, int observe, double dt, Eigen::Vector2d& p0, Eigen::Vector2d& v0) {
+  p0 = P.col(observe - 1);
+  v0.setZero();
+  if (observe >= 2 && P.col(observe - 2).allFinite()) v0 = (p0 - P.col(observe - 2)) / dt;
+}
+
+}  // namespace
+
+const std::vector<std::string>& PedestrianModel::paths() {
+  static const std::vector<std::string> p = [] {
+    std::vector<std::string> out;
+    for (const auto& n : model_numbers()) out.push_back(n.path);
+    return out;
+  }();
+  return p;
+}
+
+const std::vector<std::string>& PedestrianModel::fitted_by_default() {
+  static const std::vector<std::string> p = {"pedestrian_model.weights.path", "pedestrian_model.weights.velocity",
+                                             "pedestrian_model.weights.terminal",
+                                             "pedestrian_model.interaction.coefficient",
+                                             "pedestrian_model.interaction.range"};
+  return p;
+}
+
+double PedestrianModel::get(const std::string& path) const { return this->*model_number(path).member; }
+
+void PedestrianModel::set(const std::string& path, double value) { this->*model_number(path).member = value; }
+
+PedestrianModel parse_pedestrian_model(const std::string& text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  }
+  const auto fail = [&](const YAML::Node& n, const std::string& key, const std::string& what) {
+    const std::string line = n.IsDefined() && n.Mark().line >= 0 ? ":" + std::to_string(n.Mark().line + 1) : "";
+    throw ScenarioError(source + line + ": " + key + ": " + what);
+  };
+  if (!root.IsMap() || !root["pedestrian_model"].IsMap())
+    fail(root, "pedestrian_model", "expected a mapping (a pedestrian model file: gameplan fit --tracks writes one)");
+  for (const auto& kv : root)
+    if (kv.first.as<std::string>() != "pedestrian_model" && kv.first.as<std::string>() != "fit")
+      fail(kv.first, kv.first.as<std::string>(), "unknown key (allowed: pedestrian_model, fit)");
+  PedestrianModel m;
+  const YAML::Node pm = root["pedestrian_model"];
+  std::set<std::string> sections;
+  for (const auto& n : model_numbers()) sections.insert(std::string(n.path).substr(17, std::string(n.path).find('.', 17) - 17));
+  for (const auto& sec : pm) {
+    const std::string name = sec.first.as<std::string>(), key = "pedestrian_model." + name;
+    if (!sections.count(name)) fail(sec.first, key, "unknown key (allowed: groups, interaction, weights)");
+    if (!sec.second.IsMap()) fail(sec.second, key, "expected a mapping");
+    for (const auto& kv : sec.second) {
+      const std::string path = key + "." + kv.first.as<std::string>();
+      const ModelNumber* n = nullptr;
+      for (const auto& c : model_numbers())
+        if (path == c.path) n = &c;
+      if (!n) fail(kv.first, path, "unknown key");
+      double v = 0;
+      try {
+        v = kv.second.as<double>();
+      } catch (const YAML::Exception&) {
+        fail(kv.second, path, "expected a number");
+      }
+      if (!std::isfinite(v) || v < n->lower) fail(kv.second, path, fmt::format("must be a number >= {}", n->lower));
+      m.*(n->member) = v;
+    }
+  }
+  return m;
+}
+
+std::vector<std::string> model_fit_paths(const std::string& text, const std::string& source) {
+  (void)parse_pedestrian_model(text, source);
+  const YAML::Node fit = YAML::Load(text)["fit"];
+  if (!fit.IsDefined()) return PedestrianModel::fitted_by_default();
+  const YAML::Node list = fit["parameters"];
+  if (!fit.IsMap() || !list.IsSequence())
+    throw ScenarioError(source + ": fit: expected {parameters: [path, ...]}");
+  std::vector<std::string> paths;
+  for (const auto& p : list) {
+    paths.push_back(p.as<std::string>());
+    (void)model_number(paths.back());
+  }
+  return paths;
+}
+
+std::string default_pedestrian_model_text() {
+  return R"(# gameplan's pedestrian model: each pedestrian a planar double integrator that prefers to go on
+# as it went (it tracks the constant-velocity path from its last observed position and velocity)
+# and pays the paper's proximity cost 1{d < d_m} (d - d_m)^2 for every other pedestrian near it,
+# the same coefficient for all (an exact potential game). Only the weights' ratios matter.
+pedestrian_model:
+  weights:
+    path: 1.0          # 1/2 w |p_k - p_cv,k|^2 at every step: the constant-velocity path
+    velocity: 1.0      # 1/2 w |v_k - v_0|^2 at every step and the end
+    terminal: 1.0      # 1/2 w |p_T - p_cv,T|^2: the point the observed velocity reaches
+    acceleration: 1.0  # 1/2 w |a_k|^2 (kept at 1: the scale)
+  interaction:
+    coefficient: 10.0  # c: each pedestrian's weight on its proximity cost to each other one
+    range: 1.0         # d_m (m)
+  groups:
+    distance: 1.5          # closer than this (m) at the last observation ...
+    speed_difference: 0.5  # ... and moving alike (m/s): walking together, no proximity cost
+fit:
+  parameters: [pedestrian_model.weights.path, pedestrian_model.weights.velocity, pedestrian_model.weights.terminal,
+               pedestrian_model.interaction.coefficient, pedestrian_model.interaction.range]
+)";
+}
+
+Game window_game(const PedestrianModel& m, const TrackWindow& w, int observe, int predict, double dt) {
+  Game g;
+  g.name = fmt::format("window at frame {}", w.first_frame);
+  g.horizon = predict;
+  g.dt = dt;
+  Mat A = Mat::Identity(4, 4), B = Mat::Zero(4, 2);
+  A(0, 2) = A(1, 3) = dt;
+  B(0, 0) = B(1, 1) = 0.5 * dt * dt;
+  B(2, 0) = B(3, 1) = dt;
+  const auto dynamics = std::make_shared<LinearDynamics>(A, B, std::vector<int>{0, 1});
+  std::vector<Eigen::Vector2d> p0s, v0s;
+  for (size_t i = 0; i < w.pedestrians.size(); ++i) {
+    Eigen::Vector2d p0, v0;
+    start_of(w.positions[i], observe, dt, p0, v0);
+    p0s.push_back(p0);
+    v0s.push_back(v0);
+    Agent a;
+    a.name = "p" + std::to_string(w.pedestrians[i]);
+    a.dynamics = dynamics;
+    a.initial_state = (Vec(4) << p0, v0).finished();
+    a.cost.Q = Vec((Vec(4) << m.path, m.path, m.velocity, m.velocity).finished()).asDiagonal();
+    a.cost.Q_terminal = Vec((Vec(4) << m.terminal, m.terminal, m.velocity, m.velocity).finished()).asDiagonal();
+    a.cost.R = m.acceleration * Mat::Identity(2, 2);
+    a.cost.reference.resize(4, predict + 1);
+    for (int k = 0; k <= predict; ++k) a.cost.reference.col(k) << p0 + k * dt * v0, v0;
+    g.agents.push_back(std::move(a));
+  }
+  if (m.coefficient > 0)
+    for (int i = 0; i < g.num_agents(); ++i)
+      for (int j = i + 1; j < g.num_agents(); ++j) {
+        const size_t a = static_cast<size_t>(i), b = static_cast<size_t>(j);
+        if ((p0s[a] - p0s[b]).norm() < m.group_distance && (v0s[a] - v0s[b]).norm() < m.group_speed_difference)
+          continue;  // walking together
+        Interaction in;
+        in.i = i;
+        in.j = j;
+        in.d_m = m.range;
+        in.c_ij.assign(static_cast<size_t>(predict + 1), m.coefficient);
+        in.c_ji = in.c_ij;
+        g.interactions.push_back(std::move(in));
+      }
+  return g;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Constant velocity from the last two observed positions: 2 x predict.
+Mat constant_velocity(const Mat& P, int observe, int predict, double dt) {
+  Eigen::Vector2d p0, v0;
+  start_of(P, observe, dt, p0, v0);
+  Mat out(2, predict);
+  for (int k = 1; k <= predict; ++k) out.col(k - 1) = p0 + k * dt * v0;
+  return out;
+}
+
+/// The social-force model gameplan mpc moves its people with, each heading on along its
+/// observed velocity at its observed speed: 2 x predict per pedestrian.
+std::vector<Mat> social_force(const TrackWindow& w, int observe, int predict, double dt) {
+  std::vector<Walker> walkers;
+  for (const Mat& P : w.positions) {
+    Walker wk;
+    Eigen::Vector2d p0, v0;
+    start_of(P, observe, dt, p0, v0);
+    wk.position = p0;
+    wk.velocity = v0;
+    wk.goal = p0 + v0 * dt * (predict + 100);
+    wk.params.preferred_speed = v0.norm();
+    wk.params.max_speed = std::max(1.5 * v0.norm(), 0.5);
+    walkers.push_back(wk);
+  }
+  std::vector<Mat> out(walkers.size(), Mat(2, predict));
+  constexpr int kSubsteps = 4;
+  for (int k = 0; k < predict; ++k) {
+    for (int s = 0; s < kSubsteps; ++s) social_force_step(walkers, {}, dt / kSubsteps);
+    for (size_t i = 0; i < walkers.size(); ++i) out[i].col(k) = walkers[i].position;
+  }
+  return out;
+}
+
+/// Whether two pedestrians come within 1 m of each other during the prediction (the truth).
+int close_pairs(const TrackWindow& w, int observe, int predict) {
+  int pairs = 0;
+  for (size_t a = 0; a < w.positions.size(); ++a)
+    for (size_t b = a + 1; b < w.positions.size(); ++b)
+      for (int k = observe; k < observe + predict; ++k) {
+        const Eigen::Vector2d d = w.positions[a].col(k) - w.positions[b].col(k);
+        if (d.allFinite() && d.norm() < 1.0) {
+          ++pairs;
+          break;
+        }
+      }
+  return pairs;
+}
+
+void score(PredictionScores& s, const Mat& predicted, const Mat& truth) {
+  const Mat e = predicted - truth;
+  double sum = 0.0;
+  for (int k = 0; k < e.cols(); ++k) sum += e.col(k).norm();
+  s.ade += sum / static_cast<double>(e.cols());
+  s.fde += e.col(e.cols() - 1).norm();
+  ++s.pedestrians;
+}
+
+void finish(PredictionScores& s) {
+  if (s.pedestrians > 0) {
+    s.ade /= s.pedestrians;
+    s.fde /= s.pedestrians;
+  }
+}
+
+}  // namespace
+
+/// The solve's start for a window: every pedestrian braking to rest over the horizon. Constant
+/// velocity (zero controls) is the optimum of a pedestrian alone, with cost exactly 0: a start
+/// there gives the solver no scale to measure its stationarity against (the cost's round-off
+/// divided by round-off; measured: 42 of 45 Hotel windows stalled without interactions).
+Mat window_start(const Game& g) {
+  Mat U(g.joint_control_dim(), g.horizon);
+  const std::vector<int> uoff = g.control_offsets();
+  for (int i = 0; i < g.num_agents(); ++i) {
+    const Vec& x0 = g.agents[static_cast<size_t>(i)].initial_state;
+    for (int k = 0; k < g.horizon; ++k) U.block(uoff[static_cast<size_t>(i)], k, 2, 1) = -x0.tail(2) / (g.horizon * g.dt);
+  }
+  return U;
+}
+
+EquilibriumOptions window_solve_options(EquilibriumOptions solve) {
+  solve.certify = false;
+  solve.fallback_starts = 0;
+  solve.method = EquilibriumMethod::Potential;
+  // A window's optimum is often constant velocity itself, where every cost term vanishes: the
+  // stationarity's terms are round-off there (of positions metres from the origin), measured
+  // against a floor of 1e-6 of the braking start's cost instead of against themselves.
+  // Measured on every 10th Hotel window: without interactions 42 of 45 stalled from the
+  // perturbed zero start; from the braking start 35 with the floor 1e-9 (the receding-horizon
+  // loop's), none with 1e-6; with the default model 23 and none.
+  if (solve.solver.inner.gradient_floor == 0.0) solve.solver.inner.gradient_floor = 1e-6;
+  return solve;
+}
+
+PredictionReport predict_tracks(const PedestrianModel& model, const std::vector<Tracks>& scenes,
+                                const PredictOptions& o) {
+  PredictionReport r;
+  const EquilibriumOptions solve = window_solve_options(o.solve);
+  std::vector<std::pair<const Tracks*, std::vector<TrackWindow>>> all;
+  int total = 0;
+  for (const Tracks& t : scenes) {
+    std::vector<TrackWindow> ws = track_windows(t, o.observe, o.predict);
+    std::vector<TrackWindow> kept;
+    for (size_t i = 0; i < ws.size(); i += static_cast<size_t>(std::max(o.stride, 1))) kept.push_back(std::move(ws[i]));
+    total += static_cast<int>(kept.size());
+    all.emplace_back(&t, std::move(kept));
+  }
+  int done = 0, best_pairs = -1;
+  for (const auto& [scene, windows] : all) {
+    for (const TrackWindow& w : windows) {
+      const Game g = window_game(model, w, o.observe, o.predict, scene->dt);
+      const auto t0 = Clock::now();
+      EquilibriumResult eq;
+      bool ok = false;
+      try {
+        EquilibriumOptions so = solve;
+        so.initial_controls = window_start(g);
+        eq = solve_equilibrium(g, so);
+        ok = eq.status == SolveStatus::Converged;
+      } catch (const std::invalid_argument&) {
+      }
+      r.window_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      r.failed += !ok;
+      const std::vector<Mat> sf = social_force(w, o.observe, o.predict, scene->dt);
+      const int pairs = close_pairs(w, o.observe, o.predict);
+      const std::vector<int> xoff = g.state_offsets();
+      PredictionReport::Example ex;
+      bool counted = false;
+      for (size_t i = 0; i < w.pedestrians.size(); ++i) {
+        const Mat cv = constant_velocity(w.positions[i], o.observe, o.predict, scene->dt);
+        Mat pred = cv;
+        if (ok) pred = eq.trajectory.X.block(xoff[i], 1, 2, o.predict);
+        const Mat truth = w.positions[i].rightCols(o.predict);
+        ex.observed.push_back(w.positions[i].leftCols(o.observe));
+        ex.predicted.push_back(pred);
+        ex.constant_velocity.push_back(cv);
+        ex.truth.push_back(truth);
+        if (!w.scored[i]) continue;
+        counted = true;
+        score(r.model, pred, truth);
+        score(r.constant_velocity, cv, truth);
+        score(r.social_force, sf[i], truth);
+        if (pairs > 0) {
+          score(r.model_interacting, pred, truth);
+          score(r.constant_velocity_interacting, cv, truth);
+          score(r.social_force_interacting, sf[i], truth);
+        }
+      }
+      if (counted) {
+        ++r.model.windows;
+        ++r.constant_velocity.windows;
+        ++r.social_force.windows;
+        if (pairs > 0) {
+          ++r.model_interacting.windows;
+          ++r.constant_velocity_interacting.windows;
+          ++r.social_force_interacting.windows;
+        }
+      }
+      if (pairs > best_pairs && ok) {
+        best_pairs = pairs;
+        ex.scene = scene->source;
+        r.example = std::move(ex);
+      }
+      if (o.progress) o.progress(++done, total);
+    }
+  }
+  for (PredictionScores* s : {&r.model, &r.constant_velocity, &r.social_force, &r.model_interacting,
+                              &r.constant_velocity_interacting, &r.social_force_interacting})
+    finish(*s);
+  return r;
+}
+
+FitResult fit_pedestrian_model(const NumberDocument& file, const std::vector<std::string>& paths,
+                               const std::vector<Tracks>& scenes, const TrackFitOptions& o) {
+  const PedestrianModel base = parse_pedestrian_model(file.text(), file.source());
+  for (const auto& p : paths) (void)model_number(p);
+  // The windows with the most pedestrians coming close first: the proximity's parameters are
+  // seen only where people interact; then the rest, spread over the scenes.
+  struct Candidate {
+    const Tracks* scene;
+    TrackWindow window;
+    int pairs;
+  };
+  std::vector<Candidate> candidates;
+  for (const Tracks& t : scenes)
+    for (TrackWindow& w : track_windows(t, o.observe, o.predict))
+      candidates.push_back({&t, std::move(w), 0});
+  for (Candidate& c : candidates) c.pairs = close_pairs(c.window, o.observe, o.predict);
+  std::stable_sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) { return a.pairs > b.pairs; });
+  if (static_cast<int>(candidates.size()) > o.max_windows) {
+    // Half the budget to the most interacting, half spread evenly over the rest.
+    const size_t top = static_cast<size_t>(o.max_windows / 2), rest = candidates.size() - top;
+    std::vector<Candidate> chosen(std::make_move_iterator(candidates.begin()),
+                                  std::make_move_iterator(candidates.begin() + static_cast<long>(top)));
+    const size_t more = static_cast<size_t>(o.max_windows) - top;
+    for (size_t i = 0; i < more; ++i) chosen.push_back(std::move(candidates[top + i * rest / more]));
+    candidates = std::move(chosen);
+  }
+  std::vector<FitCase> cases;
+  Vec values(static_cast<Eigen::Index>(paths.size()));
+  for (size_t p = 0; p < paths.size(); ++p) values(static_cast<Eigen::Index>(p)) = base.get(paths[p]);
+  for (Candidate& c : candidates) {
+    const auto window = std::make_shared<TrackWindow>(std::move(c.window));
+    const double dt = c.scene->dt;
+    const int observe = o.observe, predict = o.predict;
+    const auto build = [base, paths, window, observe, predict, dt](const Vec& theta, bool checked) {
+      PedestrianModel m = base;
+      for (size_t p = 0; p < paths.size(); ++p) {
+        const double v = theta(static_cast<Eigen::Index>(p));
+        if (checked && !(v >= model_number(paths[p]).lower))
+          throw ScenarioError(fmt::format("{}: {} is below its least value", paths[p], v));
+        m.set(paths[p], v);
+      }
+      return window_game(m, *window, observe, predict, dt);
+    };
+    FitCase fc;
+    fc.family.names = paths;
+    fc.family.values = values;
+    fc.family.game = [build](const Vec& theta) { return build(theta, true); };
+    fc.family.unchecked_game = [build](const Vec& theta) { return build(theta, false); };
+    fc.start = window_start(fc.family.game(values));
+    for (size_t i = 0; i < window->pedestrians.size(); ++i) {
+      if (!window->scored[i]) continue;
+      for (int k = 1; k <= predict; ++k)
+        for (int e = 0; e < 2; ++e)
+          fc.observations.push_back({static_cast<int>(i), k, e, window->positions[i](e, observe - 1 + k)});
+    }
+    cases.push_back(std::move(fc));
+  }
+  if (cases.empty()) throw std::invalid_argument("fit --tracks: the scenes have no window of the protocol");
+  FitOptions fo = o.fit;
+  fo.solve = window_solve_options(fo.solve);
+  fo.bounds.clear();
+  for (const auto& p : paths) fo.bounds.push_back({model_number(p).lower, std::nan("")});
+  fo.start_from_observations = false;  // the truth's future is what is fitted, not a start
+  return fit_parameters(cases, fo);
+}
+
+}  // namespace gameplan
