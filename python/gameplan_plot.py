@@ -341,6 +341,35 @@ def plot_bench(args):
     save_atomically(fig, args.out, dpi=150)
 
 
+def plot_prediction(args):
+    """One window of recorded pedestrians: observed paths, the equilibrium's prediction, constant
+    velocity and the truth (gameplan predict --plot)."""
+    check_output(args.out, FIGURE_EXTENSIONS)
+    doc = load(args.data)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, obs in enumerate(doc["observed"]):
+        c = colors[i % len(colors)]
+        o = np.array(obs, dtype=float)
+        last = o[-1]
+        ax.plot(o[:, 0], o[:, 1], "-", color=c, lw=2, alpha=0.9)
+        for key, style, width in (("truth", ":", 1.5), ("predicted", "-", 1.2), ("constant_velocity", "--", 0.8)):
+            q = np.vstack([last, np.array(doc[key][i], dtype=float)])
+            ax.plot(q[:, 0], q[:, 1], style, color=c, lw=width, alpha=0.8)
+        ax.plot(*last, "o", color=c, ms=4)
+    handles = [plt.Line2D([], [], color="k", lw=2, label="observed (3.2 s)"),
+               plt.Line2D([], [], color="k", ls=":", lw=1.5, label="true future"),
+               plt.Line2D([], [], color="k", lw=1.2, label="equilibrium prediction"),
+               plt.Line2D([], [], color="k", ls="--", lw=0.8, label="constant velocity")]
+    ax.legend(handles=handles, fontsize=8, loc="best")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{os.path.basename(doc.get('scene', ''))}: {len(doc['observed'])} pedestrians", fontsize=10)
+    fig.tight_layout()
+    save_atomically(fig, args.out, dpi=150)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -358,6 +387,9 @@ def main():
     b = sub.add_parser("bench")
     b.add_argument("report")
     b.add_argument("-o", "--out", required=True)
+    w = sub.add_parser("prediction")
+    w.add_argument("data")
+    w.add_argument("-o", "--out", required=True)
     args = p.parse_args()
     try:
         if args.cmd == "lq-check":
@@ -366,6 +398,8 @@ def main():
             plot_bench(args)
         elif args.cmd == "equilibria":
             plot_equilibria(args)
+        elif args.cmd == "prediction":
+            plot_prediction(args)
         else:
             plot_trajectories(args)
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:

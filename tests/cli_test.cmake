@@ -358,3 +358,28 @@ expect(2 "only 'likelihood' is built" fit "${EXAMPLES}/fit/three_unicycles.yaml"
 expect(2 "no key 'S'" fit "${EXAMPLES}/fit/three_unicycles.yaml" "${EXAMPLES}/fit/three_unicycles_observed.csv"
        --fit agents.agent1.cost.S.0)
 expect(2 "nothing to fit" fit "${EXAMPLES}/three_unicycles.yaml" "${EXAMPLES}/fit/three_unicycles_observed.csv")
+
+# predict and fit --tracks on the recorded pedestrians (every 40th window: seconds, not minutes).
+set(ETH "${EXAMPLES}/../data/eth_ucy")
+expect(0 "" predict "${ETH}/biwi_hotel.txt" --stride 40 --json --plot prediction.png)
+require_keys("${OUT}" "predict" windows ade fde interacting baselines time_ms failed)
+string(JSON baselines GET "${OUT}" baselines)
+require_keys("${baselines}" "predict's baselines" constant_velocity social_force)
+string(JSON cv GET "${baselines}" constant_velocity)
+require_keys("${cv}" "predict's constant velocity" ade fde interacting)
+expect_file("${WORK}/prediction.png")
+string(JSON cv_ade GET "${OUT}" baselines constant_velocity ade)
+if(cv_ade LESS 0.2 OR cv_ade GREATER 0.6)
+  message(FATAL_ERROR "predict: constant velocity's ADE on Hotel is ${cv_ade} m (about 0.32 expected)")
+endif()
+# Two iterations do not converge: exit 1, and the model reached so far is still written.
+expect(1 "the iterations ran out" fit --tracks "${ETH}/crowds_zara01.txt" --max-windows 6 --max-iterations 2
+       --out ped.yaml)
+expect_file("${WORK}/ped.yaml")
+expect(0 "equilibrium" predict "${ETH}/biwi_hotel.txt" --stride 80 --model "${WORK}/ped.yaml")
+file(WRITE "${WORK}/bad_tracks.txt" "0 1 2.0\n")
+expect(2 "bad_tracks.txt:1: expected 'frame pedestrian x y'" predict "${WORK}/bad_tracks.txt")
+expect(2 "the formats read are: eth-ucy" predict "${ETH}/biwi_hotel.txt" --format sdd)
+file(WRITE "${WORK}/bad_model.yaml" "pedestrian_model: {interaction: {range: -1}}\n")
+expect(2 "range: must be a number >= 0.05" predict "${ETH}/biwi_hotel.txt" --model "${WORK}/bad_model.yaml")
+expect(2 "give no scenario" fit "${EXAMPLES}/three_unicycles.yaml" --tracks "${ETH}/biwi_hotel.txt")

@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "gameplan/fit/pedestrians.hpp"
 #include "gameplan/fit/scenario_fit.hpp"
 #include "gameplan/fit/sensitivity.hpp"
 #include "gameplan/io/observations.hpp"
@@ -11,6 +12,52 @@
 
 namespace py = pybind11;
 using namespace gameplan;
+
+namespace {
+
+py::dict fit_dict(const FitResult& r, const std::vector<std::vector<std::string>>& groups) {
+  py::dict out;
+  py::list params;
+  for (size_t p = 0; p < r.parameters.size(); ++p) {
+    const FitParameter& fp = r.parameters[p];
+    py::dict d;
+    d["name"] = fp.name;
+    d["value"] = fp.value;
+    d["stderr"] = fp.standard_error;
+    d["identifiable"] = fp.identifiable;
+    d["at_bound"] = fp.at_bound;
+    d["shared_by"] = groups[p];
+    params.append(d);
+  }
+  out["parameters"] = params;
+  out["status"] = to_string(r.status);
+  out["message"] = r.message;
+  out["warning"] = r.warning;
+  out["residual"] = r.rms;
+  out["initial_residual"] = r.initial_rms;
+  out["iterations"] = r.iterations;
+  out["solves"] = r.solves;
+  out["dropped_cases"] = r.dropped_cases;
+  out["time_ms"] = r.time_ms;
+  return out;
+}
+
+py::dict scores_dict(const PredictionScores& s) {
+  py::dict d;
+  d["windows"] = s.windows;
+  d["pedestrians"] = s.pedestrians;
+  d["ade"] = s.ade;
+  d["fde"] = s.fde;
+  return d;
+}
+
+std::vector<Tracks> load_all(const std::vector<std::string>& files) {
+  std::vector<Tracks> scenes;
+  for (const auto& f : files) scenes.push_back(load_eth_ucy(f));
+  return scenes;
+}
+
+}  // namespace
 
 void bind_fit(py::module_& m) {
   m.def("parameter_values",
@@ -85,34 +132,76 @@ void bind_fit(py::module_& m) {
             py::gil_scoped_release unlocked;
             f = fit_scenario(doc, obs, {paths, noise}, options);
           }
-          py::dict out;
-          py::list params;
-          for (size_t p = 0; p < f.result.parameters.size(); ++p) {
-            const FitParameter& fp = f.result.parameters[p];
-            py::dict d;
-            d["name"] = fp.name;
-            d["value"] = fp.value;
-            d["stderr"] = fp.standard_error;
-            d["identifiable"] = fp.identifiable;
-            d["at_bound"] = fp.at_bound;
-            d["shared_by"] = f.groups[p];
-            params.append(d);
-          }
-          out["parameters"] = params;
-          out["status"] = to_string(f.result.status);
-          out["message"] = f.result.message;
-          out["warning"] = f.result.warning;
-          out["residual"] = f.result.rms;
-          out["initial_residual"] = f.result.initial_rms;
-          out["iterations"] = f.result.iterations;
-          out["solves"] = f.result.solves;
-          out["time_ms"] = f.result.time_ms;
+          py::dict out = fit_dict(f.result, f.groups);
           out["fitted_text"] = f.fitted_text;
           out["observations"] = obs.size();
           return out;
         },
         py::arg("text"), py::arg("source"), py::arg("csv"), py::arg("csv_source"), py::arg("paths"), py::arg("noise"),
         py::arg("max_iterations"));
+  m.def("fit_tracks",
+        [](const std::vector<std::string>& files, const std::string& model_text, const std::string& model_source,
+           const std::vector<std::string>& paths, int max_windows, int max_iterations) {
+          const std::vector<Tracks> scenes = load_all(files);
+          const NumberDocument model(model_text.empty() ? default_pedestrian_model_text() : model_text, model_source);
+          const std::vector<std::string> fitted = paths.empty() ? model_fit_paths(model.text(), model.source()) : paths;
+          TrackFitOptions o;
+          o.max_windows = max_windows;
+          o.fit.max_iterations = max_iterations;
+          FitResult r;
+          {
+            py::gil_scoped_release unlocked;
+            r = fit_pedestrian_model(model, fitted, scenes, o);
+          }
+          NumberDocument out_doc = model;
+          std::vector<std::vector<std::string>> groups;
+          for (size_t p = 0; p < fitted.size(); ++p) {
+            out_doc.set(fitted[p], r.values(static_cast<Eigen::Index>(p)));
+            groups.push_back({fitted[p]});
+          }
+          py::dict out = fit_dict(r, groups);
+          out["fitted_text"] = out_doc.text();
+          return out;
+        },
+        py::arg("files"), py::arg("model_text"), py::arg("model_source"), py::arg("paths"), py::arg("max_windows"),
+        py::arg("max_iterations"));
+  m.def("predict_tracks",
+        [](const std::vector<std::string>& files, const std::string& model_text, const std::string& model_source,
+           int observe, int predict, int stride) {
+          const std::vector<Tracks> scenes = load_all(files);
+          const PedestrianModel model =
+              parse_pedestrian_model(model_text.empty() ? default_pedestrian_model_text() : model_text, model_source);
+          PredictOptions o;
+          o.observe = observe;
+          o.predict = predict;
+          o.stride = stride;
+          PredictionReport r;
+          {
+            py::gil_scoped_release unlocked;
+            r = predict_tracks(model, scenes, o);
+          }
+          py::dict out, baselines, interacting, cv, sf;
+          out["equilibrium"] = scores_dict(r.model);
+          out["interacting"] = scores_dict(r.model_interacting);
+          cv["all"] = scores_dict(r.constant_velocity);
+          cv["interacting"] = scores_dict(r.constant_velocity_interacting);
+          sf["all"] = scores_dict(r.social_force);
+          sf["interacting"] = scores_dict(r.social_force_interacting);
+          out["constant_velocity"] = cv;
+          out["social_force"] = sf;
+          out["failed"] = r.failed;
+          out["window_ms"] = r.window_ms;
+          py::dict ex;
+          ex["scene"] = r.example.scene;
+          ex["observed"] = r.example.observed;
+          ex["predicted"] = r.example.predicted;
+          ex["constant_velocity"] = r.example.constant_velocity;
+          ex["truth"] = r.example.truth;
+          out["example"] = ex;
+          return out;
+        },
+        py::arg("files"), py::arg("model_text"), py::arg("model_source"), py::arg("observe"), py::arg("predict"),
+        py::arg("stride"));
   m.def("refine",
         [](const std::string& text, const std::string& source, const Mat& X, const Mat& U, int iterations) {
           const Game g = parse_scenario(text, source).game;

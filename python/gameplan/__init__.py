@@ -33,6 +33,7 @@ __all__ = [
     "Result", "Plan", "Planner", "Equilibrium", "Equilibria", "BenchReport", "LqCheck", "load",
     "analyze", "solve", "verify", "equilibria", "bench", "lq_check", "plot", "step", "min_clearance",
     "MpcRun", "mpc", "generate_crowd", "generate_circle_swap", "generate_crossings", "Fit", "fit",
+    "PedestrianFit", "fit_pedestrians", "predict_pedestrians",
 ]
 
 
@@ -875,3 +876,61 @@ def fit(scene: Scenario, observations, *, parameters=None, method: str = "likeli
     core = _core.fit(scene._document(), scene.source, csv, source, list(parameters or []),
                      0.0 if noise is None else float(noise), int(max_iterations))
     return Fit(scene, core)
+
+
+def _model_text(model) -> tuple[str, str]:
+    """A pedestrian model: None (the default), a PedestrianFit, or a model file's path."""
+    if model is None:
+        return "", "the default pedestrian model"
+    if isinstance(model, PedestrianFit):
+        return model.model_text, "<fitted pedestrian model>"
+    path = os.fspath(model)
+    with open(path, encoding="utf-8") as f:
+        return f.read(), path
+
+
+class PedestrianFit:
+    """A pedestrian model fitted to recorded tracks (gameplan fit --tracks): model_text (the model
+    file), parameters, stderr, identifiable, status, residual (m, rms), dropped_cases (windows
+    whose first equilibrium failed), solves, time_ms."""
+
+    def __init__(self, core: dict):
+        self.model_text = core["fitted_text"]
+        ps = core["parameters"]
+        self.parameters = {p["name"]: p["value"] for p in ps}
+        self.stderr = {p["name"]: (p["stderr"] if p["identifiable"] else None) for p in ps}
+        self.identifiable = {p["name"]: p["identifiable"] for p in ps}
+        for key in ("status", "message", "warning", "residual", "initial_residual", "iterations", "solves",
+                    "dropped_cases", "time_ms"):
+            setattr(self, key, core[key])
+
+    def save(self, path: str | os.PathLike) -> None:
+        _write_atomically(os.fspath(path), self.model_text)
+
+    def __repr__(self):
+        ps = ", ".join(f"{k.rsplit('.', 1)[1]} = {v:.4g}" for k, v in self.parameters.items())
+        return f"PedestrianFit({self.status}; residual {self.initial_residual:.3f} -> {self.residual:.3f} m; {ps})"
+
+
+def fit_pedestrians(tracks, *, model=None, parameters=None, max_windows: int = 200,
+                    max_iterations: int = 50) -> PedestrianFit:
+    """The pedestrian model's population parameters fitted to recorded tracks (ETH / UCY files),
+    as `gameplan fit --tracks` does."""
+    _check_int("max_windows", max_windows, 1, 1000000)
+    _check_int("max_iterations", max_iterations, 1, 10000)
+    text, source = _model_text(model)
+    files = [os.fspath(t) for t in ([tracks] if isinstance(tracks, (str, os.PathLike)) else tracks)]
+    return PedestrianFit(_core.fit_tracks(files, text, source, list(parameters or []), int(max_windows),
+                                          int(max_iterations)))
+
+
+def predict_pedestrians(tracks, *, model=None, observe: int = 8, predict: int = 12, stride: int = 1) -> dict:
+    """Every window of the tracks predicted by the model's equilibria and scored (ADE, FDE) beside
+    constant velocity and social force, as `gameplan predict` does; "example" holds the most
+    interacting window's paths (2 x steps arrays per pedestrian) for a figure."""
+    _check_int("observe", observe, 2, 1000)
+    _check_int("predict", predict, 1, 1000)
+    _check_int("stride", stride, 1, 100000)
+    text, source = _model_text(model)
+    files = [os.fspath(t) for t in ([tracks] if isinstance(tracks, (str, os.PathLike)) else tracks)]
+    return _core.predict_tracks(files, text, source, int(observe), int(predict), int(stride))

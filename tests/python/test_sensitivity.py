@@ -97,3 +97,31 @@ def test_fit_recovers_the_example_and_writes_the_fitted_scenario():
         gameplan.fit(sc, obs, method="residual")
     with pytest.raises(gameplan.InputError, match="not in the scenario"):
         gameplan.fit(sc, {"nobody": np.zeros((3, 2))})
+
+
+def test_pedestrian_example_runs_on_the_recorded_scenes(tmp_path):
+    import subprocess
+    import sys
+    example = os.path.join(EXAMPLES, "python", "fit_pedestrians.py")
+    figure = tmp_path / "fp.png"
+    out = subprocess.run([sys.executable, example, "--test", "biwi_hotel", "--max-windows", "6",
+                          "--max-iterations", "2", "--stride", "60", "--figure", str(figure)],
+                         capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert out.returncode == 0, out.stderr
+    assert "constant velocity" in out.stdout and figure.stat().st_size > 1000
+
+
+def test_predict_scores_the_model_and_the_baselines(tmp_path):
+    eth = os.path.join(EXAMPLES, "..", "data", "eth_ucy")
+    hotel = os.path.join(eth, "biwi_hotel.txt")
+    r = gameplan.predict_pedestrians(hotel, stride=40)
+    assert r["failed"] == 0
+    assert r["equilibrium"]["pedestrians"] == r["constant_velocity"]["all"]["pedestrians"] > 0
+    assert 0.2 < r["constant_velocity"]["all"]["ade"] < 0.6
+    # Without interaction the pedestrian game's equilibrium is constant velocity itself.
+    alone = tmp_path / "alone.yaml"
+    alone.write_text("pedestrian_model: {interaction: {coefficient: 0.0}}\n")
+    a = gameplan.predict_pedestrians(hotel, model=alone, stride=40)
+    assert a["failed"] == 0
+    assert abs(a["equilibrium"]["ade"] - a["constant_velocity"]["all"]["ade"]) < 1e-6
+    assert abs(a["equilibrium"]["fde"] - a["constant_velocity"]["all"]["fde"]) < 1e-6
