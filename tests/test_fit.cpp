@@ -10,7 +10,9 @@
 #include "gameplan/fit/fit.hpp"
 #include "gameplan/fit/scenario_fit.hpp"
 #include "gameplan/fit/sensitivity.hpp"
+#include "gameplan/fit/pedestrians.hpp"
 #include "gameplan/io/observations.hpp"
+#include "gameplan/io/tracks.hpp"
 #include "gameplan/io/parameters.hpp"
 
 namespace gameplan {
@@ -135,6 +137,47 @@ TEST(Observations, ReadsLongFormAndRefusesWhatDoesNotFit) {
   for (const char* bad : {"step,agent,x\n", "agent,step,x,q\nagent1,0,0,0\n", "agent,step,x\nagent1,-1,0\n",
                           "agent,step,x\nagent1,0\n", "agent,step,x9\nagent1,0,1\n", "agent,step,x\n"})
     EXPECT_THROW(read_observations_csv(bad, "o.csv", g), ScenarioError) << bad;
+}
+
+// Three walkers over 22 frames; the second misses a frame, the third leaves early: the windows
+// hold whoever is present at the last observed step, and score only who is there throughout.
+TEST(Tracks, WindowsOfTheProtocol) {
+  std::string text;
+  for (int f = 0; f < 22; ++f) {
+    text += std::to_string(10 * f) + "\t1\t" + std::to_string(0.5 * f) + "\t0\n";
+    if (f != 15) text += std::to_string(10 * f) + "\t2\t0\t" + std::to_string(0.4 * f) + "\n";
+    if (f < 8) text += std::to_string(10 * f) + "\t3\t5\t5\n";
+  }
+  const Tracks t = read_eth_ucy(text, "t.txt");
+  EXPECT_EQ(t.frame_step, 10);
+  const std::vector<TrackWindow> w = track_windows(t, 8, 12);
+  ASSERT_EQ(w.size(), 3u);  // windows starting at frames 0, 10, 20 (22 frames, 20 a window)
+  EXPECT_EQ(w[0].pedestrians, (std::vector<int>{1, 2, 3}));
+  EXPECT_EQ(w[0].scored, (std::vector<bool>{true, false, false}));
+  EXPECT_TRUE(std::isnan(w[0].positions[1](0, 15)));
+  EXPECT_EQ(w[1].pedestrians, (std::vector<int>{1, 2}));  // the third is gone by frame 80
+  EXPECT_THROW(read_eth_ucy("0 1 2\n", "bad.txt"), ScenarioError);
+  EXPECT_THROW(read_eth_ucy("0 1 2 3\n0 1 4 5\n", "twice.txt"), ScenarioError);
+  EXPECT_THROW(read_eth_ucy("0 1 nan 3\n", "nan.txt"), ScenarioError);
+
+  // The window's game: without interaction its equilibrium is constant velocity; with it the
+  // two walkers' paths (which cross) bend, and the game is an exact potential game.
+  PedestrianModel m;
+  m.coefficient = 0.0;
+  EquilibriumOptions o;
+  o.certify = false;
+  Game g = window_game(m, w[0], 8, 12, 0.4);
+  Mat U = Mat::Zero(g.joint_control_dim(), g.horizon);
+  U.setConstant(-0.1);
+  o.initial_controls = U;
+  o.solver.inner.gradient_floor = 1e-6;
+  EquilibriumResult r = solve_equilibrium(g, o);
+  ASSERT_EQ(r.status, SolveStatus::Converged);
+  for (int k = 0; k <= 12; ++k) EXPECT_NEAR(r.trajectory.X(0, k), 3.5 + 0.5 * k, 1e-6);
+  m.coefficient = 10.0;
+  g = window_game(m, w[0], 8, 12, 0.4);
+  EXPECT_EQ(g.interactions.size(), 3u);
+  EXPECT_TRUE(analyze_potential(g).is_potential);
 }
 
 }  // namespace

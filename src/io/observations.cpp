@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "gameplan/io/parameters.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "text.hpp"
 
@@ -99,11 +100,7 @@ std::vector<Observation> read_observations_csv(const std::string& text, const st
 }
 
 std::vector<Observation> load_observations(const std::string& path, const Game& game) {
-  std::ifstream in(path);
-  if (!in) throw ScenarioError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return read_observations_csv(ss.str(), path, game);
+  return read_observations_csv(read_text_file(path), path, game);
 }
 
 std::string observations_csv(const Game& game, const Trajectory& joint) {

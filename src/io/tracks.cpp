@@ -9,6 +9,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "gameplan/io/parameters.hpp"
 #include "gameplan/io/scenario.hpp"
 
 namespace gameplan {
@@ -43,13 +44,7 @@ Tracks read_eth_ucy(const std::string& text, const std::string& source, double d
   return t;
 }
 
-Tracks load_eth_ucy(const std::string& path, double dt) {
-  std::ifstream in(path);
-  if (!in) throw ScenarioError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return read_eth_ucy(ss.str(), path, dt);
-}
+Tracks load_eth_ucy(const std::string& path, double dt) { return read_eth_ucy(read_text_file(path), path, dt); }
 
 std::vector<TrackWindow> track_windows(const Tracks& t, int observe, int predict) {
   std::vector<TrackWindow> out;
