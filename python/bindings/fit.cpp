@@ -118,6 +118,7 @@ void bind_fit(py::module_& m) {
         d["feasibility"] = st.feasibility;
         d["build_ms"] = st.build_ms;
         d["factor_ms"] = st.factor_ms;
+        d["linear_solve"] = st.linear_solve;
         return d;
       });
   m.def("fit",

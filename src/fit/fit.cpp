@@ -142,8 +142,9 @@ void check_observations(const Game& g, const std::vector<Observation>& obs) {
     if (ob.entry < 0 || ob.entry >= g.agents[static_cast<size_t>(ob.agent)].dynamics->state_dim())
       throw std::invalid_argument("fit: observation " + std::to_string(o) + ": no state entry " +
                                   std::to_string(ob.entry));
-    if (!std::isfinite(ob.value))
-      throw std::invalid_argument("fit: observation " + std::to_string(o) + " is not finite");
+    // A squared residual must be finite: 1e308 is not a position (it would overflow to inf).
+    if (!(std::abs(ob.value) < 1e100))
+      throw std::invalid_argument("fit: observation " + std::to_string(o) + " is not finite or beyond 1e100");
   }
 }
 

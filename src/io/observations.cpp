@@ -90,8 +90,8 @@ std::vector<Observation> read_observations_csv(const std::string& text, const st
         fail(fmt::format("column '{}': {} has {} state entries", header[c + 2], agent.name, agent.dynamics->state_dim()));
       double v = 0.0;
       const auto [q, ec2] = std::from_chars(cell.data(), cell.data() + cell.size(), v);
-      if (ec2 != std::errc() || q != cell.data() + cell.size() || !std::isfinite(v))
-        fail(fmt::format("column '{}': '{}' is not a finite number", header[c + 2], cell));
+      if (ec2 != std::errc() || q != cell.data() + cell.size() || !(std::abs(v) < 1e100))
+        fail(fmt::format("column '{}': '{}' is not a finite number (of at most 1e100)", header[c + 2], cell));
       out.push_back({who->second, step, entry, v});
     }
   }
