@@ -25,6 +25,8 @@ struct FitArgs {
   bool json = false;
 };
 
+FitMethod method_of(const FitArgs& a) { return a.method == "residual" ? FitMethod::Residual : FitMethod::Likelihood; }
+
 nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json fit_summary(const FitArgs& a, const FitResult& r, const std::vector<std::vector<std::string>>& groups) {
@@ -38,7 +40,9 @@ nlohmann::json fit_summary(const FitArgs& a, const FitResult& r, const std::vect
   }
   nlohmann::json j = {{"command", "fit"}, {"method", a.method}, {"status", to_string(r.status)},
                       {"message", r.message}, {"warning", r.warning}, {"parameters", params},
-                      {"residual", r.rms}, {"initial_residual", r.initial_rms}, {"iterations", r.iterations},
+                      {"residual", number_or_null(r.rms)}, {"initial_residual", number_or_null(r.initial_rms)},
+                      {"kkt_residual", number_or_null(r.kkt_rms)}, {"started_from_residual", r.started_from_residual},
+                      {"iterations", r.iterations},
                       {"solves", r.solves}, {"time_ms", r.time_ms}};
   if (a.tracks.empty()) {
     j["scenario"] = a.scenario;
@@ -56,7 +60,12 @@ void print_fit(const FitArgs& a, const FitResult& r, const std::vector<std::vect
   fmt::print("gameplan fit: {} to {}\n", what, data);
   fmt::print("  {:<20}{} ({})\n", "status", to_string(r.status), r.message);
   if (!r.warning.empty()) fmt::print("  {:<20}{}\n", "WARNING", r.warning);
-  fmt::print("  {:<20}{:.4g} -> {:.4g} (root mean square, observation units)\n", "residual", r.initial_rms, r.rms);
+  if (std::isnan(r.kkt_rms))
+    fmt::print("  {:<20}{:.4g} -> {:.4g} (root mean square, observation units){}\n", "residual", r.initial_rms, r.rms,
+               r.started_from_residual ? "; started from the KKT-residual fit" : "");
+  else
+    fmt::print("  {:<20}{:.4g} (KKT stationarity, cost units); the equilibrium there: {:.4g} (observation units)\n",
+               "residual", r.kkt_rms, r.rms);
   fmt::print("  {:<20}{} iterations, {} equilibrium solves, {:.0f} ms\n", "work", r.iterations, r.solves, r.time_ms);
   for (size_t p = 0; p < r.parameters.size(); ++p) {
     const FitParameter& fp = r.parameters[p];
@@ -98,6 +107,7 @@ int run_fit_tracks(const FitArgs& a) {
   o.max_windows = a.max_windows;
   o.fit.max_iterations = a.max_iterations;
   o.fit.noise = a.noise;
+  o.fit.method = method_of(a);
   std::optional<ProgressLine> progress;
   progress.emplace();
   o.fit.progress = progress_to(progress, "fitting the pedestrian model");
@@ -114,9 +124,6 @@ int run_fit_tracks(const FitArgs& a) {
 
 int run_fit(const FitArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out", {".yaml", ".yml"});
-  if (a.method != "likelihood")
-    throw UsageError("--method " + a.method + ": only 'likelihood' is built (the equilibrium's positions against "
-                     "the observations); the residual method is not yet");
   if (!a.tracks.empty()) return run_fit_tracks(a);
   if (a.scenario.empty() || a.observations.empty())
     throw UsageError("give a scenario and its observations (gameplan fit scene.yaml observations.csv), or --tracks");
@@ -125,6 +132,7 @@ int run_fit(const FitArgs& a) {
   const std::vector<Observation> obs = load_observations(a.observations, doc.scenario().game);
   FitOptions options;
   options.max_iterations = a.max_iterations;
+  options.method = method_of(a);
   std::optional<ProgressLine> progress;
   progress.emplace();
   options.progress = progress_to(progress, "fitting");
@@ -160,8 +168,11 @@ void register_fit(CLI::App& app, int& exit_code) {
   c->add_option("--noise", args->noise, "the observations' noise (m), for the standard errors; default: the "
                                         "scenario's fit.noise, else estimated from the residual")
       ->check(CLI::NonNegativeNumber);
-  c->add_option("--method", args->method, "likelihood: the equilibrium's positions against the observations")
-      ->capture_default_str();
+  c->add_option("--method", args->method,
+                "likelihood: the equilibrium's positions against the observations (a solve per step; starts from "
+                "the residual fit where that is nearer); residual: the potential's KKT conditions at the smoothed "
+                "observations (no solve per step; biased under noise)")
+      ->capture_default_str()->check(CLI::IsMember({"likelihood", "residual"}));
   c->add_option("--max-iterations", args->max_iterations, "Levenberg-Marquardt iterations")
       ->capture_default_str()->check(CLI::Range(1, 10000));
   c->add_option("--out,-o", args->out, "write the fitted file (YAML: the input's text with the fitted values)");

@@ -17,7 +17,7 @@ namespace {
 struct PredictArgs {
   std::vector<std::string> tracks;
   std::string format = "eth-ucy", model, plot;
-  int observe = 8, predict = 12, stride = 1;
+  int observe = 8, predict = 12, stride = 1, best_of = 1;
   bool json = false;
 };
 
@@ -66,6 +66,7 @@ int run_predict(const PredictArgs& a) {
   o.observe = a.observe;
   o.predict = a.predict;
   o.stride = a.stride;
+  o.best_of = a.best_of;
   std::optional<ProgressLine> progress;
   progress.emplace();
   o.progress = [&progress](int done, int windows) {
@@ -82,6 +83,10 @@ int run_predict(const PredictArgs& a) {
   j["failed"] = r.failed;
   j["baselines"] = {{"constant_velocity", with_interacting(r.constant_velocity, r.constant_velocity_interacting)},
                     {"social_force", with_interacting(r.social_force, r.social_force_interacting)}};
+  if (r.best_of > 1) {
+    j["best_of_k"] = with_interacting(r.best_of_k, r.best_of_k_interacting);
+    j["best_of_k"]["k"] = r.best_of;
+  }
   j["time_ms"] = percentiles(r.window_ms);
   if (!a.plot.empty()) {
     const nlohmann::json fig = {{"scene", r.example.scene},
@@ -103,6 +108,7 @@ int run_predict(const PredictArgs& a) {
     fmt::print("  {:<22}{:>10.3f}{:>10.3f}{:>22.3f}{:>10.3f}\n", name, s.ade, s.fde, c.ade, c.fde);
   };
   row("equilibrium", r.model, r.model_interacting);
+  if (r.best_of > 1) row(fmt::format("best of {} equilibria", r.best_of).c_str(), r.best_of_k, r.best_of_k_interacting);
   row("constant velocity", r.constant_velocity, r.constant_velocity_interacting);
   row("social force", r.social_force, r.social_force_interacting);
   fmt::print("  {} pedestrian-window(s) scored, {} of them in {} interacting window(s)\n", r.model.pedestrians,
@@ -132,6 +138,9 @@ void register_predict(CLI::App& app, int& exit_code) {
   c->add_option("--predict", args->predict, "predicted steps per window")->capture_default_str()->check(CLI::Range(1, 1000));
   c->add_option("--stride", args->stride, "every K-th window (1: all, the protocol)")->capture_default_str()
       ->check(CLI::Range(1, 100000));
+  c->add_option("--best-of", args->best_of, "also score the best of up to K equilibria per window (the equilibrium "
+                                           "search; each pedestrian's lowest ADE and FDE over them)")
+      ->capture_default_str()->check(CLI::Range(1, 100));
   c->add_option("--plot", args->plot, "a figure of the most interacting window: observed, predicted, true paths");
   c->add_flag("--json", args->json, "print the scores as one JSON object");
   c->callback([args, &exit_code] { exit_code = run_predict(*args); });

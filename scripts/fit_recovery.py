@@ -7,6 +7,7 @@ and 90th-percentile error of each parameter (relative to max(|truth|, 1): goals 
 many fits converged, and the fit's median time against one equilibrium solve of the scene.
 
   PYTHONPATH=build/python /usr/bin/python3 scripts/fit_recovery.py [--draws 20] [--seed 1]
+      [--method likelihood|residual]
 """
 import argparse
 import os
@@ -49,6 +50,7 @@ def main():
     ap.add_argument("--draws", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sigmas", default="0,0.02,0.05,0.1")
+    ap.add_argument("--method", default="likelihood", choices=["likelihood", "residual"])
     a = ap.parse_args()
     sigmas = [float(s) for s in a.sigmas.split(",")]
     rng = np.random.default_rng(a.seed)
@@ -72,7 +74,14 @@ def main():
                 obs = {k: v + sigma * rng.standard_normal(v.shape) for k, v in exact.items()}
                 start = perturbed(scene, paths, rng)
                 t0 = time.perf_counter()
-                f = gameplan.fit(start, obs, parameters=paths, noise=sigma if sigma > 0 else None)
+                try:
+                    f = gameplan.fit(start, obs, parameters=paths, noise=sigma if sigma > 0 else None, method=a.method)
+                except gameplan.InputError as e:  # counted as not converged, its error 1
+                    print(f"\n  sigma {sigma}, draw {d + 1}: {e}", file=sys.stderr)
+                    times.append(1e3 * (time.perf_counter() - t0))
+                    for p in paths:
+                        errors[p].append(1.0)
+                    continue
                 times.append(1e3 * (time.perf_counter() - t0))
                 converged += f.converged
                 for p in paths:

@@ -180,5 +180,104 @@ TEST(Tracks, WindowsOfTheProtocol) {
   EXPECT_TRUE(analyze_potential(g).is_potential);
 }
 
+
+/// Pedestrians walking at constant velocity before the window's last observed step (observe 8,
+/// dt 0.4): per pedestrian its position at that step and its velocity.
+TrackWindow walking(const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>>& walkers) {
+  TrackWindow w;
+  for (size_t i = 0; i < walkers.size(); ++i) {
+    const auto& [p, v] = walkers[i];
+    Mat P(2, 20);
+    for (int k = 0; k < 20; ++k) P.col(k) = p + (k - 7) * 0.4 * v;
+    w.pedestrians.push_back(static_cast<int>(i));
+    w.positions.push_back(P);
+    w.scored.push_back(true);
+  }
+  return w;
+}
+
+/// The pedestrian model's numbers at `paths` as a family of window games.
+ParameterizedGame window_family(const PedestrianModel& base, const std::vector<std::string>& paths, const TrackWindow& w) {
+  ParameterizedGame f;
+  f.names = paths;
+  f.values.resize(static_cast<Eigen::Index>(paths.size()));
+  for (size_t p = 0; p < paths.size(); ++p) f.values(static_cast<Eigen::Index>(p)) = base.get(paths[p]);
+  f.game = [base, paths, w](const Vec& theta) {
+    PedestrianModel m = base;
+    for (size_t p = 0; p < paths.size(); ++p) m.set(paths[p], theta(static_cast<Eigen::Index>(p)));
+    return window_game(m, w, 8, 12, 0.4);
+  };
+  return f;
+}
+
+// Double integrators with every position observed: the smoother reproduces the equilibrium
+// exactly, so the KKT residual vanishes at the truth and the residual method recovers it.
+TEST(Fit, ResidualMethodRecoversAFullyObservedGame) {
+  const TrackWindow w = walking({{{0, 0}, {1.2, 0}}, {{6, 0.3}, {-1.2, 0}}});
+  PedestrianModel truth;
+  truth.path = 0.5;
+  truth.coefficient = 8.0;
+  truth.range = 1.5;
+  const std::vector<std::string> paths = {"pedestrian_model.weights.path", "pedestrian_model.weights.terminal",
+                                          "pedestrian_model.interaction.coefficient"};
+  const ParameterizedGame family = window_family(truth, paths, w);
+  const Game g = family.game(family.values);
+  const EquilibriumResult eq = tight_solve(g);
+  ASSERT_EQ(eq.status, SolveStatus::Converged);
+  ASSERT_LT((eq.trajectory.X.block(0, 0, 2, 13) - eq.trajectory.X.block(4, 0, 2, 13)).colwise().norm().minCoeff(), 1.5)
+      << "the walkers must come within the range";
+  ParameterizedGame start = family;
+  start.values << 0.7, 1.3, 5.0;
+  FitOptions o;
+  o.method = FitMethod::Residual;
+  o.bounds.assign(paths.size(), {0.0, std::nan("")});
+  const FitResult f = fit_parameters(start, positions(g, eq.trajectory), o);
+  EXPECT_EQ(f.status, SolveStatus::Converged) << f.message;
+  for (int p = 0; p < 3; ++p) EXPECT_NEAR(f.values(p), family.values(p), 1e-4 * family.values(p)) << paths[static_cast<size_t>(p)];
+  EXPECT_LT(f.rms, 1e-4);  // the equilibrium at the answer against the observations (m)
+  EXPECT_EQ(f.solves, 1);
+
+  // Every weight fitted: the whole cost's scale is free, and the method says so.
+  const std::vector<std::string> weights(PedestrianModel::paths().begin(), PedestrianModel::paths().begin() + 5);
+  const ParameterizedGame every = window_family(truth, weights, w);  // the four weights and c
+  FitOptions all = o;
+  all.bounds.assign(weights.size(), {0.0, std::nan("")});
+  try {
+    (void)fit_parameters(every, positions(g, eq.trajectory), all);
+    ADD_FAILURE() << "a fit of every cost weight by the KKT residual must be refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scale"), std::string::npos) << e.what();
+  }
+}
+
+// A window solved component by component is the whole window's equilibrium: two pairs far
+// apart, each pair passing head-on, and a walker alone.
+TEST(Predict, ComponentsGiveTheWholeWindowsEquilibrium) {
+  const TrackWindow w = walking({{{0, 0}, {1.2, 0}},
+                                 {{6, 0.3}, {-1.2, 0}},
+                                 {{0, 20}, {1.0, 0}},
+                                 {{5, 20.2}, {-1.0, 0}},
+                                 {{-30, -30}, {0, 1.3}}});
+  PedestrianModel m;
+  const WindowPrediction split = predict_window(m, w, 8, 12, 0.4);
+  ASSERT_TRUE(split.ok);
+  EXPECT_EQ(split.components, 3);
+  EXPECT_EQ(split.solves, 2);
+  EXPECT_EQ(split.largest, 2);
+  const Game g = window_game(m, w, 8, 12, 0.4);
+  const EquilibriumResult whole = tight_solve(g);
+  ASSERT_EQ(whole.status, SolveStatus::Converged);
+  const std::vector<int> off = g.state_offsets();
+  for (size_t i = 0; i < 5; ++i)
+    EXPECT_LT((split.positions[i] - whole.trajectory.X.block(off[i], 1, 2, 12)).cwiseAbs().maxCoeff(), 1e-4) << i;
+  EXPECT_GT((split.positions[0] - w.positions[0].rightCols(12)).cwiseAbs().maxCoeff(), 0.05) << "the pair must bend";
+
+  // The best of several equilibria: the pairs may pass on either side.
+  const WindowPrediction several = predict_window(m, w, 8, 12, 0.4, {}, 4);
+  ASSERT_TRUE(several.ok);
+  EXPECT_GE(several.alternatives[0].size(), 1u);
+  EXPECT_TRUE(several.alternatives[4].empty());  // alone: one equilibrium
+}
+
 }  // namespace
 }  // namespace gameplan

@@ -35,6 +35,8 @@ py::dict fit_dict(const FitResult& r, const std::vector<std::vector<std::string>
   out["warning"] = r.warning;
   out["residual"] = r.rms;
   out["initial_residual"] = r.initial_rms;
+  out["kkt_residual"] = r.kkt_rms;
+  out["started_from_residual"] = r.started_from_residual;
   out["iterations"] = r.iterations;
   out["solves"] = r.solves;
   out["dropped_cases"] = r.dropped_cases;
@@ -49,6 +51,12 @@ py::dict scores_dict(const PredictionScores& s) {
   d["ade"] = s.ade;
   d["fde"] = s.fde;
   return d;
+}
+
+FitMethod fit_method(const std::string& name) {
+  if (name == "likelihood") return FitMethod::Likelihood;
+  if (name == "residual") return FitMethod::Residual;
+  throw ScenarioError("method '" + name + "': the methods are 'likelihood' and 'residual'");
 }
 
 std::vector<Tracks> load_all(const std::vector<std::string>& files) {
@@ -123,11 +131,12 @@ void bind_fit(py::module_& m) {
       });
   m.def("fit",
         [](const std::string& text, const std::string& source, const std::string& csv, const std::string& csv_source,
-           const std::vector<std::string>& paths, double noise, int max_iterations) {
+           const std::vector<std::string>& paths, double noise, int max_iterations, const std::string& method) {
           const ScenarioDocument doc(text, source);
           const std::vector<Observation> obs = read_observations_csv(csv, csv_source, doc.scenario().game);
           FitOptions options;
           options.max_iterations = max_iterations;
+          options.method = fit_method(method);
           ScenarioFit f;
           {
             py::gil_scoped_release unlocked;
@@ -139,16 +148,17 @@ void bind_fit(py::module_& m) {
           return out;
         },
         py::arg("text"), py::arg("source"), py::arg("csv"), py::arg("csv_source"), py::arg("paths"), py::arg("noise"),
-        py::arg("max_iterations"));
+        py::arg("max_iterations"), py::arg("method"));
   m.def("fit_tracks",
         [](const std::vector<std::string>& files, const std::string& model_text, const std::string& model_source,
-           const std::vector<std::string>& paths, int max_windows, int max_iterations) {
+           const std::vector<std::string>& paths, int max_windows, int max_iterations, const std::string& method) {
           const std::vector<Tracks> scenes = load_all(files);
           const NumberDocument model(model_text.empty() ? default_pedestrian_model_text() : model_text, model_source);
           const std::vector<std::string> fitted = paths.empty() ? model_fit_paths(model.text(), model.source()) : paths;
           TrackFitOptions o;
           o.max_windows = max_windows;
           o.fit.max_iterations = max_iterations;
+          o.fit.method = fit_method(method);
           FitResult r;
           {
             py::gil_scoped_release unlocked;
@@ -165,7 +175,7 @@ void bind_fit(py::module_& m) {
           return out;
         },
         py::arg("files"), py::arg("model_text"), py::arg("model_source"), py::arg("paths"), py::arg("max_windows"),
-        py::arg("max_iterations"));
+        py::arg("max_iterations"), py::arg("method"));
   m.def("predict_tracks",
         [](const std::vector<std::string>& files, const std::string& model_text, const std::string& model_source,
            int observe, int predict, int stride) {

@@ -827,8 +827,8 @@ class Fit:
         self.identifiable = {p["name"]: p["identifiable"] for p in ps}
         self.at_bound = {p["name"]: p["at_bound"] for p in ps}
         self.shared_by = {p["name"]: list(p["shared_by"]) for p in ps}
-        for key in ("status", "message", "warning", "residual", "initial_residual", "iterations", "solves", "time_ms",
-                    "observations"):
+        for key in ("status", "message", "warning", "residual", "initial_residual", "kkt_residual",
+                    "started_from_residual", "iterations", "solves", "time_ms", "observations"):
             setattr(self, key, core[key])
 
     converged = property(lambda self: self.status == "converged")
@@ -867,14 +867,17 @@ def fit(scene: Scenario, observations, *, parameters=None, method: str = "likeli
 
     observations: a CSV file (agent,step,x,y[,x<r>]) or {agent: (steps x 2) positions}, NaN rows
     for steps not observed. noise: the observations' standard deviation (m) for the standard
-    errors (default: the scenario's fit.noise, else estimated from the residual).
+    errors (default: the scenario's fit.noise, else estimated from the residual). method:
+    "likelihood" (the equilibrium's positions against the observations, a solve per step) or
+    "residual" (the potential's KKT conditions at the smoothed observations: no solve per step,
+    biased under noise; kkt_residual is its stationarity at the answer).
     """
-    if method != "likelihood":
-        raise InputError(f"method {method!r}: only 'likelihood' is built")
+    if method not in ("likelihood", "residual"):
+        raise InputError(f"method {method!r}: the methods are 'likelihood' and 'residual'")
     _check_int("max_iterations", max_iterations, 1, 10000)
     csv, source = _observations_csv(scene, observations)
     core = _core.fit(scene._document(), scene.source, csv, source, list(parameters or []),
-                     0.0 if noise is None else float(noise), int(max_iterations))
+                     0.0 if noise is None else float(noise), int(max_iterations), method)
     return Fit(scene, core)
 
 
@@ -900,8 +903,8 @@ class PedestrianFit:
         self.parameters = {p["name"]: p["value"] for p in ps}
         self.stderr = {p["name"]: (p["stderr"] if p["identifiable"] else None) for p in ps}
         self.identifiable = {p["name"]: p["identifiable"] for p in ps}
-        for key in ("status", "message", "warning", "residual", "initial_residual", "iterations", "solves",
-                    "dropped_cases", "time_ms"):
+        for key in ("status", "message", "warning", "residual", "initial_residual", "kkt_residual", "iterations",
+                    "solves", "dropped_cases", "time_ms"):
             setattr(self, key, core[key])
 
     def save(self, path: str | os.PathLike) -> None:
@@ -913,15 +916,17 @@ class PedestrianFit:
 
 
 def fit_pedestrians(tracks, *, model=None, parameters=None, max_windows: int = 200,
-                    max_iterations: int = 50) -> PedestrianFit:
+                    max_iterations: int = 50, method: str = "likelihood") -> PedestrianFit:
     """The pedestrian model's population parameters fitted to recorded tracks (ETH / UCY files),
-    as `gameplan fit --tracks` does."""
+    as `gameplan fit --tracks` does (method as fit's)."""
+    if method not in ("likelihood", "residual"):
+        raise InputError(f"method {method!r}: the methods are 'likelihood' and 'residual'")
     _check_int("max_windows", max_windows, 1, 1000000)
     _check_int("max_iterations", max_iterations, 1, 10000)
     text, source = _model_text(model)
     files = [os.fspath(t) for t in ([tracks] if isinstance(tracks, (str, os.PathLike)) else tracks)]
     return PedestrianFit(_core.fit_tracks(files, text, source, list(parameters or []), int(max_windows),
-                                          int(max_iterations)))
+                                          int(max_iterations), method))
 
 
 def predict_pedestrians(tracks, *, model=None, observe: int = 8, predict: int = 12, stride: int = 1) -> dict:

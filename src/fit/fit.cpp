@@ -9,21 +9,15 @@
 #include <stdexcept>
 #include <string>
 
+#include "fit_internal.hpp"
 #include "gameplan/fit/sensitivity.hpp"
 #include "gameplan/solvers/altro.hpp"
 
 namespace gameplan {
 
-namespace {
+namespace fit_detail {
 
 using Clock = std::chrono::steady_clock;
-
-struct Evaluation {
-  bool ok = false;
-  EquilibriumResult result;
-  Vec residual;  // observed minus predicted, one entry per observation
-  double cost = std::numeric_limits<double>::infinity();
-};
 
 Evaluation evaluate_case(const ParameterizedGame& family, const Vec& theta, const std::vector<Observation>& obs,
                     const std::vector<int>& offsets, EquilibriumOptions solve, const Mat& warm) {
@@ -61,7 +55,7 @@ Evaluation evaluate_case(const ParameterizedGame& family, const Vec& theta, cons
 /// observed entries tracked, the missing steps interpolated, a small control cost): a start on
 /// the observed equilibrium's branch (which way the agents pass each other), where a cold solve
 /// of the starting parameters may pick another.
-Mat tracking_start(const Game& g, const std::vector<Observation>& obs) {
+Mat tracking_start(const Game& g, const std::vector<Observation>& obs, double control_weight) {
   const std::vector<int> uoff = g.control_offsets();
   Mat U = Mat::Zero(g.joint_control_dim(), g.horizon);
   for (int i = 0; i < g.num_agents(); ++i) {
@@ -97,7 +91,7 @@ Mat tracking_start(const Game& g, const std::vector<Observation>& obs) {
     spec.reference = ref;
     const int m = a.dynamics->control_dim();
     for (int c = 0; c < m; ++c) spec.control_indices.push_back(c);
-    spec.R = 1e-2 * Mat::Identity(m, m);
+    spec.R = control_weight * Mat::Identity(m, m);
     spec.label = "observations";
     ocp.add_cost(std::make_shared<QuadraticCost>(spec));
     Trajectory t;
@@ -108,7 +102,6 @@ Mat tracking_start(const Game& g, const std::vector<Observation>& obs) {
   return U;
 }
 
-/// d(predicted observations)/d theta from the equilibrium's sensitivities.
 Mat observation_jacobian(const EquilibriumSensitivity& s, const std::vector<Observation>& obs,
                          const std::vector<int>& offsets) {
   Mat J(static_cast<Eigen::Index>(obs.size()), s.num_parameters());
@@ -148,7 +141,6 @@ void check_observations(const Game& g, const std::vector<Observation>& obs) {
   }
 }
 
-/// Standard errors and identifiability from the Gauss-Newton approximation at the answer.
 void uncertainty(const Mat& J, const Vec& r, double noise, double tolerance, FitResult& out) {
   const int P = static_cast<int>(J.cols()), M = static_cast<int>(J.rows());
   Vec scale(P);
@@ -178,7 +170,53 @@ void uncertainty(const Mat& J, const Vec& r, double noise, double tolerance, Fit
   }
 }
 
-}  // namespace
+/// The normal equations with the parameters that sit at a bound the gradient pushes through
+/// held there (projected Levenberg-Marquardt on the free parameters).
+void hold_bounds(const Vec& theta, const std::vector<std::pair<double, double>>& bounds, Mat& JtJ, Vec& g) {
+  for (size_t p = 0; p < bounds.size(); ++p) {
+    const auto [lo, hi] = bounds[p];
+    const auto i = static_cast<Eigen::Index>(p);
+    if ((!std::isnan(lo) && theta(i) <= lo && g(i) < 0) || (!std::isnan(hi) && theta(i) >= hi && g(i) > 0)) {
+      JtJ.row(i).setZero();
+      JtJ.col(i).setZero();
+      JtJ(i, i) = 1.0;
+      g(i) = 0.0;
+    }
+  }
+}
+
+/// At a minimum: the gradient orthogonal to every parameter's column (MINPACK's gtol), or a
+/// Gauss-Newton step whose predicted decrease is below what the solves resolve.
+bool at_minimum(const Mat& J, const Mat& JtJ, const Vec& g, const Vec& D, double cost, const FitOptions& o) {
+  double cosine = 0.0;
+  for (Eigen::Index p = 0; p < J.cols(); ++p)
+    if (J.col(p).norm() > 0) cosine = std::max(cosine, std::abs(g(p)) / (J.col(p).norm() * std::sqrt(cost)));
+  Mat A = JtJ;
+  A.diagonal() += 1e-12 * D;
+  const Vec gn = A.ldlt().solve(g);
+  const double predicted = 2.0 * gn.dot(g) - gn.dot(JtJ * gn);
+  return !(cosine > o.gradient_tolerance) || predicted <= o.model_tolerance * cost;
+}
+
+void describe_parameters(const std::vector<std::string>& names, const Vec& theta,
+                         const std::vector<std::pair<double, double>>& bounds, FitResult& out) {
+  out.values = theta;
+  out.parameters.clear();
+  for (Eigen::Index p = 0; p < theta.size(); ++p) {
+    FitParameter fp;
+    fp.name = names[static_cast<size_t>(p)];
+    fp.value = theta(p);
+    if (!bounds.empty()) {
+      const auto [lo, hi] = bounds[static_cast<size_t>(p)];
+      fp.at_bound = (!std::isnan(lo) && theta(p) <= lo) || (!std::isnan(hi) && theta(p) >= hi);
+    }
+    out.parameters.push_back(fp);
+  }
+}
+
+}  // namespace fit_detail
+
+using namespace fit_detail;
 
 std::pair<double, double> default_bounds(const std::string& path) {
   const double nan = std::nan("");
@@ -275,34 +313,6 @@ struct Cases {
   }
 };
 
-/// The normal equations with the parameters that sit at a bound the gradient pushes through
-/// held there (projected Levenberg-Marquardt on the free parameters).
-void hold_bounds(const Vec& theta, const std::vector<std::pair<double, double>>& bounds, Mat& JtJ, Vec& g) {
-  for (size_t p = 0; p < bounds.size(); ++p) {
-    const auto [lo, hi] = bounds[p];
-    const auto i = static_cast<Eigen::Index>(p);
-    if ((!std::isnan(lo) && theta(i) <= lo && g(i) < 0) || (!std::isnan(hi) && theta(i) >= hi && g(i) > 0)) {
-      JtJ.row(i).setZero();
-      JtJ.col(i).setZero();
-      JtJ(i, i) = 1.0;
-      g(i) = 0.0;
-    }
-  }
-}
-
-/// At a minimum: the gradient orthogonal to every parameter's column (MINPACK's gtol), or a
-/// Gauss-Newton step whose predicted decrease is below what the solves resolve.
-bool at_minimum(const Mat& J, const Mat& JtJ, const Vec& g, const Vec& D, double cost, const FitOptions& o) {
-  double cosine = 0.0;
-  for (Eigen::Index p = 0; p < J.cols(); ++p)
-    if (J.col(p).norm() > 0) cosine = std::max(cosine, std::abs(g(p)) / (J.col(p).norm() * std::sqrt(cost)));
-  Mat A = JtJ;
-  A.diagonal() += 1e-12 * D;
-  const Vec gn = A.ldlt().solve(g);
-  const double predicted = 2.0 * gn.dot(g) - gn.dot(JtJ * gn);
-  return !(cosine > o.gradient_tolerance) || predicted <= o.model_tolerance * cost;
-}
-
 }  // namespace
 
 FitResult fit_parameters(const ParameterizedGame& family, const std::vector<Observation>& obs,
@@ -371,23 +381,13 @@ FitResult levenberg_marquardt(const Cases& cases, Vec theta, Trial cur, const Fi
   out.message = converged ? "converged"
                 : stalled ? "stalled: no step lowered the residual, though the model said one should"
                           : "the iterations ran out";
-  out.values = theta;
   out.rms = std::sqrt(cur.cost / M);
   // Gaussian noise sigma per observed entry: the rms residual of the truth is ~sigma.
   if (options.noise > 0 && out.rms > 3.0 * options.noise)
     out.warning = "the residual (" + std::to_string(out.rms) + ") is far above the noise (" +
                   std::to_string(options.noise) + "): a local minimum of the fit, not the observed equilibrium";
   out.trajectory = cur.cases.front().result.trajectory;
-  for (int p = 0; p < P; ++p) {
-    FitParameter fp;
-    fp.name = family.names[static_cast<size_t>(p)];
-    fp.value = theta(p);
-    if (!options.bounds.empty()) {
-      const auto [lo, hi] = options.bounds[static_cast<size_t>(p)];
-      fp.at_bound = (!std::isnan(lo) && theta(p) <= lo) || (!std::isnan(hi) && theta(p) >= hi);
-    }
-    out.parameters.push_back(fp);
-  }
+  describe_parameters(family.names, theta, options.bounds, out);
   if (!jacobian_current) J = cases.jacobian(theta, cur);
   uncertainty(J, cur.residual(), options.noise, options.identifiability_tolerance, out);
   out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -415,8 +415,25 @@ FitResult fit_parameters(const std::vector<FitCase>& list, const FitOptions& opt
     check_observations(g, c.observations);
     cases.offsets.push_back(g.state_offsets());
   }
-  const Vec theta = project(list.front().family.values, options.bounds);
+  if (options.method == FitMethod::Residual) return residual_fit(list, options, solve);
+  Vec theta = project(list.front().family.values, options.bounds);
   Trial cur = cases.first(theta, options.start_from_observations);
+  double observed = 0;
+  for (const FitCase& c : list) observed += static_cast<double>(c.observations.size());
+  // The KKT fit's answer where its equilibrium is nearer; not tried where the start already
+  // fits to within the noise (it costs a few solves' time: 30-80 ms on the crossing).
+  const bool fits = cur.ok && options.noise > 0 && std::sqrt(cur.cost / observed) <= 3.0 * options.noise;
+  if (options.start_from_residual && !fits) {
+    const Vec estimate = residual_estimate(list, options);
+    if (estimate.size() == theta.size() && estimate != theta) {
+      Trial there = cases.first(estimate, options.start_from_observations);
+      if (there.ok && there.cost < cur.cost) {
+        theta = estimate;
+        cur = std::move(there);
+        out.started_from_residual = true;
+      }
+    }
+  }
   if (cur.ok) return levenberg_marquardt(cases, theta, std::move(cur), options, out, t0);
   if (list.size() == 1)
     throw std::invalid_argument("fit: the equilibrium at the starting parameters did not converge, or the game is "

@@ -5,11 +5,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <map>
 #include <set>
 
 #include "gameplan/mpc/crowd.hpp"
+#include "gameplan/search.hpp"
 
 namespace gameplan {
 
@@ -48,6 +50,12 @@ void start_of(const Mat& P, int observe, double dt, Eigen::Vector2d& p0, Eigen::
   p0 = P.col(observe - 1);
   v0.setZero();
   if (observe >= 2 && P.col(observe - 2).allFinite()) v0 = (p0 - P.col(observe - 2)) / dt;
+}
+
+/// Close and moving alike at the last observation: a group, no proximity cost between them.
+bool walking_together(const PedestrianModel& m, const Eigen::Vector2d& pa, const Eigen::Vector2d& va,
+                      const Eigen::Vector2d& pb, const Eigen::Vector2d& vb) {
+  return (pa - pb).norm() < m.group_distance && (va - vb).norm() < m.group_speed_difference;
 }
 
 }  // namespace
@@ -185,8 +193,7 @@ Game window_game(const PedestrianModel& m, const TrackWindow& w, int observe, in
     for (int i = 0; i < g.num_agents(); ++i)
       for (int j = i + 1; j < g.num_agents(); ++j) {
         const size_t a = static_cast<size_t>(i), b = static_cast<size_t>(j);
-        if ((p0s[a] - p0s[b]).norm() < m.group_distance && (v0s[a] - v0s[b]).norm() < m.group_speed_difference)
-          continue;  // walking together
+        if (walking_together(m, p0s[a], v0s[a], p0s[b], v0s[b])) continue;
         Interaction in;
         in.i = i;
         in.j = j;
@@ -259,6 +266,22 @@ void score(PredictionScores& s, const Mat& predicted, const Mat& truth) {
   ++s.pedestrians;
 }
 
+/// The best of several predictions, as the field scores multimodal predictors: the lowest
+/// ADE and the lowest FDE over them (each its own minimum).
+void score_best(PredictionScores& s, const std::vector<Mat>& candidates, const Mat& truth) {
+  double ade = std::numeric_limits<double>::infinity(), fde = ade;
+  for (const Mat& c : candidates) {
+    const Mat e = c - truth;
+    double sum = 0.0;
+    for (int k = 0; k < e.cols(); ++k) sum += e.col(k).norm();
+    ade = std::min(ade, sum / static_cast<double>(e.cols()));
+    fde = std::min(fde, e.col(e.cols() - 1).norm());
+  }
+  s.ade += ade;
+  s.fde += fde;
+  ++s.pedestrians;
+}
+
 void finish(PredictionScores& s) {
   if (s.pedestrians > 0) {
     s.ade /= s.pedestrians;
@@ -296,10 +319,151 @@ EquilibriumOptions window_solve_options(EquilibriumOptions solve) {
   return solve;
 }
 
+namespace {
+
+/// The pedestrians of a window, by index, as a window of their own.
+TrackWindow sub_window(const TrackWindow& w, const std::vector<int>& members) {
+  TrackWindow s;
+  s.first_frame = w.first_frame;
+  for (int i : members) {
+    s.pedestrians.push_back(w.pedestrians[static_cast<size_t>(i)]);
+    s.positions.push_back(w.positions[static_cast<size_t>(i)]);
+    s.scored.push_back(w.scored[static_cast<size_t>(i)]);
+  }
+  return s;
+}
+
+/// Union-find's root of i.
+int root(std::vector<int>& parent, int i) {
+  while (parent[static_cast<size_t>(i)] != i) i = parent[static_cast<size_t>(i)] = parent[static_cast<size_t>(parent[static_cast<size_t>(i)])];
+  return i;
+}
+
+/// Whether two paths (2 x steps each) come within `distance` at a common step.
+bool come_within(const Mat& a, const Mat& b, double distance) {
+  for (Eigen::Index k = 0; k < a.cols(); ++k)
+    if ((a.col(k) - b.col(k)).norm() < distance) return true;
+  return false;
+}
+
+/// Each final component's further equilibria (the search's, lowest potential first, up to
+/// best_of in all with the first): other ways its pedestrians may pass each other.
+void add_alternatives(const PedestrianModel& m, const TrackWindow& w, int observe, int predict, double dt,
+                      const EquilibriumOptions& solve, int best_of, std::vector<int>& parent, WindowPrediction& out) {
+  const int n = static_cast<int>(w.pedestrians.size());
+  std::map<int, std::vector<int>> components;
+  for (int i = 0; i < n; ++i) components[root(parent, i)].push_back(i);
+  for (const auto& [r, members] : components) {
+    if (members.size() < 2) continue;
+    const Game g = window_game(m, sub_window(w, members), observe, predict, dt);
+    SearchOptions so;
+    so.solve = solve;
+    so.solve.initial_controls.resize(0, 0);
+    so.starts = 2 * best_of;
+    so.jobs = 1;
+    SearchResult found;
+    try {
+      found = search_equilibria(g, so);
+    } catch (const std::invalid_argument&) {
+      continue;
+    }
+    out.solves += found.solved;
+    const std::vector<int> xoff = g.state_offsets();
+    for (const FoundEquilibrium& e : found.equilibria) {
+      const Mat& X = e.result.trajectory.X;
+      bool known = true;  // the first answer again (or another already kept)
+      for (size_t q = 0; q < members.size() && known; ++q) {
+        const Mat p = X.block(xoff[q], 1, 2, predict);
+        const size_t i = static_cast<size_t>(members[q]);
+        bool same = (p - out.positions[i]).cwiseAbs().maxCoeff() < so.duplicate_tolerance;
+        for (const Mat& alt : out.alternatives[i]) same = same || (p - alt).cwiseAbs().maxCoeff() < so.duplicate_tolerance;
+        known = same;
+      }
+      if (known) continue;
+      if (static_cast<int>(out.alternatives[static_cast<size_t>(members.front())].size()) + 1 >= best_of) break;
+      for (size_t q = 0; q < members.size(); ++q)
+        out.alternatives[static_cast<size_t>(members[q])].push_back(X.block(xoff[q], 1, 2, predict));
+    }
+  }
+}
+
+}  // namespace
+
+WindowPrediction predict_window(const PedestrianModel& m, const TrackWindow& w, int observe, int predict, double dt,
+                                const EquilibriumOptions& options, int best_of) {
+  const auto t0 = Clock::now();
+  const EquilibriumOptions solve = window_solve_options(options);
+  const int n = static_cast<int>(w.pedestrians.size());
+  WindowPrediction out;
+  std::vector<Eigen::Vector2d> p0(static_cast<size_t>(n)), v0(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    start_of(w.positions[static_cast<size_t>(i)], observe, dt, p0[static_cast<size_t>(i)], v0[static_cast<size_t>(i)]);
+    out.positions.push_back(constant_velocity(w.positions[static_cast<size_t>(i)], observe, predict, dt));
+  }
+  // Pairs that pay each other's proximity: not a group, and the coefficient positive.
+  const auto interacting = [&](int a, int b) {
+    return m.coefficient > 0 && !walking_together(m, p0[static_cast<size_t>(a)], v0[static_cast<size_t>(a)],
+                                                  p0[static_cast<size_t>(b)], v0[static_cast<size_t>(b)]);
+  };
+  // Alone, a pedestrian's equilibrium is its constant-velocity path (every cost term 0). Pairs
+  // whose constant-velocity paths come within the range plus a margin start in one component.
+  constexpr double kMargin = 1.0;  // m
+  std::vector<int> parent(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) parent[static_cast<size_t>(i)] = i;
+  for (int a = 0; a < n; ++a)
+    for (int b = a + 1; b < n; ++b)
+      if (interacting(a, b) && come_within(out.positions[static_cast<size_t>(a)], out.positions[static_cast<size_t>(b)], m.range + kMargin))
+        parent[static_cast<size_t>(root(parent, a))] = root(parent, b);
+  std::vector<char> dirty(static_cast<size_t>(n), 1);  // per root: to be solved
+  out.ok = true;
+  for (int round = 0; round <= n; ++round) {
+    std::map<int, std::vector<int>> components;
+    for (int i = 0; i < n; ++i) components[root(parent, i)].push_back(i);
+    out.components = static_cast<int>(components.size());
+    for (const auto& [r, members] : components) {
+      if (!dirty[static_cast<size_t>(r)] || members.size() < 2) continue;
+      dirty[static_cast<size_t>(r)] = 0;
+      const Game g = window_game(m, sub_window(w, members), observe, predict, dt);
+      EquilibriumResult eq;
+      bool converged = false;
+      try {
+        EquilibriumOptions so = solve;
+        so.initial_controls = window_start(g);
+        eq = solve_equilibrium(g, so);
+        converged = eq.status == SolveStatus::Converged;
+      } catch (const std::invalid_argument&) {
+      }
+      ++out.solves;
+      out.largest = std::max(out.largest, static_cast<int>(members.size()));
+      if (!converged) {
+        out.ok = false;
+        continue;
+      }
+      const std::vector<int> xoff = g.state_offsets();
+      for (size_t q = 0; q < members.size(); ++q)
+        out.positions[static_cast<size_t>(members[q])] = eq.trajectory.X.block(xoff[q], 1, 2, predict);
+    }
+    // Two components whose answers come within the range are one game: merged and solved again.
+    bool merged = false;
+    for (int a = 0; a < n; ++a)
+      for (int b = a + 1; b < n; ++b)
+        if (root(parent, a) != root(parent, b) && interacting(a, b) &&
+            come_within(out.positions[static_cast<size_t>(a)], out.positions[static_cast<size_t>(b)], m.range)) {
+          parent[static_cast<size_t>(root(parent, a))] = root(parent, b);
+          dirty[static_cast<size_t>(root(parent, b))] = 1;
+          merged = true;
+        }
+    if (!merged || !out.ok) break;
+  }
+  out.alternatives.assign(static_cast<size_t>(n), {});
+  if (best_of > 1 && out.ok) add_alternatives(m, w, observe, predict, dt, solve, best_of, parent, out);
+  out.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  return out;
+}
+
 PredictionReport predict_tracks(const PedestrianModel& model, const std::vector<Tracks>& scenes,
                                 const PredictOptions& o) {
   PredictionReport r;
-  const EquilibriumOptions solve = window_solve_options(o.solve);
   std::vector<std::pair<const Tracks*, std::vector<TrackWindow>>> all;
   int total = 0;
   for (const Tracks& t : scenes) {
@@ -312,28 +476,18 @@ PredictionReport predict_tracks(const PedestrianModel& model, const std::vector<
   int done = 0, best_pairs = -1;
   for (const auto& [scene, windows] : all) {
     for (const TrackWindow& w : windows) {
-      const Game g = window_game(model, w, o.observe, o.predict, scene->dt);
-      const auto t0 = Clock::now();
-      EquilibriumResult eq;
-      bool ok = false;
-      try {
-        EquilibriumOptions so = solve;
-        so.initial_controls = window_start(g);
-        eq = solve_equilibrium(g, so);
-        ok = eq.status == SolveStatus::Converged;
-      } catch (const std::invalid_argument&) {
-      }
-      r.window_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      const WindowPrediction wp = predict_window(model, w, o.observe, o.predict, scene->dt, o.solve, o.best_of);
+      const bool ok = wp.ok;
+      r.window_ms.push_back(wp.time_ms);
       r.failed += !ok;
       const std::vector<Mat> sf = social_force(w, o.observe, o.predict, scene->dt);
       const int pairs = close_pairs(w, o.observe, o.predict);
-      const std::vector<int> xoff = g.state_offsets();
       PredictionReport::Example ex;
       bool counted = false;
       for (size_t i = 0; i < w.pedestrians.size(); ++i) {
         const Mat cv = constant_velocity(w.positions[i], o.observe, o.predict, scene->dt);
         Mat pred = cv;
-        if (ok) pred = eq.trajectory.X.block(xoff[i], 1, 2, o.predict);
+        if (ok) pred = wp.positions[i];
         const Mat truth = w.positions[i].rightCols(o.predict);
         ex.observed.push_back(w.positions[i].leftCols(o.observe));
         ex.predicted.push_back(pred);
@@ -342,20 +496,26 @@ PredictionReport predict_tracks(const PedestrianModel& model, const std::vector<
         if (!w.scored[i]) continue;
         counted = true;
         score(r.model, pred, truth);
+        std::vector<Mat> candidates{pred};
+        if (ok) candidates.insert(candidates.end(), wp.alternatives[i].begin(), wp.alternatives[i].end());
+        score_best(r.best_of_k, candidates, truth);
         score(r.constant_velocity, cv, truth);
         score(r.social_force, sf[i], truth);
         if (pairs > 0) {
           score(r.model_interacting, pred, truth);
+          score_best(r.best_of_k_interacting, candidates, truth);
           score(r.constant_velocity_interacting, cv, truth);
           score(r.social_force_interacting, sf[i], truth);
         }
       }
       if (counted) {
         ++r.model.windows;
+        ++r.best_of_k.windows;
         ++r.constant_velocity.windows;
         ++r.social_force.windows;
         if (pairs > 0) {
           ++r.model_interacting.windows;
+          ++r.best_of_k_interacting.windows;
           ++r.constant_velocity_interacting.windows;
           ++r.social_force_interacting.windows;
         }
@@ -368,8 +528,10 @@ PredictionReport predict_tracks(const PedestrianModel& model, const std::vector<
       if (o.progress) o.progress(++done, total);
     }
   }
+  r.best_of = o.best_of;
   for (PredictionScores* s : {&r.model, &r.constant_velocity, &r.social_force, &r.model_interacting,
-                              &r.constant_velocity_interacting, &r.social_force_interacting})
+                              &r.constant_velocity_interacting, &r.social_force_interacting, &r.best_of_k,
+                              &r.best_of_k_interacting})
     finish(*s);
   return r;
 }

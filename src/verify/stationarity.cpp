@@ -222,7 +222,7 @@ SweepResult nonnegative_fit(std::vector<Stage>& st, int T, const std::vector<Mat
 
 }  // namespace
 
-Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tolerance) {
+Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tolerance, Mat* control_residuals) {
   const int T = ocp.horizon(), nx = ocp.state_dim(), nu = ocp.control_dim();
   std::vector<int> S;
   for (const auto& b : ocp.blocks())
@@ -319,6 +319,7 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
   }
   if (!fit.finite) {
     out.residual = out.scale = out.relative = std::numeric_limits<double>::quiet_NaN();
+    if (control_residuals) control_residuals->setConstant(nu, T, out.residual);
     return out;
   }
   // Not an exact fit and an inequality dropped: the non-negative least squares proper, kept
@@ -339,6 +340,12 @@ Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tol
       const auto [term, row] = s.source[static_cast<size_t>(r)];
       out.multipliers[static_cast<size_t>(term)](row, k) = nus[static_cast<size_t>(k)](r);
     }
+  }
+  if (control_residuals) {  // the rows with the multipliers as fitted (and clamped)
+    std::vector<Vec> R(static_cast<size_t>(T));
+    sweep(st, T, false, false, nus, &R, nullptr);
+    control_residuals->resize(nu, T);
+    for (int k = 0; k < T; ++k) control_residuals->col(k) = R[static_cast<size_t>(k)];
   }
   out.residual = fit.residual;
   out.scale = fit.scale;

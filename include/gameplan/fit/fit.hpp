@@ -30,7 +30,23 @@ struct FitProgress {
   double rms = 0.0;  // root-mean-square residual of the current parameters (observation units)
 };
 
+/// Likelihood: the equilibrium's positions against the observations (a solve per trial; the
+/// statistically right fit). Residual: the potential's KKT conditions at the observed
+/// trajectory (Keshavarz et al. 2011's inverse optimal control, on the potential): each agent's
+/// trajectory is smoothed through its own dynamics from its observations, and the parameters
+/// minimise the potential's control stationarity there, |r(theta)|^2 with r_k = l_u + B' lambda
+/// + C_u' nu (costates by the backward recursion, active rows' multipliers >= 0 by least
+/// squares). No equilibrium is solved inside it (one at the answer, for its residual and
+/// standard errors); it is biased where the smoother is (noise, unobserved states), and is the
+/// likelihood's start.
+enum class FitMethod { Likelihood, Residual };
+
 struct FitOptions {
+  FitMethod method = FitMethod::Likelihood;
+  /// Likelihood: the KKT-residual fit first (unless the start's equilibrium is within 3 noise
+  /// of the observations already), its answer the start where its equilibrium is nearer the
+  /// observations than the starting parameters' is.
+  bool start_from_residual = true;
   /// Per parameter [lower, upper]; empty: unbounded. NaN entries: no bound on that side.
   std::vector<std::pair<double, double>> bounds;
   /// The observations' noise (standard deviation) for the standard errors; <= 0: estimated
@@ -76,6 +92,11 @@ struct FitResult {
   /// than observed).
   std::string warning;
   double initial_rms = 0.0;     // at the starting parameters
+  /// Residual method: the root-mean-square control stationarity at the answer (cost units per
+  /// control unit). NaN for the likelihood.
+  double kkt_rms = std::numeric_limits<double>::quiet_NaN();
+  /// Likelihood: whether the KKT-residual fit's answer was its start.
+  bool started_from_residual = false;
   int iterations = 0, solves = 0;
   /// Of several cases, those left out because their first equilibrium did not converge.
   int dropped_cases = 0;

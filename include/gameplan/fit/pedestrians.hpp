@@ -47,6 +47,24 @@ std::string default_pedestrian_model_text();
 /// The game of a window: agents, their starts and their constant-velocity references.
 Game window_game(const PedestrianModel& model, const TrackWindow& window, int observe, int predict, double dt);
 
+/// A window's prediction: the equilibrium's positions per pedestrian (2 x predict; constant
+/// velocity where the solve failed), solved component by component. Pedestrians whose
+/// constant-velocity paths stay beyond the range (plus 1 m) of each other's pay no proximity
+/// cost, so the potential separates and each group is a game of its own (alone: constant
+/// velocity, no solve); components whose answers come within the range are merged and solved
+/// again, so the answer is the whole window's equilibrium.
+struct WindowPrediction {
+  bool ok = false;                // every component's solve converged
+  std::vector<Mat> positions;
+  /// Per pedestrian: its positions in its component's further equilibria (best_of > 1: the
+  /// equilibrium search's, lowest potential first, at most best_of - 1).
+  std::vector<std::vector<Mat>> alternatives;
+  int components = 0, solves = 0, largest = 0;  // the largest component solved (pedestrians)
+  double time_ms = 0.0;
+};
+WindowPrediction predict_window(const PedestrianModel& model, const TrackWindow& window, int observe, int predict,
+                                double dt, const EquilibriumOptions& solve = {}, int best_of = 1);
+
 struct PredictionScores {
   int windows = 0, pedestrians = 0;  // scored pedestrian-windows
   double ade = 0.0, fde = 0.0;
@@ -56,6 +74,10 @@ struct PredictionReport {
   PredictionScores model, constant_velocity, social_force;
   /// The same on the windows where two pedestrians come within 1 m during the prediction.
   PredictionScores model_interacting, constant_velocity_interacting, social_force_interacting;
+  /// The best of up to `best_of` equilibria per window (PredictOptions::best_of > 1): each
+  /// pedestrian's lowest ADE and lowest FDE over them; the single lowest potential's otherwise.
+  int best_of = 1;
+  PredictionScores best_of_k, best_of_k_interacting;
   int failed = 0;                   // windows whose equilibrium did not converge (scored as constant velocity)
   std::vector<double> window_ms;    // the equilibrium solve of each window
   /// The window with the most pedestrians within 1 m of each other: observed, predicted
@@ -70,6 +92,8 @@ struct PredictOptions {
   int observe = 8, predict = 12;
   /// Every stride-th window (1: all of them, the protocol).
   int stride = 1;
+  /// K > 1: also the best of up to K equilibria of each window (the equilibrium search).
+  int best_of = 1;
   EquilibriumOptions solve;
   std::function<void(int done, int windows)> progress;
 };

@@ -29,7 +29,10 @@ struct Stationarity {
 /// Stationarity of `ocp` at `t` with respect to its decision variables (the controls of its free
 /// blocks). Inequalities with c > -active_tolerance (in the constraint's units) count as active.
 /// Costates of blocks whose controls are fixed are not needed: their states do not depend on
-/// the decisions, so only the free blocks' states enter the recursion.
-Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tolerance = 1e-5);
+/// the decisions, so only the free blocks' states enter the recursion. With `control_residuals`
+/// it gets the control rows themselves, r_k as column k (control_dim x T): the vector an
+/// inverse problem drives to zero.
+Stationarity stationarity(const Ocp& ocp, const Trajectory& t, double active_tolerance = 1e-5,
+                          Mat* control_residuals = nullptr);
 
 }  // namespace gameplan
