@@ -101,6 +101,7 @@ add_library(gameplan
   src/fit/stagewise_kkt.cpp
   src/fit/fit.cpp
   src/fit/residual_fit.cpp
+  src/fit/sparse_ldl.cpp
   src/fit/scenario_fit.cpp
   src/fit/pedestrians.cpp
   src/bench/bench.cpp

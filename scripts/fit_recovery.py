@@ -69,6 +69,7 @@ def main():
               "  ".join(f"{p.split('.', 1)[1][:28]:>28}" for p in paths))
         for sigma in sigmas:
             errors = {p: [] for p in paths}
+            stderrs = {p: [] for p in paths}
             times, converged = [], 0
             for d in range(a.draws):
                 obs = {k: v + sigma * rng.standard_normal(v.shape) for k, v in exact.items()}
@@ -86,6 +87,8 @@ def main():
                 converged += f.converged
                 for p in paths:
                     errors[p].append(abs(f.parameters[p] - truth[p]) / max(abs(truth[p]), 1.0))
+                    se = f.stderr[p]
+                    stderrs[p].append(float("inf") if se is None else se / max(abs(truth[p]), 1.0))
                 print(f"\r  sigma {sigma}: draw {d + 1} of {a.draws}", end="", file=sys.stderr, flush=True)
             print("\r" + " " * 40 + "\r", end="", file=sys.stderr)
             cells = []
@@ -95,7 +98,11 @@ def main():
             t = statistics.median(times)
             print(f"  {sigma:>6} {converged:>3}/{a.draws:<2} {t:>8.1f} {t / solve:>8.1f}  " +
                   "  ".join(f"{c:>28}" for c in cells))
-    print("\n(each parameter: median / 90th-percentile error, relative to max(|truth|, 1))")
+            if sigma > 0:  # the fits' own standard errors: what the data allow at this noise
+                print(f"  {'stderr':>6} {'':>6} {'':>8} {'':>8}  " +
+                      "  ".join(f"{statistics.median(stderrs[p]):>28.2e}" for p in paths))
+    print("\n(each parameter: median / 90th-percentile error, relative to max(|truth|, 1); stderr: the median of")
+    print(" the fits' standard errors at the noise, relative alike: the Cramer-Rao scale of what the data determine)")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@
 
 #include "gameplan/game/potential.hpp"
 #include "gameplan/verify/stationarity.hpp"
+#include "sparse_ldl.hpp"
 #include "stagewise_kkt.hpp"
 
 namespace gameplan {
@@ -292,7 +293,10 @@ struct EquilibriumSensitivity::Impl {
   // K solved stage by stage (Riccati and the held rows' Schur complement), refined once
   // against the sparse K; a sparse LU where the recursion cannot (a singular stage).
   detail::KktStages stages;
-  std::unique_ptr<detail::StagewiseKkt> riccati;
+  mutable std::unique_ptr<detail::StagewiseKkt> riccati;
+  // Where the recursion's dense joint state costs more (a crowd): a sparse LDL' of K, its
+  // solves refined against K; the recursion again where the refinement stalls.
+  mutable std::unique_ptr<detail::SparseLdl> ldl;
   Eigen::SparseMatrix<double> K;
   // Made at the first solve the recursion gets wrong (mutable: solves are const for callers).
   mutable Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
@@ -302,6 +306,7 @@ struct EquilibriumSensitivity::Impl {
   Vec solve(const Vec& b) const;
   /// Factors K: by stages where every stage is regular; else by a sparse LU.
   void factor();
+  void factor_riccati() const;
   void factor_lu() const;
   Mat dF;  // size x parameters: dF/dtheta
   Vec F0;  // the residual at the solution
@@ -325,6 +330,27 @@ struct EquilibriumSensitivity::Impl {
 
 void EquilibriumSensitivity::Impl::factor() {
   K = sparse_matrix(stages, layout);
+  const double T = stages.T, nx = stages.nx, nu = stages.nu, m = static_cast<double>(stages.rows.size());
+  // The recursion's flops: each stage's products and Q_uu's LU, one sweep per held row.
+  const double recursion = T * (2 * nx * nx * nx + 4 * nx * nx * nu + nu * nu * nu) + m * T * 6 * nx * nx;
+  if (nx >= 32) {  // below, the recursion's dense products win whatever the sparsity
+    std::vector<char> primal(static_cast<size_t>(layout.size()), 0);
+    for (int k = 0; k <= stages.T; ++k) {
+      const int o = layout.stage[static_cast<size_t>(k)];
+      for (int i = 0; i < stages.nx + (k < stages.T ? stages.nu : 0); ++i) primal[static_cast<size_t>(o + stages.nx + i)] = 1;
+    }
+    auto sparse = std::make_unique<detail::SparseLdl>(K, primal);
+    // CHOLMOD's simplicial factor runs at about a quarter of the dense products' rate.
+    if (4.0 * sparse->flops() < recursion && sparse->factor()) {
+      ldl = std::move(sparse);
+      return;
+    }
+  }
+  factor_riccati();
+}
+
+void EquilibriumSensitivity::Impl::factor_riccati() const {
+  ldl.reset();
   riccati = std::make_unique<detail::StagewiseKkt>(stages);
   if (!riccati->ok()) factor_lu();
 }
@@ -340,10 +366,20 @@ void EquilibriumSensitivity::Impl::factor_lu() const {
 }
 
 Vec EquilibriumSensitivity::Impl::solve(const Vec& b) const {
+  const double tol = 1e-12 * std::max(b.lpNorm<Eigen::Infinity>(), std::numeric_limits<double>::min());
+  if (ldl) {
+    // The shifts are 1e-10 of K's largest entry: each refinement gains about that much.
+    Vec x = ldl->solve(b);
+    for (int it = 0; it < 6 && x.allFinite(); ++it) {
+      const Vec r = b - K * x;
+      if (r.lpNorm<Eigen::Infinity>() <= tol * (1.0 + x.lpNorm<Eigen::Infinity>())) return x;
+      x += ldl->solve(r);
+    }
+    factor_riccati();  // the refinement stalled: an ill-conditioned K
+  }
   if (!use_lu) {
     // Round-off of the recursion: n eps times the terms' size. A larger residual is refined
     // once; one that stays (an ill-conditioned stage the pivots did not catch) takes the LU.
-    const double tol = 1e-12 * std::max(b.lpNorm<Eigen::Infinity>(), std::numeric_limits<double>::min());
     Vec x = riccati->solve(b, layout.stage, layout.rows);
     Vec r = b - K * x;
     if (r.allFinite() && r.lpNorm<Eigen::Infinity>() <= tol * (1.0 + x.lpNorm<Eigen::Infinity>())) return x;
@@ -430,7 +466,7 @@ EquilibriumSensitivity::EquilibriumSensitivity(const ParameterizedGame& family, 
   I.factor();
   I.stats.factor_ms = ms_since(t_factor);
   I.stats.unknowns = I.layout.size();
-  I.stats.linear_solve = I.use_lu ? "sparse-lu" : "riccati";
+  I.stats.linear_solve = I.use_lu ? "sparse-lu" : I.ldl ? "sparse-ldl" : "riccati";
   I.stats.active_rows = static_cast<int>(active.held.size());
   I.weak = std::move(active.weak);
 }

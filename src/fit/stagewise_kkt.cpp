@@ -23,19 +23,25 @@ StagewiseKkt::StagewiseKkt(const KktStages& s) : s_(s) {
   Quu_.resize(static_cast<size_t>(T));
   K_.resize(static_cast<size_t>(T));
   P_[static_cast<size_t>(T)] = s.Hxx[static_cast<size_t>(T)];
+  Mat PA, PB, Quu, Qux, Pk;  // reused at every stage
   for (int k = T - 1; k >= 0 && ok_; --k) {
     const size_t i = static_cast<size_t>(k);
     const Mat& P = P_[i + 1];
-    const Mat PA = P * s.A[i], PB = P * s.B[i];
-    const Mat Quu = s.Huu[i] + s.B[i].transpose() * PB;
-    const Mat Qux = s.Hux[i] + s.B[i].transpose() * PA;
+    PA.noalias() = P * s.A[i];
+    PB.noalias() = P * s.B[i];
+    Quu = s.Huu[i];
+    Quu.noalias() += s.B[i].transpose() * PB;
+    Qux = s.Hux[i];
+    Qux.noalias() += s.B[i].transpose() * PA;
     Quu_[i].compute(Quu);
     if (!regular(Quu_[i], Quu)) {
       ok_ = false;
       break;
     }
     K_[i] = -Quu_[i].solve(Qux);
-    Mat Pk = s.Hxx[i] + s.A[i].transpose() * PA + Qux.transpose() * K_[i];
+    Pk = s.Hxx[i];
+    Pk.noalias() += s.A[i].transpose() * PA;
+    Pk.noalias() += Qux.transpose() * K_[i];
     P_[i] = 0.5 * (Pk + Pk.transpose());
   }
   if (!ok_ || s.rows.empty()) return;
@@ -75,16 +81,25 @@ void StagewiseKkt::sweep(const Mat& bx, const Mat& bu, const Mat& bl, Mat& x, Ma
   const KktStages& s = s_;
   const int T = s.T;
   // Backward: the value's linear term p_k and the feed-forward terms (zero after `last` when
-  // bl is too; with bl non-zero there the caller passes T).
-  Mat kff = Mat::Zero(s.nu, T);
-  Vec p = last == T ? Vec(-bx.col(T)) : Vec::Zero(s.nx);
+  // bl is too; with bl non-zero there the caller passes T). Vectors from the workspace: the
+  // Schur complement takes one sweep per held row.
+  Workspace& w = work_;
+  w.kff.setZero(s.nu, T);
+  if (last == T)
+    w.p = -bx.col(T);
+  else
+    w.p.setZero(s.nx);
   for (int k = std::min(last, T - 1); k >= 0; --k) {
     const size_t i = static_cast<size_t>(k);
-    const Vec g = P_[i + 1] * (-bl.col(k + 1)) + p;
-    const Vec qx = -bx.col(k) + s.A[i].transpose() * g;
-    const Vec qu = -bu.col(k) + s.B[i].transpose() * g;
-    kff.col(k) = -Quu_[i].solve(qu);
-    p = qx + K_[i].transpose() * qu;
+    w.g.noalias() = P_[i + 1] * bl.col(k + 1);
+    w.g = w.p - w.g;
+    w.qx = -bx.col(k);
+    w.qx.noalias() += s.A[i].transpose() * w.g;
+    w.qu = -bu.col(k);
+    w.qu.noalias() += s.B[i].transpose() * w.g;
+    w.kff.col(k) = -Quu_[i].solve(w.qu);
+    w.p = w.qx;
+    w.p.noalias() += K_[i].transpose() * w.qu;
   }
   // Forward: states and controls; then the costates.
   x.resize(s.nx, T + 1);
@@ -93,14 +108,20 @@ void StagewiseKkt::sweep(const Mat& bx, const Mat& bu, const Mat& bl, Mat& x, Ma
   x.col(0) = -bl.col(0);
   for (int k = 0; k < T; ++k) {
     const size_t i = static_cast<size_t>(k);
-    u.col(k) = K_[i] * x.col(k) + kff.col(k);
-    x.col(k + 1) = s.A[i] * x.col(k) + s.B[i] * u.col(k) - bl.col(k + 1);
+    u.col(k) = w.kff.col(k);
+    u.col(k).noalias() += K_[i] * x.col(k);
+    x.col(k + 1) = -bl.col(k + 1);
+    x.col(k + 1).noalias() += s.A[i] * x.col(k);
+    x.col(k + 1).noalias() += s.B[i] * u.col(k);
   }
-  lambda.col(T) = s.Hxx[static_cast<size_t>(T)] * x.col(T) - bx.col(T);
+  lambda.col(T) = -bx.col(T);
+  lambda.col(T).noalias() += s.Hxx[static_cast<size_t>(T)] * x.col(T);
   for (int k = T - 1; k >= 0; --k) {
     const size_t i = static_cast<size_t>(k);
-    lambda.col(k) = s.Hxx[i] * x.col(k) + s.Hux[i].transpose() * u.col(k) - bx.col(k) +
-                    s.A[i].transpose() * lambda.col(k + 1);
+    lambda.col(k) = -bx.col(k);
+    lambda.col(k).noalias() += s.Hxx[i] * x.col(k);
+    lambda.col(k).noalias() += s.Hux[i].transpose() * u.col(k);
+    lambda.col(k).noalias() += s.A[i].transpose() * lambda.col(k + 1);
   }
 }
 

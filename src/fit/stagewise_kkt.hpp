@@ -47,6 +47,11 @@ class StagewiseKkt {
   std::vector<Mat> K_;                       // feedback gains
   Mat Zx_, Zu_, Zl_;                         // K0^-1 E' per row: states, controls, costates stacked
   Eigen::PartialPivLU<Mat> S_;
+  struct Workspace {
+    Mat kff;
+    Vec p, g, qx, qu;
+  };
+  mutable Workspace work_;  // the sweeps' vectors, sized at the first (solves are const)
 };
 
 }  // namespace gameplan::detail
