@@ -406,13 +406,14 @@ WindowPrediction predict_window(const PedestrianModel& m, const TrackWindow& w, 
                                                   p0[static_cast<size_t>(b)], v0[static_cast<size_t>(b)]);
   };
   // Alone, a pedestrian's equilibrium is its constant-velocity path (every cost term 0). Pairs
-  // whose constant-velocity paths come within the range plus a margin start in one component.
-  constexpr double kMargin = 1.0;  // m
+  // whose constant-velocity paths come within the range start in one component; the merges
+  // below catch the rest. (A margin of 1 m beyond the range gave the same answers on Univ at
+  // 3x the median time per window: larger components solved from the start.)
   std::vector<int> parent(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) parent[static_cast<size_t>(i)] = i;
   for (int a = 0; a < n; ++a)
     for (int b = a + 1; b < n; ++b)
-      if (interacting(a, b) && come_within(out.positions[static_cast<size_t>(a)], out.positions[static_cast<size_t>(b)], m.range + kMargin))
+      if (interacting(a, b) && come_within(out.positions[static_cast<size_t>(a)], out.positions[static_cast<size_t>(b)], m.range))
         parent[static_cast<size_t>(root(parent, a))] = root(parent, b);
   std::vector<char> dirty(static_cast<size_t>(n), 1);  // per root: to be solved
   out.ok = true;

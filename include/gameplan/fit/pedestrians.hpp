@@ -49,7 +49,7 @@ Game window_game(const PedestrianModel& model, const TrackWindow& window, int ob
 
 /// A window's prediction: the equilibrium's positions per pedestrian (2 x predict; constant
 /// velocity where the solve failed), solved component by component. Pedestrians whose
-/// constant-velocity paths stay beyond the range (plus 1 m) of each other's pay no proximity
+/// constant-velocity paths stay beyond the range of each other's pay no proximity
 /// cost, so the potential separates and each group is a game of its own (alone: constant
 /// velocity, no solve); components whose answers come within the range are merged and solved
 /// again, so the answer is the whole window's equilibrium.
