@@ -353,8 +353,17 @@ file(WRITE "${WORK}/obs_bad_step.csv" "agent,step,x,y\nagent1,51,0,0\n")
 expect(2 "obs_bad_step.csv:2: step '51'" fit "${EXAMPLES}/fit/three_unicycles.yaml" "${WORK}/obs_bad_step.csv")
 file(WRITE "${WORK}/obs_bad_value.csv" "agent,step,x,y\nagent1,3,nan,0\n")
 expect(2 "not a finite number" fit "${EXAMPLES}/fit/three_unicycles.yaml" "${WORK}/obs_bad_value.csv")
-expect(2 "only 'likelihood' is built" fit "${EXAMPLES}/fit/three_unicycles.yaml"
-       "${EXAMPLES}/fit/three_unicycles_observed.csv" --method residual)
+# The KKT-residual fit: no solve per step, one at the answer; its d_m is near the truth (2).
+expect(0 "" fit "${EXAMPLES}/fit/three_unicycles.yaml" "${EXAMPLES}/fit/three_unicycles_observed.csv"
+       --method residual --json)
+require_keys("${OUT}" "fit --method residual" kkt_residual residual parameters)
+string(JSON dm GET "${OUT}" parameters interactions.0.d_m value)
+string(JSON solves GET "${OUT}" solves)
+if(dm LESS 1.8 OR dm GREATER 2.2 OR NOT solves EQUAL 1)
+  message(FATAL_ERROR "fit --method residual: d_m = ${dm} (the truth is 2), ${solves} solves (1 expected)")
+endif()
+expect(2 "method: bogus not in" fit "${EXAMPLES}/fit/three_unicycles.yaml"
+       "${EXAMPLES}/fit/three_unicycles_observed.csv" --method bogus)
 expect(2 "no key 'S'" fit "${EXAMPLES}/fit/three_unicycles.yaml" "${EXAMPLES}/fit/three_unicycles_observed.csv"
        --fit agents.agent1.cost.S.0)
 expect(2 "nothing to fit" fit "${EXAMPLES}/three_unicycles.yaml" "${EXAMPLES}/fit/three_unicycles_observed.csv")

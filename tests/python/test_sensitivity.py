@@ -93,8 +93,17 @@ def test_fit_recovers_the_example_and_writes_the_fitted_scenario():
     obs["agent2"][7] = np.nan
     f2 = gameplan.fit(sc, obs)
     assert f2.residual < 1e-5 and abs(f2.parameters["interactions.0.d_m"] - 2.0) < 1e-3, f2
-    with pytest.raises(gameplan.InputError, match="only 'likelihood'"):
-        gameplan.fit(sc, obs, method="residual")
+    # The KKT-residual fit from every exact position (said so: the file's noise is 5 cm, which
+    # would smooth them): near the truth without a solve per step (the unicycles' unobserved
+    # terminal headings and speeds bias it a little).
+    every = {a.name: a.states[:, :2].copy() for a in r.agents}
+    f3 = gameplan.fit(sc, every, method="residual", noise=1e-6)
+    assert f3.converged and f3.solves == 1 and f3.kkt_residual >= 0, f3
+    assert abs(f3.parameters["interactions.0.d_m"] - 2.0) < 0.01, f3
+    assert abs(f3.parameters["agents.agent2.cost.R.1"] - 1.0) < 0.02, f3
+    assert abs(f3.parameters["agents.agent1.cost.goal.0"]) < 0.02, f3
+    with pytest.raises(gameplan.InputError, match="the methods are"):
+        gameplan.fit(sc, obs, method="bogus")
     with pytest.raises(gameplan.InputError, match="not in the scenario"):
         gameplan.fit(sc, {"nobody": np.zeros((3, 2))})
 
