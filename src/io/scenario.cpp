@@ -488,19 +488,9 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
   read_mpc_goal_changes(rd, m, g, index, ms);
 }
 
-Scenario parse_checked(const std::string& text, const std::string& source) {
-  Reader rd(source);
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
-  }
-  if (!root.IsMap()) throw ScenarioError(source + ": expected a mapping at the top level");
-  rd.check_keys(root, "", {"name", "description", "horizon", "dt", "integrator", "agents",
-                           "interactions", "constraints", "solve", "mpc", "fit"});
-  Scenario sc;
-  sc.source = source;
+/// name, description, horizon and dt; returns the default integrator of the continuous-time
+/// models (unicycle, car), which a model may override.
+Integrator read_header(const Reader& rd, const YAML::Node& root, const std::string& source, Scenario& sc) {
   Game& g = sc.game;
   g.name = root["name"].IsDefined() ? rd.name(root["name"], "name") : source;
   if (root["description"].IsDefined()) sc.description = rd.string(root["description"], "description");
@@ -511,74 +501,59 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
             "at most " + std::to_string(kMaxHorizon) + " steps (a longer plan is a receding-horizon job)");
   g.dt = rd.number(rd.require(root, "dt", ""), "dt");
   if (!(g.dt > 0)) rd.fail(root["dt"], "dt", "must be > 0 (seconds per step)");
+  return root["integrator"].IsDefined() ? read_integrator(rd, root["integrator"], "integrator") : Integrator::Euler;
+}
 
-  // The default integrator of the continuous-time models (unicycle, car); a model may override it.
-  const Integrator integrator = root["integrator"].IsDefined()
-                                    ? read_integrator(rd, root["integrator"], "integrator")
-                                    : Integrator::Euler;
-  const YAML::Node agents = rd.require(root, "agents", "");
-  if (!agents.IsSequence() || agents.size() == 0) rd.fail(agents, "agents", "expected a non-empty list");
-  std::map<std::string, int> index;
-  std::vector<YAML::Node> cost_nodes;
-  for (size_t a = 0; a < agents.size(); ++a) {
-    const std::string key = "agents[" + std::to_string(a) + "]";
-    const YAML::Node n = agents[a];
-    rd.check_keys(n, key, {"name", "dynamics", "initial_state", "cost"});
-    Agent ag;
-    ag.name = rd.name(rd.require(n, "name", key), key + ".name");
-    if (index.count(ag.name)) rd.fail(n["name"], key + ".name", "duplicate agent name '" + ag.name + "'");
-    index[ag.name] = static_cast<int>(a);
-    ag.dynamics = read_dynamics(rd, rd.require(n, "dynamics", key), key + ".dynamics", g.dt, integrator);
-    const int nx = ag.dynamics->state_dim(), nu = ag.dynamics->control_dim();
-    ag.initial_state = rd.vector(rd.require(n, "initial_state", key), key + ".initial_state", nx);
-    const YAML::Node c = rd.require(n, "cost", key);
-    const std::string ck = key + ".cost";
-    rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "reference", "lanes", "joint_Q", "joint_Q_terminal"});
-    if (c["Q"].IsDefined()) {
-      ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
-      rd.check_weight(c["Q"], ck + ".Q", ag.cost.Q, false);
-    }
-    ag.cost.R = rd.matrix(rd.require(c, "R", ck), ck + ".R", nu, nu, true);
-    rd.check_weight(c["R"], ck + ".R", ag.cost.R, true);
-    if (c["Q_terminal"].IsDefined()) {
-      ag.cost.Q_terminal = rd.matrix(c["Q_terminal"], ck + ".Q_terminal", nx, nx, true);
-      rd.check_weight(c["Q_terminal"], ck + ".Q_terminal", ag.cost.Q_terminal, false);
-    }
-    if (c["goal"].IsDefined() && c["reference"].IsDefined())
-      rd.fail(c["reference"], ck + ".reference", "give either goal or reference");
-    if (c["goal"].IsDefined()) {
-      ag.cost.reference = rd.vector(c["goal"], ck + ".goal", nx);
-    } else if (c["reference"].IsDefined()) {
-      ag.cost.reference = read_reference(rd, c["reference"], ck + ".reference", nx, g.horizon);
-    } else if (ag.cost.Q.size() || ag.cost.Q_terminal.size()) {
-      // An implicit origin is a silent guess; say where the agent is meant to go.
-      rd.fail(c, ck + ".goal", "is required with Q or Q_terminal (write goal: [0, ...] for the origin)");
-    }
-    if (c["lanes"].IsDefined()) {
-      const YAML::Node lanes = c["lanes"];
-      if (!lanes.IsSequence()) rd.fail(lanes, ck + ".lanes", "expected a list of {points, weight}");
-      if (ag.dynamics->position_indices().size() < 2)
-        rd.fail(lanes, ck + ".lanes", "a lane needs an agent with a planar position");
-      for (size_t l = 0; l < lanes.size(); ++l) {
-        const std::string lk = ck + ".lanes[" + std::to_string(l) + "]";
-        rd.check_keys(lanes[l], lk, {"points", "weight"});
-        Lane lane;
-        lane.points = rd.matrix(rd.require(lanes[l], "points", lk), lk + ".points", -1, 2).transpose();
-        if (lane.points.cols() < 2) rd.fail(lanes[l]["points"], lk + ".points", "needs at least two points");
-        for (int p = 0; p + 1 < lane.points.cols(); ++p)
-          if ((lane.points.col(p + 1) - lane.points.col(p)).norm() == 0.0)
-            rd.fail(lanes[l]["points"], lk + ".points",
-                    "points " + std::to_string(p) + " and " + std::to_string(p + 1) + " coincide");
-        lane.weight = rd.number(rd.require(lanes[l], "weight", lk), lk + ".weight");
-        if (!(lane.weight >= 0)) rd.fail(lanes[l]["weight"], lk + ".weight", "must be >= 0");
-        ag.cost.lanes.push_back(lane);
-      }
-    }
-    cost_nodes.push_back(c);
-    g.agents.push_back(std::move(ag));
+void read_lanes(const Reader& rd, const YAML::Node& lanes, const std::string& ck, Agent& ag) {
+  if (!lanes.IsSequence()) rd.fail(lanes, ck + ".lanes", "expected a list of {points, weight}");
+  if (ag.dynamics->position_indices().size() < 2)
+    rd.fail(lanes, ck + ".lanes", "a lane needs an agent with a planar position");
+  for (size_t l = 0; l < lanes.size(); ++l) {
+    const std::string lk = ck + ".lanes[" + std::to_string(l) + "]";
+    rd.check_keys(lanes[l], lk, {"points", "weight"});
+    Lane lane;
+    lane.points = rd.matrix(rd.require(lanes[l], "points", lk), lk + ".points", -1, 2).transpose();
+    if (lane.points.cols() < 2) rd.fail(lanes[l]["points"], lk + ".points", "needs at least two points");
+    for (int p = 0; p + 1 < lane.points.cols(); ++p)
+      if ((lane.points.col(p + 1) - lane.points.col(p)).norm() == 0.0)
+        rd.fail(lanes[l]["points"], lk + ".points",
+                "points " + std::to_string(p) + " and " + std::to_string(p + 1) + " coincide");
+    lane.weight = rd.number(rd.require(lanes[l], "weight", lk), lk + ".weight");
+    if (!(lane.weight >= 0)) rd.fail(lanes[l]["weight"], lk + ".weight", "must be >= 0");
+    ag.cost.lanes.push_back(lane);
   }
+}
+
+/// The agent's own cost (its joint-state terms wait for every agent: read_joint_costs).
+void read_cost(const Reader& rd, const YAML::Node& c, const std::string& ck, int horizon, Agent& ag) {
+  const int nx = ag.dynamics->state_dim(), nu = ag.dynamics->control_dim();
+  rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "reference", "lanes", "joint_Q", "joint_Q_terminal"});
+  if (c["Q"].IsDefined()) {
+    ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
+    rd.check_weight(c["Q"], ck + ".Q", ag.cost.Q, false);
+  }
+  ag.cost.R = rd.matrix(rd.require(c, "R", ck), ck + ".R", nu, nu, true);
+  rd.check_weight(c["R"], ck + ".R", ag.cost.R, true);
+  if (c["Q_terminal"].IsDefined()) {
+    ag.cost.Q_terminal = rd.matrix(c["Q_terminal"], ck + ".Q_terminal", nx, nx, true);
+    rd.check_weight(c["Q_terminal"], ck + ".Q_terminal", ag.cost.Q_terminal, false);
+  }
+  if (c["goal"].IsDefined() && c["reference"].IsDefined())
+    rd.fail(c["reference"], ck + ".reference", "give either goal or reference");
+  if (c["goal"].IsDefined()) {
+    ag.cost.reference = rd.vector(c["goal"], ck + ".goal", nx);
+  } else if (c["reference"].IsDefined()) {
+    ag.cost.reference = read_reference(rd, c["reference"], ck + ".reference", nx, horizon);
+  } else if (ag.cost.Q.size() || ag.cost.Q_terminal.size()) {
+    // An implicit origin is a silent guess; say where the agent is meant to go.
+    rd.fail(c, ck + ".goal", "is required with Q or Q_terminal (write goal: [0, ...] for the origin)");
+  }
+  if (c["lanes"].IsDefined()) read_lanes(rd, c["lanes"], ck, ag);
+}
+
+/// Joint-state (LQ) costs need the joint dimension, known once all agents are read.
+void read_joint_costs(const Reader& rd, const std::vector<YAML::Node>& cost_nodes, Game& g) {
   const int N = g.num_agents(), nx = g.joint_state_dim();
-  // Joint-state (LQ) costs need the joint dimension, known once all agents are read.
   for (int a = 0; a < N; ++a) {
     const YAML::Node c = cost_nodes[static_cast<size_t>(a)];
     const std::string ck = "agents[" + std::to_string(a) + "].cost";
@@ -602,258 +577,336 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
       rd.fail(c["joint_Q_terminal"], ck + ".joint_Q_terminal", "needs joint_Q as well");
     }
   }
+}
 
-  if (root["interactions"].IsDefined()) {
-    const YAML::Node list = root["interactions"];
-    if (!list.IsSequence()) rd.fail(list, "interactions", "expected a list");
-    for (size_t r = 0; r < list.size(); ++r) {
-      const std::string key = "interactions[" + std::to_string(r) + "]";
-      const YAML::Node n = list[r];
-      rd.check_keys(n, key, {"type", "d_m", "agents", "coefficients", "form", "schedule"});
-      const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
-      if (type != "proximity") rd.fail(n["type"], key + ".type", "unknown interaction (expected proximity)");
-      const double d_m = rd.number(rd.require(n, "d_m", key), key + ".d_m");
-      if (!(d_m > 0)) rd.fail(n["d_m"], key + ".d_m", "must be > 0 (metres)");
-      std::vector<int> who(static_cast<size_t>(N));
-      for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
-      if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
-      if (who.size() < 2) rd.fail(n, key + ".agents", "an interaction needs at least two agents");
-      // Coefficients: one set, or a schedule of sets each applying from a step on.
-      std::vector<Mat> per_step(static_cast<size_t>(g.horizon + 1));
-      std::vector<std::string> names;
-      for (const auto& ag : g.agents) names.push_back(ag.name);
-      if (n["schedule"].IsDefined()) {
-        if (n["coefficients"].IsDefined())
-          rd.fail(n["coefficients"], key + ".coefficients", "give either coefficients or schedule");
-        if (n["form"].IsDefined())
-          rd.fail(n["form"], key + ".form", "does not apply beside schedule (give form in each schedule entry)");
-        const YAML::Node s = n["schedule"];
-        if (!s.IsSequence() || s.size() == 0) rd.fail(s, key + ".schedule", "expected a non-empty list");
-        int prev = -1;
-        std::vector<std::pair<int, Mat>> entries;
-        for (size_t e = 0; e < s.size(); ++e) {
-          const std::string sk = key + ".schedule[" + std::to_string(e) + "]";
-          rd.check_keys(s[e], sk, {"from_step", "coefficients", "form"});
-          const int from = rd.integer(rd.require(s[e], "from_step", sk), sk + ".from_step");
-          if (e == 0 && from != 0) rd.fail(s[e], sk + ".from_step", "the first entry must start at 0");
-          if (from <= prev || from > g.horizon)
-            rd.fail(s[e], sk + ".from_step", "steps must increase and stay within 0..horizon");
-          prev = from;
-          entries.emplace_back(from, read_coefficients(rd, rd.require(s[e], "coefficients", sk),
-                                                       sk + ".coefficients", index, who, names,
-                                                       s[e]["form"], sk + ".form"));
-        }
-        for (size_t e = 0; e < entries.size(); ++e) {
-          const int end = e + 1 < entries.size() ? entries[e + 1].first : g.horizon + 1;
-          for (int k = entries[e].first; k < end; ++k) per_step[static_cast<size_t>(k)] = entries[e].second;
-        }
-      } else {
-        const Mat C = read_coefficients(rd, rd.require(n, "coefficients", key), key + ".coefficients",
-                                        index, who, names, n["form"], key + ".form");
-        for (auto& m : per_step) m = C;
+/// The agents, their names indexed.
+void read_agents(const Reader& rd, const YAML::Node& root, Integrator integrator, Game& g,
+                 std::map<std::string, int>& index) {
+  const YAML::Node agents = rd.require(root, "agents", "");
+  if (!agents.IsSequence() || agents.size() == 0) rd.fail(agents, "agents", "expected a non-empty list");
+  std::vector<YAML::Node> cost_nodes;
+  for (size_t a = 0; a < agents.size(); ++a) {
+    const std::string key = "agents[" + std::to_string(a) + "]";
+    const YAML::Node n = agents[a];
+    rd.check_keys(n, key, {"name", "dynamics", "initial_state", "cost"});
+    Agent ag;
+    ag.name = rd.name(rd.require(n, "name", key), key + ".name");
+    if (index.count(ag.name)) rd.fail(n["name"], key + ".name", "duplicate agent name '" + ag.name + "'");
+    index[ag.name] = static_cast<int>(a);
+    ag.dynamics = read_dynamics(rd, rd.require(n, "dynamics", key), key + ".dynamics", g.dt, integrator);
+    ag.initial_state = rd.vector(rd.require(n, "initial_state", key), key + ".initial_state", ag.dynamics->state_dim());
+    const YAML::Node c = rd.require(n, "cost", key);
+    read_cost(rd, c, key + ".cost", g.horizon, ag);
+    cost_nodes.push_back(c);
+    g.agents.push_back(std::move(ag));
+  }
+  read_joint_costs(rd, cost_nodes, g);
+}
+
+/// The per-step coefficient matrices of an interaction (among `who`, in that order): one set,
+/// or a schedule of sets each applying from a step on.
+std::vector<Mat> read_interaction_coefficients(const Reader& rd, const YAML::Node& n, const std::string& key,
+                                               const Game& g, const std::map<std::string, int>& index,
+                                               const std::vector<int>& who) {
+  std::vector<Mat> per_step(static_cast<size_t>(g.horizon + 1));
+  std::vector<std::string> names;
+  for (const auto& ag : g.agents) names.push_back(ag.name);
+  if (!n["schedule"].IsDefined()) {
+    const Mat C = read_coefficients(rd, rd.require(n, "coefficients", key), key + ".coefficients", index, who, names,
+                                    n["form"], key + ".form");
+    for (auto& m : per_step) m = C;
+    return per_step;
+  }
+  if (n["coefficients"].IsDefined())
+    rd.fail(n["coefficients"], key + ".coefficients", "give either coefficients or schedule");
+  if (n["form"].IsDefined())
+    rd.fail(n["form"], key + ".form", "does not apply beside schedule (give form in each schedule entry)");
+  const YAML::Node s = n["schedule"];
+  if (!s.IsSequence() || s.size() == 0) rd.fail(s, key + ".schedule", "expected a non-empty list");
+  int prev = -1;
+  std::vector<std::pair<int, Mat>> entries;
+  for (size_t e = 0; e < s.size(); ++e) {
+    const std::string sk = key + ".schedule[" + std::to_string(e) + "]";
+    rd.check_keys(s[e], sk, {"from_step", "coefficients", "form"});
+    const int from = rd.integer(rd.require(s[e], "from_step", sk), sk + ".from_step");
+    if (e == 0 && from != 0) rd.fail(s[e], sk + ".from_step", "the first entry must start at 0");
+    if (from <= prev || from > g.horizon)
+      rd.fail(s[e], sk + ".from_step", "steps must increase and stay within 0..horizon");
+    prev = from;
+    entries.emplace_back(from, read_coefficients(rd, rd.require(s[e], "coefficients", sk), sk + ".coefficients",
+                                                 index, who, names, s[e]["form"], sk + ".form"));
+  }
+  for (size_t e = 0; e < entries.size(); ++e) {
+    const int end = e + 1 < entries.size() ? entries[e + 1].first : g.horizon + 1;
+    for (int k = entries[e].first; k < end; ++k) per_step[static_cast<size_t>(k)] = entries[e].second;
+  }
+  return per_step;
+}
+
+/// One interaction: a pair term for every pair of its agents with a non-zero coefficient.
+void read_interaction(const Reader& rd, const YAML::Node& n, const std::string& key, Game& g,
+                      const std::map<std::string, int>& index) {
+  const int N = g.num_agents();
+  rd.check_keys(n, key, {"type", "d_m", "agents", "coefficients", "form", "schedule"});
+  const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
+  if (type != "proximity") rd.fail(n["type"], key + ".type", "unknown interaction (expected proximity)");
+  const double d_m = rd.number(rd.require(n, "d_m", key), key + ".d_m");
+  if (!(d_m > 0)) rd.fail(n["d_m"], key + ".d_m", "must be > 0 (metres)");
+  std::vector<int> who(static_cast<size_t>(N));
+  for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
+  if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
+  if (who.size() < 2) rd.fail(n, key + ".agents", "an interaction needs at least two agents");
+  const std::vector<Mat> per_step = read_interaction_coefficients(rd, n, key, g, index, who);
+  for (size_t a = 0; a < who.size(); ++a)
+    for (size_t b = a + 1; b < who.size(); ++b) {
+      // per_step is indexed like `who`; the Interaction stores the pair with i < j.
+      const bool swapped = who[a] > who[b];
+      Interaction in;
+      in.i = std::min(who[a], who[b]);
+      in.j = std::max(who[a], who[b]);
+      in.d_m = d_m;
+      bool any = false;
+      for (const Mat& C : per_step) {
+        const double ab = C(static_cast<int>(a), static_cast<int>(b));
+        const double ba = C(static_cast<int>(b), static_cast<int>(a));
+        in.c_ij.push_back(swapped ? ba : ab);
+        in.c_ji.push_back(swapped ? ab : ba);
+        any = any || ab > 0 || ba > 0;
       }
-      for (size_t a = 0; a < who.size(); ++a)
-        for (size_t b = a + 1; b < who.size(); ++b) {
-          // per_step is indexed like `who`; the Interaction stores the pair with i < j.
-          const bool swapped = who[a] > who[b];
-          Interaction in;
-          in.i = std::min(who[a], who[b]);
-          in.j = std::max(who[a], who[b]);
-          in.d_m = d_m;
-          bool any = false;
-          for (const Mat& C : per_step) {
-            const double ab = C(static_cast<int>(a), static_cast<int>(b));
-            const double ba = C(static_cast<int>(b), static_cast<int>(a));
-            in.c_ij.push_back(swapped ? ba : ab);
-            in.c_ji.push_back(swapped ? ab : ba);
-            any = any || ab > 0 || ba > 0;
-          }
-          if (!any) continue;  // c = 0 both ways at every step: the pair does not interact
-          g.interactions.push_back(std::move(in));
-        }
+      if (!any) continue;  // c = 0 both ways at every step: the pair does not interact
+      g.interactions.push_back(std::move(in));
     }
-  }
+}
 
-  if (root["constraints"].IsDefined()) {
-    const YAML::Node list = root["constraints"];
-    if (!list.IsSequence()) rd.fail(list, "constraints", "expected a list");
-    using K = SharedConstraint::Kind;
-    for (size_t r = 0; r < list.size(); ++r) {
-      const std::string key = "constraints[" + std::to_string(r) + "]";
-      const YAML::Node n = list[r];
-      const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
-      // Keys that do not apply to the type are errors, not silently ignored.
-      if (type == "min_distance" || type == "distance_equality")
-        rd.check_keys(n, key, {"type", "agents", "distance"});
-      else if (type == "control_bounds" || type == "state_bounds")
-        rd.check_keys(n, key, {"type", "agents", "lower", "upper"});
-      else if (type == "speed_limit")
-        rd.check_keys(n, key, {"type", "agents", "max", "controls", "states"});
-      else if (type == "cylinder_clearance")
-        rd.check_keys(n, key, {"type", "agents", "around", "radius", "height"});
-      std::vector<int> who(static_cast<size_t>(N));
-      for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
-      if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
-      if (type == "min_distance" || type == "distance_equality") {
-        const double d = rd.number(rd.require(n, "distance", key), key + ".distance");
-        if (!(d > 0)) rd.fail(n["distance"], key + ".distance", "must be > 0");
-        if (type == "distance_equality" && who.size() != 2)
-          rd.fail(n, key + ".agents", "a distance equality (rod) joins exactly two agents");
-        if (who.size() < 2) rd.fail(n, key + ".agents", "a distance constraint needs at least two agents");
-        for (size_t a = 0; a < who.size(); ++a)
-          for (size_t b = a + 1; b < who.size(); ++b) {
-            SharedConstraint c;
-            c.kind = type == "min_distance" ? K::MinDistance : K::DistanceEquality;
-            c.agents = {who[a], who[b]};
-            c.distance = d;
-            for (int ag : c.agents)
-              if (g.agents[static_cast<size_t>(ag)].dynamics->position_indices().empty())
-                rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(ag)].name + "' has no position");
-            g.constraints.push_back(c);
-          }
-      } else if (type == "control_bounds" || type == "state_bounds") {
-        for (int a : who) {
-          const auto& d = *g.agents[static_cast<size_t>(a)].dynamics;
-          const int dim = type == "control_bounds" ? d.control_dim() : d.state_dim();
-          SharedConstraint c;
-          c.kind = type == "control_bounds" ? K::ControlBounds : K::StateBounds;
-          c.agents = {a};
-          c.lower = Vec::Constant(dim, -INFINITY);
-          c.upper = Vec::Constant(dim, INFINITY);
-          auto read_bound = [&](const char* name, Vec& out) {
-            if (!n[name].IsDefined()) return;
-            const YAML::Node b = n[name];
-            if (b.IsScalar()) { out.setConstant(rd.number(b, key + "." + name)); return; }
-            if (!b.IsSequence() || static_cast<int>(b.size()) != dim)
-              rd.fail(b, key + "." + name, "expected a number or " + std::to_string(dim) + " entries");
-            for (int e = 0; e < dim; ++e) {
-              const YAML::Node v = b[static_cast<size_t>(e)];
-              if (v.IsNull() || (v.IsScalar() && v.Scalar() == "none")) continue;  // unbounded
-              out(e) = rd.number(v, key + "." + name + "[" + std::to_string(e) + "]");
-            }
-          };
-          read_bound("lower", c.lower);
-          read_bound("upper", c.upper);
-          if (!n["lower"].IsDefined() && !n["upper"].IsDefined())
-            rd.fail(n, key, "bounds need lower, upper or both");
-          if (!c.lower.array().isFinite().any() && !c.upper.array().isFinite().any())
-            rd.fail(n, key, "every bound is none: the constraint bounds nothing (remove it)");
-          for (int e = 0; e < dim; ++e)
-            if (c.lower(e) > c.upper(e)) rd.fail(n, key, "lower bound above upper bound at entry " + std::to_string(e));
-          g.constraints.push_back(c);
-        }
-      } else if (type == "speed_limit") {
-        const double vmax = rd.number(rd.require(n, "max", key), key + ".max");
-        if (!(vmax > 0) || !std::isfinite(vmax)) rd.fail(n["max"], key + ".max", "must be a positive number (m/s)");
-        if (n["controls"].IsDefined() == n["states"].IsDefined())
-          rd.fail(n, key, "give the entries of the speed as either controls: [...] or states: [...]");
-        const bool on_u = n["controls"].IsDefined();
-        const std::string which = on_u ? "controls" : "states";
-        const Vec e = rd.vector(n[which], key + "." + which);
-        for (int a : who) {
-          const auto& d = *g.agents[static_cast<size_t>(a)].dynamics;
-          const int dim = on_u ? d.control_dim() : d.state_dim();
-          SharedConstraint c;
-          c.kind = K::SpeedLimit;
-          c.agents = {a};
-          c.distance = vmax;
-          c.on_controls = on_u;
-          for (int r = 0; r < e.size(); ++r) {
-            if (e(r) < 0 || e(r) >= dim || e(r) != std::floor(e(r)))
-              rd.fail(n[which], key + "." + which,
-                      "entries must be " + which + " indices 0.." + std::to_string(dim - 1) + " of agent '" +
-                          g.agents[static_cast<size_t>(a)].name + "'");
-            c.entries.push_back(static_cast<int>(e(r)));
-          }
-          if (c.entries.empty()) rd.fail(n[which], key + "." + which, "needs at least one entry");
-          g.constraints.push_back(c);
-        }
-      } else if (type == "cylinder_clearance") {
-        // agents: the ones kept out; around: the agents that are cylinders (people).
-        const std::vector<int> around = read_agent_list(rd, rd.require(n, "around", key), key + ".around", index);
-        const double r = rd.number(rd.require(n, "radius", key), key + ".radius");
-        const double h = rd.number(rd.require(n, "height", key), key + ".height");
-        if (!(r > 0) || !std::isfinite(r)) rd.fail(n["radius"], key + ".radius", "must be a positive number (m)");
-        if (!(h > 0) || !std::isfinite(h)) rd.fail(n["height"], key + ".height", "must be a positive number (m)");
-        for (int a : who)
-          for (int b : around) {
-            if (a == b) rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(a)].name + "' is in both agents and around");
-            for (int ag : {a, b})
-              if (g.agents[static_cast<size_t>(ag)].dynamics->position_indices().size() != 3)
-                rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(ag)].name +
-                                    "' needs a 3-D position (x, y, z) for a cylinder clearance");
-            SharedConstraint c;
-            c.kind = K::CylinderClearance;
-            c.agents = {a, b};
-            c.distance = r;
-            c.height = h;
-            g.constraints.push_back(c);
-          }
-      } else {
-        rd.fail(n["type"], key + ".type",
-                "unknown constraint '" + type +
-                    "' (expected min_distance, distance_equality, control_bounds, state_bounds, "
-                    "speed_limit or cylinder_clearance)");
+using Kind = SharedConstraint::Kind;
+
+void read_distance_constraint(const Reader& rd, const YAML::Node& n, const std::string& key, const std::string& type,
+                              const std::vector<int>& who, Game& g) {
+  const double d = rd.number(rd.require(n, "distance", key), key + ".distance");
+  if (!(d > 0)) rd.fail(n["distance"], key + ".distance", "must be > 0");
+  if (type == "distance_equality" && who.size() != 2)
+    rd.fail(n, key + ".agents", "a distance equality (rod) joins exactly two agents");
+  if (who.size() < 2) rd.fail(n, key + ".agents", "a distance constraint needs at least two agents");
+  for (size_t a = 0; a < who.size(); ++a)
+    for (size_t b = a + 1; b < who.size(); ++b) {
+      SharedConstraint c;
+      c.kind = type == "min_distance" ? Kind::MinDistance : Kind::DistanceEquality;
+      c.agents = {who[a], who[b]};
+      c.distance = d;
+      for (int ag : c.agents)
+        if (g.agents[static_cast<size_t>(ag)].dynamics->position_indices().empty())
+          rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(ag)].name + "' has no position");
+      g.constraints.push_back(c);
+    }
+}
+
+void read_bounds_constraint(const Reader& rd, const YAML::Node& n, const std::string& key, const std::string& type,
+                            const std::vector<int>& who, Game& g) {
+  for (int a : who) {
+    const auto& d = *g.agents[static_cast<size_t>(a)].dynamics;
+    const int dim = type == "control_bounds" ? d.control_dim() : d.state_dim();
+    SharedConstraint c;
+    c.kind = type == "control_bounds" ? Kind::ControlBounds : Kind::StateBounds;
+    c.agents = {a};
+    c.lower = Vec::Constant(dim, -INFINITY);
+    c.upper = Vec::Constant(dim, INFINITY);
+    auto read_bound = [&](const char* name, Vec& out) {
+      if (!n[name].IsDefined()) return;
+      const YAML::Node b = n[name];
+      if (b.IsScalar()) {
+        out.setConstant(rd.number(b, key + "." + name));
+        return;
       }
-    }
+      if (!b.IsSequence() || static_cast<int>(b.size()) != dim)
+        rd.fail(b, key + "." + name, "expected a number or " + std::to_string(dim) + " entries");
+      for (int e = 0; e < dim; ++e) {
+        const YAML::Node v = b[static_cast<size_t>(e)];
+        if (v.IsNull() || (v.IsScalar() && v.Scalar() == "none")) continue;  // unbounded
+        out(e) = rd.number(v, key + "." + name + "[" + std::to_string(e) + "]");
+      }
+    };
+    read_bound("lower", c.lower);
+    read_bound("upper", c.upper);
+    if (!n["lower"].IsDefined() && !n["upper"].IsDefined()) rd.fail(n, key, "bounds need lower, upper or both");
+    if (!c.lower.array().isFinite().any() && !c.upper.array().isFinite().any())
+      rd.fail(n, key, "every bound is none: the constraint bounds nothing (remove it)");
+    for (int e = 0; e < dim; ++e)
+      if (c.lower(e) > c.upper(e)) rd.fail(n, key, "lower bound above upper bound at entry " + std::to_string(e));
+    g.constraints.push_back(c);
   }
+}
 
-  if (root["solve"].IsDefined()) {
-    const YAML::Node s = root["solve"];
-    rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                               "second_order_dynamics", "solver", "backend", "initial_guess",
-                               "linear_solver"});
-    if (s["linear_solver"].IsDefined()) {
-      sc.solve.linear_solver = rd.string(s["linear_solver"], "solve.linear_solver");
-      if (sc.solve.linear_solver != "auto" && sc.solve.linear_solver != "riccati" &&
-          sc.solve.linear_solver != "sparse")
-        rd.fail(s["linear_solver"], "solve.linear_solver", "expected riccati, sparse or auto");
+void read_speed_limit(const Reader& rd, const YAML::Node& n, const std::string& key, const std::vector<int>& who,
+                      Game& g) {
+  const double vmax = rd.number(rd.require(n, "max", key), key + ".max");
+  if (!(vmax > 0) || !std::isfinite(vmax)) rd.fail(n["max"], key + ".max", "must be a positive number (m/s)");
+  if (n["controls"].IsDefined() == n["states"].IsDefined())
+    rd.fail(n, key, "give the entries of the speed as either controls: [...] or states: [...]");
+  const bool on_u = n["controls"].IsDefined();
+  const std::string which = on_u ? "controls" : "states";
+  const Vec e = rd.vector(n[which], key + "." + which);
+  for (int a : who) {
+    const auto& d = *g.agents[static_cast<size_t>(a)].dynamics;
+    const int dim = on_u ? d.control_dim() : d.state_dim();
+    SharedConstraint c;
+    c.kind = Kind::SpeedLimit;
+    c.agents = {a};
+    c.distance = vmax;
+    c.on_controls = on_u;
+    for (int r = 0; r < e.size(); ++r) {
+      if (e(r) < 0 || e(r) >= dim || e(r) != std::floor(e(r)))
+        rd.fail(n[which], key + "." + which,
+                "entries must be " + which + " indices 0.." + std::to_string(dim - 1) + " of agent '" +
+                    g.agents[static_cast<size_t>(a)].name + "'");
+      c.entries.push_back(static_cast<int>(e(r)));
     }
-    if (s["initial_guess"].IsDefined()) {
-      sc.solve.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
-      if (sc.solve.initial_guess != "auto" && sc.solve.initial_guess != "zero" && sc.solve.initial_guess != "solo")
-        rd.fail(s["initial_guess"], "solve.initial_guess", "expected auto, zero or solo");
-    }
-    if (s["backend"].IsDefined()) {
-      sc.solve.backend = rd.string(s["backend"], "solve.backend");
-      if (sc.solve.backend != "altro" && sc.solve.backend != "ipopt")
-        rd.fail(s["backend"], "solve.backend", "expected altro or ipopt");
-    }
-    if (s["solver"].IsDefined()) {
-      sc.solve.solver = rd.string(s["solver"], "solve.solver");
-      if (sc.solve.solver != "auto" && sc.solve.solver != "potential" && sc.solve.solver != "algames" &&
-          sc.solve.solver != "mcp")
-        rd.fail(s["solver"], "solve.solver", "expected potential, algames, mcp or auto");
-    }
-    if (s["second_order_dynamics"].IsDefined()) {
-      const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");
-      if (v != "true" && v != "false")
-        rd.fail(s["second_order_dynamics"], "solve.second_order_dynamics", "expected true or false");
-      sc.solve.second_order_dynamics = v == "true";
-    }
-    if (s["max_iterations"].IsDefined()) {
-      sc.solve.max_iterations = rd.integer(s["max_iterations"], "solve.max_iterations");
-      if (sc.solve.max_iterations < 1 || sc.solve.max_iterations > kMaxOuterIterations)
-        rd.fail(s["max_iterations"], "solve.max_iterations",
-                "must be in 1.." + std::to_string(kMaxOuterIterations) + " (outer iterations)");
-    }
-    if (s["constraint_tolerance"].IsDefined()) {
-      sc.solve.constraint_tolerance = rd.number(s["constraint_tolerance"], "solve.constraint_tolerance");
-      if (!(sc.solve.constraint_tolerance > 0))
-        rd.fail(s["constraint_tolerance"], "solve.constraint_tolerance", "must be > 0");
-    }
-    if (s["seed"].IsDefined()) {
-      const double seed = rd.number(s["seed"], "solve.seed");
-      if (seed < 0 || seed > 4294967295.0 || seed != std::floor(seed))
-        rd.fail(s["seed"], "solve.seed", "must be an integer in 0..4294967295");
-      sc.solve.seed = static_cast<unsigned>(seed);
-    }
-    if (s["perturbation"].IsDefined()) {
-      sc.solve.perturbation = rd.number(s["perturbation"], "solve.perturbation");
-      if (sc.solve.perturbation < 0) rd.fail(s["perturbation"], "solve.perturbation", "must be >= 0");
-    }
+    if (c.entries.empty()) rd.fail(n[which], key + "." + which, "needs at least one entry");
+    g.constraints.push_back(c);
   }
+}
 
+/// agents: the ones kept out; around: the agents that are cylinders (people).
+void read_cylinder_clearance(const Reader& rd, const YAML::Node& n, const std::string& key,
+                             const std::vector<int>& who, const std::map<std::string, int>& index, Game& g) {
+  const std::vector<int> around = read_agent_list(rd, rd.require(n, "around", key), key + ".around", index);
+  const double r = rd.number(rd.require(n, "radius", key), key + ".radius");
+  const double h = rd.number(rd.require(n, "height", key), key + ".height");
+  if (!(r > 0) || !std::isfinite(r)) rd.fail(n["radius"], key + ".radius", "must be a positive number (m)");
+  if (!(h > 0) || !std::isfinite(h)) rd.fail(n["height"], key + ".height", "must be a positive number (m)");
+  for (int a : who)
+    for (int b : around) {
+      if (a == b) rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(a)].name + "' is in both agents and around");
+      for (int ag : {a, b})
+        if (g.agents[static_cast<size_t>(ag)].dynamics->position_indices().size() != 3)
+          rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(ag)].name +
+                              "' needs a 3-D position (x, y, z) for a cylinder clearance");
+      SharedConstraint c;
+      c.kind = Kind::CylinderClearance;
+      c.agents = {a, b};
+      c.distance = r;
+      c.height = h;
+      g.constraints.push_back(c);
+    }
+}
+
+void read_constraint(const Reader& rd, const YAML::Node& n, const std::string& key, Game& g,
+                     const std::map<std::string, int>& index) {
+  const int N = g.num_agents();
+  const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
+  // Keys that do not apply to the type are errors, not silently ignored.
+  if (type == "min_distance" || type == "distance_equality")
+    rd.check_keys(n, key, {"type", "agents", "distance"});
+  else if (type == "control_bounds" || type == "state_bounds")
+    rd.check_keys(n, key, {"type", "agents", "lower", "upper"});
+  else if (type == "speed_limit")
+    rd.check_keys(n, key, {"type", "agents", "max", "controls", "states"});
+  else if (type == "cylinder_clearance")
+    rd.check_keys(n, key, {"type", "agents", "around", "radius", "height"});
+  std::vector<int> who(static_cast<size_t>(N));
+  for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
+  if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
+  if (type == "min_distance" || type == "distance_equality")
+    read_distance_constraint(rd, n, key, type, who, g);
+  else if (type == "control_bounds" || type == "state_bounds")
+    read_bounds_constraint(rd, n, key, type, who, g);
+  else if (type == "speed_limit")
+    read_speed_limit(rd, n, key, who, g);
+  else if (type == "cylinder_clearance")
+    read_cylinder_clearance(rd, n, key, who, index, g);
+  else
+    rd.fail(n["type"], key + ".type",
+            "unknown constraint '" + type +
+                "' (expected min_distance, distance_equality, control_bounds, state_bounds, "
+                "speed_limit or cylinder_clearance)");
+}
+
+/// A list section (interactions, constraints): each entry by `read`, its key with its index.
+template <class Read>
+void read_list(const Reader& rd, const YAML::Node& root, const char* name, Read read) {
+  if (!root[name].IsDefined()) return;
+  const YAML::Node list = root[name];
+  if (!list.IsSequence()) rd.fail(list, name, "expected a list");
+  for (size_t r = 0; r < list.size(); ++r) read(list[r], std::string(name) + "[" + std::to_string(r) + "]");
+}
+
+/// The solve: section, into sc.solve.
+void read_solve_section(const Reader& rd, const YAML::Node& s, SolveSettings& out) {
+  rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
+                             "second_order_dynamics", "solver", "backend", "initial_guess",
+                             "linear_solver"});
+  if (s["linear_solver"].IsDefined()) {
+    out.linear_solver = rd.string(s["linear_solver"], "solve.linear_solver");
+    if (out.linear_solver != "auto" && out.linear_solver != "riccati" &&
+        out.linear_solver != "sparse")
+      rd.fail(s["linear_solver"], "solve.linear_solver", "expected riccati, sparse or auto");
+  }
+  if (s["initial_guess"].IsDefined()) {
+    out.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
+    if (out.initial_guess != "auto" && out.initial_guess != "zero" && out.initial_guess != "solo")
+      rd.fail(s["initial_guess"], "solve.initial_guess", "expected auto, zero or solo");
+  }
+  if (s["backend"].IsDefined()) {
+    out.backend = rd.string(s["backend"], "solve.backend");
+    if (out.backend != "altro" && out.backend != "ipopt")
+      rd.fail(s["backend"], "solve.backend", "expected altro or ipopt");
+  }
+  if (s["solver"].IsDefined()) {
+    out.solver = rd.string(s["solver"], "solve.solver");
+    if (out.solver != "auto" && out.solver != "potential" && out.solver != "algames" &&
+        out.solver != "mcp")
+      rd.fail(s["solver"], "solve.solver", "expected potential, algames, mcp or auto");
+  }
+  if (s["second_order_dynamics"].IsDefined()) {
+    const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");
+    if (v != "true" && v != "false")
+      rd.fail(s["second_order_dynamics"], "solve.second_order_dynamics", "expected true or false");
+    out.second_order_dynamics = v == "true";
+  }
+  if (s["max_iterations"].IsDefined()) {
+    out.max_iterations = rd.integer(s["max_iterations"], "solve.max_iterations");
+    if (out.max_iterations < 1 || out.max_iterations > kMaxOuterIterations)
+      rd.fail(s["max_iterations"], "solve.max_iterations",
+              "must be in 1.." + std::to_string(kMaxOuterIterations) + " (outer iterations)");
+  }
+  if (s["constraint_tolerance"].IsDefined()) {
+    out.constraint_tolerance = rd.number(s["constraint_tolerance"], "solve.constraint_tolerance");
+    if (!(out.constraint_tolerance > 0))
+      rd.fail(s["constraint_tolerance"], "solve.constraint_tolerance", "must be > 0");
+  }
+  if (s["seed"].IsDefined()) {
+    const double seed = rd.number(s["seed"], "solve.seed");
+    if (seed < 0 || seed > 4294967295.0 || seed != std::floor(seed))
+      rd.fail(s["seed"], "solve.seed", "must be an integer in 0..4294967295");
+    out.seed = static_cast<unsigned>(seed);
+  }
+  if (s["perturbation"].IsDefined()) {
+    out.perturbation = rd.number(s["perturbation"], "solve.perturbation");
+    if (out.perturbation < 0) rd.fail(s["perturbation"], "solve.perturbation", "must be >= 0");
+  }
+}
+
+Scenario parse_checked(const std::string& text, const std::string& source) {
+  Reader rd(source);
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  }
+  if (!root.IsMap()) throw ScenarioError(source + ": expected a mapping at the top level");
+  rd.check_keys(root, "", {"name", "description", "horizon", "dt", "integrator", "agents",
+                           "interactions", "constraints", "solve", "mpc", "fit"});
+  Scenario sc;
+  sc.source = source;
+  Game& g = sc.game;
+  const Integrator integrator = read_header(rd, root, source, sc);
+  std::map<std::string, int> index;
+  read_agents(rd, root, integrator, g, index);
+  read_list(rd, root, "interactions",
+            [&](const YAML::Node& n, const std::string& key) { read_interaction(rd, n, key, g, index); });
+  read_list(rd, root, "constraints",
+            [&](const YAML::Node& n, const std::string& key) { read_constraint(rd, n, key, g, index); });
+  if (root["solve"].IsDefined()) read_solve_section(rd, root["solve"], sc.solve);
   if (root["mpc"].IsDefined()) read_mpc_section(rd, root["mpc"], g, index, sc.mpc);
   if (root["fit"].IsDefined()) read_fit_section(rd, root["fit"], sc.fit);
 
