@@ -276,7 +276,7 @@ agents:
   expect_error(good + "solve: {max_iterations: 1000000000}\n", {"solve.max_iterations", "1..1000"});
   std::string long_horizon = good;
   long_horizon.replace(long_horizon.find("horizon: 10"), 11, "horizon: 1000000000");
-  expect_error(long_horizon, {"horizon", "at most"});
+  expect_error(long_horizon, {"horizon", "1..20000"});
   expect_error(good + "constraints:\n  - {type: control_bounds, lower: [none, none], upper: [none, none]}\n",
                {"constraints[0]", "bounds nothing"});
 }

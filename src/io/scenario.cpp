@@ -12,14 +12,12 @@
 #include <Eigen/Eigenvalues>
 
 #include "gameplan/equilibrium.hpp"
+#include "gameplan/io/schema.hpp"
 #include "gameplan/model/dynamics.hpp"
 
 namespace gameplan {
 
 namespace {
-
-constexpr int kMaxHorizon = 20000;
-constexpr int kMaxOuterIterations = 1000;
 
 /// The rows and columns [offset, offset + size) of a matrix; size -1 means all of it.
 struct Block {
@@ -63,6 +61,41 @@ class Reader {
         fail(kv.first, key.empty() ? k : key + "." + k, "unknown key (allowed: " + list + ")");
       }
     }
+  }
+
+  /// A section of the schema: distinct plain keys, each one the section has (and, with `type`,
+  /// one that applies to that type), every required one present.
+  void section(const YAML::Node& map, const std::string& key, const SchemaSection& sec, const std::string& type = "") const {
+    check_unique_keys(map, key);
+    for (const auto& kv : map) {
+      const std::string k = kv.first.as<std::string>();
+      if (!sec.has(k)) fail(kv.first, join(key, k), "unknown key (allowed: " + sec.names() + ")");
+      if (!type.empty() && !sec.key(k).applies_to(type))
+        fail(kv.first, join(key, k), "unknown key for type " + type + " (its keys: " + sec.names(type) + ")");
+    }
+    for (const auto& k : sec.keys)
+      if (k.required && (type.empty() || k.applies_to(type))) (void)require(map, k.name, key);
+  }
+
+  /// A one-of key's value; `what` names the kind in the message ("unknown dynamics 'x'").
+  std::string choice(const YAML::Node& n, const std::string& key, const SchemaKey& spec,
+                     const std::string& what = "") const {
+    const std::string v = string(n, key);
+    if (std::find(spec.choices.begin(), spec.choices.end(), v) != spec.choices.end()) return v;
+    std::string list;
+    for (size_t i = 0; i < spec.choices.size(); ++i)
+      list += (i == 0 ? "" : i + 1 == spec.choices.size() ? " or " : ", ") + spec.choices[i];
+    fail(n, key, what.empty() ? "expected " + list : "unknown " + what + " '" + v + "' (expected " + list + ")");
+  }
+
+  /// A plain number in the range the schema gives it.
+  double bounded(const YAML::Node& n, const std::string& key, const SchemaKey& spec) const {
+    const double v = number(n, key);
+    if (!spec.in_range(v))
+      fail(n, key, "must be " + std::string(spec.integer ? "an integer " : "") +
+                       (spec.bounds().find("..") != std::string::npos ? "in " : "") + spec.bounds() +
+                       (spec.unit.empty() ? "" : " (" + spec.unit + ")"));
+    return v;
   }
 
   YAML::Node require(const YAML::Node& map, const std::string& name, const std::string& key) const {
@@ -192,27 +225,20 @@ Mat read_reference(const Reader& rd, const YAML::Node& n, const std::string& key
 }
 
 Integrator read_integrator(const Reader& rd, const YAML::Node& n, const std::string& key) {
-  const std::string v = rd.string(n, key);
-  if (v == "euler") return Integrator::Euler;
-  if (v == "rk4") return Integrator::RK4;
-  rd.fail(n, key, "expected euler or rk4");
+  return rd.choice(n, key, schema_section("").key("integrator")) == "rk4" ? Integrator::RK4 : Integrator::Euler;
 }
 
 DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::string& key, double dt,
                           Integrator default_integrator) {
-  rd.check_keys(n, key, {"type", "A", "B", "position", "dimension", "position_dims", "wheelbase",
-                         "integrator"});
-  const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
-  auto forbid = [&](std::initializer_list<const char*> keys) {
-    for (const char* k : keys)
-      if (n[k].IsDefined()) rd.fail(n[k], key + "." + k, "does not apply to " + type + " dynamics");
-  };
+  const SchemaSection& sec = schema_section("agents[].dynamics");
+  rd.check_unique_keys(n, key);
+  const std::string type = rd.choice(rd.require(n, "type", key), key + ".type", sec.key("type"), "dynamics");
+  rd.section(n, key, sec, type);  // keys of another model are errors, not ignored
   const Integrator integrator = n["integrator"].IsDefined()
                                     ? read_integrator(rd, n["integrator"], key + ".integrator")
                                     : default_integrator;
   try {
     if (type == "linear") {
-      forbid({"dimension", "position_dims", "wheelbase", "integrator"});
       const Mat A = rd.matrix(rd.require(n, "A", key), key + ".A", -1, -1);
       if (A.rows() != A.cols()) rd.fail(n["A"], key + ".A", "must be square");
       const Mat B = rd.matrix(rd.require(n, "B", key), key + ".B", static_cast<int>(A.rows()), -1);
@@ -231,23 +257,17 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
       return std::make_shared<LinearDynamics>(A, B, pos);
     }
     if (type == "unicycle") {
-      forbid({"A", "B", "position", "dimension", "position_dims", "wheelbase"});
       return std::make_shared<UnicycleDynamics>(dt, integrator);
     }
     if (type == "kinematic_unicycle") {
-      forbid({"A", "B", "position", "dimension", "position_dims", "wheelbase"});
       return std::make_shared<KinematicUnicycleDynamics>(dt, integrator);
     }
     if (type == "car") {
-      forbid({"A", "B", "position", "dimension", "position_dims"});
-      const double L = rd.number(rd.require(n, "wheelbase", key), key + ".wheelbase");
-      if (!(L > 0)) rd.fail(n["wheelbase"], key + ".wheelbase", "must be > 0 (metres)");
+      const double L = rd.bounded(n["wheelbase"], key + ".wheelbase", sec.key("wheelbase"));
       return std::make_shared<CarDynamics>(dt, L, integrator);
     }
     if (type == "single_integrator") {
-      forbid({"A", "B", "position", "wheelbase", "integrator"});
-      const int dim = rd.integer(rd.require(n, "dimension", key), key + ".dimension");
-      if (dim < 1) rd.fail(n["dimension"], key + ".dimension", "must be >= 1");
+      const int dim = static_cast<int>(rd.bounded(n["dimension"], key + ".dimension", sec.key("dimension")));
       const int pd = n["position_dims"].IsDefined()
                          ? rd.integer(n["position_dims"], key + ".position_dims")
                          : std::min(dim, 3);
@@ -257,8 +277,7 @@ DynamicsPtr read_dynamics(const Reader& rd, const YAML::Node& n, const std::stri
   } catch (const std::invalid_argument& e) {
     rd.fail(n, key, e.what());
   }
-  rd.fail(n["type"], key + ".type",
-          "unknown dynamics '" + type + "' (expected linear, unicycle, kinematic_unicycle, car or single_integrator)");
+  rd.fail(n["type"], key + ".type", "dynamics '" + type + "' is in the schema but not read (a parser bug)");
 }
 
 std::vector<int> read_agent_list(const Reader& rd, const YAML::Node& n, const std::string& key,
@@ -302,9 +321,7 @@ Mat read_coefficients(const Reader& rd, const YAML::Node& n, const std::string& 
   if (!form_node.IsDefined())
     rd.fail(n, form_key, "per-agent coefficients need form: treats_others_alike (c^ij = c^i, "
                          "Lemma 4) or treated_alike (c^ij = c^j, Lemma 5)");
-  const std::string form = rd.string(form_node, form_key);
-  if (form != "treats_others_alike" && form != "treated_alike")
-    rd.fail(form_node, form_key, "expected treats_others_alike or treated_alike");
+  const std::string form = rd.choice(form_node, form_key, schema_section("interactions[]").key("form"));
   rd.check_unique_keys(n, key);
   Vec c = Vec::Constant(M, std::nan(""));
   for (const auto& kv : n) {
@@ -345,7 +362,8 @@ namespace {
 // fit: parameters (paths), bounds {path: [lo, hi]} (null or none: no bound), shared groups,
 // noise. The paths are resolved against the file by the fit itself (ScenarioDocument).
 void read_fit_section(const Reader& rd, const YAML::Node& f, FitSettings& fs) {
-  rd.check_keys(f, "fit", {"parameters", "bounds", "shared", "noise"});
+  const SchemaSection& sec = schema_section("fit");
+  rd.section(f, "fit", sec);
   const auto paths = [&](const YAML::Node& n, const std::string& key) {
     if (!n.IsSequence()) rd.fail(n, key, "expected a list of parameter paths (agents.agent1.cost.goal.0, ...)");
     std::vector<std::string> out;
@@ -377,10 +395,7 @@ void read_fit_section(const Reader& rd, const YAML::Node& f, FitSettings& fs) {
       fs.bounds.push_back({path, {lu[0], lu[1]}});
     }
   }
-  if (f["noise"].IsDefined()) {
-    fs.noise = rd.number(f["noise"], "fit.noise");
-    if (!(fs.noise >= 0)) rd.fail(f["noise"], "fit.noise", "must be >= 0 (metres)");
-  }
+  if (f["noise"].IsDefined()) fs.noise = rd.bounded(f["noise"], "fit.noise", sec.key("noise"));
 }
 
 // mpc.people: the agents the world moves by its social-force model, with its parameters.
@@ -392,8 +407,8 @@ void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const
   for (size_t r = 0; r < list.size(); ++r) {
     const std::string key = "mpc.people[" + std::to_string(r) + "]";
     const YAML::Node n = list[r];
-    rd.check_keys(n, key, {"agent", "preferred_speed", "max_speed", "relaxation_time", "repulsion", "range",
-                           "body_radius", "robot_clearance"});
+    const SchemaSection& sec = schema_section("mpc.people[]");
+    rd.section(n, key, sec);
     MpcPersonSettings p;
     const std::string nm = rd.string(rd.require(n, "agent", key), key + ".agent");
     auto f = index.find(nm);
@@ -405,9 +420,7 @@ void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const
     for (const auto& ps : ms.people)
       if (ps.agent == p.agent) rd.fail(n["agent"], key + ".agent", "'" + nm + "' is listed twice");
     auto positive = [&](const char* name, double& out) {
-      if (!n[name].IsDefined()) return;
-      out = rd.number(n[name], key + "." + name);
-      if (!(out >= 0) || !std::isfinite(out)) rd.fail(n[name], key + "." + name, "must be a number >= 0");
+      if (n[name].IsDefined()) out = rd.bounded(n[name], key + "." + name, sec.key(name));
     };
     positive("preferred_speed", p.preferred_speed);
     positive("max_speed", p.max_speed);
@@ -416,8 +429,6 @@ void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const
     positive("range", p.range);
     positive("body_radius", p.body_radius);
     positive("robot_clearance", p.robot_clearance);
-    if (!(p.relaxation_time > 0)) rd.fail(n, key + ".relaxation_time", "must be > 0");
-    if (!(p.range > 0)) rd.fail(n, key + ".range", "must be > 0");
     ms.people.push_back(p);
   }
 }
@@ -431,7 +442,7 @@ void read_mpc_goal_changes(const Reader& rd, const YAML::Node& m, const Game& g,
   for (size_t r = 0; r < list.size(); ++r) {
     const std::string key = "mpc.goal_changes[" + std::to_string(r) + "]";
     const YAML::Node n = list[r];
-    rd.check_keys(n, key, {"step", "agent", "goal"});
+    rd.section(n, key, schema_section("mpc.goal_changes[]"));
     MpcGoalChangeSettings c;
     c.step = rd.integer(rd.require(n, "step", key), key + ".step");
     if (c.step < 0 || c.step >= ms.steps)
@@ -452,20 +463,12 @@ void read_mpc_goal_changes(const Reader& rd, const YAML::Node& m, const Game& g,
 void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
                       MpcSettings& ms) {
   const int N = g.num_agents();
-  rd.check_keys(m, "mpc", {"steps", "backend", "time_budget_ms", "ipopt_time_budget_ms", "goal_tolerance",
-                           "clearance_margin", "reference_speed", "people", "goal_changes"});
-  if (m["steps"].IsDefined()) {
-    ms.steps = rd.integer(m["steps"], "mpc.steps");
-    if (ms.steps < 1 || ms.steps > 100000) rd.fail(m["steps"], "mpc.steps", "must be in 1..100000");
-  }
-  if (m["backend"].IsDefined()) {
-    ms.backend = rd.string(m["backend"], "mpc.backend");
-    if (ms.backend != "altro" && ms.backend != "ipopt") rd.fail(m["backend"], "mpc.backend", "expected altro or ipopt");
-  }
+  const SchemaSection& sec = schema_section("mpc");
+  rd.section(m, "mpc", sec);
+  if (m["steps"].IsDefined()) ms.steps = static_cast<int>(rd.bounded(m["steps"], "mpc.steps", sec.key("steps")));
+  if (m["backend"].IsDefined()) ms.backend = rd.choice(m["backend"], "mpc.backend", sec.key("backend"));
   auto non_negative = [&](const char* name, double& out) {
-    if (!m[name].IsDefined()) return;
-    out = rd.number(m[name], std::string("mpc.") + name);
-    if (!(out >= 0)) rd.fail(m[name], std::string("mpc.") + name, "must be >= 0");
+    if (m[name].IsDefined()) out = rd.bounded(m[name], std::string("mpc.") + name, sec.key(name));
   };
   non_negative("time_budget_ms", ms.time_budget_ms);
   non_negative("ipopt_time_budget_ms", ms.ipopt_time_budget_ms);
@@ -491,16 +494,12 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
 /// name, description, horizon and dt; returns the default integrator of the continuous-time
 /// models (unicycle, car), which a model may override.
 Integrator read_header(const Reader& rd, const YAML::Node& root, const std::string& source, Scenario& sc) {
+  const SchemaSection& sec = schema_section("");
   Game& g = sc.game;
   g.name = root["name"].IsDefined() ? rd.name(root["name"], "name") : source;
   if (root["description"].IsDefined()) sc.description = rd.string(root["description"], "description");
-  g.horizon = rd.integer(rd.require(root, "horizon", ""), "horizon");
-  if (g.horizon < 1) rd.fail(root["horizon"], "horizon", "must be >= 1 (number of steps)");
-  if (g.horizon > kMaxHorizon)
-    rd.fail(root["horizon"], "horizon",
-            "at most " + std::to_string(kMaxHorizon) + " steps (a longer plan is a receding-horizon job)");
-  g.dt = rd.number(rd.require(root, "dt", ""), "dt");
-  if (!(g.dt > 0)) rd.fail(root["dt"], "dt", "must be > 0 (seconds per step)");
+  g.horizon = static_cast<int>(rd.bounded(root["horizon"], "horizon", sec.key("horizon")));
+  g.dt = rd.bounded(root["dt"], "dt", sec.key("dt"));
   return root["integrator"].IsDefined() ? read_integrator(rd, root["integrator"], "integrator") : Integrator::Euler;
 }
 
@@ -510,7 +509,8 @@ void read_lanes(const Reader& rd, const YAML::Node& lanes, const std::string& ck
     rd.fail(lanes, ck + ".lanes", "a lane needs an agent with a planar position");
   for (size_t l = 0; l < lanes.size(); ++l) {
     const std::string lk = ck + ".lanes[" + std::to_string(l) + "]";
-    rd.check_keys(lanes[l], lk, {"points", "weight"});
+    const SchemaSection& sec = schema_section("agents[].cost.lanes[]");
+    rd.section(lanes[l], lk, sec);
     Lane lane;
     lane.points = rd.matrix(rd.require(lanes[l], "points", lk), lk + ".points", -1, 2).transpose();
     if (lane.points.cols() < 2) rd.fail(lanes[l]["points"], lk + ".points", "needs at least two points");
@@ -518,8 +518,7 @@ void read_lanes(const Reader& rd, const YAML::Node& lanes, const std::string& ck
       if ((lane.points.col(p + 1) - lane.points.col(p)).norm() == 0.0)
         rd.fail(lanes[l]["points"], lk + ".points",
                 "points " + std::to_string(p) + " and " + std::to_string(p + 1) + " coincide");
-    lane.weight = rd.number(rd.require(lanes[l], "weight", lk), lk + ".weight");
-    if (!(lane.weight >= 0)) rd.fail(lanes[l]["weight"], lk + ".weight", "must be >= 0");
+    lane.weight = rd.bounded(lanes[l]["weight"], lk + ".weight", sec.key("weight"));
     ag.cost.lanes.push_back(lane);
   }
 }
@@ -527,7 +526,7 @@ void read_lanes(const Reader& rd, const YAML::Node& lanes, const std::string& ck
 /// The agent's own cost (its joint-state terms wait for every agent: read_joint_costs).
 void read_cost(const Reader& rd, const YAML::Node& c, const std::string& ck, int horizon, Agent& ag) {
   const int nx = ag.dynamics->state_dim(), nu = ag.dynamics->control_dim();
-  rd.check_keys(c, ck, {"Q", "R", "Q_terminal", "goal", "reference", "lanes", "joint_Q", "joint_Q_terminal"});
+  rd.section(c, ck, schema_section("agents[].cost"));
   if (c["Q"].IsDefined()) {
     ag.cost.Q = rd.matrix(c["Q"], ck + ".Q", nx, nx, true);
     rd.check_weight(c["Q"], ck + ".Q", ag.cost.Q, false);
@@ -588,7 +587,7 @@ void read_agents(const Reader& rd, const YAML::Node& root, Integrator integrator
   for (size_t a = 0; a < agents.size(); ++a) {
     const std::string key = "agents[" + std::to_string(a) + "]";
     const YAML::Node n = agents[a];
-    rd.check_keys(n, key, {"name", "dynamics", "initial_state", "cost"});
+    rd.section(n, key, schema_section("agents[]"));
     Agent ag;
     ag.name = rd.name(rd.require(n, "name", key), key + ".name");
     if (index.count(ag.name)) rd.fail(n["name"], key + ".name", "duplicate agent name '" + ag.name + "'");
@@ -627,7 +626,7 @@ std::vector<Mat> read_interaction_coefficients(const Reader& rd, const YAML::Nod
   std::vector<std::pair<int, Mat>> entries;
   for (size_t e = 0; e < s.size(); ++e) {
     const std::string sk = key + ".schedule[" + std::to_string(e) + "]";
-    rd.check_keys(s[e], sk, {"from_step", "coefficients", "form"});
+    rd.section(s[e], sk, schema_section("interactions[].schedule[]"));
     const int from = rd.integer(rd.require(s[e], "from_step", sk), sk + ".from_step");
     if (e == 0 && from != 0) rd.fail(s[e], sk + ".from_step", "the first entry must start at 0");
     if (from <= prev || from > g.horizon)
@@ -647,11 +646,10 @@ std::vector<Mat> read_interaction_coefficients(const Reader& rd, const YAML::Nod
 void read_interaction(const Reader& rd, const YAML::Node& n, const std::string& key, Game& g,
                       const std::map<std::string, int>& index) {
   const int N = g.num_agents();
-  rd.check_keys(n, key, {"type", "d_m", "agents", "coefficients", "form", "schedule"});
-  const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
-  if (type != "proximity") rd.fail(n["type"], key + ".type", "unknown interaction (expected proximity)");
-  const double d_m = rd.number(rd.require(n, "d_m", key), key + ".d_m");
-  if (!(d_m > 0)) rd.fail(n["d_m"], key + ".d_m", "must be > 0 (metres)");
+  const SchemaSection& sec = schema_section("interactions[]");
+  rd.section(n, key, sec);
+  (void)rd.choice(n["type"], key + ".type", sec.key("type"), "interaction");
+  const double d_m = rd.bounded(n["d_m"], key + ".d_m", sec.key("d_m"));
   std::vector<int> who(static_cast<size_t>(N));
   for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
   if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
@@ -682,8 +680,7 @@ using Kind = SharedConstraint::Kind;
 
 void read_distance_constraint(const Reader& rd, const YAML::Node& n, const std::string& key, const std::string& type,
                               const std::vector<int>& who, Game& g) {
-  const double d = rd.number(rd.require(n, "distance", key), key + ".distance");
-  if (!(d > 0)) rd.fail(n["distance"], key + ".distance", "must be > 0");
+  const double d = rd.bounded(n["distance"], key + ".distance", schema_section("constraints[]").key("distance"));
   if (type == "distance_equality" && who.size() != 2)
     rd.fail(n, key + ".agents", "a distance equality (rod) joins exactly two agents");
   if (who.size() < 2) rd.fail(n, key + ".agents", "a distance constraint needs at least two agents");
@@ -738,8 +735,7 @@ void read_bounds_constraint(const Reader& rd, const YAML::Node& n, const std::st
 
 void read_speed_limit(const Reader& rd, const YAML::Node& n, const std::string& key, const std::vector<int>& who,
                       Game& g) {
-  const double vmax = rd.number(rd.require(n, "max", key), key + ".max");
-  if (!(vmax > 0) || !std::isfinite(vmax)) rd.fail(n["max"], key + ".max", "must be a positive number (m/s)");
+  const double vmax = rd.bounded(n["max"], key + ".max", schema_section("constraints[]").key("max"));
   if (n["controls"].IsDefined() == n["states"].IsDefined())
     rd.fail(n, key, "give the entries of the speed as either controls: [...] or states: [...]");
   const bool on_u = n["controls"].IsDefined();
@@ -769,10 +765,9 @@ void read_speed_limit(const Reader& rd, const YAML::Node& n, const std::string& 
 void read_cylinder_clearance(const Reader& rd, const YAML::Node& n, const std::string& key,
                              const std::vector<int>& who, const std::map<std::string, int>& index, Game& g) {
   const std::vector<int> around = read_agent_list(rd, rd.require(n, "around", key), key + ".around", index);
-  const double r = rd.number(rd.require(n, "radius", key), key + ".radius");
-  const double h = rd.number(rd.require(n, "height", key), key + ".height");
-  if (!(r > 0) || !std::isfinite(r)) rd.fail(n["radius"], key + ".radius", "must be a positive number (m)");
-  if (!(h > 0) || !std::isfinite(h)) rd.fail(n["height"], key + ".height", "must be a positive number (m)");
+  const SchemaSection& sec = schema_section("constraints[]");
+  const double r = rd.bounded(n["radius"], key + ".radius", sec.key("radius"));
+  const double h = rd.bounded(n["height"], key + ".height", sec.key("height"));
   for (int a : who)
     for (int b : around) {
       if (a == b) rd.fail(n, key, "agent '" + g.agents[static_cast<size_t>(a)].name + "' is in both agents and around");
@@ -792,16 +787,10 @@ void read_cylinder_clearance(const Reader& rd, const YAML::Node& n, const std::s
 void read_constraint(const Reader& rd, const YAML::Node& n, const std::string& key, Game& g,
                      const std::map<std::string, int>& index) {
   const int N = g.num_agents();
-  const std::string type = rd.string(rd.require(n, "type", key), key + ".type");
-  // Keys that do not apply to the type are errors, not silently ignored.
-  if (type == "min_distance" || type == "distance_equality")
-    rd.check_keys(n, key, {"type", "agents", "distance"});
-  else if (type == "control_bounds" || type == "state_bounds")
-    rd.check_keys(n, key, {"type", "agents", "lower", "upper"});
-  else if (type == "speed_limit")
-    rd.check_keys(n, key, {"type", "agents", "max", "controls", "states"});
-  else if (type == "cylinder_clearance")
-    rd.check_keys(n, key, {"type", "agents", "around", "radius", "height"});
+  const SchemaSection& sec = schema_section("constraints[]");
+  rd.check_unique_keys(n, key);
+  const std::string type = rd.choice(rd.require(n, "type", key), key + ".type", sec.key("type"), "constraint");
+  rd.section(n, key, sec, type);  // keys that do not apply to the type are errors, not ignored
   std::vector<int> who(static_cast<size_t>(N));
   for (int i = 0; i < N; ++i) who[static_cast<size_t>(i)] = i;
   if (n["agents"].IsDefined()) who = read_agent_list(rd, n["agents"], key + ".agents", index);
@@ -814,10 +803,7 @@ void read_constraint(const Reader& rd, const YAML::Node& n, const std::string& k
   else if (type == "cylinder_clearance")
     read_cylinder_clearance(rd, n, key, who, index, g);
   else
-    rd.fail(n["type"], key + ".type",
-            "unknown constraint '" + type +
-                "' (expected min_distance, distance_equality, control_bounds, state_bounds, "
-                "speed_limit or cylinder_clearance)");
+    rd.fail(n["type"], key + ".type", "constraint '" + type + "' is in the schema but not read (a parser bug)");
 }
 
 /// A list section (interactions, constraints): each entry by `read`, its key with its index.
@@ -831,58 +817,27 @@ void read_list(const Reader& rd, const YAML::Node& root, const char* name, Read 
 
 /// The solve: section, into sc.solve.
 void read_solve_section(const Reader& rd, const YAML::Node& s, SolveSettings& out) {
-  rd.check_keys(s, "solve", {"max_iterations", "constraint_tolerance", "seed", "perturbation",
-                             "second_order_dynamics", "solver", "backend", "initial_guess",
-                             "linear_solver"});
-  if (s["linear_solver"].IsDefined()) {
-    out.linear_solver = rd.string(s["linear_solver"], "solve.linear_solver");
-    if (out.linear_solver != "auto" && out.linear_solver != "riccati" &&
-        out.linear_solver != "sparse")
-      rd.fail(s["linear_solver"], "solve.linear_solver", "expected riccati, sparse or auto");
-  }
-  if (s["initial_guess"].IsDefined()) {
-    out.initial_guess = rd.string(s["initial_guess"], "solve.initial_guess");
-    if (out.initial_guess != "auto" && out.initial_guess != "zero" && out.initial_guess != "solo")
-      rd.fail(s["initial_guess"], "solve.initial_guess", "expected auto, zero or solo");
-  }
-  if (s["backend"].IsDefined()) {
-    out.backend = rd.string(s["backend"], "solve.backend");
-    if (out.backend != "altro" && out.backend != "ipopt")
-      rd.fail(s["backend"], "solve.backend", "expected altro or ipopt");
-  }
-  if (s["solver"].IsDefined()) {
-    out.solver = rd.string(s["solver"], "solve.solver");
-    if (out.solver != "auto" && out.solver != "potential" && out.solver != "algames" &&
-        out.solver != "mcp")
-      rd.fail(s["solver"], "solve.solver", "expected potential, algames, mcp or auto");
-  }
-  if (s["second_order_dynamics"].IsDefined()) {
-    const std::string v = rd.string(s["second_order_dynamics"], "solve.second_order_dynamics");
-    if (v != "true" && v != "false")
-      rd.fail(s["second_order_dynamics"], "solve.second_order_dynamics", "expected true or false");
-    out.second_order_dynamics = v == "true";
-  }
-  if (s["max_iterations"].IsDefined()) {
-    out.max_iterations = rd.integer(s["max_iterations"], "solve.max_iterations");
-    if (out.max_iterations < 1 || out.max_iterations > kMaxOuterIterations)
-      rd.fail(s["max_iterations"], "solve.max_iterations",
-              "must be in 1.." + std::to_string(kMaxOuterIterations) + " (outer iterations)");
-  }
-  if (s["constraint_tolerance"].IsDefined()) {
-    out.constraint_tolerance = rd.number(s["constraint_tolerance"], "solve.constraint_tolerance");
-    if (!(out.constraint_tolerance > 0))
-      rd.fail(s["constraint_tolerance"], "solve.constraint_tolerance", "must be > 0");
-  }
-  if (s["seed"].IsDefined()) {
-    const double seed = rd.number(s["seed"], "solve.seed");
-    if (seed < 0 || seed > 4294967295.0 || seed != std::floor(seed))
-      rd.fail(s["seed"], "solve.seed", "must be an integer in 0..4294967295");
-    out.seed = static_cast<unsigned>(seed);
-  }
-  if (s["perturbation"].IsDefined()) {
-    out.perturbation = rd.number(s["perturbation"], "solve.perturbation");
-    if (out.perturbation < 0) rd.fail(s["perturbation"], "solve.perturbation", "must be >= 0");
-  }
+  const SchemaSection& sec = schema_section("solve");
+  rd.section(s, "solve", sec);
+  // Every key is a choice or a number in its range: read as the schema says.
+  const auto choice = [&](const char* name, std::string& to) {
+    if (s[name].IsDefined()) to = rd.choice(s[name], std::string("solve.") + name, sec.key(name));
+  };
+  const auto number = [&](const char* name, auto& to) {
+    if (s[name].IsDefined())
+      to = static_cast<std::decay_t<decltype(to)>>(rd.bounded(s[name], std::string("solve.") + name, sec.key(name)));
+  };
+  choice("linear_solver", out.linear_solver);
+  choice("initial_guess", out.initial_guess);
+  choice("backend", out.backend);
+  choice("solver", out.solver);
+  std::string second_order = out.second_order_dynamics ? "true" : "false";
+  choice("second_order_dynamics", second_order);
+  out.second_order_dynamics = second_order == "true";
+  number("max_iterations", out.max_iterations);
+  number("constraint_tolerance", out.constraint_tolerance);
+  number("seed", out.seed);
+  number("perturbation", out.perturbation);
 }
 
 Scenario parse_checked(const std::string& text, const std::string& source) {
@@ -894,8 +849,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
     throw ScenarioError(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
   }
   if (!root.IsMap()) throw ScenarioError(source + ": expected a mapping at the top level");
-  rd.check_keys(root, "", {"name", "description", "horizon", "dt", "integrator", "agents",
-                           "interactions", "constraints", "solve", "mpc", "fit"});
+  rd.section(root, "", schema_section(""));
   Scenario sc;
   sc.source = source;
   Game& g = sc.game;
