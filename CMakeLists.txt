@@ -134,6 +134,7 @@ add_executable(gameplan_cli
   apps/cmd_mpc.cpp
   apps/cmd_fit.cpp
   apps/cmd_predict.cpp
+  apps/cmd_reference.cpp
   apps/cli_common.cpp
   apps/mpi_session.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)

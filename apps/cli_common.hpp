@@ -72,5 +72,8 @@ void register_bench(CLI::App& app, int& exit_code);
 void register_mpc(CLI::App& app, int& exit_code);
 void register_fit(CLI::App& app, int& exit_code);
 void register_predict(CLI::App& app, int& exit_code);
+void register_reference(CLI::App& app, int& exit_code);
+/// Every command's --help ends with its example and the docs page to read.
+void add_help_footers(CLI::App& app);
 
 }  // namespace gameplan::cli

@@ -24,6 +24,8 @@ int main(int argc, char** argv) {
   register_mpc(app, exit_code);
   register_fit(app, exit_code);
   register_predict(app, exit_code);
+  register_reference(app, exit_code);
+  add_help_footers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

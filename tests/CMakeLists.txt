@@ -44,6 +44,13 @@ add_test(NAME cli COMMAND ${CMAKE_COMMAND}
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_work -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
 set_tests_properties(cli PROPERTIES TIMEOUT 900)  # the sanitizer build: 250-360 s
 
+# The documentation against the program: the generated references and every command shown.
+if(GAMEPLAN_BUILD_PYTHON)
+  add_test(NAME docs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/docs_test.py ${PROJECT_SOURCE_DIR}
+    $<TARGET_FILE:gameplan_cli> ${GAMEPLAN_PYTHON_DIR} ${CMAKE_CURRENT_BINARY_DIR}/docs_work)
+  set_tests_properties(docs PROPERTIES TIMEOUT 900)
+endif()
+
 # find_package(gameplan) from a user's project: install into a staging prefix, build the
 # consumer example against it and run it.
 add_test(NAME consumer_find_package COMMAND ${CMAKE_COMMAND}

@@ -161,6 +161,8 @@ class Analysis:
 
 
 def analyze(scene: Scenario) -> Analysis:
+    """Whether the game is a WCPDG, as `gameplan analyze` decides: the structure (which lemma),
+    each agent's weight in the potential, or the diagnosis that names what prevents it."""
     j = json.loads(_core.analysis_json(_scene(scene)))
     return Analysis(structure=j.get("structure", ""), is_potential=bool(j.get("is_potential")),
                     weights=j.get("weights", {}), diagnosis=j.get("diagnosis", ""), raw=j)
@@ -710,6 +712,9 @@ class MpcRun:
 
 def mpc(scene: Scenario, *, backend: Optional[str] = None, steps: Optional[int] = None,
         time_budget_ms: Optional[float] = None) -> MpcRun:
+    """The scenario's receding-horizon run, as `gameplan mpc` runs it (its mpc: section; the
+    world's people by their social-force model): the executed trajectories, the least clearance
+    at the steps and between them, the violations, who reached the goal and each step's time."""
     core = _scene(scene)
     r = _core.mpc(core, backend or "", steps, time_budget_ms)
     XT, UT = np.asarray(r.states).T, np.asarray(r.controls).T

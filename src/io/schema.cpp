@@ -62,7 +62,7 @@ std::vector<SchemaSection> make_schema() {
   s.push_back({"", "The top level of a scenario file.",
                {
                    by_default(key("name", "string", "the scenario's name in outputs"), "the file's name"),
-                   key("description", "string", "free text, shown by `gameplan describe`"),
+                   key("description", "string", "free text about the scene, kept with it"),
                    required(in_unit(whole(ranged(key("horizon", "integer", "T, the number of steps"), 1, 20000)), "steps")),
                    required(in_unit(ranged(key("dt", "number", "the length of a step"), 0, kInf, true), "s")),
                    by_default(one_of("integrator", {"euler", "rk4"},
@@ -84,9 +84,9 @@ std::vector<SchemaSection> make_schema() {
                }});
   s.push_back(
       {"agents[].dynamics",
-       "The agent's model: `linear` x' = A x + B u; `unicycle` (x, y, heading, speed; acceleration and turn "
-       "rate); `kinematic_unicycle` (x, y, heading; speed and turn rate); `car` (a kinematic bicycle: x, y, "
-       "heading, speed; acceleration and steering angle); `single_integrator` (position; velocity).",
+       "The agent's model: `linear` x' = A x + B u; `unicycle` (x, y, heading, speed; turn rate and acceleration"
+       "); `kinematic_unicycle` (a walking person: x, y, z, heading; speed and turn rate, z constant); `car` (a kinematic bicycle: x, y, "
+       "heading, steering angle, speed; steering rate and acceleration); `single_integrator` (position; velocity).",
        {
            required(one_of("type", kDynamics, "the model")),
            required(only_for(key("A", "matrix", "n x n, the discrete-time state matrix"), {"linear"})),
