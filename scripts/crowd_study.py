@@ -8,7 +8,7 @@ median's ratio to the crossing's median; with several N, the fitted exponent of 
 
   /usr/bin/python3 scripts/crowd_study.py [--agents 8 16 32] [--seeds 10] [--timeout 900]
       [--linear-solver auto|riccati|sparse] [--initial-guess zero|solo] [--gameplan build/gameplan] [--generate-with build/gameplan]
-      [--json out.json]
+      [--json out.json] [--plot scaling.png]
 """
 import argparse
 import json
@@ -44,6 +44,7 @@ def main():
                    "to solve the same scenes with an older build")
     p.add_argument("--crossing", default=os.path.join(os.path.dirname(__file__), "..", "examples", "four_unicycles.yaml"))
     p.add_argument("--json", help="write every run's figures here")
+    p.add_argument("--plot", help="draw every solve's time against N (log-log) beside the crossing's, as PNG")
     a = p.parse_args()
     crossing, rows, runs = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,6 +104,31 @@ def main():
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"crossing_median_ms": xmed, "runs": runs}, f, indent=1)
+    if a.plot:
+        plot(a.plot, rows, xmed, a.seeds)
+
+
+def plot(path, rows, crossing_ms, seeds):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for r in rows:
+        ax.scatter([r["agents"]] * len(r["times"]), r["times"], color="C0", alpha=0.5, s=18)
+    ns = [r["agents"] for r in rows if r["times"]]
+    ax.plot(ns, [statistics.median(r["times"]) for r in rows if r["times"]], color="C0", marker="o",
+            label=f"random crowds, median of {seeds} seeds")
+    ax.axhline(crossing_ms, color="C1", linestyle="--", label=f"the crossing (4 agents), {crossing_ms:.1f} ms")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.set_xlabel("agents N")
+    ax.set_ylabel("solve time (ms), a fresh gameplan solve each")
+    ax.set_title("random crowds at constant density (gameplan generate crowd)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
 
 
 if __name__ == "__main__":

@@ -61,6 +61,29 @@ for page in pages:
         elif lang == "python" and body.lstrip().startswith("import gameplan"):
             scripts.append((name, body))
 
+# Every relative link leads to a file, and every #anchor to a heading of it (GitHub's slugs).
+def slug(heading):
+    h = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return h.replace(" ", "-")
+
+
+headings = {}
+for page in pages:
+    with open(page, encoding="utf-8") as f:
+        headings[os.path.abspath(page)] = {slug(m) for m in re.findall(r"^#+ (.*)$", f.read(), re.M)}
+for page in pages:
+    with open(page, encoding="utf-8") as f:
+        text = fence.sub("", f.read())
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"^[a-z]+://", target):
+            continue
+        path, _, anchor = target.partition("#")
+        full = os.path.abspath(os.path.join(os.path.dirname(page), path)) if path else os.path.abspath(page)
+        if not os.path.exists(full):
+            failures.append(f"{os.path.relpath(page, SOURCE)}: the link {target} leads to no file")
+        elif anchor and full.endswith(".md") and anchor not in headings.get(full, set()):
+            failures.append(f"{os.path.relpath(page, SOURCE)}: the link {target} names no heading of {path or 'itself'}")
+
 # A working folder shaped like the project: its examples, data and scripts, and build/gameplan.
 shutil.rmtree(WORK, ignore_errors=True)
 os.makedirs(os.path.join(WORK, "build"))
