@@ -107,6 +107,7 @@ add_library(gameplan
   src/fit/pedestrians.cpp
   src/bench/bench.cpp
   src/mpc/crowd.cpp
+  src/mpc/replay.cpp
   src/mpc/receding_horizon.cpp
 )
 add_library(gameplan::gameplan ALIAS gameplan)

@@ -22,7 +22,8 @@ add_executable(gameplan_tests
   test_search.cpp
   test_pair_culling.cpp
   test_sensitivity.cpp
-  test_fit.cpp)
+  test_fit.cpp
+  test_replay.cpp)
 
 # Counts heap allocations through its own operator new, so it is a binary of its own.
 add_executable(gameplan_alloc_tests test_allocations.cpp)

@@ -1,0 +1,91 @@
+#pragma once
+// Planning among recorded people (SocNavBench's replay, Biswas et al. 2021): the pedestrians of
+// a recorded scene walk as they walked, whatever the robot does, so every collision counts
+// against the planner. This header has the replayed world, the draw of an episode's start and
+// goal, and the episode's scores; the receding-horizon loop that plans in it is mpc/.
+#include <Eigen/Geometry>
+
+#include <vector>
+
+#include "gameplan/io/tracks.hpp"
+
+namespace gameplan {
+
+/// A recorded scene from one of its frames on. A person is present from its first annotation
+/// to its last, its position linear between consecutive annotations (no extrapolation: people
+/// enter and leave as in the data); a gap in a person's annotations is walked through linearly.
+class ReplayWorld {
+ public:
+  /// Time 0 is `start_frame` (an annotated frame of the tracks). Throws ScenarioError when it
+  /// is not one.
+  ReplayWorld(const Tracks& tracks, int start_frame);
+
+  struct Person {
+    int id = 0;
+    Eigen::Vector2d position, velocity;  // m, m/s (the slope of the segment it is on)
+  };
+  /// The people present at time t (s from the start frame), in id order.
+  std::vector<Person> at(double t) const;
+  /// The time of the scene's last annotation after the start (s).
+  double duration() const { return duration_; }
+  /// The data's bounding box: every annotated position of the scene (the walkable area).
+  const Eigen::AlignedBox2d& walkable_box() const { return box_; }
+
+ private:
+  struct Track {
+    int id = 0;
+    std::vector<double> times;             // s from the start frame, increasing
+    std::vector<Eigen::Vector2d> points;
+  };
+  std::vector<Track> tracks_;
+  Eigen::AlignedBox2d box_;
+  double duration_ = 0.0;
+};
+
+/// One episode's draw: the start frame and the robot's start and goal.
+struct EpisodeDraw {
+  int start_frame = 0;
+  Eigen::Vector2d start, goal;
+};
+
+/// `count` episodes from `seed` (the same seed, the same episodes on every platform): each
+/// start frame uniform among the annotated frames from `first_frame` on that leave at least
+/// `time_limit` s of data; the start and the goal on opposite sides of the walkable box (a
+/// random pair of opposite sides; each point uniform along its side, 0.5 m inside it), at
+/// least `min_separation` m apart (redrawn until they are).
+std::vector<EpisodeDraw> draw_episodes(const Tracks& tracks, int count, unsigned seed, double time_limit,
+                                       int first_frame = 0, double min_separation = 8.0);
+
+/// The least clearance |p(t) - q(t)| - radius while two points move linearly from (p0, q0) to
+/// (p1, q1) over one step: exact (the closest approach of the relative motion).
+double clearance_between(const Eigen::Vector2d& p0, const Eigen::Vector2d& p1, const Eigen::Vector2d& q0,
+                         const Eigen::Vector2d& q1, double radius);
+
+/// An episode's scores from the robot's executed positions (2 x (K+1), one column per control
+/// period dt) and the people's positions at the same instants (per step: the people present at
+/// both ends of it, by id).
+struct EpisodeScores {
+  bool reached_goal = false, success = false;  // success: reached, no collision
+  /// Steps whose clearance (robot to person, robot radius + person radius) fell below 0 at the
+  /// step or between it and the next.
+  int collisions = 0;
+  double min_distance = 0.0;       // least centre distance to a person (m), between steps included
+  double time_to_goal = 0.0;       // s; NaN when not reached
+  double path_length = 0.0;        // m, up to the goal (or the end)
+  /// SocNavBench's path irregularity: the mean over steps of the angle between the direction of
+  /// motion and the direction to the goal (rad).
+  double path_irregularity = 0.0;
+  /// The mean squared jerk of the position's third difference ((m/s^3)^2), up to the goal.
+  double jerk = 0.0;
+};
+
+struct ReplayStep {
+  std::vector<int> ids;                     // the people present at both ends of the step
+  std::vector<Eigen::Vector2d> from, to;    // their positions at its start and its end
+};
+
+EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& people, double dt,
+                            const Eigen::Vector2d& goal, double goal_tolerance, double robot_radius,
+                            double person_radius);
+
+}  // namespace gameplan

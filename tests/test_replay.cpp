@@ -1,0 +1,124 @@
+// Planning among recorded people: the replayed world (positions as recorded, people entering
+// and leaving), the episodes' draw and the episode's scores (collisions between steps exact).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+#include <string>
+
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/io/tracks.hpp"
+#include "gameplan/mpc/replay.hpp"
+
+namespace gameplan {
+namespace {
+
+const std::string kHotel = std::string(GAMEPLAN_EXAMPLES_DIR) + "/../data/eth_ucy/biwi_hotel.txt";
+
+// At every annotated frame the replay gives the recorded positions exactly, between two the
+// straight line; nobody is there before their first annotation or after their last.
+TEST(Replay, PeopleWalkAsRecorded) {
+  const Tracks t = load_eth_ucy(kHotel);
+  const int start = t.frames[100];
+  const ReplayWorld w(t, start);
+  for (int f = 100; f < 140; ++f) {
+    const int frame = t.frames[static_cast<size_t>(f)];
+    const double time = (frame - start) / t.frame_step * t.dt;
+    const auto people = w.at(time);
+    const auto& recorded = t.positions.at(frame);
+    std::set<int> seen;
+    for (const auto& p : people) seen.insert(p.id);
+    for (const auto& [id, xy] : recorded) {
+      ASSERT_TRUE(seen.count(id)) << "pedestrian " << id << " at frame " << frame;
+      for (const auto& p : people)
+        if (p.id == id) EXPECT_LT((p.position - xy).norm(), 1e-12) << id;
+    }
+    // Between this frame and the next: the midpoint of anyone annotated at both.
+    const int next = t.frames[static_cast<size_t>(f + 1)];
+    for (const auto& p : w.at(time + 0.5 * t.dt)) {
+      const auto a = recorded.find(p.id);
+      const auto b = t.positions.at(next).find(p.id);
+      if (a == recorded.end() || b == t.positions.at(next).end()) continue;
+      EXPECT_LT((p.position - 0.5 * (a->second + b->second)).norm(), 1e-12);
+      EXPECT_LT((p.velocity - (b->second - a->second) / t.dt).norm(), 1e-9);
+    }
+  }
+  // Someone who leaves: present at the last annotation, gone a moment after.
+  const auto& first = t.positions.at(start);
+  const int id = first.begin()->first;
+  double last = 0.0;
+  for (const auto& [frame, people] : t.positions)
+    if (people.count(id)) last = (frame - start) / t.frame_step * t.dt;
+  const auto has = [&](double time) {
+    for (const auto& p : w.at(time))
+      if (p.id == id) return true;
+    return false;
+  };
+  EXPECT_TRUE(has(last));
+  EXPECT_FALSE(has(last + 0.01));
+  EXPECT_GT(w.walkable_box().sizes().minCoeff(), 1.0);
+  EXPECT_THROW(ReplayWorld(t, start + 1), ScenarioError);
+}
+
+// A person walking past a robot that stands still: a collision counted exactly when the
+// clearance between the steps falls below 0, also when both ends of the step are clear.
+TEST(Replay, CollisionsBetweenStepsAreCountedExactly) {
+  Mat robot = Mat::Zero(2, 3);  // still at the origin for two steps
+  const Eigen::Vector2d goal(10, 0);
+  for (double offset : {0.55, 0.65}) {
+    std::vector<ReplayStep> steps(2);
+    steps[0] = {{7}, {Eigen::Vector2d(-1, offset)}, {Eigen::Vector2d(1, offset)}};  // passes at `offset`
+    steps[1] = {{7}, {Eigen::Vector2d(1, offset)}, {Eigen::Vector2d(3, offset)}};
+    const EpisodeScores s = score_episode(robot, steps, 0.4, goal, 0.1, 0.3, 0.3);
+    EXPECT_EQ(s.collisions, offset < 0.6 ? 1 : 0) << offset;
+    EXPECT_NEAR(s.min_distance, offset, 1e-12);
+    EXPECT_FALSE(s.reached_goal);
+    EXPECT_FALSE(s.success);
+    EXPECT_TRUE(std::isnan(s.time_to_goal));
+  }
+  // The closest approach of two moving points, against dense sampling.
+  const Eigen::Vector2d p0(0, 0), p1(1, 0.2), q0(0.8, -1), q1(0.1, 1.1);
+  double sampled = 1e9;
+  for (int i = 0; i <= 100000; ++i) {
+    const double s = i / 100000.0;
+    sampled = std::min(sampled, ((p0 + s * (p1 - p0)) - (q0 + s * (q1 - q0))).norm());
+  }
+  EXPECT_NEAR(clearance_between(p0, p1, q0, q1, 0.25), sampled - 0.25, 1e-9);
+}
+
+// A straight walk to the goal: reached in time, the path as long as the line, no irregularity
+// and no jerk at constant speed.
+TEST(Replay, ScoresOfAStraightWalk) {
+  Mat robot(2, 11);
+  for (int k = 0; k <= 10; ++k) robot.col(k) << 0.4 * k, 0.0;
+  const EpisodeScores s = score_episode(robot, std::vector<ReplayStep>(10), 0.4, Eigen::Vector2d(3.2, 0), 0.05, 0.3, 0.3);
+  EXPECT_TRUE(s.success);
+  EXPECT_NEAR(s.time_to_goal, 8 * 0.4, 1e-12);
+  EXPECT_NEAR(s.path_length, 3.2, 1e-12);
+  EXPECT_NEAR(s.path_irregularity, 0.0, 1e-9);
+  EXPECT_NEAR(s.jerk, 0.0, 1e-9);
+  EXPECT_EQ(s.collisions, 0);
+}
+
+// The same seed draws the same episodes; starts and goals on opposite sides, 8 m apart.
+TEST(Replay, EpisodesAreReproducibleFromTheirSeed) {
+  const Tracks t = load_eth_ucy(kHotel);
+  const auto a = draw_episodes(t, 20, 5, 30.0), b = draw_episodes(t, 20, 5, 30.0), c = draw_episodes(t, 20, 6, 30.0);
+  ASSERT_EQ(a.size(), 20u);
+  bool differs = false;
+  const ReplayWorld w(t, t.frames.front());
+  for (size_t e = 0; e < a.size(); ++e) {
+    EXPECT_EQ(a[e].start_frame, b[e].start_frame);
+    EXPECT_EQ(a[e].start, b[e].start);
+    EXPECT_EQ(a[e].goal, b[e].goal);
+    differs = differs || a[e].start != c[e].start;
+    EXPECT_GE((a[e].goal - a[e].start).norm(), 8.0);
+    EXPECT_TRUE(w.walkable_box().contains(a[e].start) && w.walkable_box().contains(a[e].goal));
+    EXPECT_GE(static_cast<double>(t.frames.back() - a[e].start_frame) / t.frame_step * t.dt, 30.0);
+  }
+  EXPECT_TRUE(differs) << "another seed must draw other episodes";
+  EXPECT_THROW(draw_episodes(t, 1, 1, 1e6), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace gameplan
