@@ -108,6 +108,7 @@ add_library(gameplan
   src/bench/bench.cpp
   src/mpc/crowd.cpp
   src/mpc/replay.cpp
+  src/mpc/replay_run.cpp
   src/mpc/receding_horizon.cpp
 )
 add_library(gameplan::gameplan ALIAS gameplan)
@@ -136,6 +137,7 @@ add_executable(gameplan_cli
   apps/cmd_fit.cpp
   apps/cmd_predict.cpp
   apps/cmd_reference.cpp
+  apps/mpc_replay.cpp
   apps/cli_common.cpp
   apps/mpi_session.cpp)
 set_target_properties(gameplan_cli PROPERTIES OUTPUT_NAME gameplan)

@@ -9,6 +9,7 @@
 #include "cli_common.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/receding_horizon.hpp"
+#include "mpc_replay.hpp"
 
 namespace gameplan::cli {
 
@@ -23,6 +24,7 @@ struct MpcArgs {
   unsigned seed = 1;
   int runs = 1;
   double spread = 0.0;
+  int episodes = 0;
 };
 
 nlohmann::json time_stats(std::vector<double> t) {
@@ -268,6 +270,13 @@ int run_mpc(const MpcArgs& a) {
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   if (!a.gif.empty()) check_output_path(a.gif, "--gif", {".gif"});
   const Scenario sc = load_scenario(a.scenario);
+  if (a.episodes > 0 || sc.mpc.replay) {
+    if (a.runs > 1 || a.spread > 0 || a.decentralized || a.cold || !a.plot.empty() || !a.gif.empty())
+      throw UsageError("among recorded people (mpc.people: {replay: ...}) the run is --episodes K [--seed S]; "
+                       "--runs, --spread, --decentralized, --cold, --plot and --gif apply to the file's own people");
+    return run_replay_episodes(sc, {a.scenario, a.out, a.backend, std::max(a.episodes, 1), a.steps, a.seed,
+                                    a.time_budget_ms, a.json});
+  }
   MpcRunOptions o = mpc_run_options(sc);
   if (a.steps > 0) o.steps = a.steps;
   if (!a.backend.empty()) o.planner.backend = a.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
@@ -370,6 +379,9 @@ void register_mpc(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(1, 100000));
   c->add_option("--spread", args->spread, "people's starts and goals moved within +-spread m (horizontally)")
       ->check(CLI::NonNegativeNumber);
+  c->add_option("--episodes", args->episodes, "among recorded people (mpc.people: {replay: ...}): episodes, each from "
+                                              "a random frame with the robots' start and goal on opposite sides of the scene")
+      ->check(CLI::Range(1, 100000));
   c->callback([args, &exit_code] { exit_code = run_mpc(*args); });
 }
 

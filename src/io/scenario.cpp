@@ -399,6 +399,30 @@ void read_fit_section(const Reader& rd, const YAML::Node& f, FitSettings& fs) {
 }
 
 // mpc.people: the agents the world moves by its social-force model, with its parameters.
+/// A path in the file, relative to the file's folder (or absolute).
+std::string resolved(const std::string& path, const std::string& source) {
+  if (path.empty() || path.front() == '/') return path;
+  const size_t slash = source.rfind('/');
+  return slash == std::string::npos ? path : source.substr(0, slash + 1) + path;
+}
+
+// mpc.people as a mapping: recorded people replayed.
+void read_mpc_replay(const Reader& rd, const YAML::Node& n, const std::string& source, MpcSettings& ms) {
+  const SchemaSection& sec = schema_section("mpc.people");
+  rd.section(n, "mpc.people", sec);
+  MpcReplaySettings r;
+  if (n["radius"].IsDefined()) r.radius = rd.bounded(n["radius"], "mpc.people.radius", sec.key("radius"));
+  const SchemaSection& rs = schema_section("mpc.people.replay");
+  const YAML::Node rp = n["replay"];
+  rd.section(rp, "mpc.people.replay", rs);
+  r.file = rd.string(rp["file"], "mpc.people.replay.file");
+  r.path = resolved(r.file, source);
+  if (rp["format"].IsDefined()) r.format = rd.choice(rp["format"], "mpc.people.replay.format", rs.key("format"));
+  if (rp["start_frame"].IsDefined())
+    r.start_frame = static_cast<int>(rd.bounded(rp["start_frame"], "mpc.people.replay.start_frame", rs.key("start_frame")));
+  ms.replay = r;
+}
+
 void read_mpc_people(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
                      MpcSettings& ms) {
   if (!m["people"].IsDefined()) return;
@@ -461,7 +485,7 @@ void read_mpc_goal_changes(const Reader& rd, const YAML::Node& m, const Game& g,
 
 // The mpc: section (gameplan mpc's receding-horizon run), into sc.mpc.
 void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, const std::map<std::string, int>& index,
-                      MpcSettings& ms) {
+                      const std::string& source, MpcSettings& ms) {
   const int N = g.num_agents();
   const SchemaSection& sec = schema_section("mpc");
   rd.section(m, "mpc", sec);
@@ -487,7 +511,24 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
       ms.reference_speed[static_cast<size_t>(f->second)] = v;
     }
   }
-  read_mpc_people(rd, m, g, index, ms);
+  if (m["robot_radius"].IsDefined()) ms.robot_radius = rd.bounded(m["robot_radius"], "mpc.robot_radius", sec.key("robot_radius"));
+  if (m["prediction"].IsDefined()) ms.prediction = rd.choice(m["prediction"], "mpc.prediction", sec.key("prediction"));
+  if (m["prediction_radius"].IsDefined())
+    ms.prediction_radius = rd.bounded(m["prediction_radius"], "mpc.prediction_radius", sec.key("prediction_radius"));
+  if (m["model"].IsDefined()) ms.model = resolved(rd.string(m["model"], "mpc.model"), source);
+  if (m["people"].IsMap()) {
+    read_mpc_replay(rd, m["people"], source, ms);
+    if (ms.prediction == "social_force")
+      rd.fail(m["prediction"], "mpc.prediction", "social_force moves the file's own people; with a replay: "
+                                                 "constant_velocity or game");
+  } else {
+    read_mpc_people(rd, m, g, index, ms);
+    if (!ms.prediction.empty() && ms.prediction != "social_force")
+      rd.fail(m["prediction"], "mpc.prediction", "the file's own people are agents of the game, moved by social forces "
+                                                 "(social_force); " + ms.prediction + " predicts replayed people "
+                                                 "(mpc.people: {replay: ...})");
+  }
+  if (!ms.model.empty() && ms.prediction != "game") rd.fail(m["model"], "mpc.model", "applies to prediction: game");
   read_mpc_goal_changes(rd, m, g, index, ms);
 }
 
@@ -861,7 +902,7 @@ Scenario parse_checked(const std::string& text, const std::string& source) {
   read_list(rd, root, "constraints",
             [&](const YAML::Node& n, const std::string& key) { read_constraint(rd, n, key, g, index); });
   if (root["solve"].IsDefined()) read_solve_section(rd, root["solve"], sc.solve);
-  if (root["mpc"].IsDefined()) read_mpc_section(rd, root["mpc"], g, index, sc.mpc);
+  if (root["mpc"].IsDefined()) read_mpc_section(rd, root["mpc"], g, index, source, sc.mpc);
   if (root["fit"].IsDefined()) read_fit_section(rd, root["fit"], sc.fit);
 
   try {

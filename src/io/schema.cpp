@@ -233,10 +233,42 @@ std::vector<SchemaSection> make_schema() {
            by_default(key("reference_speed", "mapping", "`{agent: m/s}`: the reference moves along the start-goal "
                                                         "line at this speed; 0: the goal itself"),
                       "0"),
-           key("people", "list", "agents the world moves by its social-force model, not by the plan: each a "
-                                 "section `mpc.people[]`"),
+           key("people", "list or mapping",
+               "agents the world moves by its social-force model, not by the plan (a list, each a section "
+               "`mpc.people[]`), or recorded people replayed as they walked (a mapping: section `mpc.people`)"),
+           by_default(in_unit(ranged(key("robot_radius", "number", "a robot's radius against replayed people"), 0,
+                                     kInf),
+                              "m"),
+                      "0.3"),
+           by_default(one_of("prediction", {"constant_velocity", "game", "social_force"},
+                             "how the planner predicts the people: extrapolated from their last two observations, "
+                             "the equilibrium of a pedestrian game among them (`model`), or the file's own people as "
+                             "agents of the game (social_force: the world's model moves them)"),
+                      "social_force; constant_velocity with a replay"),
+           by_default(in_unit(ranged(key("prediction_radius", "number", "replayed people nearer a robot than this are "
+                                                                       "predicted (at most 12, nearest first)"),
+                                     0, kInf, true),
+                              "m"),
+                      "6"),
+           by_default(key("model", "path", "a pedestrian model (`gameplan fit --tracks` writes one) for "
+                                           "`prediction: game`, relative to the scenario file"),
+                      "the built-in model"),
            key("goal_changes", "list", "goals that move during the run: each a section `mpc.goal_changes[]`"),
        }});
+  s.push_back({"mpc.people", "Recorded people instead of the file's own (`gameplan mpc --episodes`): they walk as "
+                             "recorded and do not react to the robots; the file's agents are the robots.",
+               {
+                   required(key("replay", "mapping", "section `mpc.people.replay`")),
+                   by_default(in_unit(ranged(key("radius", "number", "a person's radius"), 0, kInf), "m"), "0.3"),
+               }});
+  s.push_back({"mpc.people.replay", "The recording.",
+               {
+                   required(key("file", "path", "the tracks, relative to the scenario file (or absolute)")),
+                   by_default(one_of("format", {"eth-ucy"}, "`frame pedestrian x y` rows, 0.4 s between frames"),
+                              "eth-ucy"),
+                   by_default(whole(key("start_frame", "integer", "the first frame episodes may start at")),
+                              "the recording's first"),
+               }});
   s.push_back({"mpc.people[]", "A person of the world, moved toward its goal by social forces.",
                {
                    required(key("agent", "agent name", "a kinematic_unicycle or single_integrator agent")),

@@ -70,6 +70,9 @@ void MpcOptions::validate() const {
   for (double v : reference_speed)
     if (!(v >= 0) || !std::isfinite(v)) throw std::invalid_argument("mpc: reference speeds must be >= 0");
   if (!(perturbation >= 0)) throw std::invalid_argument("mpc: perturbation must be >= 0");
+  if (obstacle_slots < 0 || obstacle_slots > 1000) throw std::invalid_argument("mpc: obstacle_slots must be in 0..1000");
+  if (!(obstacle_clearance > 0) || !std::isfinite(obstacle_clearance))
+    throw std::invalid_argument("mpc: obstacle_clearance must be a positive number (m)");
   if (!(clearance_margin >= 0) || !std::isfinite(clearance_margin))
     throw std::invalid_argument("mpc: clearance_margin must be a number >= 0");
   if (!(prediction_price > 0) || !std::isfinite(prediction_price))
@@ -140,6 +143,7 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   for (int i = 0; i < N; ++i)
     if (!ocp_->tracking_cost(i))
       throw std::logic_error("mpc: agent " + std::to_string(i) + " has no tracking term");
+  add_obstacle_slots();
   if (!options_.predicted_agents.empty()) {
     if (static_cast<int>(options_.predicted_agents.size()) != N)
       throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
@@ -164,6 +168,51 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   plan_.U = Mat::Zero(ocp_->control_dim(), H);
   plan_.X = Mat::Zero(ocp_->state_dim(), H + 1);
   projection_ = std::make_unique<EqualityProjection>(*ocp_);
+}
+
+void RecedingHorizonPlanner::add_obstacle_slots() {
+  const int K = options_.obstacle_slots;
+  if (K == 0) return;
+  constexpr double kFar = 1e6;  // m: where an empty slot waits (its pair terms culled)
+  const auto point = std::make_shared<SingleIntegratorDynamics>(2, game_.dt, 2);
+  const double clearance = options_.obstacle_clearance + options_.clearance_margin;
+  obstacle_x0_ = Vec::Constant(2 * K, kFar);
+  for (int s = 0; s < K; ++s) {
+    const int b = ocp_->add_fixed_block(point, Mat::Zero(2, game_.horizon));
+    obstacle_blocks_.push_back(b);
+    const int off = ocp_->blocks()[static_cast<size_t>(b)].state_offset;
+    obstacle_x0_(2 * s + 1) = kFar + 10.0 * s;  // apart from each other too
+    for (int i = 0; i < game_.num_agents(); ++i) {
+      const Agent& a = game_.agents[static_cast<size_t>(i)];
+      const std::vector<int>& pos = a.dynamics->position_indices();
+      if (pos.size() < 2) continue;
+      const int xo = game_.state_offsets()[static_cast<size_t>(i)];
+      ocp_->add_constraint(std::make_shared<MinDistanceConstraint>(
+          std::vector<int>{xo + pos[0], xo + pos[1]}, std::vector<int>{off, off + 1}, clearance,
+          "clearance(" + a.name + ", person slot " + std::to_string(s) + ")", PairDerivatives::FirstOnly));
+    }
+  }
+}
+
+void RecedingHorizonPlanner::set_obstacles(const std::vector<Mat>& paths) {
+  const int K = options_.obstacle_slots, H = game_.horizon;
+  if (static_cast<int>(paths.size()) > K)
+    throw std::invalid_argument("mpc: set_obstacles got " + std::to_string(paths.size()) + " paths for " +
+                                std::to_string(K) + " obstacle slots");
+  Mat u(2, H);
+  for (int s = 0; s < K; ++s) {
+    if (s < static_cast<int>(paths.size())) {
+      const Mat& p = paths[static_cast<size_t>(s)];
+      if (p.rows() != 2 || p.cols() != H + 1 || !p.allFinite())
+        throw std::invalid_argument("mpc: an obstacle's path needs 2 x (H+1) finite entries");
+      obstacle_x0_.segment<2>(2 * s) = p.col(0);
+      for (int k = 0; k < H; ++k) u.col(k) = (p.col(k + 1) - p.col(k)) / game_.dt;  // x_{k+1} = x_k + dt u_k
+    } else {
+      obstacle_x0_.segment<2>(2 * s) << 1e6, 1e6 + 10.0 * s;
+      u.setZero();
+    }
+    ocp_->set_fixed_controls(obstacle_blocks_[static_cast<size_t>(s)], u);
+  }
 }
 
 bool RecedingHorizonPlanner::project_equalities(Trajectory& plan) {
@@ -280,9 +329,16 @@ PlanStep RecedingHorizonPlanner::run_solver(Trajectory& guess, bool warm) {
   return p;
 }
 
-PlanStep RecedingHorizonPlanner::solve(const Vec& x, int step) {
+PlanStep RecedingHorizonPlanner::solve(const Vec& x_in, int step) {
+  // With obstacle slots the problem's state ends with theirs: the caller's is the game's.
+  Vec full;
+  if (!obstacle_blocks_.empty() && x_in.size() == game_.joint_state_dim()) {
+    full.resize(ocp_->state_dim());
+    full << x_in, obstacle_x0_;
+  }
+  const Vec& x = full.size() ? full : x_in;
   if (x.size() != ocp_->state_dim() || !x.allFinite())
-    throw std::invalid_argument("mpc: the state must have " + std::to_string(ocp_->state_dim()) +
+    throw std::invalid_argument("mpc: the state must have " + std::to_string(game_.joint_state_dim()) +
                                 " finite entries");
   ocp_->set_initial_state(x);
   set_references(x, step);

@@ -120,6 +120,7 @@ EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& peo
   const int K = static_cast<int>(robot.cols()) - 1;
   const double radius = robot_radius + person_radius;
   s.min_distance = std::numeric_limits<double>::infinity();
+  s.collided.assign(static_cast<size_t>(K), 0);
   for (int k = 0; k < K; ++k) {
     const ReplayStep& st = people[static_cast<size_t>(k)];
     bool hit = false;
@@ -129,6 +130,7 @@ EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& peo
       hit = hit || c < 0.0;
     }
     s.collisions += hit;
+    s.collided[static_cast<size_t>(k)] = hit;
   }
   int end = K;  // the first step at the goal
   for (int k = 0; k <= K; ++k)

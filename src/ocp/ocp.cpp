@@ -123,6 +123,15 @@ int Ocp::add_fixed_block(DynamicsPtr dynamics, Mat controls) {
   return static_cast<int>(blocks_.size()) - 1;
 }
 
+void Ocp::set_fixed_controls(int block, const Mat& controls) {
+  if (block < 0 || block >= static_cast<int>(blocks_.size()) || blocks_[static_cast<size_t>(block)].control_offset >= 0)
+    throw std::invalid_argument("ocp: set_fixed_controls needs a fixed block");
+  DynamicsBlock& b = blocks_[static_cast<size_t>(block)];
+  if (controls.rows() != b.dynamics->control_dim() || controls.cols() != horizon_)
+    throw std::invalid_argument("ocp: fixed controls must be m x T");
+  b.fixed_controls = controls;
+}
+
 std::vector<FreeBlock> Ocp::free_blocks() const {
   std::vector<FreeBlock> out;
   int xc = 0;

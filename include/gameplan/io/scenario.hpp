@@ -2,6 +2,7 @@
 // Scenario files (YAML) in: agents, dynamics, costs, coefficients, constraints, horizon, dt.
 // Every error names the file, the line, the key and what was expected.
 #include <stdexcept>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -41,6 +42,15 @@ struct MpcGoalChangeSettings {
   Vec goal;
 };
 
+/// `mpc.people: {replay: {...}, radius}`: recorded people instead of the file's own.
+struct MpcReplaySettings {
+  std::string file;           // as written
+  std::string path;           // resolved against the scenario file's folder
+  std::string format = "eth-ucy";
+  int start_frame = -1;       // -1: the recording's first frame
+  double radius = 0.3;        // a person's (m)
+};
+
 /// The scenario's `mpc:` section (gameplan mpc); every entry optional.
 struct MpcSettings {
   int steps = 100;
@@ -55,6 +65,11 @@ struct MpcSettings {
   std::vector<double> reference_speed;  // per agent (0 = the goal itself)
   std::vector<MpcPersonSettings> people;
   std::vector<MpcGoalChangeSettings> goal_changes;
+  std::optional<MpcReplaySettings> replay;
+  double robot_radius = 0.3;            // m
+  std::string prediction;               // constant_velocity, game, social_force; empty: the default
+  double prediction_radius = 6.0;       // m
+  std::string model;                    // a pedestrian model file (resolved), for prediction: game
 };
 
 /// The scenario's `fit:` section (gameplan fit): what to estimate from observations, each

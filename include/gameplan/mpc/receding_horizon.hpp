@@ -60,6 +60,12 @@ struct MpcOptions {
   /// the constraints' multipliers stay below it), in units of the first step's cost per metre
   /// (per unit of control for a bound).
   double prediction_price = 100.0;
+  /// Moving obstacles the planner keeps its robots away from (recorded people, their paths
+  /// predicted by the caller: set_obstacles): this many slots, each a point in the plane, and
+  /// every robot's horizontal position at least `obstacle_clearance` (plus clearance_margin)
+  /// from each at every step of the horizon (hard: the people do not yield).
+  int obstacle_slots = 0;
+  double obstacle_clearance = 0.6;
   /// The symmetry-breaking perturbation of a cold start's zero controls.
   double perturbation = 1e-3;
   unsigned seed = 1;
@@ -99,6 +105,10 @@ class RecedingHorizonPlanner {
   /// The same from a cold start (zero controls, no multipliers), leaving the warm-start memory
   /// untouched: for measuring cold against warm on the same states.
   PlanStep solve_cold(const Vec& x, int step);
+  /// The obstacles of the next solves (at most obstacle_slots; the rest of the slots wait far
+  /// away): each one's predicted path, 2 x (H+1), its position now first.
+  void set_obstacles(const std::vector<Mat>& paths);
+  /// The plan; with obstacle slots its states end with theirs (2 per slot).
   const Trajectory& plan() const { return plan_; }
   /// Moves agent i's goal from `step` on: its line now runs from its position in x to `goal`.
   void set_goal(int agent, const Vec& goal, const Vec& x, int step);
@@ -117,8 +127,12 @@ class RecedingHorizonPlanner {
   /// rod off by 1e-6 .. 1e-4; the robots then still execute a first step that keeps it.
   bool project_equalities(Trajectory& plan);
 
+  void add_obstacle_slots();
+
   Game game_;
   MpcOptions options_;
+  std::vector<int> obstacle_blocks_;  // the slots' fixed blocks in ocp_
+  Vec obstacle_x0_;                   // their positions, after the game's joint state
   PotentialAnalysis analysis_;
   std::unique_ptr<Ocp> ocp_;
   std::unique_ptr<AltroSolver> altro_;

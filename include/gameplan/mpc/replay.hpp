@@ -5,6 +5,9 @@
 // goal, and the episode's scores; the receding-horizon loop that plans in it is mpc/.
 #include <Eigen/Geometry>
 
+#include <functional>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "gameplan/io/tracks.hpp"
@@ -69,6 +72,7 @@ struct EpisodeScores {
   /// Steps whose clearance (robot to person, robot radius + person radius) fell below 0 at the
   /// step or between it and the next.
   int collisions = 0;
+  std::vector<char> collided;      // per step: whether it collided
   double min_distance = 0.0;       // least centre distance to a person (m), between steps included
   double time_to_goal = 0.0;       // s; NaN when not reached
   double path_length = 0.0;        // m, up to the goal (or the end)
@@ -87,5 +91,51 @@ struct ReplayStep {
 EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& people, double dt,
                             const Eigen::Vector2d& goal, double goal_tolerance, double robot_radius,
                             double person_radius);
+
+}  // namespace gameplan
+
+#include "gameplan/fit/pedestrians.hpp"
+#include "gameplan/mpc/receding_horizon.hpp"
+
+namespace gameplan {
+
+/// How the planner predicts the replayed people over its horizon.
+enum class ReplayPrediction {
+  /// Each person's position extrapolated from its last two observations (one control period
+  /// apart), avoided as a moving disc.
+  ConstantVelocity,
+  /// The visible people as the agents of a pedestrian game among themselves (a model fitted by
+  /// `gameplan fit --tracks`), their equilibrium avoided (the robots are not in their game).
+  Game,
+};
+
+struct ReplayRunOptions {
+  MpcOptions planner;             // its obstacle slots are set from `slots`
+  ReplayPrediction prediction = ReplayPrediction::ConstantVelocity;
+  PedestrianModel model;          // for ReplayPrediction::Game
+  int max_steps = 300;            // the time limit, in control periods
+  double goal_tolerance = 0.3;    // m, the robots' positions to their goals
+  double robot_radius = 0.3, person_radius = 0.3;  // m
+  double prediction_radius = 6.0; // m: the people predicted (nearest first, at most `slots`)
+  int slots = 12;
+  std::function<void(int step)> on_step;
+};
+
+struct ReplayEpisode {
+  EpisodeDraw draw;
+  EpisodeScores scores;           // the robots together: a step collides when one of them does
+  std::vector<double> step_ms;    // each plan's solve
+  int flagged = 0;
+  std::map<std::string, int> flagged_causes;  // the solver's status, or "violation"
+  int steps = 0;
+  Mat robot_positions;            // the first robot's, 2 x (steps + 1)
+};
+
+/// One episode: the game's agents are the robots, moved to the draw's start (their formation's
+/// centroid there, unicycles and cars facing the goal) with their goals moved alike; the
+/// recorded people walk from the draw's frame on as recorded. Throws std::invalid_argument when
+/// the game cannot be planned (not a WCPDG, an agent without a goal).
+ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const EpisodeDraw& draw,
+                                 const ReplayRunOptions& options);
 
 }  // namespace gameplan

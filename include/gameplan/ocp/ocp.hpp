@@ -44,6 +44,9 @@ class Ocp {
   int add_free_block(DynamicsPtr dynamics);
   /// Appends a block driven by the given controls (m x T).
   int add_fixed_block(DynamicsPtr dynamics, Mat controls);
+  /// Replaces fixed block b's controls (m x T); its replayed states follow at the next
+  /// set_initial_state (a receding horizon's predicted obstacles).
+  void set_fixed_controls(int block, const Mat& controls);
   void add_cost(CostPtr cost);
   void add_constraint(ConstraintPtr c);
   void set_initial_state(Vec x0);

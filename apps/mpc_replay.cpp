@@ -1,0 +1,124 @@
+// gameplan mpc --episodes: the scenario's robots planning among recorded people (mpc.people:
+// {replay: ...}), episodes drawn from a seed, scored as SocNavBench scores them.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <optional>
+
+#include "cli_common.hpp"
+#include "gameplan/fit/pedestrians.hpp"
+#include "gameplan/io/parameters.hpp"
+#include "gameplan/io/scenario.hpp"
+#include "gameplan/mpc/replay.hpp"
+#include "mpc_replay.hpp"
+
+namespace gameplan::cli {
+
+namespace {
+
+nlohmann::json value_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json quantiles(std::vector<double> t) {
+  if (t.empty()) return nullptr;
+  std::sort(t.begin(), t.end());
+  const auto q = [&](double p) { return t[static_cast<size_t>(std::floor(p * static_cast<double>(t.size() - 1) + 0.5))]; };
+  return {{"mean", std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size())},
+          {"median", q(0.5)}, {"p90", q(0.9)}, {"max", t.back()}};
+}
+
+nlohmann::json episode_json(const ReplayEpisode& e) {
+  const EpisodeScores& s = e.scores;
+  nlohmann::json causes = nlohmann::json::object();
+  for (const auto& [cause, n] : e.flagged_causes) causes[cause] = n;
+  return {{"start_frame", e.draw.start_frame}, {"start", {e.draw.start.x(), e.draw.start.y()}},
+          {"goal", {e.draw.goal.x(), e.draw.goal.y()}}, {"success", s.success}, {"reached_goal", s.reached_goal},
+          {"collisions", s.collisions}, {"min_distance", value_or_null(s.min_distance)},
+          {"time_to_goal", value_or_null(s.time_to_goal)}, {"path_length", s.path_length},
+          {"path_irregularity", s.path_irregularity}, {"jerk", s.jerk}, {"steps", e.steps},
+          {"flagged_steps", e.flagged}, {"flagged_causes", causes}, {"step_time_ms", quantiles(e.step_ms)}};
+}
+
+ReplayRunOptions replay_options(const Scenario& sc, const ReplayCliArgs& a) {
+  const MpcSettings& m = sc.mpc;
+  const MpcRunOptions run = mpc_run_options(sc);
+  ReplayRunOptions o;
+  o.planner = run.planner;
+  if (!a.backend.empty()) o.planner.backend = a.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
+  if (a.time_budget_ms >= 0) o.planner.time_budget_ms = o.planner.ipopt_time_budget_ms = a.time_budget_ms;
+  o.max_steps = a.steps > 0 ? a.steps : m.steps;
+  o.goal_tolerance = m.goal_tolerance;
+  o.robot_radius = m.robot_radius;
+  o.person_radius = m.replay->radius;
+  o.prediction_radius = m.prediction_radius;
+  o.prediction = m.prediction == "game" ? ReplayPrediction::Game : ReplayPrediction::ConstantVelocity;
+  if (o.prediction == ReplayPrediction::Game)
+    o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")
+                              : parse_pedestrian_model(read_text_file(m.model), m.model);
+  return o;
+}
+
+}  // namespace
+
+int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
+  if (!sc.mpc.replay) throw UsageError("--episodes plans among recorded people: the scenario's mpc.people must be "
+                                       "{replay: {file: ...}} (docs/scenarios.md#mpcpeople)");
+  if (!a.out.empty()) check_output_path(a.out, "--out", {".json"});
+  const MpcReplaySettings& r = *sc.mpc.replay;
+  const Tracks tracks = load_eth_ucy(r.path);
+  const ReplayRunOptions o = replay_options(sc, a);
+  const int first = r.start_frame >= 0 ? r.start_frame : tracks.frames.front();
+  const std::vector<EpisodeDraw> draws = draw_episodes(tracks, a.episodes, a.seed, o.max_steps * sc.game.dt, first);
+  std::vector<ReplayEpisode> episodes;
+  std::optional<ProgressLine> progress(std::in_place);
+  for (size_t e = 0; e < draws.size(); ++e) {
+    ReplayRunOptions oe = o;
+    oe.on_step = [&progress, e, &draws, &o](int step) {
+      progress->show(fmt::format("episode {} of {}, step {} of at most {}", e + 1, draws.size(), step, o.max_steps));
+    };
+    episodes.push_back(run_replay_episode(sc.game, tracks, draws[e], oe));
+  }
+  progress.reset();
+  int successes = 0, collided = 0, flagged = 0, steps = 0;
+  std::vector<double> times;
+  nlohmann::json list = nlohmann::json::array();
+  for (const ReplayEpisode& e : episodes) {
+    successes += e.scores.success;
+    collided += e.scores.collisions > 0;
+    flagged += e.flagged;
+    steps += e.steps;
+    times.insert(times.end(), e.step_ms.begin(), e.step_ms.end());
+    list.push_back(episode_json(e));
+  }
+  const double n = static_cast<double>(episodes.size());
+  const std::string prediction = o.prediction == ReplayPrediction::Game ? "game" : "constant_velocity";
+  nlohmann::json j = {{"command", "mpc"}, {"scenario", a.scenario}, {"replay", r.path}, {"prediction", prediction},
+                      {"seed", a.seed}, {"episodes", list}, {"success_rate", successes / n},
+                      {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
+                      {"step_time_ms", quantiles(times)}};
+  if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
+  if (a.json) {
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    fmt::print("gameplan mpc: {} among the people of {} ({} episodes, seed {}, prediction {})\n", sc.game.name, r.path,
+               episodes.size(), a.seed, prediction);
+    for (size_t e = 0; e < episodes.size(); ++e) {
+      const EpisodeScores& s = episodes[e].scores;
+      fmt::print("  episode {:>3}: frame {:>5}, {}, {} collision step(s), closest {:.2f} m, {} steps, {} flagged\n", e + 1,
+                 episodes[e].draw.start_frame,
+                 s.reached_goal ? fmt::format("goal in {:.1f} s", s.time_to_goal) : std::string("goal NOT reached"),
+                 s.collisions, s.min_distance, episodes[e].steps, episodes[e].flagged);
+    }
+    const auto& st = j["step_time_ms"];
+    fmt::print("  success {:.0f} %, episodes with a collision {:.0f} %, {} of {} steps flagged\n", 100.0 * successes / n,
+               100.0 * collided / n, flagged, steps);
+    if (!st.is_null())
+      fmt::print("  solve time / step: median {:.2f} ms, p90 {:.2f}, max {:.2f}\n", st["median"].get<double>(),
+                 st["p90"].get<double>(), st["max"].get<double>());
+  }
+  return successes == static_cast<int>(episodes.size()) ? kOk : kResultFailed;
+}
+
+}  // namespace gameplan::cli
