@@ -516,7 +516,7 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
   if (m["prediction_radius"].IsDefined())
     ms.prediction_radius = rd.bounded(m["prediction_radius"], "mpc.prediction_radius", sec.key("prediction_radius"));
   if (m["model"].IsDefined()) ms.model = resolved(rd.string(m["model"], "mpc.model"), source);
-  if (m["people"].IsMap()) {
+  if (m["people"].IsDefined() && m["people"].IsMap()) {
     read_mpc_replay(rd, m["people"], source, ms);
     if (ms.prediction == "social_force")
       rd.fail(m["prediction"], "mpc.prediction", "social_force moves the file's own people; with a replay: "
