@@ -161,9 +161,9 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
   for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(0) << x(robots[r].x), x(robots[r].y);
   for (; k < o.max_steps && !at_goal(x); ++k) {
     const double t = k * dt;
+    const auto t0 = Clock::now();  // a step's time: the people's prediction and the plan
     const auto people = visible(world, t, x, robots, o.prediction_radius, o.slots);
     planner.set_obstacles(predict(world, t, people, H, dt, o));
-    const auto t0 = Clock::now();
     const PlanStep p = planner.solve(x, k);
     ep.step_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     if (p.flagged) {

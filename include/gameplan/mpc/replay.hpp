@@ -124,7 +124,7 @@ struct ReplayRunOptions {
 struct ReplayEpisode {
   EpisodeDraw draw;
   EpisodeScores scores;           // the robots together: a step collides when one of them does
-  std::vector<double> step_ms;    // each plan's solve
+  std::vector<double> step_ms;    // each step's prediction and plan
   int flagged = 0;
   std::map<std::string, int> flagged_causes;  // the solver's status, or "violation"
   int steps = 0;
