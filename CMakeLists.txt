@@ -169,7 +169,7 @@ if(GAMEPLAN_BUILD_PYTHON)
                         "installs them), or configure with -DGAMEPLAN_BUILD_PYTHON=OFF")
   endif()
   set(GAMEPLAN_PYTHON_DIR ${CMAKE_BINARY_DIR}/python)
-  pybind11_add_module(gameplan_python NO_EXTRAS python/bindings/module.cpp python/bindings/fit.cpp)
+  pybind11_add_module(gameplan_python NO_EXTRAS python/bindings/module.cpp python/bindings/fit.cpp python/bindings/replay.cpp)
   set_target_properties(gameplan_python PROPERTIES OUTPUT_NAME _core
     LIBRARY_OUTPUT_DIRECTORY ${GAMEPLAN_PYTHON_DIR}/gameplan)
   target_link_libraries(gameplan_python PRIVATE gameplan)

@@ -9,8 +9,6 @@
 #include <optional>
 
 #include "cli_common.hpp"
-#include "gameplan/fit/pedestrians.hpp"
-#include "gameplan/io/parameters.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/replay.hpp"
 #include "mpc_replay.hpp"
@@ -42,21 +40,10 @@ nlohmann::json episode_json(const ReplayEpisode& e) {
 }
 
 ReplayRunOptions replay_options(const Scenario& sc, const ReplayCliArgs& a) {
-  const MpcSettings& m = sc.mpc;
-  const MpcRunOptions run = mpc_run_options(sc);
-  ReplayRunOptions o;
-  o.planner = run.planner;
+  ReplayRunOptions o = replay_run_options(sc);
   if (!a.backend.empty()) o.planner.backend = a.backend == "ipopt" ? OcpBackend::Ipopt : OcpBackend::Altro;
   if (a.time_budget_ms >= 0) o.planner.time_budget_ms = o.planner.ipopt_time_budget_ms = a.time_budget_ms;
-  o.max_steps = a.steps > 0 ? a.steps : m.steps;
-  o.goal_tolerance = m.goal_tolerance;
-  o.robot_radius = m.robot_radius;
-  o.person_radius = m.replay->radius;
-  o.prediction_radius = m.prediction_radius;
-  o.prediction = m.prediction == "game" ? ReplayPrediction::Game : ReplayPrediction::ConstantVelocity;
-  if (o.prediction == ReplayPrediction::Game)
-    o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")
-                              : parse_pedestrian_model(read_text_file(m.model), m.model);
+  if (a.steps > 0) o.max_steps = a.steps;
   return o;
 }
 

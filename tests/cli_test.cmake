@@ -394,9 +394,10 @@ expect(2 "range: must be a number >= 0.05" predict "${ETH}/biwi_hotel.txt" --mod
 expect(2 "give no scenario" fit "${EXAMPLES}/three_unicycles.yaml" --tracks "${ETH}/biwi_hotel.txt")
 
 # mpc among recorded people: episodes from a seed (the same seed, the same episodes), scored.
-execute_process(COMMAND "${GAMEPLAN}" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 3 --seed 4 --json
+# (No time budget: with one a plan depends on the machine's speed.)
+execute_process(COMMAND "${GAMEPLAN}" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 3 --seed 4 --time-budget 0 --json
                 RESULT_VARIABLE rc1 OUTPUT_VARIABLE first WORKING_DIRECTORY "${WORK}")
-execute_process(COMMAND "${GAMEPLAN}" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 3 --seed 4 --json
+execute_process(COMMAND "${GAMEPLAN}" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 3 --seed 4 --time-budget 0 --json
                 RESULT_VARIABLE rc2 OUTPUT_VARIABLE second WORKING_DIRECTORY "${WORK}")
 if(NOT (rc1 EQUAL 0 OR rc1 EQUAL 1) OR NOT rc1 EQUAL rc2)
   message(FATAL_ERROR "mpc --episodes: exit ${rc1} then ${rc2}\n${first}")

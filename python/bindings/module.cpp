@@ -229,7 +229,8 @@ Vec step_dynamics(const Scenario& sc, const Vec& x, const Vec& u) {
 
 }  // namespace
 
-void bind_fit(py::module_& m);  // fit.cpp
+void bind_fit(py::module_& m);     // fit.cpp
+void bind_replay(py::module_& m);  // replay.cpp
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "gameplan's C++ core (use the gameplan package, not this module)";
@@ -511,4 +512,5 @@ PYBIND11_MODULE(_core, m) {
         py::arg("scenario"), py::arg("result"));
   m.def("certificate_json", &certificate_json, py::arg("certificate"));
   bind_fit(m);
+  bind_replay(m);
 }

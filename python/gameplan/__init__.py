@@ -33,7 +33,7 @@ __all__ = [
     "Result", "Plan", "Planner", "Equilibrium", "Equilibria", "BenchReport", "LqCheck", "load",
     "analyze", "solve", "verify", "equilibria", "bench", "lq_check", "plot", "step", "min_clearance",
     "MpcRun", "mpc", "generate_crowd", "generate_circle_swap", "generate_crossings", "Fit", "fit",
-    "PedestrianFit", "fit_pedestrians", "predict_pedestrians",
+    "PedestrianFit", "fit_pedestrians", "predict_pedestrians", "ReplayWorld",
 ]
 
 
@@ -581,6 +581,22 @@ class Planner:
         return Plan(self._scene, s, library_ms, X, U)
 
 
+class ReplayWorld:
+    """Recorded people walking as they walked (an ETH / UCY file), for a user's own loop:
+    `at(t)` gives {pedestrian id: (position, velocity)} at t seconds from the start frame,
+    linear between the recording's annotations; people enter and leave as recorded."""
+
+    def __init__(self, path: str | os.PathLike, start_frame: Optional[int] = None):
+        self._core = _core.ReplayWorld(os.fspath(path), start_frame)
+
+    def at(self, t: float) -> dict:
+        """{pedestrian id: (position (2,), velocity (2,))} of the people present at time t (s)."""
+        return self._core.at(float(t))
+
+    duration = property(lambda self: self._core.duration)
+    walkable_box = property(lambda self: self._core.walkable_box)
+
+
 def step(scene: Scenario, state, controls) -> list:
     """The agents' own dynamics one step on: (per-agent states, per-agent controls) -> states."""
     core = _scene(scene)
@@ -711,10 +727,23 @@ class MpcRun:
 
 
 def mpc(scene: Scenario, *, backend: Optional[str] = None, steps: Optional[int] = None,
-        time_budget_ms: Optional[float] = None) -> MpcRun:
+        time_budget_ms: Optional[float] = None, episodes: Optional[int] = None, seed: int = 1):
     """The scenario's receding-horizon run, as `gameplan mpc` runs it (its mpc: section; the
     world's people by their social-force model): the executed trajectories, the least clearance
-    at the steps and between them, the violations, who reached the goal and each step's time."""
+    at the steps and between them, the violations, who reached the goal and each step's time.
+
+    With `episodes` (a scenario whose mpc.people is a replay of recorded people), as `gameplan
+    mpc --episodes K --seed S`: a list of episodes, each a dict with success, collisions,
+    min_distance, time_to_goal, path_length, path_irregularity, jerk, flagged_steps,
+    flagged_causes, step_time_ms and robot_positions (one row per step). A plan's time budget
+    (`time_budget_ms`, 0: none) makes the outcome depend on the machine's speed; the episodes
+    drawn depend on the seed alone."""
+    if episodes is not None:
+        _check_int("episodes", episodes, 1, 100000)
+        if backend is not None:
+            raise InputError("episodes: the backend comes from the scenario's mpc: section")
+        return _core.replay_episodes(_scene(scene), int(episodes), int(seed), steps,
+                                     None if time_budget_ms is None else float(time_budget_ms))
     core = _scene(scene)
     r = _core.mpc(core, backend or "", steps, time_budget_ms)
     XT, UT = np.asarray(r.states).T, np.asarray(r.controls).T

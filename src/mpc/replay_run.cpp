@@ -5,6 +5,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "gameplan/io/parameters.hpp"
+#include "gameplan/io/scenario.hpp"
 #include "gameplan/mpc/replay.hpp"
 
 namespace gameplan {
@@ -206,6 +208,23 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
   ep.scores.collisions = static_cast<int>(std::count(collided.begin(), collided.end(), 1));
   ep.scores.success = ep.scores.reached_goal && ep.scores.collisions == 0;
   return ep;
+}
+
+ReplayRunOptions replay_run_options(const Scenario& sc) {
+  const MpcSettings& m = sc.mpc;
+  if (!m.replay) throw std::invalid_argument(sc.source + ": mpc.people is not a replay ({replay: {file: ...}})");
+  ReplayRunOptions o;
+  o.planner = mpc_run_options(sc).planner;
+  o.max_steps = m.steps;
+  o.goal_tolerance = m.goal_tolerance;
+  o.robot_radius = m.robot_radius;
+  o.person_radius = m.replay->radius;
+  o.prediction_radius = m.prediction_radius;
+  o.prediction = m.prediction == "game" ? ReplayPrediction::Game : ReplayPrediction::ConstantVelocity;
+  if (o.prediction == ReplayPrediction::Game)
+    o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")
+                              : parse_pedestrian_model(read_text_file(m.model), m.model);
+  return o;
 }
 
 }  // namespace gameplan

@@ -138,4 +138,9 @@ struct ReplayEpisode {
 ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const EpisodeDraw& draw,
                                  const ReplayRunOptions& options);
 
+struct Scenario;
+/// The episodes' options a scenario's `mpc:` section describes (its replay, radii, prediction
+/// and model: the model file is read here, and throws ScenarioError naming it).
+ReplayRunOptions replay_run_options(const Scenario& scenario);
+
 }  // namespace gameplan
