@@ -271,11 +271,11 @@ int run_mpc(const MpcArgs& a) {
   if (!a.gif.empty()) check_output_path(a.gif, "--gif", {".gif"});
   const Scenario sc = load_scenario(a.scenario);
   if (a.episodes > 0 || sc.mpc.replay) {
-    if (a.runs > 1 || a.spread > 0 || a.decentralized || a.cold || !a.plot.empty() || !a.gif.empty())
+    if (a.runs > 1 || a.spread > 0 || a.decentralized || a.cold)
       throw UsageError("among recorded people (mpc.people: {replay: ...}) the run is --episodes K [--seed S]; "
-                       "--runs, --spread, --decentralized, --cold, --plot and --gif apply to the file's own people");
-    return run_replay_episodes(sc, {a.scenario, a.out, a.backend, std::max(a.episodes, 1), a.steps, a.seed,
-                                    a.time_budget_ms, a.json});
+                       "--runs, --spread, --decentralized and --cold apply to the file's own people");
+    return run_replay_episodes(sc, {a.scenario, a.out, a.backend, a.plot, a.gif, std::max(a.episodes, 1), a.steps,
+                                    a.seed, a.time_budget_ms, a.json});
   }
   MpcRunOptions o = mpc_run_options(sc);
   if (a.steps > 0) o.steps = a.steps;
@@ -366,8 +366,9 @@ void register_mpc(CLI::App& app, int& exit_code) {
                 "mpc.ipopt_time_budget_ms for IPOPT)")
       ->check(CLI::NonNegativeNumber);
   c->add_option("--out,-o", args->out, "write the run (JSON): executed trajectories, every step's plan and log");
-  c->add_option("--plot", args->plot, "draw the executed run (PNG)");
-  c->add_option("--gif", args->gif, "animate the run (GIF)");
+  c->add_option("--plot", args->plot, "draw the executed run (PNG); with --episodes, the first episode");
+  c->add_option("--gif", args->gif, "animate the run (GIF); with --episodes, the first episode: the people, the robot, "
+                                    "its plan and the predictions");
   c->add_flag("--json", args->json, "print the summary as one JSON object");
   c->add_flag("--cold", args->cold, "also solve every step from a cold start (not applied) and report its time");
   c->add_flag("--decentralized", args->decentralized,

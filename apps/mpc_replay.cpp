@@ -47,12 +47,50 @@ ReplayRunOptions replay_options(const Scenario& sc, const ReplayCliArgs& a) {
   return o;
 }
 
+nlohmann::json points_json(const Mat& P) {
+  nlohmann::json out = nlohmann::json::array();
+  for (int k = 0; k < P.cols(); ++k) out.push_back({P(0, k), P(1, k)});
+  return out;
+}
+
+/// The first episode as the plot script's `replay` figure (and GIF): the people, the robots,
+/// the plan and the predictions at every step.
+void draw_episode(const Scenario& sc, const ReplayEpisode& e, const ReplayRunOptions& o, const ReplayCliArgs& a) {
+  nlohmann::json frames = nlohmann::json::array();
+  for (const ReplayFrame& f : e.frames) {
+    nlohmann::json people = nlohmann::json::array(), predicted = nlohmann::json::array();
+    for (const auto& p : f.people) people.push_back({p.x(), p.y()});
+    for (const Mat& p : f.predicted) predicted.push_back(points_json(p));
+    nlohmann::json robots = nlohmann::json::array();
+    for (Eigen::Index r = 0; r + 1 < f.robots.size(); r += 2) robots.push_back({f.robots(r), f.robots(r + 1)});
+    frames.push_back({{"t", f.t}, {"robots", robots}, {"plan", points_json(f.plan)}, {"people", people},
+                      {"predicted", predicted}});
+  }
+  const nlohmann::json doc = {{"name", sc.game.name}, {"dt", sc.game.dt}, {"start", {e.draw.start.x(), e.draw.start.y()}},
+                              {"goal", {e.draw.goal.x(), e.draw.goal.y()}}, {"robot_radius", o.robot_radius},
+                              {"person_radius", o.person_radius}, {"path", points_json(e.robot_positions)},
+                              {"collisions", e.scores.collisions}, {"success", e.scores.success},
+                              {"start_frame", e.draw.start_frame}, {"frames", frames}};
+  const std::string figure = a.plot.empty() ? temporary_path(".png") : a.plot;
+  std::vector<std::string> extra;
+  if (!a.gif.empty()) extra = {"--gif", a.gif};
+  try {
+    plot_from_json("replay", "", doc.dump(), figure, extra);
+  } catch (...) {
+    if (a.plot.empty()) std::remove(figure.c_str());
+    throw;
+  }
+  if (a.plot.empty()) std::remove(figure.c_str());
+}
+
 }  // namespace
 
 int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
   if (!sc.mpc.replay) throw UsageError("--episodes plans among recorded people: the scenario's mpc.people must be "
                                        "{replay: {file: ...}} (docs/scenarios.md#mpcpeople)");
   if (!a.out.empty()) check_output_path(a.out, "--out", {".json"});
+  if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
+  if (!a.gif.empty()) check_output_path(a.gif, "--gif", {".gif"});
   const MpcReplaySettings& r = *sc.mpc.replay;
   const Tracks tracks = load_eth_ucy(r.path);
   const ReplayRunOptions o = replay_options(sc, a);
@@ -62,6 +100,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
   std::optional<ProgressLine> progress(std::in_place);
   for (size_t e = 0; e < draws.size(); ++e) {
     ReplayRunOptions oe = o;
+    oe.record_frames = e == 0 && (!a.plot.empty() || !a.gif.empty());  // the figures draw the first episode
     oe.on_step = [&progress, e, &draws, &o](int step) {
       progress->show(fmt::format("episode {} of {}, step {} of at most {}", e + 1, draws.size(), step, o.max_steps));
     };
@@ -86,6 +125,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
                       {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
                       {"step_time_ms", quantiles(times)}};
   if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
+  if (!a.plot.empty() || !a.gif.empty()) draw_episode(sc, episodes.front(), o, a);
   if (a.json) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {

@@ -7,7 +7,7 @@
 namespace gameplan::cli {
 
 struct ReplayCliArgs {
-  std::string scenario, out, backend;
+  std::string scenario, out, backend, plot, gif;
   int episodes = 1, steps = 0;
   unsigned seed = 1;
   double time_budget_ms = -1;

@@ -370,6 +370,75 @@ def plot_prediction(args):
     save_atomically(fig, args.out, dpi=150)
 
 
+def plot_replay(args):
+    """A robot among recorded people (gameplan mpc --episodes --plot/--gif): the robot's path,
+    the people, and in the GIF at every step the robot's plan and the people's predictions."""
+    check_output(args.out, FIGURE_EXTENSIONS)
+    doc = load(args.data)
+    frames = doc["frames"]
+    if not frames:
+        fail("the episode has no steps to draw")
+    path = np.array(doc["path"], dtype=float)
+    everyone = [np.array(f["people"], dtype=float).reshape(-1, 2) for f in frames]
+    pts = np.vstack([path] + [p for p in everyone if len(p)] + [np.array([doc["start"], doc["goal"]], dtype=float)])
+    lo, hi = pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0
+    rr, pr = float(doc["robot_radius"]), float(doc["person_radius"])
+    outcome = "success" if doc["success"] else f"{doc['collisions']} collision step(s)"
+    title = f"{doc.get('name', '')}: frame {doc['start_frame']}, {outcome}"
+
+    def draw(ax, k, snapshot):
+        f = frames[k]
+        ax.plot(path[:, 0], path[:, 1], "-", color="C0", lw=1, alpha=0.4 if not snapshot else 0.8)
+        ax.plot(path[: k + 1, 0], path[: k + 1, 1], "-", color="C0", lw=2)
+        ax.plot(*doc["start"], "o", color="C0", ms=5)
+        ax.plot(*doc["goal"], "*", color="C0", ms=12)
+        for p in everyone[k]:
+            ax.add_patch(plt.Circle(p, pr, color="C3", alpha=0.35))
+        for q in f["predicted"]:
+            q = np.array(q, dtype=float)
+            ax.plot(q[:, 0], q[:, 1], ":", color="C3", lw=1)
+        plan = np.array(f["plan"], dtype=float)
+        ax.plot(plan[:, 0], plan[:, 1], "--", color="C2", lw=1.5)
+        for r in f["robots"]:
+            ax.add_patch(plt.Circle(r, rr, color="C0", alpha=0.6))
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {f['t']:.1f} s", fontsize=9)
+
+    shots = sorted(set([0, len(frames) // 3, 2 * len(frames) // 3, len(frames) - 1]))
+    fig, axes = plt.subplots(1, len(shots), figsize=(4 * len(shots), 4.2))
+    for ax, k in zip(np.atleast_1d(axes), shots):
+        draw(ax, k, True)
+    handles = [plt.Line2D([], [], color="C0", lw=2, label="robot"),
+               plt.Line2D([], [], color="C2", ls="--", lw=1.5, label="its plan"),
+               plt.Line2D([], [], color="C3", marker="o", ls="", alpha=0.5, label="recorded people"),
+               plt.Line2D([], [], color="C3", ls=":", lw=1, label="their predictions")]
+    np.atleast_1d(axes)[-1].legend(handles=handles, fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_atomically(fig, args.out, dpi=110)
+    if args.gif:
+        from matplotlib.animation import FuncAnimation, PillowWriter
+
+        fig2, ax2 = plt.subplots(figsize=(6, 6))
+
+        def update(k):
+            ax2.clear()
+            draw(ax2, k, False)
+            ax2.set_title(f"{title}\nt = {frames[k]['t']:.1f} s", fontsize=9)
+
+        dt = float(doc["dt"])
+        anim = FuncAnimation(fig2, update, frames=range(len(frames)), interval=1000 * dt)
+        tmp = f"{os.path.splitext(args.gif)[0]}.tmp-{os.getpid()}.gif"
+        try:
+            anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
+            os.replace(tmp, args.gif)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -390,6 +459,10 @@ def main():
     w = sub.add_parser("prediction")
     w.add_argument("data")
     w.add_argument("-o", "--out", required=True)
+    r = sub.add_parser("replay")
+    r.add_argument("data")
+    r.add_argument("-o", "--out", required=True)
+    r.add_argument("--gif")
     args = p.parse_args()
     try:
         if args.cmd == "lq-check":
@@ -400,6 +473,8 @@ def main():
             plot_equilibria(args)
         elif args.cmd == "prediction":
             plot_prediction(args)
+        elif args.cmd == "replay":
+            plot_replay(args)
         else:
             plot_trajectories(args)
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:

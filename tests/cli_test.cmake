@@ -424,3 +424,8 @@ expect(2 "--runs, --spread" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 2 --r
 expect(2 "--episodes plans among recorded people" mpc "${EXAMPLES}/four_unicycles.yaml" --episodes 2)
 file(WRITE "${WORK}/replay_bad.yaml" "horizon: 10\ndt: 0.1\nagents:\n  - {name: r, dynamics: {type: unicycle}, initial_state: [0, 0, 0, 0], cost: {goal: [1, 0, 0, 0], Q: 1, R: 1}}\nmpc:\n  prediction: social_force\n  people: {replay: {file: none.txt}}\n")
 expect(2 "mpc.prediction: social_force moves the file's own people" mpc "${WORK}/replay_bad.yaml" --episodes 1)
+# The first episode drawn: its figure, and a short one animated (30 steps: the goal is not
+# reached, exit 1, and the files are written all the same).
+expect(1 "goal NOT reached" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 1 --steps 30 --plot replay.png --gif replay.gif)
+expect_file("${WORK}/replay.png")
+expect_file("${WORK}/replay.gif")

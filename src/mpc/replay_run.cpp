@@ -165,12 +165,24 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     const double t = k * dt;
     const auto t0 = Clock::now();  // a step's time: the people's prediction and the plan
     const auto people = visible(world, t, x, robots, o.prediction_radius, o.slots);
-    planner.set_obstacles(predict(world, t, people, H, dt, o));
+    std::vector<Mat> predicted = predict(world, t, people, H, dt, o);
+    planner.set_obstacles(predicted);
     const PlanStep p = planner.solve(x, k);
     ep.step_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     if (p.flagged) {
       ++ep.flagged;
       ++ep.flagged_causes[p.status == SolveStatus::Converged ? "violation" : to_string(p.status)];
+    }
+    if (o.record_frames) {
+      ReplayFrame f;
+      f.t = t;
+      f.robots.resize(2 * static_cast<Eigen::Index>(robots.size()));
+      for (size_t r = 0; r < robots.size(); ++r) f.robots.segment<2>(2 * static_cast<Eigen::Index>(r)) << x(robots[r].x), x(robots[r].y);
+      f.plan.resize(2, H + 1);
+      for (int j = 0; j <= H; ++j) f.plan.col(j) << planner.plan().X(robots[0].x, j), planner.plan().X(robots[0].y, j);
+      for (const auto& p : world.at(t)) f.people.push_back(p.position);
+      f.predicted = std::move(predicted);
+      ep.frames.push_back(std::move(f));
     }
     x = step_robots(g, x, planner.plan().U.col(0));
     for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(k + 1) << x(robots[r].x), x(robots[r].y);

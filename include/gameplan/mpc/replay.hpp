@@ -118,7 +118,18 @@ struct ReplayRunOptions {
   double robot_radius = 0.3, person_radius = 0.3;  // m
   double prediction_radius = 6.0; // m: the people predicted (nearest first, at most `slots`)
   int slots = 12;
+  /// Keep every step's scene for a figure (ReplayEpisode::frames).
+  bool record_frames = false;
   std::function<void(int step)> on_step;
+};
+
+/// One step of an episode as a figure draws it.
+struct ReplayFrame {
+  double t = 0.0;
+  Vec robots;                     // the robots' positions (x, y per robot)
+  Mat plan;                       // the first robot's planned positions, 2 x (H+1)
+  std::vector<Eigen::Vector2d> people;
+  std::vector<Mat> predicted;     // the predicted people's paths, 2 x (H+1) each
 };
 
 struct ReplayEpisode {
@@ -129,6 +140,7 @@ struct ReplayEpisode {
   std::map<std::string, int> flagged_causes;  // the solver's status, or "violation"
   int steps = 0;
   Mat robot_positions;            // the first robot's, 2 x (steps + 1)
+  std::vector<ReplayFrame> frames;  // with record_frames
 };
 
 /// One episode: the game's agents are the robots, moved to the draw's start (their formation's
