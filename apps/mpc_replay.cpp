@@ -36,7 +36,8 @@ nlohmann::json episode_json(const ReplayEpisode& e) {
           {"collisions", s.collisions}, {"min_distance", value_or_null(s.min_distance)},
           {"time_to_goal", value_or_null(s.time_to_goal)}, {"path_length", s.path_length},
           {"path_irregularity", s.path_irregularity}, {"jerk", s.jerk}, {"steps", e.steps},
-          {"flagged_steps", e.flagged}, {"flagged_causes", causes}, {"step_time_ms", quantiles(e.step_ms)}};
+          {"flagged_steps", e.flagged}, {"flagged_causes", causes}, {"max_rod_error", e.max_rod_error},
+          {"step_time_ms", quantiles(e.step_ms)}};
 }
 
 ReplayRunOptions replay_options(const Scenario& sc, const ReplayCliArgs& a) {
@@ -108,6 +109,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
   }
   progress.reset();
   int successes = 0, collided = 0, flagged = 0, steps = 0;
+  double rod = 0.0;
   std::vector<double> times;
   nlohmann::json list = nlohmann::json::array();
   for (const ReplayEpisode& e : episodes) {
@@ -115,6 +117,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
     collided += e.scores.collisions > 0;
     flagged += e.flagged;
     steps += e.steps;
+    rod = std::max(rod, e.max_rod_error);
     times.insert(times.end(), e.step_ms.begin(), e.step_ms.end());
     list.push_back(episode_json(e));
   }
@@ -123,6 +126,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
   nlohmann::json j = {{"command", "mpc"}, {"scenario", a.scenario}, {"replay", r.path}, {"prediction", prediction},
                       {"seed", a.seed}, {"episodes", list}, {"success_rate", successes / n},
                       {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
+                      {"max_rod_error", rod},
                       {"step_time_ms", quantiles(times)}};
   if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
   if (!a.plot.empty() || !a.gif.empty()) draw_episode(sc, episodes.front(), o, a);
@@ -141,6 +145,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
     const auto& st = j["step_time_ms"];
     fmt::print("  success {:.0f} %, episodes with a collision {:.0f} %, {} of {} steps flagged\n", 100.0 * successes / n,
                100.0 * collided / n, flagged, steps);
+    if (!sc.game.constraints.empty() && rod > 0) fmt::print("  worst rod error {:.1e} m\n", rod);
     if (!st.is_null())
       fmt::print("  solve time / step: median {:.2f} ms, p90 {:.2f}, max {:.2f}\n", st["median"].get<double>(),
                  st["p90"].get<double>(), st["max"].get<double>());

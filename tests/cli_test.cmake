@@ -429,3 +429,10 @@ expect(2 "mpc.prediction: social_force moves the file's own people" mpc "${WORK}
 expect(1 "goal NOT reached" mpc "${EXAMPLES}/replay/hotel.yaml" --episodes 1 --steps 30 --plot replay.png --gif replay.gif)
 expect_file("${WORK}/replay.png")
 expect_file("${WORK}/replay.gif")
+# The rod-carrying quadrotors among the recorded people: the rod held at every step.
+execute_process(COMMAND "${GAMEPLAN}" mpc "${EXAMPLES}/replay/quadrotors_rod_hotel.yaml" --episodes 2 --seed 2 --json
+                OUTPUT_VARIABLE quads WORKING_DIRECTORY "${WORK}")
+string(JSON rod GET "${quads}" max_rod_error)
+if(rod GREATER 1e-6)
+  message(FATAL_ERROR "mpc --episodes, quadrotors: rod error ${rod} m (at most 1e-6)")
+endif()

@@ -33,6 +33,7 @@ py::dict episode_dict(const ReplayEpisode& e) {
   d["steps"] = e.steps;
   d["flagged_steps"] = e.flagged;
   d["flagged_causes"] = e.flagged_causes;
+  d["max_rod_error"] = e.max_rod_error;
   d["step_time_ms"] = e.step_ms;
   d["robot_positions"] = Mat(e.robot_positions.transpose());  // one row per step
   return d;

@@ -561,8 +561,6 @@ double min_clearance_between(const Game& g, const Vec& x0, const Vec& x1, const 
   return m;
 }
 
-namespace {
-
 double rod_error(const Game& g, const Vec& x) {
   double e = 0.0;
   const auto off = g.state_offsets();
@@ -572,6 +570,8 @@ double rod_error(const Game& g, const Vec& x) {
                                c.distance));
   return e;
 }
+
+namespace {
 
 // The shared constraints of the world at one step: state terms at the new state, control terms
 // at the applied controls.

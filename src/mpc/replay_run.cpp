@@ -185,6 +185,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
       ep.frames.push_back(std::move(f));
     }
     x = step_robots(g, x, planner.plan().U.col(0));
+    ep.max_rod_error = std::max(ep.max_rod_error, rod_error(g, x));
     for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(k + 1) << x(robots[r].x), x(robots[r].y);
     // The people present at both ends of the step, for its clearance.
     ReplayStep st;

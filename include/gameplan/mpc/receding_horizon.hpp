@@ -228,6 +228,8 @@ MpcRun run_receding_horizon(const Game& game, const MpcRunOptions& options);
 /// distance minus the required one (cylinders: horizontal, while the heights overlap); +inf
 /// when there are none. With `robot` not empty, only pairs with a robot in them.
 double min_clearance(const Game& game, const Vec& x, const std::vector<bool>& robot = {});
+/// The largest |d - L| of the game's distance equalities (the rod) at a joint state (m).
+double rod_error(const Game& game, const Vec& x);
 /// The least margin while every agent's position moves linearly from x0 to x1 (the motion
 /// between two steps interpolated), the same pairs as min_clearance.
 double min_clearance_between(const Game& game, const Vec& x0, const Vec& x1, const std::vector<bool>& robot = {});

@@ -139,6 +139,7 @@ struct ReplayEpisode {
   int flagged = 0;
   std::map<std::string, int> flagged_causes;  // the solver's status, or "violation"
   int steps = 0;
+  double max_rod_error = 0.0;     // the robots' distance equalities in the world (m)
   Mat robot_positions;            // the first robot's, 2 x (steps + 1)
   std::vector<ReplayFrame> frames;  // with record_frames
 };
