@@ -67,6 +67,19 @@ def save_atomically(fig, path, **kw):
             os.remove(tmp)
 
 
+def save_gif(anim, path, dt):
+    """An animation written whole or not at all: to a temporary file renamed into place."""
+    from matplotlib.animation import PillowWriter
+
+    tmp = f"{os.path.splitext(path)[0]}.tmp-{os.getpid()}.gif"
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 def plot_lq_check(args):
     check_output(args.out, FIGURE_EXTENSIONS)
     d = load(args.data)
@@ -244,7 +257,7 @@ def plot_trajectories(args):
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)
     if args.gif:
-        from matplotlib.animation import FuncAnimation, PillowWriter
+        from matplotlib.animation import FuncAnimation
 
         fig2, ax2 = plt.subplots(figsize=(5, 5))
 
@@ -254,14 +267,7 @@ def plot_trajectories(args):
             ax2.set_xlim(lo[0], hi[0])
             ax2.set_ylim(lo[1], hi[1])
 
-        anim = FuncAnimation(fig2, update, frames=range(steps), interval=1000 * dt)
-        tmp = f"{os.path.splitext(args.gif)[0]}.tmp-{os.getpid()}.gif"
-        try:
-            anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
-            os.replace(tmp, args.gif)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        save_gif(FuncAnimation(fig2, update, frames=range(steps), interval=1000 * dt), args.gif, dt)
 
 
 def plot_equilibria(args):
@@ -419,7 +425,7 @@ def plot_replay(args):
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)
     if args.gif:
-        from matplotlib.animation import FuncAnimation, PillowWriter
+        from matplotlib.animation import FuncAnimation
 
         fig2, ax2 = plt.subplots(figsize=(6, 6))
 
@@ -429,14 +435,7 @@ def plot_replay(args):
             ax2.set_title(f"{title}\nt = {frames[k]['t']:.1f} s", fontsize=9)
 
         dt = float(doc["dt"])
-        anim = FuncAnimation(fig2, update, frames=range(len(frames)), interval=1000 * dt)
-        tmp = f"{os.path.splitext(args.gif)[0]}.tmp-{os.getpid()}.gif"
-        try:
-            anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
-            os.replace(tmp, args.gif)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        save_gif(FuncAnimation(fig2, update, frames=range(len(frames)), interval=1000 * dt), args.gif, dt)
 
 
 def main():
