@@ -180,7 +180,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
       for (size_t r = 0; r < robots.size(); ++r) f.robots.segment<2>(2 * static_cast<Eigen::Index>(r)) << x(robots[r].x), x(robots[r].y);
       f.plan.resize(2, H + 1);
       for (int j = 0; j <= H; ++j) f.plan.col(j) << planner.plan().X(robots[0].x, j), planner.plan().X(robots[0].y, j);
-      for (const auto& p : world.at(t)) f.people.push_back(p.position);
+      for (const auto& person : world.at(t)) f.people.push_back(person.position);
       f.predicted = std::move(predicted);
       ep.frames.push_back(std::move(f));
     }
