@@ -1,5 +1,8 @@
 #include "cli_common.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <numeric>
 #include <fmt/format.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -149,6 +152,14 @@ void plot_from_json(const std::string& kind, const std::string& json_file, const
     throw;
   }
   if (json_file.empty()) std::remove(data.c_str());
+}
+
+nlohmann::json time_stats(std::vector<double> t) {
+  if (t.empty()) return nullptr;
+  std::sort(t.begin(), t.end());
+  auto q = [&](double p) { return t[static_cast<size_t>(std::min<double>(t.size() - 1, std::floor(p * (t.size() - 1) + 0.5)))]; };
+  const double mean = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
+  return {{"mean", mean}, {"median", q(0.5)}, {"p90", q(0.9)}, {"max", t.back()}};
 }
 
 nlohmann::json matrix_json(const Mat& M) {

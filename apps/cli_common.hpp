@@ -1,6 +1,7 @@
 #pragma once
 // Shared pieces of the gameplan command-line tool.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -42,6 +43,10 @@ std::string temporary_path(const std::string& suffix);
 
 std::string weights_text(const Game& g, const PotentialAnalysis& a);
 nlohmann::json matrix_json(const Mat& M);
+/// A number for JSON, null when it is not finite (NaN: not measured).
+inline nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+/// Times' mean, median, 90th percentile and max (nearest rank), null when there are none.
+nlohmann::json time_stats(std::vector<double> t);
 
 /// One line of progress on stderr for work that takes more than a moment, rewritten in place at
 /// most five times a second once the work has run half a second (quick runs print nothing),

@@ -27,21 +27,19 @@ struct FitArgs {
 
 FitMethod method_of(const FitArgs& a) { return a.method == "residual" ? FitMethod::Residual : FitMethod::Likelihood; }
 
-nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
 nlohmann::json fit_summary(const FitArgs& a, const FitResult& r, const std::vector<std::vector<std::string>>& groups) {
   nlohmann::json params = nlohmann::json::object();
   for (size_t p = 0; p < r.parameters.size(); ++p) {
     const FitParameter& fp = r.parameters[p];
-    nlohmann::json j = {{"value", fp.value}, {"stderr", number_or_null(fp.standard_error)},
+    nlohmann::json j = {{"value", fp.value}, {"stderr", finite_or_null(fp.standard_error)},
                         {"identifiable", fp.identifiable}, {"at_bound", fp.at_bound}};
     if (groups[p].size() > 1) j["shared_by"] = groups[p];
     params[fp.name] = j;
   }
   nlohmann::json j = {{"command", "fit"}, {"method", a.method}, {"status", to_string(r.status)},
                       {"message", r.message}, {"warning", r.warning}, {"parameters", params},
-                      {"residual", number_or_null(r.rms)}, {"initial_residual", number_or_null(r.initial_rms)},
-                      {"kkt_residual", number_or_null(r.kkt_rms)}, {"started_from_residual", r.started_from_residual},
+                      {"residual", finite_or_null(r.rms)}, {"initial_residual", finite_or_null(r.initial_rms)},
+                      {"kkt_residual", finite_or_null(r.kkt_rms)}, {"started_from_residual", r.started_from_residual},
                       {"iterations", r.iterations},
                       {"solves", r.solves}, {"time_ms", r.time_ms}};
   if (a.tracks.empty()) {

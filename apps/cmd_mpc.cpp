@@ -27,16 +27,6 @@ struct MpcArgs {
   int episodes = 0;
 };
 
-nlohmann::json time_stats(std::vector<double> t) {
-  if (t.empty()) return nullptr;
-  std::sort(t.begin(), t.end());
-  auto q = [&](double p) { return t[static_cast<size_t>(std::min<double>(t.size() - 1, std::floor(p * (t.size() - 1) + 0.5)))]; };
-  const double mean = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
-  return {{"mean", mean}, {"median", q(0.5)}, {"p90", q(0.9)}, {"max", t.back()}};
-}
-
-nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
 // Why steps were flagged, counted: the solver's status, or "violation" for a solve that converged
 // to a plan outside the constraint tolerance.
 nlohmann::json flagged_causes(const MpcRun& run) {
@@ -90,11 +80,11 @@ nlohmann::json summary_json(const Scenario& sc, const MpcRunOptions& o, const Mp
           {"steps", static_cast<int>(run.steps.size())},
           {"horizon", g.horizon},
           {"dt", g.dt},
-          {"min_clearance", number(run.min_clearance)},
-          {"min_clearance_between_steps", number(run.min_clearance_between)},
+          {"min_clearance", finite_or_null(run.min_clearance)},
+          {"min_clearance_between_steps", finite_or_null(run.min_clearance_between)},
           {"max_rod_error", run.max_rod_error},
-          {"max_violation", number(run.max_violation)},
-          {"people_min_clearance", number(run.people_min_clearance)},
+          {"max_violation", finite_or_null(run.max_violation)},
+          {"people_min_clearance", finite_or_null(run.people_min_clearance)},
           {"reached_goals", reached},
           {"robots_reached_goals", robots_reached},
           {"goal_distance", dist},
@@ -170,10 +160,10 @@ nlohmann::json run_json(const Scenario& sc, const MpcRunOptions& o, const MpcRun
                         {"flagged", s.plan.flagged},
                         {"used_previous_plan", s.plan.used_previous_plan},
                         {"projected", s.plan.projected},
-                        {"plan_max_violation", number(s.plan.max_violation)},
-                        {"min_clearance", number(s.min_clearance)},
-                        {"min_clearance_between", number(s.min_clearance_between)},
-                        {"max_violation", number(s.max_violation)},
+                        {"plan_max_violation", finite_or_null(s.plan.max_violation)},
+                        {"min_clearance", finite_or_null(s.min_clearance)},
+                        {"min_clearance_between", finite_or_null(s.min_clearance_between)},
+                        {"max_violation", finite_or_null(s.max_violation)},
                         {"rod_error", s.max_rod_error},
                         {"plan_drift", s.plan_drift},
                         {"plan", plan}};
@@ -230,9 +220,9 @@ int run_many(const Scenario& sc, const MpcRunOptions& o, const MpcArgs& a) {
                       {"flagged_steps", flagged},
                       {"flagged_causes", causes},
                       {"steps", steps},
-                      {"min_clearance", number(worst_clearance)},
-                      {"min_clearance_between_steps", number(worst_between)},
-                      {"max_violation", number(worst_violation)},
+                      {"min_clearance", finite_or_null(worst_clearance)},
+                      {"min_clearance_between_steps", finite_or_null(worst_between)},
+                      {"max_violation", finite_or_null(worst_violation)},
                       {"max_rod_error", worst_rod},
                       {"step_time_ms", time_stats(times)},
                       {"warm_step_time_ms", time_stats(warm)},

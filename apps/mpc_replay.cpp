@@ -17,27 +17,17 @@ namespace gameplan::cli {
 
 namespace {
 
-nlohmann::json value_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
-nlohmann::json quantiles(std::vector<double> t) {
-  if (t.empty()) return nullptr;
-  std::sort(t.begin(), t.end());
-  const auto q = [&](double p) { return t[static_cast<size_t>(std::floor(p * static_cast<double>(t.size() - 1) + 0.5))]; };
-  return {{"mean", std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size())},
-          {"median", q(0.5)}, {"p90", q(0.9)}, {"max", t.back()}};
-}
-
 nlohmann::json episode_json(const ReplayEpisode& e) {
   const EpisodeScores& s = e.scores;
   nlohmann::json causes = nlohmann::json::object();
   for (const auto& [cause, n] : e.flagged_causes) causes[cause] = n;
   return {{"start_frame", e.draw.start_frame}, {"start", {e.draw.start.x(), e.draw.start.y()}},
           {"goal", {e.draw.goal.x(), e.draw.goal.y()}}, {"success", s.success}, {"reached_goal", s.reached_goal},
-          {"collisions", s.collisions}, {"min_distance", value_or_null(s.min_distance)},
-          {"time_to_goal", value_or_null(s.time_to_goal)}, {"path_length", s.path_length},
+          {"collisions", s.collisions}, {"min_distance", finite_or_null(s.min_distance)},
+          {"time_to_goal", finite_or_null(s.time_to_goal)}, {"path_length", s.path_length},
           {"path_irregularity", s.path_irregularity}, {"jerk", s.jerk}, {"steps", e.steps},
           {"flagged_steps", e.flagged}, {"flagged_causes", causes}, {"max_rod_error", e.max_rod_error},
-          {"step_time_ms", quantiles(e.step_ms)}};
+          {"step_time_ms", time_stats(e.step_ms)}};
 }
 
 ReplayRunOptions replay_options(const Scenario& sc, const ReplayCliArgs& a) {
@@ -127,7 +117,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
                       {"seed", a.seed}, {"episodes", list}, {"success_rate", successes / n},
                       {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
                       {"max_rod_error", rod},
-                      {"step_time_ms", quantiles(times)}};
+                      {"step_time_ms", time_stats(times)}};
   if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
   if (!a.plot.empty() || !a.gif.empty()) draw_episode(sc, episodes.front(), o, a);
   if (a.json) {

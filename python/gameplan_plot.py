@@ -67,10 +67,18 @@ def save_atomically(fig, path, **kw):
             os.remove(tmp)
 
 
-def save_gif(anim, path, dt):
-    """An animation written whole or not at all: to a temporary file renamed into place."""
-    from matplotlib.animation import PillowWriter
+def save_gif(path, draw, frames, dt, size):
+    """An animation, each frame drawn by draw(ax, k), written whole or not at all: to a
+    temporary file renamed into place."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
 
+    fig, ax = plt.subplots(figsize=size)
+
+    def update(k):
+        ax.clear()
+        draw(ax, k)
+
+    anim = FuncAnimation(fig, update, frames=range(frames), interval=1000 * dt)
     tmp = f"{os.path.splitext(path)[0]}.tmp-{os.getpid()}.gif"
     try:
         anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(1.0 / dt)))))
@@ -257,17 +265,12 @@ def plot_trajectories(args):
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)
     if args.gif:
-        from matplotlib.animation import FuncAnimation
+        def frame(ax, k):
+            draw_frame(ax, result, agents, k, radius, proximity=proximity)
+            ax.set_xlim(lo[0], hi[0])
+            ax.set_ylim(lo[1], hi[1])
 
-        fig2, ax2 = plt.subplots(figsize=(5, 5))
-
-        def update(k):
-            ax2.clear()
-            draw_frame(ax2, result, agents, k, radius, proximity=proximity)
-            ax2.set_xlim(lo[0], hi[0])
-            ax2.set_ylim(lo[1], hi[1])
-
-        save_gif(FuncAnimation(fig2, update, frames=range(steps), interval=1000 * dt), args.gif, dt)
+        save_gif(args.gif, frame, steps, dt, (5, 5))
 
 
 def plot_equilibria(args):
@@ -425,17 +428,11 @@ def plot_replay(args):
     fig.tight_layout()
     save_atomically(fig, args.out, dpi=110)
     if args.gif:
-        from matplotlib.animation import FuncAnimation
+        def frame(ax, k):
+            draw(ax, k, False)
+            ax.set_title(f"{title}\nt = {frames[k]['t']:.1f} s", fontsize=9)
 
-        fig2, ax2 = plt.subplots(figsize=(6, 6))
-
-        def update(k):
-            ax2.clear()
-            draw(ax2, k, False)
-            ax2.set_title(f"{title}\nt = {frames[k]['t']:.1f} s", fontsize=9)
-
-        dt = float(doc["dt"])
-        save_gif(FuncAnimation(fig2, update, frames=range(len(frames)), interval=1000 * dt), args.gif, dt)
+        save_gif(args.gif, frame, len(frames), float(doc["dt"]), (6, 6))
 
 
 def main():

@@ -218,13 +218,7 @@ Vec step_dynamics(const Scenario& sc, const Vec& x, const Vec& u) {
     throw std::invalid_argument("step: expected a state of " + std::to_string(g.joint_state_dim()) +
                                 " and controls of " + std::to_string(g.joint_control_dim()) + " entries, got " +
                                 std::to_string(x.size()) + " and " + std::to_string(u.size()));
-  Vec next(x.size());
-  const auto xo = g.state_offsets(), uo = g.control_offsets();
-  for (size_t i = 0; i < g.agents.size(); ++i) {
-    const Dynamics& d = *g.agents[i].dynamics;
-    d.step(x.segment(xo[i], d.state_dim()), u.segment(uo[i], d.control_dim()), next.segment(xo[i], d.state_dim()));
-  }
-  return next;
+  return g.step_agents(x, u);
 }
 
 }  // namespace

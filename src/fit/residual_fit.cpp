@@ -41,7 +41,7 @@ class KktResidual {
       if (!t.X.allFinite() || !t.U.allFinite())
         throw std::invalid_argument("fit --method residual: the observations' smoothed trajectory is not finite");
       const Ocp ocp = make_potential_ocp(g, analysis);
-      allowed_violation_.push_back(std::max(violation(ocp, t), kActiveTolerance));
+      allowed_violation_.push_back(std::max(ocp.max_violation(t), kActiveTolerance));
       observed_.push_back(observed_controls(g, ocp, t, c.observations));
       smoothed_.push_back(std::move(t));
     }
@@ -61,7 +61,7 @@ class KktResidual {
         // A constraint moved through the observations (a larger distance) would make its rows
         // active and their multipliers absorb any residual: the observed trajectory must stay
         // as feasible as it was at the start.
-        if (analysis.is_potential && violation(ocp, smoothed_[c]) <= 2.0 * allowed_violation_[c])
+        if (analysis.is_potential && ocp.max_violation(smoothed_[c]) <= 2.0 * allowed_violation_[c])
           (void)stationarity(ocp, smoothed_[c], kActiveTolerance, &R);
       } catch (const std::exception&) {
       }
@@ -133,20 +133,6 @@ class KktResidual {
       }
     }
     return seen;
-  }
-
-  /// The largest violation of a constraint row (its units) along t.
-  static double violation(const Ocp& ocp, const Trajectory& t) {
-    double worst = 0.0;
-    Vec c;
-    for (const auto& con : ocp.constraints())
-      for (int k = 0; k <= ocp.horizon(); ++k) {
-        if (!con->active_at(k, ocp.horizon())) continue;
-        c.resize(con->dim());
-        con->evaluate(t.X.col(k), k < ocp.horizon() ? CVecRef(t.U.col(k)) : CVecRef(ocp.no_control()), c);
-        worst = max_keep_nan(worst, con->kind() == ConstraintKind::Equality ? c.cwiseAbs().maxCoeff() : c.maxCoeff());
-      }
-    return worst;
   }
 
   const std::vector<FitCase>& cases_;

@@ -76,6 +76,16 @@ std::vector<int> Game::control_offsets() const {
   return off;
 }
 
+Vec Game::step_agents(const Vec& x, const Vec& u) const {
+  Vec next(x.size());
+  const std::vector<int> xo = state_offsets(), uo = control_offsets();
+  for (size_t i = 0; i < agents.size(); ++i) {
+    const Dynamics& d = *agents[i].dynamics;
+    d.step(x.segment(xo[i], d.state_dim()), u.segment(uo[i], d.control_dim()), next.segment(xo[i], d.state_dim()));
+  }
+  return next;
+}
+
 Vec Game::joint_initial_state() const {
   Vec x0(joint_state_dim());
   int n = 0;

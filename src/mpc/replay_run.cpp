@@ -66,10 +66,11 @@ Game placed(const Game& game, const EpisodeDraw& d) {
 }
 
 /// The people to predict at time t: those within the radius of a robot, nearest first.
-std::vector<ReplayWorld::Person> visible(const ReplayWorld& w, double t, const Vec& x, const std::vector<Robot>& robots,
+std::vector<ReplayWorld::Person> visible(const std::vector<ReplayWorld::Person>& present, const Vec& x,
+                                         const std::vector<Robot>& robots,
                                          double radius, int slots) {
   std::vector<std::pair<double, ReplayWorld::Person>> near;
-  for (const auto& p : w.at(t)) {
+  for (const auto& p : present) {
     double d = INFINITY;
     for (const Robot& r : robots) d = std::min(d, (Eigen::Vector2d(x(r.x), x(r.y)) - p.position).norm());
     if (d <= radius) near.emplace_back(d, p);
@@ -82,10 +83,9 @@ std::vector<ReplayWorld::Person> visible(const ReplayWorld& w, double t, const V
 
 /// Each visible person's path over the horizon (2 x (H+1)), from its observations now and one
 /// control period ago.
-std::vector<Mat> predict(const ReplayWorld& w, double t, const std::vector<ReplayWorld::Person>& people, int H,
+std::vector<Mat> predict(const std::vector<ReplayWorld::Person>& earlier, const std::vector<ReplayWorld::Person>& people, int H,
                          double dt, const ReplayRunOptions& o) {
   std::vector<Eigen::Vector2d> before(people.size());
-  const auto earlier = w.at(t - dt);
   for (size_t i = 0; i < people.size(); ++i) {
     before[i] = people[i].position;  // no earlier observation: standing
     for (const auto& q : earlier)
@@ -115,18 +115,6 @@ std::vector<Mat> predict(const ReplayWorld& w, double t, const std::vector<Repla
     for (int k = 0; k <= H; ++k) paths[i].col(k) = people[i].position + k * dt * v;
   }
   return paths;
-}
-
-/// The robots one step on: each agent's own dynamics with the plan's first control.
-Vec step_robots(const Game& g, const Vec& x, const Vec& u) {
-  Vec next(x.size());
-  const std::vector<int> xo = g.state_offsets(), uo = g.control_offsets();
-  for (int i = 0; i < g.num_agents(); ++i) {
-    const auto& d = *g.agents[static_cast<size_t>(i)].dynamics;
-    d.step(x.segment(xo[static_cast<size_t>(i)], d.state_dim()), u.segment(uo[static_cast<size_t>(i)], d.control_dim()),
-           next.segment(xo[static_cast<size_t>(i)], d.state_dim()));
-  }
-  return next;
 }
 
 }  // namespace
@@ -159,13 +147,17 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     return true;
   };
   std::vector<ReplayStep> steps;
+  std::vector<ReplayWorld::Person> before = world.at(-dt), next = world.at(0.0);
   int k = 0;
   for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(0) << x(robots[r].x), x(robots[r].y);
   for (; k < o.max_steps && !at_goal(x); ++k) {
     const double t = k * dt;
     const auto t0 = Clock::now();  // a step's time: the people's prediction and the plan
-    const auto people = visible(world, t, x, robots, o.prediction_radius, o.slots);
-    std::vector<Mat> predicted = predict(world, t, people, H, dt, o);
+    // The people one control period ago, now and at the step's end (each asked of the world once).
+    const std::vector<ReplayWorld::Person> now = std::move(next);
+    next = world.at(t + dt);
+    const auto people = visible(now, x, robots, o.prediction_radius, o.slots);
+    std::vector<Mat> predicted = predict(before, people, H, dt, o);
     planner.set_obstacles(predicted);
     const PlanStep p = planner.solve(x, k);
     ep.step_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
@@ -180,16 +172,15 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
       for (size_t r = 0; r < robots.size(); ++r) f.robots.segment<2>(2 * static_cast<Eigen::Index>(r)) << x(robots[r].x), x(robots[r].y);
       f.plan.resize(2, H + 1);
       for (int j = 0; j <= H; ++j) f.plan.col(j) << planner.plan().X(robots[0].x, j), planner.plan().X(robots[0].y, j);
-      for (const auto& person : world.at(t)) f.people.push_back(person.position);
+      for (const auto& person : now) f.people.push_back(person.position);
       f.predicted = std::move(predicted);
       ep.frames.push_back(std::move(f));
     }
-    x = step_robots(g, x, planner.plan().U.col(0));
+    x = g.step_agents(x, planner.plan().U.col(0));
     ep.max_rod_error = std::max(ep.max_rod_error, rod_error(g, x));
     for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(k + 1) << x(robots[r].x), x(robots[r].y);
     // The people present at both ends of the step, for its clearance.
     ReplayStep st;
-    const auto now = world.at(t), next = world.at(t + dt);
     for (const auto& a : now)
       for (const auto& b : next)
         if (a.id == b.id) {
@@ -198,6 +189,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
           st.to.push_back(b.position);
         }
     steps.push_back(std::move(st));
+    before = now;
     if (o.on_step) o.on_step(k + 1);
   }
   ep.steps = k;

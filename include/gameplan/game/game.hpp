@@ -80,6 +80,9 @@ class Game {
   std::vector<int> state_offsets() const;
   std::vector<int> control_offsets() const;
   Vec joint_initial_state() const;
+  /// The joint state one step on, every agent by its own dynamics from joint state x with joint
+  /// controls u (sizes checked by the caller).
+  Vec step_agents(const Vec& x, const Vec& u) const;
   /// Throws std::invalid_argument naming the agent or term that is inconsistent.
   void validate() const;
 };
