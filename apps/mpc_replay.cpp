@@ -118,13 +118,15 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
                       {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
                       {"max_rod_error", rod},
                       {"step_time_ms", time_stats(times)}};
+  if (o.prediction == ReplayPrediction::Game) j["people_share"] = o.people_share;
   if (!a.out.empty()) write_file_atomically(a.out, j.dump(1) + "\n");
   if (!a.plot.empty() || !a.gif.empty()) draw_episode(sc, episodes.front(), o, a);
   if (a.json) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    fmt::print("gameplan mpc: {} among the people of {} ({} episodes, seed {}, prediction {})\n", sc.game.name, r.path,
-               episodes.size(), a.seed, prediction);
+    fmt::print("gameplan mpc: {} among the people of {} ({} episodes, seed {}, prediction {}{})\n", sc.game.name, r.path,
+               episodes.size(), a.seed, prediction,
+               o.prediction == ReplayPrediction::Game ? fmt::format(", people's share {:g}", o.people_share) : "");
     for (size_t e = 0; e < episodes.size(); ++e) {
       const EpisodeScores& s = episodes[e].scores;
       fmt::print("  episode {:>3}: frame {:>5}, {}, {} collision step(s), closest {:.2f} m, {} steps, {} flagged\n", e + 1,

@@ -120,5 +120,50 @@ TEST(Replay, EpisodesAreReproducibleFromTheirSeed) {
   EXPECT_THROW(draw_episodes(t, 1, 1, 1e6), std::invalid_argument);
 }
 
+
+// A person walking head-on at the robot, as agents of the planner's game (prediction: game).
+// Alone, the person's equilibrium is its constant-velocity path whatever the robot does when
+// people do not yield (people_share 0), and the robot's plan keeps clear of it; when they make
+// way as much as the robots (people_share 1, the variational equilibrium) the predicted person
+// steps aside from that path.
+TEST(Replay, GamePredictionsPutThePeopleInThePlannersGame) {
+  Tracks t;
+  t.source = "a person walking west";
+  for (int i = 0; i <= 40; ++i) {
+    t.frames.push_back(10 * i);
+    t.positions[10 * i][7] = Eigen::Vector2d(5.5 - 0.4 * i, 0.1);  // 1 m/s
+  }
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
+  ReplayRunOptions o = replay_run_options(sc);
+  o.prediction = ReplayPrediction::Game;
+  o.planner.time_budget_ms = 0;
+  o.max_steps = 30;
+  o.record_frames = true;
+  EpisodeDraw d;
+  d.start_frame = 0;
+  d.start = Eigen::Vector2d(0, 0);
+  d.goal = Eigen::Vector2d(10, 0);
+  const double dt = sc.game.dt, v = -1.0, clearance = o.robot_radius + o.person_radius + sc.mpc.clearance_margin;
+  double deviation[2] = {0, 0};
+  for (double share : {0.0, 1.0}) {
+    o.people_share = share;
+    const ReplayEpisode ep = run_replay_episode(sc.game, t, d, o);
+    ASSERT_GE(ep.frames.size(), 20u);
+    for (size_t k = 1; k < 20; ++k) {  // from the second step on: the velocity is observed
+      const ReplayFrame& f = ep.frames[k];
+      ASSERT_EQ(f.predicted.size(), 1u) << k;
+      const Mat& p = f.predicted[0];
+      for (int j = 0; j < p.cols(); ++j) {
+        const Eigen::Vector2d cv = f.people[0] + Eigen::Vector2d(v * dt * j, 0.0);
+        deviation[share > 0] = std::max(deviation[share > 0], (p.col(j) - cv).norm());
+        if (share == 0) EXPECT_GE((f.plan.col(j) - p.col(j)).norm(), clearance - 1e-5) << "step " << k << ", " << j;
+      }
+    }
+    EXPECT_EQ(ep.scores.collisions, 0) << share;
+  }
+  EXPECT_LT(deviation[0], 1e-6);
+  EXPECT_GT(deviation[1], 0.05);
+}
+
 }  // namespace
 }  // namespace gameplan

@@ -162,32 +162,41 @@ fit:
 )";
 }
 
+Mat pedestrian_reference(const Eigen::Vector2d& p0, const Eigen::Vector2d& v0, int predict, double dt) {
+  Mat r(4, predict + 1);
+  for (int k = 0; k <= predict; ++k) r.col(k) << p0 + k * dt * v0, v0;
+  return r;
+}
+
+Agent pedestrian_agent(const PedestrianModel& m, const std::string& name, const Eigen::Vector2d& p0,
+                       const Eigen::Vector2d& v0, int predict, double dt) {
+  Mat A = Mat::Identity(4, 4), B = Mat::Zero(4, 2);
+  A(0, 2) = A(1, 3) = dt;
+  B(0, 0) = B(1, 1) = 0.5 * dt * dt;
+  B(2, 0) = B(3, 1) = dt;
+  Agent a;
+  a.name = name;
+  a.dynamics = std::make_shared<LinearDynamics>(A, B, std::vector<int>{0, 1});
+  a.initial_state = (Vec(4) << p0, v0).finished();
+  a.cost.Q = Vec((Vec(4) << m.path, m.path, m.velocity, m.velocity).finished()).asDiagonal();
+  a.cost.Q_terminal = Vec((Vec(4) << m.terminal, m.terminal, m.velocity, m.velocity).finished()).asDiagonal();
+  a.cost.R = m.acceleration * Mat::Identity(2, 2);
+  a.cost.reference = pedestrian_reference(p0, v0, predict, dt);
+  return a;
+}
+
 Game window_game(const PedestrianModel& m, const TrackWindow& w, int observe, int predict, double dt) {
   Game g;
   g.name = fmt::format("window at frame {}", w.first_frame);
   g.horizon = predict;
   g.dt = dt;
-  Mat A = Mat::Identity(4, 4), B = Mat::Zero(4, 2);
-  A(0, 2) = A(1, 3) = dt;
-  B(0, 0) = B(1, 1) = 0.5 * dt * dt;
-  B(2, 0) = B(3, 1) = dt;
-  const auto dynamics = std::make_shared<LinearDynamics>(A, B, std::vector<int>{0, 1});
   std::vector<Eigen::Vector2d> p0s, v0s;
   for (size_t i = 0; i < w.pedestrians.size(); ++i) {
     Eigen::Vector2d p0, v0;
     start_of(w.positions[i], observe, dt, p0, v0);
     p0s.push_back(p0);
     v0s.push_back(v0);
-    Agent a;
-    a.name = "p" + std::to_string(w.pedestrians[i]);
-    a.dynamics = dynamics;
-    a.initial_state = (Vec(4) << p0, v0).finished();
-    a.cost.Q = Vec((Vec(4) << m.path, m.path, m.velocity, m.velocity).finished()).asDiagonal();
-    a.cost.Q_terminal = Vec((Vec(4) << m.terminal, m.terminal, m.velocity, m.velocity).finished()).asDiagonal();
-    a.cost.R = m.acceleration * Mat::Identity(2, 2);
-    a.cost.reference.resize(4, predict + 1);
-    for (int k = 0; k <= predict; ++k) a.cost.reference.col(k) << p0 + k * dt * v0, v0;
-    g.agents.push_back(std::move(a));
+    g.agents.push_back(pedestrian_agent(m, "p" + std::to_string(w.pedestrians[i]), p0, v0, predict, dt));
   }
   if (m.coefficient > 0)
     for (int i = 0; i < g.num_agents(); ++i)

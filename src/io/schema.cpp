@@ -253,6 +253,12 @@ std::vector<SchemaSection> make_schema() {
            by_default(key("model", "path", "a pedestrian model (`gameplan fit --tracks` writes one) for "
                                            "`prediction: game`, relative to the scenario file"),
                       "the built-in model"),
+           by_default(ranged(key("people_share", "number",
+                                 "with `prediction: game`: the people's share of keeping clear of the robots in the "
+                                 "planner's game (1: they make way as much as the robots; 0: they do not yield, as "
+                                 "recorded people, who do not see the robot)"),
+                             0, 1),
+                      "0"),
            key("goal_changes", "list", "goals that move during the run: each a section `mpc.goal_changes[]`"),
        }});
   s.push_back({"mpc.people", "Recorded people instead of the file's own (`gameplan mpc --episodes`): they walk as "

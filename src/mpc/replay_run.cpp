@@ -81,61 +81,134 @@ std::vector<ReplayWorld::Person> visible(const std::vector<ReplayWorld::Person>&
   return out;
 }
 
-/// Each visible person's path over the horizon (2 x (H+1)), from its observations now and one
-/// control period ago.
-std::vector<Mat> predict(const std::vector<ReplayWorld::Person>& earlier, const std::vector<ReplayWorld::Person>& people, int H,
-                         double dt, const ReplayRunOptions& o) {
-  std::vector<Eigen::Vector2d> before(people.size());
-  for (size_t i = 0; i < people.size(); ++i) {
-    before[i] = people[i].position;  // no earlier observation: standing
+/// Each visible person's velocity from its observations now and one control period ago
+/// (standing when it was not there then).
+std::vector<Eigen::Vector2d> observed_velocities(const std::vector<ReplayWorld::Person>& earlier,
+                                                 const std::vector<ReplayWorld::Person>& people, double dt) {
+  std::vector<Eigen::Vector2d> v(people.size(), Eigen::Vector2d::Zero());
+  for (size_t i = 0; i < people.size(); ++i)
     for (const auto& q : earlier)
-      if (q.id == people[i].id) before[i] = q.position;
-  }
+      if (q.id == people[i].id) v[i] = (people[i].position - q.position) / dt;
+  return v;
+}
+
+/// Each visible person's path over the horizon (2 x (H+1)) at its observed velocity.
+std::vector<Mat> constant_velocity_paths(const std::vector<ReplayWorld::Person>& people,
+                                         const std::vector<Eigen::Vector2d>& velocity, int H, double dt) {
   std::vector<Mat> paths(people.size(), Mat(2, H + 1));
-  if (o.prediction == ReplayPrediction::Game && people.size() > 1) {
-    // The pedestrian game of the visible people: their last two observations as a window.
-    TrackWindow win;
-    for (size_t i = 0; i < people.size(); ++i) {
-      Mat P = Mat::Constant(2, 2 + H, std::nan(""));
-      P.col(0) = before[i];
-      P.col(1) = people[i].position;
-      win.pedestrians.push_back(people[i].id);
-      win.positions.push_back(P);
-      win.scored.push_back(false);
-    }
-    const WindowPrediction wp = predict_window(o.model, win, 2, H, dt);
-    for (size_t i = 0; i < people.size(); ++i) {
-      paths[i].col(0) = people[i].position;
-      paths[i].rightCols(H) = wp.positions[i];  // constant velocity where its solve failed
-    }
-    return paths;
-  }
-  for (size_t i = 0; i < people.size(); ++i) {
-    const Eigen::Vector2d v = (people[i].position - before[i]) / dt;
-    for (int k = 0; k <= H; ++k) paths[i].col(k) = people[i].position + k * dt * v;
-  }
+  for (size_t i = 0; i < people.size(); ++i)
+    for (int k = 0; k <= H; ++k) paths[i].col(k) = people[i].position + k * dt * velocity[i];
   return paths;
 }
+
+constexpr double kParked = 1e6;  // m: where an empty person slot waits (its pair terms culled)
+
+/// The planner's game for game predictions (Sec. 2 of the issue: the people as agents beside the
+/// robots): the robots, then `slots` pedestrians of the model, every pair of them paying the
+/// model's proximity cost, and every robot at least `clearance` from each, a shared hard
+/// constraint. The people's costs are divided by `people_share`: the game is the same (each
+/// person's best response does not change with a factor on its own cost), but the potential's
+/// minimiser is the generalized Nash equilibrium whose people carry that share of the shared
+/// constraints' multipliers, the robots the rest (1: the variational equilibrium, where people
+/// make way as much as the robots; small: people who barely yield, as recorded people do not).
+Game with_person_slots(const Game& robots, const PedestrianModel& model, int slots, double clearance,
+                       double people_share) {
+  Game g = robots;
+  const int R = robots.num_agents();
+  PedestrianModel m = model;
+  if (people_share > 0)
+    for (double* w : {&m.path, &m.velocity, &m.terminal, &m.acceleration, &m.coefficient}) *w /= people_share;
+  for (int s = 0; s < slots; ++s) {
+    Agent a = pedestrian_agent(m, "person slot " + std::to_string(s), Eigen::Vector2d(kParked, kParked + 10.0 * s),
+                               Eigen::Vector2d::Zero(), 0, g.dt);  // a goal: one reference column
+    g.agents.push_back(std::move(a));
+  }
+  for (int i = R; i < R + slots; ++i)
+    for (int j = i + 1; j < R + slots && m.coefficient > 0; ++j) {
+      Interaction in;
+      in.i = i;
+      in.j = j;
+      in.d_m = m.range;
+      in.c_ij.assign(static_cast<size_t>(g.horizon + 1), m.coefficient);
+      in.c_ji = in.c_ij;
+      g.interactions.push_back(std::move(in));
+    }
+  for (int r = 0; r < R && people_share > 0; ++r) {
+    if (robots.agents[static_cast<size_t>(r)].dynamics->position_indices().size() < 2) continue;
+    for (int s = R; s < R + slots; ++s) {
+      SharedConstraint c;
+      c.kind = SharedConstraint::Kind::MinDistance;
+      c.agents = {r, s};
+      c.distance = clearance;
+      g.constraints.push_back(std::move(c));
+    }
+  }
+  return g;
+}
+
+/// Which person each slot of the planner's game stands for, kept while the person stays
+/// visible (so that the warm start still fits it); -1: empty.
+struct SlotAssignment {
+  std::vector<int> id;
+  explicit SlotAssignment(int slots) : id(static_cast<size_t>(slots), -1) {}
+  /// Assigns the visible people (at most one per slot); returns the slots whose person changed.
+  std::vector<int> assign(const std::vector<ReplayWorld::Person>& people) {
+    std::vector<int> changed;
+    for (size_t s = 0; s < id.size(); ++s) {
+      const bool stays = std::any_of(people.begin(), people.end(), [&](const auto& p) { return p.id == id[s]; });
+      if (!stays && id[s] >= 0) {
+        id[s] = -1;
+        changed.push_back(static_cast<int>(s));
+      }
+    }
+    for (const auto& p : people) {
+      if (std::find(id.begin(), id.end(), p.id) != id.end()) continue;
+      const auto free = std::find(id.begin(), id.end(), -1);
+      *free = p.id;  // people.size() <= slots
+      const int s = static_cast<int>(free - id.begin());
+      if (std::find(changed.begin(), changed.end(), s) == changed.end()) changed.push_back(s);
+    }
+    return changed;
+  }
+};
 
 }  // namespace
 
 ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const EpisodeDraw& draw,
                                  const ReplayRunOptions& o) {
   if (o.max_steps < 1 || o.slots < 1 || !(o.prediction_radius > 0) || !(o.robot_radius >= 0) ||
-      !(o.person_radius >= 0) || !(o.goal_tolerance > 0))
-    throw std::invalid_argument("replay: steps, slots, the prediction radius and the goal tolerance must be positive");
+      !(o.person_radius >= 0) || !(o.goal_tolerance > 0) || !(o.people_share >= 0 && o.people_share <= 1))
+    throw std::invalid_argument("replay: steps, slots, the prediction radius and the goal tolerance must be positive, the people's share in [0, 1]");
   const Game g = placed(game, draw);
   const std::vector<Robot> robots = robots_of(g);
+  const bool joint = o.prediction == ReplayPrediction::Game;
+  const int R = g.num_agents(), nx = g.joint_state_dim(), nu = g.joint_control_dim();
   MpcOptions po = o.planner;
-  po.obstacle_slots = o.slots;
-  po.obstacle_clearance = o.robot_radius + o.person_radius;
-  RecedingHorizonPlanner planner(g, po);
+  if (joint) {
+    // The people as agents of the planner's game: slots after the robots.
+    po.obstacle_slots = 0;
+    po.predicted_agents.assign(static_cast<size_t>(R + o.slots), true);
+    po.margin_agents.assign(static_cast<size_t>(R + o.slots), false);
+    for (int i = 0; i < R; ++i) po.predicted_agents[static_cast<size_t>(i)] = false, po.margin_agents[static_cast<size_t>(i)] = true;
+    if (!po.reference_speed.empty()) po.reference_speed.resize(static_cast<size_t>(R + o.slots), 0.0);
+    if (o.people_share == 0) {  // the people do not yield: the robots keep clear of them one-sidedly
+      po.obstacle_clearance = o.robot_radius + o.person_radius;
+      for (int s = 0; s < o.slots; ++s) po.unyielding_agents.push_back(R + s);
+    }
+  } else {
+    po.obstacle_slots = o.slots;
+    po.obstacle_clearance = o.robot_radius + o.person_radius;
+  }
+  const Game planned = joint ? with_person_slots(g, o.model, o.slots, o.robot_radius + o.person_radius, o.people_share) : g;
+  RecedingHorizonPlanner planner(planned, po);
+  SlotAssignment slots(o.slots);
   const ReplayWorld world(tracks, draw.start_frame);
   const double dt = g.dt;
   const int H = g.horizon;
   ReplayEpisode ep;
   ep.draw = draw;
   Vec x = g.joint_initial_state();
+  Vec x_planned(planned.joint_state_dim());
   std::vector<Mat> robot_paths(robots.size(), Mat(2, o.max_steps + 1));
   const auto at_goal = [&](const Vec& s) {
     for (const Robot& r : robots) {
@@ -157,10 +230,30 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     const std::vector<ReplayWorld::Person> now = std::move(next);
     next = world.at(t + dt);
     const auto people = visible(now, x, robots, o.prediction_radius, o.slots);
-    std::vector<Mat> predicted = predict(before, people, H, dt, o);
-    planner.set_obstacles(predicted);
-    const PlanStep p = planner.solve(x, k);
+    const std::vector<Eigen::Vector2d> velocity = observed_velocities(before, people, dt);
+    std::vector<Mat> predicted;
+    if (joint) {
+      // Each slot's person starts where it is observed, tracking its constant-velocity path
+      // (the model's goal rule); an empty slot waits far away.
+      for (int s : slots.assign(people)) planner.forget_agent(R + s);
+      x_planned.head(nx) = x;
+      for (int s = 0; s < o.slots; ++s) {
+        Eigen::Vector2d p(kParked, kParked + 10.0 * s), v = Eigen::Vector2d::Zero();
+        for (size_t i = 0; i < people.size(); ++i)
+          if (people[i].id == slots.id[static_cast<size_t>(s)]) p = people[i].position, v = velocity[i];
+        x_planned.segment<4>(nx + 4 * s) << p, v;
+        planner.set_reference(R + s, pedestrian_reference(p, v, H, dt));
+      }
+    } else {
+      predicted = constant_velocity_paths(people, velocity, H, dt);
+      planner.set_obstacles(predicted);
+      x_planned = x;
+    }
+    const PlanStep p = planner.solve(x_planned, k);
     ep.step_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    if (joint)
+      for (int s = 0; s < o.slots; ++s)
+        if (slots.id[static_cast<size_t>(s)] >= 0) predicted.push_back(planner.plan().X.middleRows(nx + 4 * s, 2));
     if (p.flagged) {
       ++ep.flagged;
       ++ep.flagged_causes[p.status == SolveStatus::Converged ? "violation" : to_string(p.status)];
@@ -176,7 +269,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
       f.predicted = std::move(predicted);
       ep.frames.push_back(std::move(f));
     }
-    x = g.step_agents(x, planner.plan().U.col(0));
+    x = g.step_agents(x, planner.plan().U.col(0).head(nu));
     ep.max_rod_error = std::max(ep.max_rod_error, rod_error(g, x));
     for (size_t r = 0; r < robots.size(); ++r) robot_paths[r].col(k + 1) << x(robots[r].x), x(robots[r].y);
     // The people present at both ends of the step, for its clearance.
@@ -225,6 +318,7 @@ ReplayRunOptions replay_run_options(const Scenario& sc) {
   o.robot_radius = m.robot_radius;
   o.person_radius = m.replay->radius;
   o.prediction_radius = m.prediction_radius;
+  o.people_share = m.people_share;
   o.prediction = m.prediction == "game" ? ReplayPrediction::Game : ReplayPrediction::ConstantVelocity;
   if (o.prediction == ReplayPrediction::Game)
     o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")

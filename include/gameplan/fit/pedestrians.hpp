@@ -44,6 +44,14 @@ std::vector<std::string> model_fit_paths(const std::string& text, const std::str
 /// The default model's file text (with comments): the start of a fit without --model.
 std::string default_pedestrian_model_text();
 
+/// One pedestrian of the model: a planar double integrator (position, velocity) at p0 moving at
+/// v0, its weights the model's, tracking its constant-velocity path (the goal rule) over
+/// `predict` steps.
+Agent pedestrian_agent(const PedestrianModel& model, const std::string& name, const Eigen::Vector2d& p0,
+                       const Eigen::Vector2d& v0, int predict, double dt);
+/// That path as the agent's reference: 4 x (predict+1) columns (p0 + k dt v0, v0).
+Mat pedestrian_reference(const Eigen::Vector2d& p0, const Eigen::Vector2d& v0, int predict, double dt);
+
 /// The game of a window: agents, their starts and their constant-velocity references.
 Game window_game(const PedestrianModel& model, const TrackWindow& window, int observe, int predict, double dt);
 

@@ -70,6 +70,7 @@ struct MpcSettings {
   std::string prediction;               // constant_velocity, game, social_force; empty: the default
   double prediction_radius = 6.0;       // m
   std::string model;                    // a pedestrian model file (resolved), for prediction: game
+  double people_share = 0.0;            // prediction: game, the people's share of the clearances
 };
 
 /// The scenario's `fit:` section (gameplan fit): what to estimate from observations, each

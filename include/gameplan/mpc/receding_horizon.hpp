@@ -66,6 +66,11 @@ struct MpcOptions {
   /// from each at every step of the horizon (hard: the people do not yield).
   int obstacle_slots = 0;
   double obstacle_clearance = 0.6;
+  /// Agents of the game the robots keep `obstacle_clearance` (plus the margin) from as from an
+  /// obstacle: the rows' derivatives are on the robot's side only, so in the plan the agent
+  /// does not make way (predicted people who do not see the robot: a replay's). Robots here
+  /// are the agents not in `predicted_agents`.
+  std::vector<int> unyielding_agents;
   /// The symmetry-breaking perturbation of a cold start's zero controls.
   double perturbation = 1e-3;
   unsigned seed = 1;
@@ -115,6 +120,9 @@ class RecedingHorizonPlanner {
   /// Agent i's reference for the next solve only, instead of the point on its line: the states
   /// (n x (H+1), one column per step of the horizon) its tracking cost pulls it toward.
   void set_reference(int agent, const Mat& reference);
+  /// Agent i's controls in the warm start of the next solve set to zero: the agent now stands
+  /// for another (a person slot whose person changed), whose motion the old plan does not know.
+  void forget_agent(int agent);
   const Game& game() const { return game_; }
   const Vec& goal(int agent) const { return goals_.at(static_cast<size_t>(agent)); }
 

@@ -104,8 +104,10 @@ enum class ReplayPrediction {
   /// Each person's position extrapolated from its last two observations (one control period
   /// apart), avoided as a moving disc.
   ConstantVelocity,
-  /// The visible people as the agents of a pedestrian game among themselves (a model fitted by
-  /// `gameplan fit --tracks`), their equilibrium avoided (the robots are not in their game).
+  /// The visible people as agents of the planner's potential game beside the robots: each a
+  /// pedestrian of a model fitted by `gameplan fit --tracks` (its weights, its proximity cost
+  /// to the other people, its goal rule: going on at its observed velocity), refreshed from
+  /// its observations at every step; every robot keeps the clearance from each (shared, hard).
   Game,
 };
 
@@ -117,6 +119,10 @@ struct ReplayRunOptions {
   double goal_tolerance = 0.3;    // m, the robots' positions to their goals
   double robot_radius = 0.3, person_radius = 0.3;  // m
   double prediction_radius = 6.0; // m: the people predicted (nearest first, at most `slots`)
+  /// Game predictions: the people's share of the robot-person clearances' multipliers, [0, 1]
+  /// (1: the variational equilibrium; 0: people who do not yield, the robots keeping clear of
+  /// them one-sidedly, as of a replay's; see with_person_slots in replay_run.cpp).
+  double people_share = 0.0;
   int slots = 12;
   /// Keep every step's scene for a figure (ReplayEpisode::frames).
   bool record_frames = false;
