@@ -242,8 +242,9 @@ std::vector<SchemaSection> make_schema() {
                       "0.3"),
            by_default(one_of("prediction", {"constant_velocity", "game", "social_force"},
                              "how the planner predicts the people: extrapolated from their last two observations, "
-                             "the equilibrium of a pedestrian game among them (`model`), or the file's own people as "
-                             "agents of the game (social_force: the world's model moves them)"),
+                             "as agents of the planner's game, pedestrians of a fitted model (`model`, `people_share`), "
+                             "or the file's own people as agents of the game (social_force: the world's model moves "
+                             "them)"),
                       "social_force; constant_velocity with a replay"),
            by_default(in_unit(ranged(key("prediction_radius", "number", "replayed people nearer a robot than this are "
                                                                        "predicted (at most 12, nearest first)"),
