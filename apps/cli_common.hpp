@@ -2,6 +2,7 @@
 // Shared pieces of the gameplan command-line tool.
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -44,6 +45,20 @@ std::string temporary_path(const std::string& suffix);
 std::string weights_text(const Game& g, const PotentialAnalysis& a);
 nlohmann::json matrix_json(const Mat& M);
 /// A number for JSON, null when it is not finite (NaN: not measured).
+/// A number >= 0 (finite): CLI11's NonNegativeNumber would print its range with the largest
+/// double written out; this says what was expected, e.g. "a number of milliseconds".
+inline CLI::Validator non_negative(const std::string& what = "a number") {
+  return CLI::Validator(
+      [what](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v) || v < 0)
+          return "expected " + what + " >= 0, got '" + text + "'";
+        return {};
+      },
+      "NONNEGATIVE");
+}
+
 inline nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 /// Times' mean, median, 90th percentile and max (nearest rank), null when there are none.
 nlohmann::json time_stats(std::vector<double> t);

@@ -140,9 +140,9 @@ void register_bench(CLI::App& app, int& exit_code) {
   c->add_option("--samples", a->spec.samples, "random starts")->capture_default_str()->check(CLI::Range(1, 100000));
   c->add_option("--seed", a->spec.seed, "seed of the starts")->capture_default_str();
   c->add_option("--spread", a->spec.spread, "positions perturbed within +- this (m)")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(non_negative("a number of metres"));
   c->add_option("--heading", a->spec.heading, "headings perturbed within +- this (rad)")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(non_negative("a number of radians"));
   c->add_option("--solvers", a->solvers, "comma-separated: " + bench_solver_list())
       ->capture_default_str();
   c->add_flag("--warm", a->spec.warm,

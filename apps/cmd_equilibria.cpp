@@ -100,7 +100,7 @@ void register_equilibria(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0, 4096));
   c->add_option("--duplicate-tolerance", args->duplicate_tolerance,
                 "two answers are one equilibrium when no position differs by more (m)")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(non_negative("a number"));
   c->add_option("--out,-o", args->out, "write every equilibrium with its whole result (JSON)");
   c->add_option("--plot", args->plot, "draw the equilibria side by side, lowest potential first (PNG)");
   c->add_flag("--json", args->json, "print the summary as one JSON object");

@@ -165,7 +165,7 @@ void register_fit(CLI::App& app, int& exit_code) {
                                     "fit.parameters");
   c->add_option("--noise", args->noise, "the observations' noise (m), for the standard errors; default: the "
                                         "scenario's fit.noise, else estimated from the residual")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative("a number of metres"));
   c->add_option("--method", args->method,
                 "likelihood: the equilibrium's positions against the observations (a solve per step; starts from "
                 "the residual fit where that is nearer); residual: the potential's KKT conditions at the smoothed "

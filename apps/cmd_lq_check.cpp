@@ -133,7 +133,7 @@ void register_lq_check(CLI::App& app, int& exit_code) {
   c->add_option("--samples", args->options.samples, "number of random initial conditions")
       ->capture_default_str()->check(CLI::PositiveNumber);
   c->add_option("--spread", args->options.spread, "std. deviation of the initial-state noise")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(non_negative("a number"));
   c->add_option("--seed", args->options.seed, "random seed")->capture_default_str();
   c->add_option("--horizon", args->horizon, "horizon T in steps (default: the file's, or 30)")
       ->check(CLI::PositiveNumber);

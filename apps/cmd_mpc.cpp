@@ -321,12 +321,19 @@ int run_mpc(const MpcArgs& a) {
                  summary["cold_step_time_ms"]["max"].get<double>());
     fmt::print("  {:<22}{} converged, {} flagged{}, {} used the previous plan\n", "solves", run.converged_steps,
                run.flagged_steps, describe_causes(summary["flagged_causes"]), run.previous_plan_steps);
-    fmt::print("  {:<22}{:.4f} m (distance beyond the required clearance; < 0 is a collision)\n",
-               "min clearance", run.min_clearance);
-    fmt::print("  {:<22}{:.4f} m (the same along the motion between steps, interpolated)\n", "between steps",
-               run.min_clearance_between);
-    fmt::print("  {:<22}{:.4f} m (the world's people among themselves; not the planner's to keep)\n",
-               "people min clearance", run.people_min_clearance);
+    // A clearance over no pair is +inf: say so rather than print "inf m".
+    const auto clearance = [](const char* label, double v, const char* meaning, const char* none) {
+      if (std::isfinite(v))
+        fmt::print("  {:<22}{:.4f} m ({})\n", label, v, meaning);
+      else
+        fmt::print("  {:<22}none ({})\n", label, none);
+    };
+    clearance("min clearance", run.min_clearance, "distance beyond the required clearance; < 0 is a collision",
+              "no collision constraint with a robot in it");
+    clearance("between steps", run.min_clearance_between, "the same along the motion between steps, interpolated",
+              "no collision constraint with a robot in it");
+    clearance("people min clearance", run.people_min_clearance,
+              "the world's people among themselves; not the planner's to keep", "fewer than two people: no pair");
     fmt::print("  {:<22}{:.2e} m\n", "max rod error", run.max_rod_error);
     fmt::print("  {:<22}{:.2e} (the robots' constraints, in the world)\n", "max violation", run.max_violation);
     if (o.decentralized) fmt::print("  {:<22}{:.4f} m\n", "max plan drift", run.max_plan_drift);
@@ -354,7 +361,7 @@ void register_mpc(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"altro", "ipopt"}));
   c->add_option("--time-budget", args->time_budget_ms, "per-solve budget in ms, 0 = none, for either backend (default: mpc.time_budget_ms, "
                 "mpc.ipopt_time_budget_ms for IPOPT)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative("a number of milliseconds"));
   c->add_option("--out,-o", args->out, "write the run (JSON): executed trajectories, every step's plan and log");
   c->add_option("--plot", args->plot, "draw the executed run (PNG); with --episodes, the first episode");
   c->add_option("--gif", args->gif, "animate the run (GIF); with --episodes, the first episode: the people, the robot, "
@@ -364,12 +371,12 @@ void register_mpc(CLI::App& app, int& exit_code) {
   c->add_flag("--decentralized", args->decentralized,
               "every robot plans with its own copy of the problem from what it observes");
   c->add_option("--noise", args->noise, "decentralised: std (m) of each robot's observation of the others' positions")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative("a number of metres"));
   c->add_option("--seed", args->seed, "seed of the observation noise and of the random scenes");
   c->add_option("--runs", args->runs, "runs with the people's starts and goals drawn at random (with --spread)")
       ->check(CLI::Range(1, 100000));
   c->add_option("--spread", args->spread, "people's starts and goals moved within +-spread m (horizontally)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative("a number of metres"));
   c->add_option("--episodes", args->episodes, "among recorded people (mpc.people: {replay: ...}): episodes, each from "
                                               "a random frame with the robots' start and goal on opposite sides of the scene")
       ->check(CLI::Range(1, 100000));

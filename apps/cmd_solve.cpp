@@ -316,7 +316,7 @@ void register_solve(CLI::App& app, int& exit_code) {
                 "the equilibrium's derivative with respect to this number of the scenario, named by its path "
                 "(agents.agent1.cost.goal.0, interactions.0.d_m, ...; repeatable); --json and --out get it");
   c->add_option("--goal-tolerance", args->goal_tolerance, "distance (m) within which a goal counts as reached")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(non_negative("a number of metres"));
   add_solver_options(*c, args->solver);
   c->callback([args, &exit_code] { exit_code = run_solve(*args); });
 

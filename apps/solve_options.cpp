@@ -1,4 +1,5 @@
 #include "solve_options.hpp"
+#include "cli_common.hpp"
 
 namespace gameplan::cli {
 
@@ -25,7 +26,7 @@ void add_solver_options(CLI::App& c, SolverArgs& a, bool search) {
       ->check(CLI::PositiveNumber);
   c.add_option("--seed", a.o.seed, "seed of the tie-breaking perturbation");
   c.add_option("--perturbation", a.o.perturbation, "size of the tie-breaking perturbation")
-      ->check(CLI::NonNegativeNumber);
+      ->check(non_negative("a number"));
   c.add_option("--solver", a.o.solver,
                "potential (WCPDGs), algames (the direct ALGAMES-style solver, any game), mcp (the "
                "PATH-style complementarity solver, any game) or auto (the potential when the game "

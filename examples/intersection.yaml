@@ -1,10 +1,14 @@
 # ilqgames' three-player intersection (HJReachability/ilqgames,
 # src/three_player_intersection_example.cpp): two cars and a pedestrian, 10 s at dt = 0.1 s.
 # Car 1 drives north on x = -2, car 2 comes south on x = -10 and turns left (east) onto y = 12,
-# the pedestrian walks east along y = 16. Numbers taken from that file: wheelbase 4 m; lane-centre
-# weight 25; nominal speeds 8, 6 and 1.5 m/s with weight 10; control weights 0.1 on steering rate
-# and acceleration; initial states as below (headings pi/2, -pi/2, 0).
-# What differs from ilqgames, and why:
+# the pedestrian walks east along y = 16. Numbers taken from an earlier version of that file
+# (commit 0405bb2): wheelbase 4 m; lane-centre weight 25; nominal speeds 8, 6 and 1.5 m/s with
+# weight 10; control weights 0.1 on steering rate and acceleration; initial states as below
+# (headings pi/2, -pi/2, 0). The current version (commit 85a1ed7) is another game: speed weight
+# 100, car 2 at 5 m/s, the 6 m a hard constraint between every pair, cars with a jerk input, no
+# speed or lane-boundary terms. The literal port of that version, its timings beside ilqgames',
+# is the crowd issue's small hard scene, not this file.
+# What differs from the earlier ilqgames, and why:
 #  - the 6 m separation is a hard constraint between every pair (ilqgames penalises it with a
 #    soft proximity cost of weight 100 and, measured, ends 3.5-5.3 m apart);
 #  - speed limits are hard state bounds (cars 1..12 m/s, pedestrian 1..2 m/s) instead of

@@ -597,14 +597,26 @@ class ReplayWorld:
     walkable_box = property(lambda self: self._core.walkable_box)
 
 
-def step(scene: Scenario, state, controls) -> list:
-    """The agents' own dynamics one step on: (per-agent states, per-agent controls) -> states."""
+def step(scene: Scenario, state, controls):
+    """The agents' own dynamics one step on: states and controls per agent (a list, or a dict
+    by agent name) -> the states one step on, of the kind the state was given in (a dict by
+    name, a list per agent, or one joint vector)."""
     core = _scene(scene)
     x = _joint_state(scene, state)
+    if isinstance(controls, dict):
+        missing = [n for n in scene._names if n not in controls]
+        if missing:
+            raise InputError(f"controls: no entry for {', '.join(missing)}")
+        controls = [controls[name] for name in scene._names]
     if isinstance(controls, (list, tuple)):
         controls = np.concatenate([np.asarray(u, dtype=np.float64).reshape(-1) for u in controls])
     nxt = np.asarray(_core.step(core, x, np.asarray(controls, dtype=np.float64).reshape(-1)))
-    return [nxt[o:o + n].copy() for o, n in zip(core.state_offsets, scene.state_dims)]
+    per_agent = [nxt[o:o + n].copy() for o, n in zip(core.state_offsets, scene.state_dims)]
+    if isinstance(state, dict):
+        return dict(zip(scene._names, per_agent))
+    if isinstance(state, np.ndarray) and state.ndim == 1:
+        return nxt.copy()
+    return per_agent
 
 
 def min_clearance(scene: Scenario, state) -> float:

@@ -237,6 +237,23 @@ def test_the_planner_in_a_python_loop_keeps_the_drones_safe_and_brings_them_home
         assert np.linalg.norm(states[i][:3] - goal) < 0.1
 
 
+def test_step_returns_the_kind_of_state_it_was_given():
+    scene = example("four_unicycles.yaml")
+    states = scene.initial_states()
+    controls = [np.array([0.1, 0.5])] * len(scene.agents)
+    as_list = gameplan.step(scene, states, controls)
+    as_dict = gameplan.step(scene, dict(zip(scene.agents, states)), dict(zip(scene.agents, controls)))
+    joint = gameplan.step(scene, np.concatenate(states), np.concatenate(controls))
+    assert isinstance(as_list, list) and isinstance(as_dict, dict) and isinstance(joint, np.ndarray)
+    assert list(as_dict) == list(scene.agents)
+    for i, name in enumerate(scene.agents):
+        assert np.array_equal(as_dict[name], as_list[i])
+        assert not np.array_equal(as_list[i], states[i])  # it moved
+    assert np.array_equal(joint, np.concatenate(as_list))
+    with pytest.raises(gameplan.InputError, match="controls"):
+        gameplan.step(scene, states, {scene.agents[0]: controls[0]})
+
+
 def test_the_planner_refuses_bad_input():
     scene = example("quadrotors_rod_humans.yaml")
     with pytest.raises(ValueError, match="backend must be one of"):
