@@ -165,5 +165,58 @@ TEST(Replay, GamePredictionsPutThePeopleInThePlannersGame) {
   EXPECT_GT(deviation[1], 0.05);
 }
 
+// At people_share 0 the people do not see the robots, so the planner's game separates: the
+// people's equilibrium among themselves, then the robot's plan around it. Two people passing
+// each other within the model's range, the robot among them: the game solved whole at shares
+// 1e-3 and 1e-4 comes to the separated answer as the share goes to 0.
+TEST(Replay, TheGameWithPeopleWhoDoNotYieldSeparates) {
+  Tracks t;
+  t.source = "two people passing";
+  for (int i = 0; i <= 40; ++i) {
+    t.frames.push_back(10 * i);
+    t.positions[10 * i][3] = Eigen::Vector2d(5.5 - 0.4 * i, 0.4);  // west at 1 m/s
+    t.positions[10 * i][4] = Eigen::Vector2d(2.0 + 0.4 * i, 1.0);  // east at 1 m/s, 0.6 m beside
+  }
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
+  ReplayRunOptions o = replay_run_options(sc);
+  o.prediction = ReplayPrediction::Game;
+  o.planner.time_budget_ms = 0;
+  o.max_steps = 15;
+  o.record_frames = true;
+  EpisodeDraw d;
+  d.start_frame = 0;
+  d.start = Eigen::Vector2d(0, 0);
+  d.goal = Eigen::Vector2d(10, 0);
+  o.people_share = 0.0;
+  const ReplayEpisode apart = run_replay_episode(sc.game, t, d, o);
+  EXPECT_EQ(apart.flagged, 0);
+  double bent = 0.0, gap[2] = {0, 0};
+  for (int e = 0; e < 2; ++e) {
+    o.people_share = e == 0 ? 1e-3 : 1e-4;
+    const ReplayEpisode whole = run_replay_episode(sc.game, t, d, o);
+    EXPECT_EQ(whole.flagged, 0) << o.people_share;
+    ASSERT_EQ(apart.frames.size(), whole.frames.size());
+    for (size_t k = 1; k < apart.frames.size(); ++k) {
+      const ReplayFrame &a = apart.frames[k], &b = whole.frames[k];
+      ASSERT_EQ(a.predicted.size(), 2u);
+      ASSERT_EQ(b.predicted.size(), 2u);
+      gap[e] = std::max(gap[e], (a.plan - b.plan).cwiseAbs().maxCoeff());
+      for (const Mat& p : a.predicted) {
+        const Mat* same = nullptr;  // the same person in the other run: where it is now
+        for (const Mat& q : b.predicted)
+          if ((q.col(0) - p.col(0)).norm() < 1e-6) same = &q;
+        ASSERT_NE(same, nullptr) << "step " << k;
+        gap[e] = std::max(gap[e], (p - *same).cwiseAbs().maxCoeff());
+        // Not constant velocity: the proximity cost bends the paths that come within range.
+        const Eigen::Vector2d v = (p.col(1) - p.col(0)) / sc.game.dt;
+        for (int j = 0; j < p.cols(); ++j) bent = std::max(bent, (p.col(j) - p.col(0) - j * sc.game.dt * v).norm());
+      }
+    }
+  }
+  EXPECT_LT(gap[0], 3e-3);
+  EXPECT_LT(gap[1], 0.3 * gap[0]) << "the whole game's answer must come to the separated one";
+  EXPECT_GT(bent, 1e-2) << "the people's paths should interact";
+}
+
 }  // namespace
 }  // namespace gameplan

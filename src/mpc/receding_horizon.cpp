@@ -186,13 +186,6 @@ void RecedingHorizonPlanner::add_obstacle_slots() {
           "clearance(" + a.name + ", " + name + ")", PairDerivatives::FirstOnly));
     }
   };
-  for (int j : options_.unyielding_agents) {
-    if (j < 0 || j >= game_.num_agents() || game_.agents[static_cast<size_t>(j)].dynamics->position_indices().size() < 2)
-      throw std::invalid_argument("mpc: unyielding agent " + std::to_string(j) + " is not an agent with a planar position");
-    const Agent& a = game_.agents[static_cast<size_t>(j)];
-    const int off = offsets[static_cast<size_t>(j)];
-    keep_clear(off + a.dynamics->position_indices()[0], off + a.dynamics->position_indices()[1], a.name);
-  }
   const int K = options_.obstacle_slots;
   if (K == 0) return;
   constexpr double kFar = 1e6;  // m: where an empty slot waits (its pair terms culled)

@@ -101,6 +101,32 @@ std::vector<Mat> constant_velocity_paths(const std::vector<ReplayWorld::Person>&
   return paths;
 }
 
+/// The people's equilibrium among themselves over the horizon (2 x (H+1) per person): the
+/// planner's game at people_share 0 solved by blocks. Its rows with the robots are one-sided, so
+/// the people's stationarity does not see the robots: their part of the joint game is the
+/// pedestrian game of the visible people alone (predict_window, component by component), and
+/// the robots' part is a plan around its answer.
+std::vector<Mat> equilibrium_paths(const PedestrianModel& model, const std::vector<ReplayWorld::Person>& people,
+                                   const std::vector<Eigen::Vector2d>& velocity, int H, double dt) {
+  if (people.size() < 2) return constant_velocity_paths(people, velocity, H, dt);  // alone: its equilibrium
+  TrackWindow win;
+  for (size_t i = 0; i < people.size(); ++i) {
+    Mat P = Mat::Constant(2, 2 + H, std::nan(""));
+    P.col(0) = people[i].position - dt * velocity[i];
+    P.col(1) = people[i].position;
+    win.pedestrians.push_back(people[i].id);
+    win.positions.push_back(P);
+    win.scored.push_back(false);
+  }
+  const WindowPrediction wp = predict_window(model, win, 2, H, dt);
+  std::vector<Mat> paths(people.size(), Mat(2, H + 1));
+  for (size_t i = 0; i < people.size(); ++i) {
+    paths[i].col(0) = people[i].position;
+    paths[i].rightCols(H) = wp.positions[i];  // constant velocity where its solve failed
+  }
+  return paths;
+}
+
 constexpr double kParked = 1e6;  // m: where an empty person slot waits (its pair terms culled)
 
 /// The planner's game for game predictions (Sec. 2 of the issue: the people as agents beside the
@@ -116,8 +142,7 @@ Game with_person_slots(const Game& robots, const PedestrianModel& model, int slo
   Game g = robots;
   const int R = robots.num_agents();
   PedestrianModel m = model;
-  if (people_share > 0)
-    for (double* w : {&m.path, &m.velocity, &m.terminal, &m.acceleration, &m.coefficient}) *w /= people_share;
+  for (double* w : {&m.path, &m.velocity, &m.terminal, &m.acceleration, &m.coefficient}) *w /= people_share;
   for (int s = 0; s < slots; ++s) {
     Agent a = pedestrian_agent(m, "person slot " + std::to_string(s), Eigen::Vector2d(kParked, kParked + 10.0 * s),
                                Eigen::Vector2d::Zero(), 0, g.dt);  // a goal: one reference column
@@ -133,7 +158,7 @@ Game with_person_slots(const Game& robots, const PedestrianModel& model, int slo
       in.c_ji = in.c_ij;
       g.interactions.push_back(std::move(in));
     }
-  for (int r = 0; r < R && people_share > 0; ++r) {
+  for (int r = 0; r < R; ++r) {
     if (robots.agents[static_cast<size_t>(r)].dynamics->position_indices().size() < 2) continue;
     for (int s = R; s < R + slots; ++s) {
       SharedConstraint c;
@@ -181,7 +206,12 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     throw std::invalid_argument("replay: steps, slots, the prediction radius and the goal tolerance must be positive, the people's share in [0, 1]");
   const Game g = placed(game, draw);
   const std::vector<Robot> robots = robots_of(g);
-  const bool joint = o.prediction == ReplayPrediction::Game;
+  // The people in the planner's game: solved with the robots, or at people_share 0 by blocks
+  // (equilibrium_paths): a person's part then does not see the robots. (One solve with
+  // one-sided rows on free agents was tried: its steps do not follow the merit function and it
+  // stalls.)
+  const bool by_game = o.prediction == ReplayPrediction::Game;
+  const bool joint = by_game && o.people_share > 0;
   const int R = g.num_agents(), nx = g.joint_state_dim(), nu = g.joint_control_dim();
   MpcOptions po = o.planner;
   if (joint) {
@@ -191,10 +221,6 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     po.margin_agents.assign(static_cast<size_t>(R + o.slots), false);
     for (int i = 0; i < R; ++i) po.predicted_agents[static_cast<size_t>(i)] = false, po.margin_agents[static_cast<size_t>(i)] = true;
     if (!po.reference_speed.empty()) po.reference_speed.resize(static_cast<size_t>(R + o.slots), 0.0);
-    if (o.people_share == 0) {  // the people do not yield: the robots keep clear of them one-sidedly
-      po.obstacle_clearance = o.robot_radius + o.person_radius;
-      for (int s = 0; s < o.slots; ++s) po.unyielding_agents.push_back(R + s);
-    }
   } else {
     po.obstacle_slots = o.slots;
     po.obstacle_clearance = o.robot_radius + o.person_radius;
@@ -245,7 +271,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
         planner.set_reference(R + s, pedestrian_reference(p, v, H, dt));
       }
     } else {
-      predicted = constant_velocity_paths(people, velocity, H, dt);
+      predicted = by_game ? equilibrium_paths(o.model, people, velocity, H, dt) : constant_velocity_paths(people, velocity, H, dt);
       planner.set_obstacles(predicted);
       x_planned = x;
     }

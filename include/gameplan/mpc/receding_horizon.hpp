@@ -66,11 +66,6 @@ struct MpcOptions {
   /// from each at every step of the horizon (hard: the people do not yield).
   int obstacle_slots = 0;
   double obstacle_clearance = 0.6;
-  /// Agents of the game the robots keep `obstacle_clearance` (plus the margin) from as from an
-  /// obstacle: the rows' derivatives are on the robot's side only, so in the plan the agent
-  /// does not make way (predicted people who do not see the robot: a replay's). Robots here
-  /// are the agents not in `predicted_agents`.
-  std::vector<int> unyielding_agents;
   /// The symmetry-breaking perturbation of a cold start's zero controls.
   double perturbation = 1e-3;
   unsigned seed = 1;

@@ -120,8 +120,9 @@ struct ReplayRunOptions {
   double robot_radius = 0.3, person_radius = 0.3;  // m
   double prediction_radius = 6.0; // m: the people predicted (nearest first, at most `slots`)
   /// Game predictions: the people's share of the robot-person clearances' multipliers, [0, 1]
-  /// (1: the variational equilibrium; 0: people who do not yield, the robots keeping clear of
-  /// them one-sidedly, as of a replay's; see with_person_slots in replay_run.cpp).
+  /// (1: the variational equilibrium; 0: people who do not yield, as a replay's: the game then
+  /// separates, the people's equilibrium among themselves first, the robots' plan around it;
+  /// see with_person_slots in replay_run.cpp).
   double people_share = 0.0;
   int slots = 12;
   /// Keep every step's scene for a figure (ReplayEpisode::frames).
