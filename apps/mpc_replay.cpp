@@ -23,7 +23,8 @@ nlohmann::json episode_json(const ReplayEpisode& e) {
   for (const auto& [cause, n] : e.flagged_causes) causes[cause] = n;
   return {{"start_frame", e.draw.start_frame}, {"start", {e.draw.start.x(), e.draw.start.y()}},
           {"goal", {e.draw.goal.x(), e.draw.goal.y()}}, {"success", s.success}, {"reached_goal", s.reached_goal},
-          {"collisions", s.collisions}, {"min_distance", finite_or_null(s.min_distance)},
+          {"collisions", s.collisions}, {"collisions_on_appearance", s.collisions_on_appearance},
+          {"min_distance", finite_or_null(s.min_distance)},
           {"time_to_goal", finite_or_null(s.time_to_goal)}, {"path_length", s.path_length},
           {"path_irregularity", s.path_irregularity}, {"jerk", s.jerk}, {"steps", e.steps},
           {"flagged_steps", e.flagged}, {"flagged_causes", causes}, {"max_rod_error", e.max_rod_error},
@@ -98,13 +99,14 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
     episodes.push_back(run_replay_episode(sc.game, tracks, draws[e], oe));
   }
   progress.reset();
-  int successes = 0, collided = 0, flagged = 0, steps = 0;
+  int successes = 0, collided = 0, collided_seen = 0, flagged = 0, steps = 0;
   double rod = 0.0;
   std::vector<double> times;
   nlohmann::json list = nlohmann::json::array();
   for (const ReplayEpisode& e : episodes) {
     successes += e.scores.success;
     collided += e.scores.collisions > 0;
+    collided_seen += e.scores.collisions > e.scores.collisions_on_appearance;
     flagged += e.flagged;
     steps += e.steps;
     rod = std::max(rod, e.max_rod_error);
@@ -112,10 +114,13 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
     list.push_back(episode_json(e));
   }
   const double n = static_cast<double>(episodes.size());
-  const std::string prediction = o.prediction == ReplayPrediction::Game ? "game" : "constant_velocity";
+  const std::string prediction = o.prediction == ReplayPrediction::Game       ? "game"
+                                 : o.prediction == ReplayPrediction::Recorded ? "recorded"
+                                                                              : "constant_velocity";
   nlohmann::json j = {{"command", "mpc"}, {"scenario", a.scenario}, {"replay", r.path}, {"prediction", prediction},
                       {"seed", a.seed}, {"episodes", list}, {"success_rate", successes / n},
-                      {"collision_rate", collided / n}, {"flagged_steps", flagged}, {"steps", steps},
+                      {"collision_rate", collided / n}, {"collision_rate_seen", collided_seen / n},
+                      {"flagged_steps", flagged}, {"steps", steps},
                       {"max_rod_error", rod},
                       {"step_time_ms", time_stats(times)}};
   if (o.prediction == ReplayPrediction::Game) j["people_share"] = o.people_share;
@@ -129,14 +134,17 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
                o.prediction == ReplayPrediction::Game ? fmt::format(", people's share {:g}", o.people_share) : "");
     for (size_t e = 0; e < episodes.size(); ++e) {
       const EpisodeScores& s = episodes[e].scores;
-      fmt::print("  episode {:>3}: frame {:>5}, {}, {} collision step(s), closest {:.2f} m, {} steps, {} flagged\n", e + 1,
+      fmt::print("  episode {:>3}: frame {:>5}, {}, {} collision step(s){}, closest {:.2f} m, {} steps, {} flagged\n", e + 1,
                  episodes[e].draw.start_frame,
                  s.reached_goal ? fmt::format("goal in {:.1f} s", s.time_to_goal) : std::string("goal NOT reached"),
-                 s.collisions, s.min_distance, episodes[e].steps, episodes[e].flagged);
+                 s.collisions,
+                 s.collisions_on_appearance > 0 ? fmt::format(" ({} on a person's appearance)", s.collisions_on_appearance) : "",
+                 s.min_distance, episodes[e].steps, episodes[e].flagged);
     }
     const auto& st = j["step_time_ms"];
-    fmt::print("  success {:.0f} %, episodes with a collision {:.0f} %, {} of {} steps flagged\n", 100.0 * successes / n,
-               100.0 * collided / n, flagged, steps);
+    fmt::print("  success {:.0f} %, episodes with a collision {:.0f} % ({:.0f} % with someone recorded for {} s or more), "
+               "{} of {} steps flagged\n",
+               100.0 * successes / n, 100.0 * collided / n, 100.0 * collided_seen / n, kAppearanceTime, flagged, steps);
     if (!sc.game.constraints.empty() && rod > 0) fmt::print("  worst rod error {:.1e} m\n", rod);
     if (!st.is_null())
       fmt::print("  solve time / step: median {:.2f} ms, p90 {:.2f}, max {:.2f}\n", st["median"].get<double>(),

@@ -218,5 +218,64 @@ TEST(Replay, TheGameWithPeopleWhoDoNotYieldSeparates) {
   EXPECT_GT(bent, 1e-2) << "the people's paths should interact";
 }
 
+// A collision with someone the recording had not shown for kAppearanceTime counts as one on
+// appearance, the whole contact with them as it began; one with someone recorded long before
+// does not.
+TEST(Replay, CollisionsOnAPersonsAppearanceAreCountedApart) {
+  const Mat robot = Mat::Zero(2, 9);  // standing at the origin
+  std::vector<ReplayStep> steps(8);
+  for (int k = 0; k < 8; ++k) {
+    // Person 1 appears 0.3 m from the robot at step 2 and stays 6 steps; person 2, recorded for
+    // 10 s, walks through the robot at steps 6 and 7.
+    if (k >= 2) steps[static_cast<size_t>(k)] = {{1}, {Eigen::Vector2d(0.3, 0)}, {Eigen::Vector2d(0.3, 0)}, {0.1 * (k - 2)}};
+    if (k >= 6) {
+      ReplayStep& st = steps[static_cast<size_t>(k)];
+      st.ids.push_back(2);
+      st.from.push_back(Eigen::Vector2d(0.2 * (k - 7), 0.1));
+      st.to.push_back(Eigen::Vector2d(0.2 * (k - 6), 0.1));
+      st.recorded_for.push_back(10.0);
+    }
+  }
+  EpisodeScores s = score_episode(robot, steps, 0.1, Eigen::Vector2d(5, 0), 0.1, 0.3, 0.3);
+  EXPECT_EQ(s.collisions, 6);                // steps 2..7
+  EXPECT_EQ(s.collisions_on_appearance, 4);  // steps 2..5: person 1 alone, past 0.5 s at 5 but still the same contact
+  // Without person 2 every collision is person 1's, begun on its appearance.
+  for (auto& st : steps)
+    if (st.ids.size() == 2) st = {{1}, {st.from[0]}, {st.to[0]}, {st.recorded_for[0]}};
+  s = score_episode(robot, steps, 0.1, Eigen::Vector2d(5, 0), 0.1, 0.3, 0.3);
+  EXPECT_EQ(s.collisions, 6);
+  EXPECT_EQ(s.collisions_on_appearance, 6);
+}
+
+// prediction: recorded gives the planner the recording's own future: a person who turns is
+// predicted turning, where constant velocity would go straight on.
+TEST(Replay, RecordedPredictionsAreTheRecording) {
+  Tracks t;
+  t.source = "a person turning";
+  for (int i = 0; i <= 40; ++i) {
+    t.frames.push_back(10 * i);
+    const double a = 0.1 * i;  // along a circle of radius 4 m about (4, 4): 1 m/s
+    t.positions[10 * i][9] = Eigen::Vector2d(4.0 + 4.0 * std::sin(a), 4.0 - 4.0 * std::cos(a) + 0.5);
+  }
+  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
+  ReplayRunOptions o = replay_run_options(sc);
+  o.prediction = ReplayPrediction::Recorded;
+  o.planner.time_budget_ms = 0;
+  o.max_steps = 10;
+  o.record_frames = true;
+  EpisodeDraw d;
+  d.start_frame = 0;
+  d.start = Eigen::Vector2d(0, 0);
+  d.goal = Eigen::Vector2d(10, 0);
+  const ReplayEpisode ep = run_replay_episode(sc.game, t, d, o);
+  const ReplayWorld w(t, 0);
+  ASSERT_EQ(ep.frames.size(), 10u);
+  for (const ReplayFrame& f : ep.frames) {
+    ASSERT_EQ(f.predicted.size(), 1u);
+    for (int j = 0; j < f.predicted[0].cols(); ++j)
+      EXPECT_LT((f.predicted[0].col(j) - w.at(f.t + j * sc.game.dt).at(0).position).norm(), 1e-12);
+  }
+}
+
 }  // namespace
 }  // namespace gameplan

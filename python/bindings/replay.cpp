@@ -25,6 +25,7 @@ py::dict episode_dict(const ReplayEpisode& e) {
   d["success"] = s.success;
   d["reached_goal"] = s.reached_goal;
   d["collisions"] = s.collisions;
+  d["collisions_on_appearance"] = s.collisions_on_appearance;
   d["min_distance"] = finite_or_none(s.min_distance);
   d["time_to_goal"] = finite_or_none(s.time_to_goal);
   d["path_length"] = s.path_length;

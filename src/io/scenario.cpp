@@ -522,7 +522,7 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
     read_mpc_replay(rd, m["people"], source, ms);
     if (ms.prediction == "social_force")
       rd.fail(m["prediction"], "mpc.prediction", "social_force moves the file's own people; with a replay: "
-                                                 "constant_velocity or game");
+                                                 "constant_velocity, game or recorded");
   } else {
     read_mpc_people(rd, m, g, index, ms);
     if (!ms.prediction.empty() && ms.prediction != "social_force")

@@ -240,9 +240,10 @@ std::vector<SchemaSection> make_schema() {
                                      kInf),
                               "m"),
                       "0.3"),
-           by_default(one_of("prediction", {"constant_velocity", "game", "social_force"},
+           by_default(one_of("prediction", {"constant_velocity", "game", "recorded", "social_force"},
                              "how the planner predicts the people: extrapolated from their last two observations, "
                              "as agents of the planner's game, pedestrians of a fitted model (`model`, `people_share`), "
+                             "by the recording's own future (a replay's upper bound: what no predictor can beat), "
                              "or the file's own people as agents of the game (social_force: the world's model moves "
                              "them)"),
                       "social_force; constant_velocity with a replay"),

@@ -47,6 +47,7 @@ std::vector<ReplayWorld::Person> ReplayWorld::at(double t) const {
     if (t < tr.times.front() || t > tr.times.back()) continue;
     Person p;
     p.id = tr.id;
+    p.recorded_for = t - tr.times.front();
     if (tr.times.size() == 1) {
       p.position = tr.points.front();
       p.velocity.setZero();
@@ -121,16 +122,29 @@ EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& peo
   const double radius = robot_radius + person_radius;
   s.min_distance = std::numeric_limits<double>::infinity();
   s.collided.assign(static_cast<size_t>(K), 0);
+  // The people in contact at the previous step, and whether that contact began on their
+  // appearance (the whole contact counts as it began).
+  std::map<int, bool> contact, next;
   for (int k = 0; k < K; ++k) {
     const ReplayStep& st = people[static_cast<size_t>(k)];
-    bool hit = false;
+    bool hit = false, seen = false;  // seen: a collision with someone recorded long enough to see
+    next.clear();
     for (size_t j = 0; j < st.ids.size(); ++j) {
       const double c = clearance_between(robot.col(k), robot.col(k + 1), st.from[j], st.to[j], radius);
       s.min_distance = std::min(s.min_distance, c + radius);
-      hit = hit || c < 0.0;
+      if (!(c < 0.0)) continue;
+      const auto before = contact.find(st.ids[j]);
+      const bool on_appearance = before != contact.end()
+                                     ? before->second
+                                     : !st.recorded_for.empty() && st.recorded_for[j] < kAppearanceTime;
+      next[st.ids[j]] = on_appearance;
+      hit = true;
+      seen = seen || !on_appearance;
     }
+    contact.swap(next);
     s.collisions += hit;
-    s.collided[static_cast<size_t>(k)] = hit;
+    s.collisions_on_appearance += hit && !seen;
+    s.collided[static_cast<size_t>(k)] = hit ? (seen ? 1 : 2) : 0;
   }
   int end = K;  // the first step at the goal
   for (int k = 0; k <= K; ++k)

@@ -127,6 +127,23 @@ std::vector<Mat> equilibrium_paths(const PedestrianModel& model, const std::vect
   return paths;
 }
 
+/// The visible people's recorded future over the horizon (2 x (H+1) each; one who leaves the
+/// recording stays where it was last).
+std::vector<Mat> recorded_paths(const ReplayWorld& world, double t, const std::vector<ReplayWorld::Person>& people,
+                                int H, double dt) {
+  std::vector<Mat> paths(people.size(), Mat(2, H + 1));
+  for (size_t i = 0; i < people.size(); ++i) paths[i].col(0) = people[i].position;
+  for (int j = 1; j <= H; ++j) {
+    const std::vector<ReplayWorld::Person> later = world.at(t + j * dt);
+    for (size_t i = 0; i < people.size(); ++i) {
+      paths[i].col(j) = paths[i].col(j - 1);
+      for (const auto& q : later)
+        if (q.id == people[i].id) paths[i].col(j) = q.position;
+    }
+  }
+  return paths;
+}
+
 constexpr double kParked = 1e6;  // m: where an empty person slot waits (its pair terms culled)
 
 /// The planner's game for game predictions (Sec. 2 of the issue: the people as agents beside the
@@ -271,7 +288,9 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
         planner.set_reference(R + s, pedestrian_reference(p, v, H, dt));
       }
     } else {
-      predicted = by_game ? equilibrium_paths(o.model, people, velocity, H, dt) : constant_velocity_paths(people, velocity, H, dt);
+      predicted = by_game ? equilibrium_paths(o.model, people, velocity, H, dt)
+                  : o.prediction == ReplayPrediction::Recorded ? recorded_paths(world, t, people, H, dt)
+                                                               : constant_velocity_paths(people, velocity, H, dt);
       planner.set_obstacles(predicted);
       x_planned = x;
     }
@@ -306,6 +325,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
           st.ids.push_back(a.id);
           st.from.push_back(a.position);
           st.to.push_back(b.position);
+          st.recorded_for.push_back(a.recorded_for);
         }
     steps.push_back(std::move(st));
     before = now;
@@ -319,7 +339,12 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     const auto& pos = g.agents[static_cast<size_t>(robots[r].agent)].dynamics->position_indices();
     const EpisodeScores s = score_episode(robot_paths[r].leftCols(k + 1), steps, dt, Eigen::Vector2d(goal(pos[0]), goal(pos[1])),
                                           o.goal_tolerance, o.robot_radius, o.person_radius);
-    for (int j = 0; j < k; ++j) collided[static_cast<size_t>(j)] |= s.collided[static_cast<size_t>(j)];
+    // 1 (a collision with someone seen) wins over 2 (only on appearance).
+    for (int j = 0; j < k; ++j) {
+      char& c = collided[static_cast<size_t>(j)];
+      const char r = s.collided[static_cast<size_t>(j)];
+      if (r == 1 || (r == 2 && c == 0)) c = r;
+    }
     if (r == 0) {
       ep.scores = s;
       ep.robot_positions = robot_paths[r].leftCols(k + 1);
@@ -329,7 +354,9 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
       ep.scores.time_to_goal = std::max(ep.scores.time_to_goal, s.time_to_goal);
     }
   }
-  ep.scores.collisions = static_cast<int>(std::count(collided.begin(), collided.end(), 1));
+  ep.scores.collisions_on_appearance = static_cast<int>(std::count(collided.begin(), collided.end(), 2));
+  ep.scores.collisions = static_cast<int>(std::count(collided.begin(), collided.end(), 1)) + ep.scores.collisions_on_appearance;
+  ep.scores.collided = collided;
   ep.scores.success = ep.scores.reached_goal && ep.scores.collisions == 0;
   return ep;
 }
@@ -345,7 +372,9 @@ ReplayRunOptions replay_run_options(const Scenario& sc) {
   o.person_radius = m.replay->radius;
   o.prediction_radius = m.prediction_radius;
   o.people_share = m.people_share;
-  o.prediction = m.prediction == "game" ? ReplayPrediction::Game : ReplayPrediction::ConstantVelocity;
+  o.prediction = m.prediction == "game"       ? ReplayPrediction::Game
+                 : m.prediction == "recorded" ? ReplayPrediction::Recorded
+                                              : ReplayPrediction::ConstantVelocity;
   if (o.prediction == ReplayPrediction::Game)
     o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")
                               : parse_pedestrian_model(read_text_file(m.model), m.model);

@@ -26,6 +26,7 @@ class ReplayWorld {
   struct Person {
     int id = 0;
     Eigen::Vector2d position, velocity;  // m, m/s (the slope of the segment it is on)
+    double recorded_for = 0.0;           // s since its first annotation
   };
   /// The people present at time t (s from the start frame), in id order.
   std::vector<Person> at(double t) const;
@@ -72,7 +73,9 @@ struct EpisodeScores {
   /// Steps whose clearance (robot to person, robot radius + person radius) fell below 0 at the
   /// step or between it and the next.
   int collisions = 0;
-  std::vector<char> collided;      // per step: whether it collided
+  /// Of those, the steps whose every collision was with someone on appearance (kAppearanceTime).
+  int collisions_on_appearance = 0;
+  std::vector<char> collided;      // per step: 0 none, 1 a collision, 2 only on appearance
   double min_distance = 0.0;       // least centre distance to a person (m), between steps included
   double time_to_goal = 0.0;       // s; NaN when not reached
   double path_length = 0.0;        // m, up to the goal (or the end)
@@ -86,7 +89,13 @@ struct EpisodeScores {
 struct ReplayStep {
   std::vector<int> ids;                     // the people present at both ends of the step
   std::vector<Eigen::Vector2d> from, to;    // their positions at its start and its end
+  std::vector<double> recorded_for;         // s each had been in the recording at its start (empty: long)
 };
+
+/// A collision with someone who had been in the recording for less than this (s) counts as one
+/// on appearance: a person the tracker had not shown yet, whom no planner could have seen
+/// coming (the recording's annotations are 0.4 s apart: at most one annotation before).
+constexpr double kAppearanceTime = 0.5;
 
 EpisodeScores score_episode(const Mat& robot, const std::vector<ReplayStep>& people, double dt,
                             const Eigen::Vector2d& goal, double goal_tolerance, double robot_radius,
@@ -104,6 +113,10 @@ enum class ReplayPrediction {
   /// Each person's position extrapolated from its last two observations (one control period
   /// apart), avoided as a moving disc.
   ConstantVelocity,
+  /// The recording's own future of the visible people (one who leaves stays where it was last
+  /// seen), avoided as moving discs: what no predictor can beat, a measure of how much of the
+  /// failures are the prediction's.
+  Recorded,
   /// The visible people as agents of the planner's potential game beside the robots: each a
   /// pedestrian of a model fitted by `gameplan fit --tracks` (its weights, its proximity cost
   /// to the other people, its goal rule: going on at its observed velocity), refreshed from
