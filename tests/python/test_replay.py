@@ -28,6 +28,7 @@ def test_episodes_are_the_command_lines_and_reproducible():
             assert mine["start_frame"] == theirs["start_frame"] and mine["collisions"] == theirs["collisions"]
             assert abs(mine["min_distance"] - theirs["min_distance"]) < 1e-12
     for e in a:
+        assert 0 <= e["collisions_on_appearance"] <= e["collisions"]
         assert e["robot_positions"].shape == (e["steps"] + 1, 2)
         assert np.linalg.norm(e["robot_positions"][0] - e["start"]) < 1e-9
     with pytest.raises(gameplan.InputError, match="replay"):
