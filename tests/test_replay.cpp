@@ -121,33 +121,43 @@ TEST(Replay, EpisodesAreReproducibleFromTheirSeed) {
 }
 
 
+// The made-up scenes below: the Hotel example's robot from (0, 0) to (10, 0) among made-up
+// tracks (a frame every 10, 0.4 s apart), without a time budget (the same plans on any machine),
+// every step's scene recorded.
+struct MadeUpScene {
+  Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
+  ReplayRunOptions o;
+  EpisodeDraw d;
+  Tracks t;
+  MadeUpScene(const std::string& name, ReplayPrediction prediction, int steps) : o(replay_run_options(sc)) {
+    o.prediction = prediction;
+    o.planner.time_budget_ms = 0;
+    o.max_steps = steps;
+    o.record_frames = true;
+    d.start_frame = 0;
+    d.start = Eigen::Vector2d(0, 0);
+    d.goal = Eigen::Vector2d(10, 0);
+    t.source = name;
+    for (int i = 0; i <= 40; ++i) t.frames.push_back(10 * i);
+  }
+  ReplayEpisode run() const { return run_replay_episode(sc.game, t, d, o); }
+};
+
 // A person walking head-on at the robot, as agents of the planner's game (prediction: game).
 // Alone, the person's equilibrium is its constant-velocity path whatever the robot does when
 // people do not yield (people_share 0), and the robot's plan keeps clear of it; when they make
 // way as much as the robots (people_share 1, the variational equilibrium) the predicted person
 // steps aside from that path.
 TEST(Replay, GamePredictionsPutThePeopleInThePlannersGame) {
-  Tracks t;
-  t.source = "a person walking west";
-  for (int i = 0; i <= 40; ++i) {
-    t.frames.push_back(10 * i);
-    t.positions[10 * i][7] = Eigen::Vector2d(5.5 - 0.4 * i, 0.1);  // 1 m/s
-  }
-  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
-  ReplayRunOptions o = replay_run_options(sc);
-  o.prediction = ReplayPrediction::Game;
-  o.planner.time_budget_ms = 0;
-  o.max_steps = 30;
-  o.record_frames = true;
-  EpisodeDraw d;
-  d.start_frame = 0;
-  d.start = Eigen::Vector2d(0, 0);
-  d.goal = Eigen::Vector2d(10, 0);
+  MadeUpScene m("a person walking west", ReplayPrediction::Game, 30);
+  for (int i = 0; i <= 40; ++i) m.t.positions[10 * i][7] = Eigen::Vector2d(5.5 - 0.4 * i, 0.1);  // 1 m/s
+  const Scenario& sc = m.sc;
+  ReplayRunOptions& o = m.o;
   const double dt = sc.game.dt, v = -1.0, clearance = o.robot_radius + o.person_radius + sc.mpc.clearance_margin;
   double deviation[2] = {0, 0};
   for (double share : {0.0, 1.0}) {
     o.people_share = share;
-    const ReplayEpisode ep = run_replay_episode(sc.game, t, d, o);
+    const ReplayEpisode ep = m.run();
     ASSERT_GE(ep.frames.size(), 20u);
     for (size_t k = 1; k < 20; ++k) {  // from the second step on: the velocity is observed
       const ReplayFrame& f = ep.frames[k];
@@ -170,30 +180,20 @@ TEST(Replay, GamePredictionsPutThePeopleInThePlannersGame) {
 // each other within the model's range, the robot among them: the game solved whole at shares
 // 1e-3 and 1e-4 comes to the separated answer as the share goes to 0.
 TEST(Replay, TheGameWithPeopleWhoDoNotYieldSeparates) {
-  Tracks t;
-  t.source = "two people passing";
+  MadeUpScene m("two people passing", ReplayPrediction::Game, 15);
   for (int i = 0; i <= 40; ++i) {
-    t.frames.push_back(10 * i);
-    t.positions[10 * i][3] = Eigen::Vector2d(5.5 - 0.4 * i, 0.4);  // west at 1 m/s
-    t.positions[10 * i][4] = Eigen::Vector2d(2.0 + 0.4 * i, 1.0);  // east at 1 m/s, 0.6 m beside
+    m.t.positions[10 * i][3] = Eigen::Vector2d(5.5 - 0.4 * i, 0.4);  // west at 1 m/s
+    m.t.positions[10 * i][4] = Eigen::Vector2d(2.0 + 0.4 * i, 1.0);  // east at 1 m/s, 0.6 m beside
   }
-  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
-  ReplayRunOptions o = replay_run_options(sc);
-  o.prediction = ReplayPrediction::Game;
-  o.planner.time_budget_ms = 0;
-  o.max_steps = 15;
-  o.record_frames = true;
-  EpisodeDraw d;
-  d.start_frame = 0;
-  d.start = Eigen::Vector2d(0, 0);
-  d.goal = Eigen::Vector2d(10, 0);
+  const Scenario& sc = m.sc;
+  ReplayRunOptions& o = m.o;
   o.people_share = 0.0;
-  const ReplayEpisode apart = run_replay_episode(sc.game, t, d, o);
+  const ReplayEpisode apart = m.run();
   EXPECT_EQ(apart.flagged, 0);
   double bent = 0.0, gap[2] = {0, 0};
   for (int e = 0; e < 2; ++e) {
     o.people_share = e == 0 ? 1e-3 : 1e-4;
-    const ReplayEpisode whole = run_replay_episode(sc.game, t, d, o);
+    const ReplayEpisode whole = m.run();
     EXPECT_EQ(whole.flagged, 0) << o.people_share;
     ASSERT_EQ(apart.frames.size(), whole.frames.size());
     for (size_t k = 1; k < apart.frames.size(); ++k) {
@@ -250,30 +250,18 @@ TEST(Replay, CollisionsOnAPersonsAppearanceAreCountedApart) {
 // prediction: recorded gives the planner the recording's own future: a person who turns is
 // predicted turning, where constant velocity would go straight on.
 TEST(Replay, RecordedPredictionsAreTheRecording) {
-  Tracks t;
-  t.source = "a person turning";
+  MadeUpScene m("a person turning", ReplayPrediction::Recorded, 10);
   for (int i = 0; i <= 40; ++i) {
-    t.frames.push_back(10 * i);
-    const double a = 0.1 * i;  // along a circle of radius 4 m about (4, 4): 1 m/s
-    t.positions[10 * i][9] = Eigen::Vector2d(4.0 + 4.0 * std::sin(a), 4.0 - 4.0 * std::cos(a) + 0.5);
+    const double a = 0.1 * i;  // along a circle of radius 4 m about (4, 4.5): 1 m/s
+    m.t.positions[10 * i][9] = Eigen::Vector2d(4.0 + 4.0 * std::sin(a), 4.0 - 4.0 * std::cos(a) + 0.5);
   }
-  const Scenario sc = load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
-  ReplayRunOptions o = replay_run_options(sc);
-  o.prediction = ReplayPrediction::Recorded;
-  o.planner.time_budget_ms = 0;
-  o.max_steps = 10;
-  o.record_frames = true;
-  EpisodeDraw d;
-  d.start_frame = 0;
-  d.start = Eigen::Vector2d(0, 0);
-  d.goal = Eigen::Vector2d(10, 0);
-  const ReplayEpisode ep = run_replay_episode(sc.game, t, d, o);
-  const ReplayWorld w(t, 0);
+  const ReplayEpisode ep = m.run();
+  const ReplayWorld w(m.t, 0);
   ASSERT_EQ(ep.frames.size(), 10u);
   for (const ReplayFrame& f : ep.frames) {
     ASSERT_EQ(f.predicted.size(), 1u);
     for (int j = 0; j < f.predicted[0].cols(); ++j)
-      EXPECT_LT((f.predicted[0].col(j) - w.at(f.t + j * sc.game.dt).at(0).position).norm(), 1e-12);
+      EXPECT_LT((f.predicted[0].col(j) - w.at(f.t + j * m.sc.game.dt).at(0).position).norm(), 1e-12);
   }
 }
 
