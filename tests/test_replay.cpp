@@ -31,7 +31,9 @@ TEST(Replay, PeopleWalkAsRecorded) {
     for (const auto& [id, xy] : recorded) {
       ASSERT_TRUE(seen.count(id)) << "pedestrian " << id << " at frame " << frame;
       for (const auto& p : people)
-        if (p.id == id) EXPECT_LT((p.position - xy).norm(), 1e-12) << id;
+        if (p.id == id) {
+          EXPECT_LT((p.position - xy).norm(), 1e-12) << id;
+        }
     }
     // Between this frame and the next: the midpoint of anyone annotated at both.
     const int next = t.frames[static_cast<size_t>(f + 1)];
@@ -67,8 +69,8 @@ TEST(Replay, CollisionsBetweenStepsAreCountedExactly) {
   const Eigen::Vector2d goal(10, 0);
   for (double offset : {0.55, 0.65}) {
     std::vector<ReplayStep> steps(2);
-    steps[0] = {{7}, {Eigen::Vector2d(-1, offset)}, {Eigen::Vector2d(1, offset)}};  // passes at `offset`
-    steps[1] = {{7}, {Eigen::Vector2d(1, offset)}, {Eigen::Vector2d(3, offset)}};
+    steps[0] = {{7}, {Eigen::Vector2d(-1, offset)}, {Eigen::Vector2d(1, offset)}, {}};  // passes at `offset`
+    steps[1] = {{7}, {Eigen::Vector2d(1, offset)}, {Eigen::Vector2d(3, offset)}, {}};
     const EpisodeScores s = score_episode(robot, steps, 0.4, goal, 0.1, 0.3, 0.3);
     EXPECT_EQ(s.collisions, offset < 0.6 ? 1 : 0) << offset;
     EXPECT_NEAR(s.min_distance, offset, 1e-12);
@@ -166,7 +168,9 @@ TEST(Replay, GamePredictionsPutThePeopleInThePlannersGame) {
       for (int j = 0; j < p.cols(); ++j) {
         const Eigen::Vector2d cv = f.people[0] + Eigen::Vector2d(v * dt * j, 0.0);
         deviation[share > 0] = std::max(deviation[share > 0], (p.col(j) - cv).norm());
-        if (share == 0) EXPECT_GE((f.plan.col(j) - p.col(j)).norm(), clearance - 1e-5) << "step " << k << ", " << j;
+        if (share == 0) {
+          EXPECT_GE((f.plan.col(j) - p.col(j)).norm(), clearance - 1e-5) << "step " << k << ", " << j;
+        }
       }
     }
     EXPECT_EQ(ep.scores.collisions, 0) << share;
