@@ -191,6 +191,13 @@ int run_solve(const SolveArgs& a) {
                    ls.riccati_flops, ls.analyses, ls.factorizations, ls.refused);
       else
         fmt::print("  {:<20}Riccati recursion ({:.3g} flops per pass)\n", "Newton step", ls.riccati_flops);
+      const StepStats& st = r.steps;
+      if (st.accepted + st.refused + st.not_factored > 0)
+        fmt::print("  {:<20}{} accepted ({} full, {} shorter than 0.1, {} regularised), {} line searches failed, "
+                   "{} models not convex; step length {:.3g} and actual/predicted decrease {:.3g} (geometric "
+                   "means)\n",
+                   "Newton steps", st.accepted, st.full, st.short_steps, st.regularized, st.refused,
+                   st.not_factored, st.mean_alpha(), st.mean_ratio());
       fmt::print("  {:<20}{:.2g} relative{}\n", "stationarity", r.stationarity,
                  r.roundoff_limited ? " (ended at the cost's round-off: the last steps' decrease was below it)" : "");
     }

@@ -278,6 +278,7 @@ void solve_once(Solvers& s, const EquilibriumOptions& opt, Trajectory& t, Equili
   } else if (AltroSolver* joint = s.joint()) {
     const AltroResult r = joint->solve(t);
     res.linear_solve = r.linear_solve;
+    res.steps.add(r.steps);
     res.stationarity = r.gradient_norm;
     res.roundoff_limited = r.roundoff_limited;
     record(res, r.status, s.ocp->has_constraints() ? r.outer_iterations : r.inner_iterations,
@@ -287,6 +288,7 @@ void solve_once(Solvers& s, const EquilibriumOptions& opt, Trajectory& t, Equili
     res.groups = s.grouped->groups();
     res.group_merges += r.merges;
     res.linear_solve = r.linear_solve;
+    res.steps.add(r.steps);
     res.stationarity = r.stationarity;
     res.roundoff_limited = r.roundoff_limited;
     // The whole game's constraints, those between groups included (no contact: satisfied).

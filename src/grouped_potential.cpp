@@ -136,6 +136,7 @@ void GroupedPotentialSolver::solve_pending(Trajectory& t, GroupedSolveResult& r,
     insert_group(game_, todo[n]->members, todo[n]->traj, t);
     r.outer_iterations += results[n].outer_iterations;
     r.inner_iterations += results[n].inner_iterations;
+    r.steps.add(results[n].steps);
     if (todo[n]->members.size() >= largest) {
       largest = todo[n]->members.size();
       r.linear_solve = results[n].linear_solve;
@@ -184,6 +185,7 @@ void GroupedPotentialSolver::solve_whole(Trajectory& t, GroupedSolveResult& r) {
   const AltroResult a = joint_->solve(t);
   r.outer_iterations += a.outer_iterations;
   r.inner_iterations += a.inner_iterations;
+  r.steps.add(a.steps);
   r.linear_solve = a.linear_solve;
   r.stationarity = a.gradient_norm;
   r.roundoff_limited = a.roundoff_limited;

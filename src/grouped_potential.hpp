@@ -26,6 +26,7 @@ struct GroupedSolveResult {
   int merges = 0;               // contacts between groups that made the solver merge them
   double solve_time_ms = 0.0;
   LinearSolveStats linear_solve;  // the largest group's last inner solve
+  StepStats steps;                // every group's
   double stationarity = 0.0;      // the largest of the groups' last relative stationarity
   bool roundoff_limited = false;  // some group's last inner solve ended at the cost's round-off
 };

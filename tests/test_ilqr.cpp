@@ -64,6 +64,12 @@ TEST(Ilqr, SolvesLqrExactly) {
   EXPECT_LT((t.U - ref.U).cwiseAbs().maxCoeff(), 1e-10);
   EXPECT_LT((t.X - ref.X).cwiseAbs().maxCoeff(), 1e-10);
   EXPECT_LT(r.gradient_norm, 1e-8);
+  // Its step statistics: one full step, the model's decrease the actual one (a quadratic).
+  EXPECT_EQ(r.steps.accepted, 1);
+  EXPECT_EQ(r.steps.full, 1);
+  EXPECT_EQ(r.steps.refused + r.steps.not_factored + r.steps.short_steps, 0);
+  EXPECT_NEAR(r.steps.mean_alpha(), 1.0, 1e-15);
+  EXPECT_NEAR(r.steps.mean_ratio(), 1.0, 1e-6);
 }
 
 TEST(Ilqr, SolvesALargeLqrExactly) {
@@ -112,6 +118,13 @@ TEST(Ilqr, DrivesAUnicycleToItsGoal) {
   const IlqrResult r = s.solve(t);
   ASSERT_EQ(r.status, SolveStatus::Converged);
   EXPECT_LT((t.X.col(50).head(2) - Vec((Vec(2) << 2, 1).finished())).norm(), 0.05);
+  // Every iteration either took a step or raised the regularisation; the lengths are in (0, 1].
+  const StepStats& st = r.steps;
+  EXPECT_EQ(st.accepted + st.refused + st.not_factored, r.iterations);
+  EXPECT_GT(st.accepted, 1);
+  EXPECT_LE(st.full, st.accepted);
+  EXPECT_GT(st.mean_alpha(), 0.0);
+  EXPECT_LE(st.mean_alpha(), 1.0);
   // The adjoint gradient is a real gradient: compare with finite differences of the cost.
   const double J0 = ocp.total_cost(t);
   Trajectory p = t;

@@ -144,6 +144,7 @@ struct EquilibriumResult {
   /// The potential solver's linear algebra in its last inner solve (the largest group's when
   /// groups were solved apart): Riccati or sparse KKT, and the sparse factor's size and flops.
   LinearSolveStats linear_solve;
+  StepStats steps;             // the potential solver's Newton steps (altro, ilqr)
   /// The potential solver's relative stationarity at the answer (its last inner solve; the
   /// largest over the groups solved), and whether that solve ended at the cost's round-off,
   /// converged within IlqrOptions::roundoff_acceptable x its tolerance (NaN / false otherwise).

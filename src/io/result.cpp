@@ -131,6 +131,10 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
                           {"ordering", ls.ordering}};
     j["stationarity"] = number(r.stationarity);
     j["roundoff_limited"] = r.roundoff_limited;
+    const StepStats& st = r.steps;
+    j["newton_steps"] = {{"accepted", st.accepted}, {"full", st.full}, {"short", st.short_steps},
+                         {"regularized", st.regularized}, {"refused", st.refused}, {"not_factored", st.not_factored},
+                         {"mean_step_length", st.mean_alpha()}, {"mean_decrease_ratio", st.mean_ratio()}};
   }
   j["certificate"] = r.certificate ? certificate_object(*r.certificate) : json(nullptr);
   return j;

@@ -288,6 +288,7 @@ AltroResult AltroSolver::run(Trajectory& traj, bool warm_multipliers, const std:
     if (newton) newton_reg = ir.regularization;
     res.inner_iterations += ir.iterations;
     res.linear_solve = ir.linear_solve;
+    res.steps.add(ir.steps);
   };
   for (int outer = 0; outer < options_.max_outer_iterations; ++outer) {
     inner.gradient_tolerance = tol;

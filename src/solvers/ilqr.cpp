@@ -22,6 +22,26 @@ std::string to_string(LinearSolver s) {
   return "?";
 }
 
+void StepStats::add(const StepStats& o) {
+  accepted += o.accepted;
+  full += o.full;
+  short_steps += o.short_steps;
+  regularized += o.regularized;
+  refused += o.refused;
+  not_factored += o.not_factored;
+  sum_log2_alpha += o.sum_log2_alpha;
+  sum_log10_ratio += o.sum_log10_ratio;
+  ratios += o.ratios;
+}
+
+double StepStats::mean_alpha() const {
+  return accepted > 0 ? std::exp2(sum_log2_alpha / static_cast<double>(accepted)) : 1.0;
+}
+
+double StepStats::mean_ratio() const {
+  return ratios > 0 ? std::pow(10.0, sum_log10_ratio / static_cast<double>(ratios)) : 1.0;
+}
+
 LinearSolver linear_solver_named(const std::string& name) {
   return name == "riccati" ? LinearSolver::Riccati : name == "sparse" ? LinearSolver::Sparse : LinearSolver::Auto;
 }
@@ -776,6 +796,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
     const bool factored = sparse_ ? sparse_step(reg, dV1, dV2) : backward_pass(reg, dV1, dV2);
     current_ = nullptr;
     if (!factored) {
+      ++res.steps.not_factored;
       if (decreased) {
         // The level below the last one that worked does not factor: the iterates nearby are
         // alike, so back to that level and hold it for longer each time this repeats, instead
@@ -804,6 +825,16 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       const bool decrease = J_new < J && (J - J_new) >= options_.armijo * std::max(expected, 0.0);
       const bool invisible = ls == 0 && expected >= 0 && expected <= noise && J_new <= J + noise;
       if (decrease || invisible) {
+        StepStats& st = res.steps;
+        ++st.accepted;
+        st.full += alpha == 1.0;
+        st.short_steps += alpha < 0.1;
+        st.regularized += reg > 0.0;
+        st.sum_log2_alpha += std::log2(alpha);
+        if (expected > 0 && J - J_new > 0) {
+          st.sum_log10_ratio += std::log10((J - J_new) / expected);
+          ++st.ratios;
+        }
         J_before_step = J;
         traj.X.swap(X_new_);
         traj.U.swap(U_new_);
@@ -830,6 +861,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
         reg = std::max(reg * std::sqrt(options_.regularization_factor), options_.regularization_min);
       }
     } else {
+      ++res.steps.refused;
       reg = std::max(reg * options_.regularization_factor, options_.regularization_min);
       if (reg > options_.regularization_max) return finish(SolveStatus::Stalled);
     }

@@ -92,6 +92,7 @@ struct AltroResult {
   double max_penalty = 0.0;
   double solve_time_ms = 0.0;
   LinearSolveStats linear_solve;           // of the last inner solve
+  StepStats steps;                         // of every inner solve
 };
 
 class AltroSolver {

@@ -40,6 +40,26 @@ struct LinearSolveStats {
   std::string ordering;         // the fill-reducing ordering CHOLMOD chose
 };
 
+/// How a solve's Newton steps went, summed over its inner solves: the step lengths the line
+/// search accepted and the model's predicted decrease against the actual one. A solve whose
+/// iterations grow (crowds) shows here whether its steps are cut or its model is poor.
+struct StepStats {
+  long long accepted = 0;         // steps taken
+  long long full = 0;             // of them, alpha = 1
+  long long short_steps = 0;      // of them, alpha < 0.1
+  long long regularized = 0;      // of them, taken with a regularisation above 0
+  long long refused = 0;          // line searches without an acceptable step (the regularisation rose)
+  long long not_factored = 0;     // steps not computed: the model not convex (the regularisation rose)
+  double sum_log2_alpha = 0.0;    // over the accepted steps
+  /// log10(actual / predicted decrease) over the accepted steps where both were > 0.
+  double sum_log10_ratio = 0.0;
+  long long ratios = 0;
+  void add(const StepStats& o);
+  /// The geometric means (1 when there was nothing to average).
+  double mean_alpha() const;
+  double mean_ratio() const;
+};
+
 /// What iLQR minimises: sum_{k<T} l_k(x_k, u_k) + l_T(x_T) along the problem's dynamics.
 class StageObjective {
  public:
@@ -130,6 +150,7 @@ struct IlqrResult {
   bool linear_rate = false;  // ended by linear_rate_exit
   bool roundoff_limited = false;  // ended at the cost's round-off (see roundoff_acceptable)
   LinearSolveStats linear_solve;
+  StepStats steps;
 };
 
 class IlqrSolver {
