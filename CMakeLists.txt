@@ -90,6 +90,7 @@ add_library(gameplan
   src/grouped_potential.cpp
   src/restart.cpp
   src/io/scenario.cpp
+  src/io/scenario_checks.cpp
   src/io/schema.cpp
   src/io/result.cpp
   src/io/solve_options.cpp

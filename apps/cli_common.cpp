@@ -1,5 +1,7 @@
 #include "cli_common.hpp"
 
+#include "gameplan/io/scenario.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -66,6 +68,12 @@ void check_output_path(const std::string& path, const std::string& option,
   if (!fs::is_directory(folder, ec)) bad("the folder " + folder.string() + " does not exist");
   if (::access(folder.c_str(), W_OK) != 0) bad("the folder " + folder.string() + " is not writable");
   if (fs::exists(target, ec) && ::access(target.c_str(), W_OK) != 0) bad("the file is not writable");
+}
+
+Scenario load_scenario_warned(const std::string& path) {
+  Scenario sc = load_scenario(path);
+  for (const std::string& w : scenario_warnings(sc)) fmt::print(stderr, "warning: {}: {}\n", path, w);
+  return sc;
 }
 
 void write_file_atomically(const std::string& path, const std::string& content) {

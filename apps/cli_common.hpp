@@ -10,6 +10,10 @@
 
 #include "gameplan/game/potential.hpp"
 
+namespace gameplan {
+struct Scenario;
+}
+
 namespace gameplan::cli {
 
 /// Exit codes: 0 success; 1 the run worked but the asked-for result did not hold (not a
@@ -27,6 +31,9 @@ struct UsageError : std::runtime_error {
 void check_output_path(const std::string& path, const std::string& option,
                        const std::vector<std::string>& extensions = {});
 inline const std::vector<std::string> kFigureExtensions{".png", ".pdf", ".svg", ".jpg"};
+
+/// The scenario file, its warnings (scenario_warnings) printed on stderr before any work.
+Scenario load_scenario_warned(const std::string& path);
 
 /// Writes the whole file or nothing: a temporary next to it, renamed into place.
 void write_file_atomically(const std::string& path, const std::string& content);

@@ -18,7 +18,7 @@ struct AnalyzeArgs {
 };
 
 int run(const AnalyzeArgs& a) {
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   const Game& g = sc.game;
   const PotentialAnalysis pa = analyze_potential(g);
   // An independent numeric check of the construction (Lemma 1 by finite differences).

@@ -86,7 +86,7 @@ int run_bench_command(BenchArgs& a) {
     if (!is_bench_solver(s))
       throw UsageError("--solvers: unknown solver '" + s + "' (known: " + bench_solver_list() + ")");
   }
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   const bool bar = isatty(STDERR_FILENO) != 0 && mpi.rank() == 0;
   BenchSpec spec = a.spec;
   spec.second_order_dynamics = sc.solve.second_order_dynamics;

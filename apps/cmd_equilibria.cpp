@@ -25,7 +25,7 @@ struct EquilibriaArgs {
 int run_equilibria(const EquilibriaArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   SearchOptions o;
   o.solve = options_from(sc, a.solver, true);
   o.starts = a.starts;

@@ -39,7 +39,7 @@ int run(const LqCheckArgs& a) {
   if (a.scenario.empty()) {
     game = paper_lq_game(a.horizon > 0 ? a.horizon : 30);
   } else {
-    Scenario sc = load_scenario(a.scenario);
+    Scenario sc = load_scenario_warned(a.scenario);
     game = sc.game;
     source = a.scenario;
     if (a.horizon > 0) {

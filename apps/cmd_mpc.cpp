@@ -259,7 +259,7 @@ int run_mpc(const MpcArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out", {".json"});
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
   if (!a.gif.empty()) check_output_path(a.gif, "--gif", {".gif"});
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   if (a.episodes > 0 || sc.mpc.replay) {
     if (a.runs > 1 || a.spread > 0 || a.decentralized || a.cold)
       throw UsageError("among recorded people (mpc.people: {replay: ...}) the run is --episodes K [--seed S]; "

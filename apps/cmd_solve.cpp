@@ -103,7 +103,7 @@ int run_solve(const SolveArgs& a) {
   if (!a.out.empty()) check_output_path(a.out, "--out");
   if (!a.csv.empty()) check_output_path(a.csv, "--csv");
   if (!a.plot.empty()) check_output_path(a.plot, "--plot", kFigureExtensions);
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   const Game& g = sc.game;
   std::optional<ScenarioDocument> doc;  // the parameters' paths, checked before the solve
   if (!a.sensitivity.empty()) {
@@ -273,7 +273,7 @@ std::string equilibrium_result(const std::string& text, const std::string& file,
 }
 
 int run_verify(const VerifyArgs& a) {
-  const Scenario sc = load_scenario(a.scenario);
+  const Scenario sc = load_scenario_warned(a.scenario);
   std::ifstream in(a.result);
   if (!in) throw UsageError("cannot open " + a.result);
   std::stringstream ss;

@@ -319,3 +319,41 @@ agents:
   ASSERT_EQ(sc.game.agents[0].cost.lanes.size(), 1u);
   expect_error(std::string(kBase) + "integrator: midpoint\n", {"integrator", "euler or rk4"});
 }
+
+// Input the solver can use but that will not mean what was meant: each warning names its entries,
+// and the examples give none.
+TEST(Scenario, WarnsOfWeightsFarApartLanesTurningBackAndGoalsOutsideTheirBounds) {
+  const std::string base = R"(
+horizon: 20
+dt: 0.1
+agents:
+  - name: a
+    dynamics: {type: unicycle}
+    initial_state: [0, 0, 0, 0]
+    cost: {goal: [3, 0, 0, SPEED], Q: [1, 1, 0, 1], R: [RWEIGHT, 1], Q_terminal: [10, 10, 0, 1], LANES}
+constraints:
+  - {type: state_bounds, lower: [none, none, none, -1], upper: [none, none, none, 2]}
+)";
+  const auto warnings = [&](const std::string& speed, const std::string& r, const std::string& lanes) {
+    std::string t = base;
+    t.replace(t.find("SPEED"), 5, speed);
+    t.replace(t.find("RWEIGHT"), 7, r);
+    t.replace(t.find("LANES"), 5, lanes);
+    return scenario_warnings(parse_scenario(t, "made up"));
+  };
+  const std::string straight = "lanes: [{points: [[0, 0], [5, 0], [9, 1]], weight: 1}]";
+  EXPECT_TRUE(warnings("1", "1", straight).empty());
+  auto w = warnings("1", "1e-13", straight);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("agents[0] ('a') cost.R[0] = 1e-13"), std::string::npos) << w[0];
+  EXPECT_NE(w[0].find("cost.Q_terminal["), std::string::npos) << w[0];
+  EXPECT_NE(w[0].find("] = 10 against"), std::string::npos) << w[0];
+  w = warnings("1", "1", "lanes: [{points: [[0, 0], [5, 0], [1, 0.2]], weight: 1}]");
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("lanes[0] turns back on itself at points[1]"), std::string::npos) << w[0];
+  w = warnings("3", "1", straight);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("goal[3] = 3 is outside its state bounds [-1, 2]"), std::string::npos) << w[0];
+  for (const char* f : {"four_unicycles.yaml", "intersection.yaml", "quadrotors_rod_humans.yaml", "rod_transport.yaml"})
+    EXPECT_TRUE(scenario_warnings(load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + f)).empty()) << f;
+}

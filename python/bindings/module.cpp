@@ -248,6 +248,7 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("name", [](const Scenario& s) { return s.game.name; })
       .def_property_readonly("source", [](const Scenario& s) { return s.source; })
       .def_property_readonly("description", [](const Scenario& s) { return s.description; })
+      .def_property_readonly("warnings", [](const Scenario& s) { return scenario_warnings(s); })
       .def_property_readonly("horizon", [](const Scenario& s) { return s.game.horizon; })
       .def_property_readonly("dt", [](const Scenario& s) { return s.game.dt; })
       .def_property_readonly("agent_names",

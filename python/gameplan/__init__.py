@@ -86,6 +86,10 @@ class Scenario:
     name = property(lambda self: self._core.name)
     source = property(lambda self: self._core.source)
     description = property(lambda self: self._core.description)
+    warnings = property(lambda self: list(self._core.warnings),
+                        doc="What in the file will likely not mean what was meant, one sentence each naming the "
+                            "entries (weights spanning more than 1e12, a lane turning back on itself, a goal "
+                            "outside its state bounds); the commands print them before any solve")
     horizon = property(lambda self: self._horizon, doc="T: the number of steps")
     dt = property(lambda self: self._dt)
     agents = property(lambda self: list(self._names), doc="the agents' names")

@@ -97,4 +97,10 @@ struct Scenario {
 Scenario load_scenario(const std::string& path);
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source_name);
 
+/// What in a valid scenario will likely not mean what its author meant, one sentence each naming
+/// the entries: cost weights spanning more than 1e12 (the small ones below the round-off of
+/// the large), a lane that turns back on itself, a weighted goal entry outside the agent's
+/// state bounds. The commands print them before any solve.
+std::vector<std::string> scenario_warnings(const Scenario& scenario);
+
 }  // namespace gameplan
