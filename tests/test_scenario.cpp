@@ -1,6 +1,9 @@
 // Scenario files: the shipped examples load, and bad input gets a message naming the key.
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <sstream>
+
 #include "gameplan/io/result.hpp"
 #include "gameplan/io/scenario.hpp"
 #include "gameplan/verify/lq_check.hpp"
@@ -356,4 +359,21 @@ constraints:
   EXPECT_NE(w[0].find("goal[3] = 3 is outside its state bounds [-1, 2]"), std::string::npos) << w[0];
   for (const char* f : {"four_unicycles.yaml", "intersection.yaml", "quadrotors_rod_humans.yaml", "rod_transport.yaml"})
     EXPECT_TRUE(scenario_warnings(load_scenario(std::string(GAMEPLAN_EXAMPLES_DIR) + "/" + f)).empty()) << f;
+}
+
+// mpc.people_share is the share of the people of the planner's game: with another prediction it
+// would be silently ignored, so it is an error naming the key.
+TEST(Scenario, PeopleShareNeedsGamePredictions) {
+  std::ifstream in(std::string(GAMEPLAN_EXAMPLES_DIR) + "/replay/hotel.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::string cv = "prediction: constant_velocity";
+  text.replace(text.find(cv), cv.size(), cv + "\n  people_share: 0.5");
+  try {
+    parse_scenario(text, "hotel copy");
+    FAIL() << "people_share with constant_velocity predictions was accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("mpc.people_share"), std::string::npos) << e.what();
+  }
 }

@@ -516,8 +516,11 @@ void read_mpc_section(const Reader& rd, const YAML::Node& m, const Game& g, cons
   if (m["prediction_radius"].IsDefined())
     ms.prediction_radius = rd.bounded(m["prediction_radius"], "mpc.prediction_radius", sec.key("prediction_radius"));
   if (m["model"].IsDefined()) ms.model = resolved(rd.string(m["model"], "mpc.model"), source);
-  if (m["people_share"].IsDefined())
+  if (m["people_share"].IsDefined()) {
     ms.people_share = rd.bounded(m["people_share"], "mpc.people_share", sec.key("people_share"));
+    if (ms.prediction != "game")
+      rd.fail(m["people_share"], "mpc.people_share", "applies to the people of the planner's game (prediction: game)");
+  }
   if (m["people"].IsDefined() && m["people"].IsMap()) {
     read_mpc_replay(rd, m["people"], source, ms);
     if (ms.prediction == "social_force")
