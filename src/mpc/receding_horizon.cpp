@@ -143,10 +143,10 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
   for (int i = 0; i < N; ++i)
     if (!ocp_->tracking_cost(i))
       throw std::logic_error("mpc: agent " + std::to_string(i) + " has no tracking term");
-  if (!options_.predicted_agents.empty() && static_cast<int>(options_.predicted_agents.size()) != N)
-    throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
   add_obstacle_slots();
   if (!options_.predicted_agents.empty()) {
+    if (static_cast<int>(options_.predicted_agents.size()) != N)
+      throw std::invalid_argument("mpc: predicted_agents needs one entry per agent");
     soft_terms_ = terms_among(*ocp_, game_, options_.predicted_agents);
     // Soft before the solvers are built (IPOPT's slack variables are fixed then); the price is
     // set at the first plan, once the first step's cost gives its unit.
@@ -171,32 +171,26 @@ RecedingHorizonPlanner::RecedingHorizonPlanner(const Game& game, MpcOptions opti
 }
 
 void RecedingHorizonPlanner::add_obstacle_slots() {
-  const double clearance = options_.obstacle_clearance + options_.clearance_margin;
-  const auto is = [](const std::vector<bool>& marks, int i) { return !marks.empty() && marks[static_cast<size_t>(i)]; };
-  const auto offsets = game_.state_offsets();
-  // Every robot at least the clearance from the point at joint-state entries (x, y), one-sided.
-  const auto keep_clear = [&](int x, int y, const std::string& name) {
-    for (int i = 0; i < game_.num_agents(); ++i) {
-      const Agent& a = game_.agents[static_cast<size_t>(i)];
-      const std::vector<int>& pos = a.dynamics->position_indices();
-      if (pos.size() < 2 || is(options_.predicted_agents, i)) continue;
-      const int xo = offsets[static_cast<size_t>(i)];
-      ocp_->add_constraint(std::make_shared<MinDistanceConstraint>(
-          std::vector<int>{xo + pos[0], xo + pos[1]}, std::vector<int>{x, y}, clearance,
-          "clearance(" + a.name + ", " + name + ")", PairDerivatives::FirstOnly));
-    }
-  };
   const int K = options_.obstacle_slots;
   if (K == 0) return;
   constexpr double kFar = 1e6;  // m: where an empty slot waits (its pair terms culled)
   const auto point = std::make_shared<SingleIntegratorDynamics>(2, game_.dt, 2);
+  const double clearance = options_.obstacle_clearance + options_.clearance_margin;
   obstacle_x0_ = Vec::Constant(2 * K, kFar);
   for (int s = 0; s < K; ++s) {
     const int b = ocp_->add_fixed_block(point, Mat::Zero(2, game_.horizon));
     obstacle_blocks_.push_back(b);
-    obstacle_x0_(2 * s + 1) = kFar + 10.0 * s;  // apart from each other too
     const int off = ocp_->blocks()[static_cast<size_t>(b)].state_offset;
-    keep_clear(off, off + 1, "person slot " + std::to_string(s));
+    obstacle_x0_(2 * s + 1) = kFar + 10.0 * s;  // apart from each other too
+    for (int i = 0; i < game_.num_agents(); ++i) {
+      const Agent& a = game_.agents[static_cast<size_t>(i)];
+      const std::vector<int>& pos = a.dynamics->position_indices();
+      if (pos.size() < 2) continue;
+      const int xo = game_.state_offsets()[static_cast<size_t>(i)];
+      ocp_->add_constraint(std::make_shared<MinDistanceConstraint>(
+          std::vector<int>{xo + pos[0], xo + pos[1]}, std::vector<int>{off, off + 1}, clearance,
+          "clearance(" + a.name + ", person slot " + std::to_string(s) + ")", PairDerivatives::FirstOnly));
+    }
   }
 }
 

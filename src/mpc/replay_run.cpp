@@ -102,10 +102,10 @@ std::vector<Mat> constant_velocity_paths(const std::vector<ReplayWorld::Person>&
 }
 
 /// The people's equilibrium among themselves over the horizon (2 x (H+1) per person): the
-/// planner's game at people_share 0 solved by blocks. Its rows with the robots are one-sided, so
-/// the people's stationarity does not see the robots: their part of the joint game is the
-/// pedestrian game of the visible people alone (predict_window, component by component), and
-/// the robots' part is a plan around its answer.
+/// planner's game at people_share 0 solved by blocks. With no share of the robot-person
+/// constraints, the people's stationarity does not see the robots (with_person_slots' limit as
+/// the share goes to 0): their part of the game is the pedestrian game of the visible people
+/// alone (predict_window, component by component), the robots' part a plan around its answer.
 std::vector<Mat> equilibrium_paths(const PedestrianModel& model, const std::vector<ReplayWorld::Person>& people,
                                    const std::vector<Eigen::Vector2d>& velocity, int H, double dt) {
   if (people.size() < 2) return constant_velocity_paths(people, velocity, H, dt);  // alone: its equilibrium
@@ -146,8 +146,8 @@ std::vector<Mat> recorded_paths(const ReplayWorld& world, double t, const std::v
 
 constexpr double kParked = 1e6;  // m: where an empty person slot waits (its pair terms culled)
 
-/// The planner's game for game predictions (Sec. 2 of the issue: the people as agents beside the
-/// robots): the robots, then `slots` pedestrians of the model, every pair of them paying the
+/// The planner's game for game predictions, the people as agents beside the robots: the
+/// robots, then `slots` pedestrians of the model, every pair of them paying the
 /// model's proximity cost, and every robot at least `clearance` from each, a shared hard
 /// constraint. The people's costs are divided by `people_share`: the game is the same (each
 /// person's best response does not change with a factor on its own cost), but the potential's
@@ -214,6 +214,24 @@ struct SlotAssignment {
   }
 };
 
+/// The planner's state and references for this step: the robots' state x, then each slot's
+/// person where it is observed, tracking its constant-velocity path (the model's goal rule); an
+/// empty slot waits far away. R: the robots (the first agents).
+void fill_person_slots(RecedingHorizonPlanner& planner, SlotAssignment& slots, const std::vector<ReplayWorld::Person>& people,
+                       const std::vector<Eigen::Vector2d>& velocity, int R, const Vec& x, Vec& x_planned) {
+  const Game& g = planner.game();
+  const int nx = static_cast<int>(x.size());
+  for (int s : slots.assign(people)) planner.forget_agent(R + s);
+  x_planned.head(nx) = x;
+  for (size_t s = 0; s < slots.id.size(); ++s) {
+    Eigen::Vector2d p(kParked, kParked + 10.0 * static_cast<double>(s)), v = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < people.size(); ++i)
+      if (people[i].id == slots.id[s]) p = people[i].position, v = velocity[i];
+    x_planned.segment<4>(nx + 4 * static_cast<Eigen::Index>(s)) << p, v;
+    planner.set_reference(R + static_cast<int>(s), pedestrian_reference(p, v, g.horizon, g.dt));
+  }
+}
+
 }  // namespace
 
 ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const EpisodeDraw& draw,
@@ -276,17 +294,7 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
     const std::vector<Eigen::Vector2d> velocity = observed_velocities(before, people, dt);
     std::vector<Mat> predicted;
     if (joint) {
-      // Each slot's person starts where it is observed, tracking its constant-velocity path
-      // (the model's goal rule); an empty slot waits far away.
-      for (int s : slots.assign(people)) planner.forget_agent(R + s);
-      x_planned.head(nx) = x;
-      for (int s = 0; s < o.slots; ++s) {
-        Eigen::Vector2d p(kParked, kParked + 10.0 * s), v = Eigen::Vector2d::Zero();
-        for (size_t i = 0; i < people.size(); ++i)
-          if (people[i].id == slots.id[static_cast<size_t>(s)]) p = people[i].position, v = velocity[i];
-        x_planned.segment<4>(nx + 4 * s) << p, v;
-        planner.set_reference(R + s, pedestrian_reference(p, v, H, dt));
-      }
+      fill_person_slots(planner, slots, people, velocity, R, x, x_planned);
     } else {
       predicted = by_game ? equilibrium_paths(o.model, people, velocity, H, dt)
                   : o.prediction == ReplayPrediction::Recorded ? recorded_paths(world, t, people, H, dt)
