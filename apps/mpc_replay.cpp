@@ -114,9 +114,7 @@ int run_replay_episodes(const Scenario& sc, const ReplayCliArgs& a) {
     list.push_back(episode_json(e));
   }
   const double n = static_cast<double>(episodes.size());
-  const std::string prediction = o.prediction == ReplayPrediction::Game       ? "game"
-                                 : o.prediction == ReplayPrediction::Recorded ? "recorded"
-                                                                              : "constant_velocity";
+  const std::string prediction = to_string(o.prediction);
   nlohmann::json j = {{"command", "mpc"}, {"scenario", a.scenario}, {"replay", r.path}, {"prediction", prediction},
                       {"seed", a.seed}, {"episodes", list}, {"success_rate", successes / n},
                       {"collision_rate", collided / n}, {"collision_rate_seen", collided_seen / n},

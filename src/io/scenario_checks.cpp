@@ -24,13 +24,9 @@ struct Weight {
   std::string where;
 };
 
-void weights_of(const Mat& M, const std::string& where, std::vector<Weight>& out) {
-  for (Eigen::Index r = 0; r < M.rows(); ++r)
-    for (Eigen::Index c = 0; c < M.cols(); ++c)
-      if (M(r, c) != 0.0 && std::isfinite(M(r, c)))
-        out.push_back({std::abs(M(r, c)), M.cols() == 1 || M.rows() == 1 || r == c
-                                              ? fmt::format("{}[{}]", where, r == c ? r : std::max(r, c))
-                                              : fmt::format("{}[{}][{}]", where, r, c)});
+void weights_of(const Vec& diagonal, const std::string& where, std::vector<Weight>& out) {
+  for (Eigen::Index e = 0; e < diagonal.size(); ++e)
+    if (diagonal(e) != 0.0 && std::isfinite(diagonal(e))) out.push_back({std::abs(diagonal(e)), fmt::format("{}[{}]", where, e)});
 }
 
 void check_weight_span(const Game& g, std::vector<std::string>& out) {
@@ -44,13 +40,18 @@ void check_weight_span(const Game& g, std::vector<std::string>& out) {
     for (size_t l = 0; l < a.cost.lanes.size(); ++l)
       if (a.cost.lanes[l].weight != 0) w.push_back({std::abs(a.cost.lanes[l].weight), fmt::format("{}lanes[{}].weight", key, l)});
   }
-  for (const Interaction& in : g.interactions)
-    for (size_t k = 0; k < in.c_ij.size(); ++k) {
-      const std::string pair = fmt::format("the interaction of '{}' and '{}'", g.agents[static_cast<size_t>(in.i)].name,
-                                           g.agents[static_cast<size_t>(in.j)].name);
-      if (in.c_ij[k] > 0) w.push_back({in.c_ij[k], pair + " (its coefficient)"});
-      if (in.c_ji[k] > 0) w.push_back({in.c_ji[k], pair + " (its coefficient)"});
-    }
+  // An interaction's coefficients per step: its smallest and largest positive ones stand for it.
+  for (const Interaction& in : g.interactions) {
+    double lo = INFINITY, hi = 0.0;
+    for (const std::vector<double>* c : {&in.c_ij, &in.c_ji})
+      for (double v : *c)
+        if (v > 0) lo = std::min(lo, v), hi = std::max(hi, v);
+    if (!(hi > 0)) continue;
+    const std::string pair = fmt::format("the interaction of '{}' and '{}' (its coefficient)",
+                                         g.agents[static_cast<size_t>(in.i)].name, g.agents[static_cast<size_t>(in.j)].name);
+    w.push_back({lo, pair});
+    if (hi > lo) w.push_back({hi, pair});
+  }
   if (w.size() < 2) return;
   const auto [lo, hi] = std::minmax_element(w.begin(), w.end(), [](const Weight& a, const Weight& b) { return a.value < b.value; });
   if (hi->value > kWeightSpan * lo->value)

@@ -369,6 +369,15 @@ ReplayEpisode run_replay_episode(const Game& game, const Tracks& tracks, const E
   return ep;
 }
 
+std::string to_string(ReplayPrediction prediction) {
+  switch (prediction) {
+    case ReplayPrediction::Game: return "game";
+    case ReplayPrediction::Recorded: return "recorded";
+    case ReplayPrediction::ConstantVelocity: break;
+  }
+  return "constant_velocity";
+}
+
 ReplayRunOptions replay_run_options(const Scenario& sc) {
   const MpcSettings& m = sc.mpc;
   if (!m.replay) throw std::invalid_argument(sc.source + ": mpc.people is not a replay ({replay: {file: ...}})");
@@ -380,9 +389,8 @@ ReplayRunOptions replay_run_options(const Scenario& sc) {
   o.person_radius = m.replay->radius;
   o.prediction_radius = m.prediction_radius;
   o.people_share = m.people_share;
-  o.prediction = m.prediction == "game"       ? ReplayPrediction::Game
-                 : m.prediction == "recorded" ? ReplayPrediction::Recorded
-                                              : ReplayPrediction::ConstantVelocity;
+  for (ReplayPrediction p : {ReplayPrediction::Game, ReplayPrediction::Recorded})
+    if (m.prediction == to_string(p)) o.prediction = p;  // else constant velocity, the default
   if (o.prediction == ReplayPrediction::Game)
     o.model = m.model.empty() ? parse_pedestrian_model(default_pedestrian_model_text(), "the default pedestrian model")
                               : parse_pedestrian_model(read_text_file(m.model), m.model);

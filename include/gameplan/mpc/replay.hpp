@@ -124,6 +124,9 @@ enum class ReplayPrediction {
   Game,
 };
 
+/// The prediction's name in a scenario file and in outputs: constant_velocity, recorded, game.
+std::string to_string(ReplayPrediction prediction);
+
 struct ReplayRunOptions {
   MpcOptions planner;             // its obstacle slots are set from `slots`
   ReplayPrediction prediction = ReplayPrediction::ConstantVelocity;
