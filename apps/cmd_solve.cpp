@@ -184,10 +184,10 @@ int run_solve(const SolveArgs& a) {
     if (r.solver == "altro" || r.solver == "ilqr") {
       const LinearSolveStats& ls = r.linear_solve;
       if (ls.used == LinearSolver::Sparse)
-        fmt::print("  {:<20}sparse KKT (CHOLMOD LDL', {} ordering): {:.3g} nonzeros, factor {:.3g} "
+        fmt::print("  {:<20}sparse KKT (CHOLMOD {} Cholesky, {} ordering): {:.3g} nonzeros, factor {:.3g} "
                    "({:.3g} flops; the Riccati: {:.3g}), {} symbolic analyses, {} factorisations ({} "
                    "refused for their inertia)\n", "Newton step",
-                   ls.ordering, ls.matrix_nonzeros, ls.factor_nonzeros, ls.factor_flops,
+                   ls.factorization, ls.ordering, ls.matrix_nonzeros, ls.factor_nonzeros, ls.factor_flops,
                    ls.riccati_flops, ls.analyses, ls.factorizations, ls.refused);
       else
         fmt::print("  {:<20}Riccati recursion ({:.3g} flops per pass)\n", "Newton step", ls.riccati_flops);

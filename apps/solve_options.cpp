@@ -43,7 +43,7 @@ void add_solver_options(CLI::App& c, SolverArgs& a, bool search) {
       ->check(CLI::IsMember({"auto", "zero", "solo"}));
   c.add_option("--linear-solver", a.o.linear_solver,
                "the potential solver's Newton step: riccati (the dense recursion), sparse (one "
-               "CHOLMOD LDL' of the whole-horizon KKT system) or auto (by their flop counts); "
+               "CHOLMOD Cholesky of the whole-horizon KKT system) or auto (by their flop counts); "
                "overrides the scenario's solve.linear_solver")
       ->check(CLI::IsMember({"auto", "riccati", "sparse"}));
 }

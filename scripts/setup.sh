@@ -17,6 +17,7 @@ packages=(g++ cmake make pkg-config libeigen3-dev libyaml-cpp-dev nlohmann-json3
           libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev python3 python3-matplotlib python3-numpy
           python3-pil libopenmpi-dev openmpi-bin coinor-libipopt-dev libsuitesparse-dev libmetis-dev
           liblapack-dev libblas-dev libgfortran-12-dev  # these three: IPOPT's pkg-config link line
+          libopenblas0-serial                           # the BLAS of CHOLMOD's supernodal factor (crowds)
           pybind11-dev python3-dev python3-pytest       # the Python module and its tests
           python3-torch)                                # gameplan.torch (optional at run time)
 [ "$mode" = fuzz ] && packages+=(clang libclang-rt-14-dev)

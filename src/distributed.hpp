@@ -96,6 +96,7 @@ inline void put_result(ByteWriter& w, const AltroResult& r) {
   w.put(ls.factor_flops);
   w.put(ls.analyses);
   w.put(ls.ordering);
+  w.put(ls.factorization);
   const StepStats& st = r.steps;
   for (long long v : {st.accepted, st.full, st.short_steps, st.regularized, st.refused, st.not_factored, st.ratios}) w.put(v);
   w.put(st.sum_log2_alpha);
@@ -117,6 +118,7 @@ inline AltroResult get_result(ByteReader& r) {
   ls.factor_flops = r.real();
   ls.analyses = r.whole();
   ls.ordering = r.text();
+  ls.factorization = r.text();
   StepStats& st = a.steps;
   for (long long* v : {&st.accepted, &st.full, &st.short_steps, &st.regularized, &st.refused, &st.not_factored, &st.ratios}) *v = r.whole();
   st.sum_log2_alpha = r.real();

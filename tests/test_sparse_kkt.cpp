@@ -1,11 +1,14 @@
-// The sparse Newton step (one LDL' of the whole-horizon KKT system) against the Riccati
+// The sparse Newton step (one Cholesky of the whole-horizon KKT system) against the Riccati
 // recursion and against subproblems with a known answer; crowds, their groups, the workspace
 // bound per group, and processes that share a solve.
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
+
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "gameplan/equilibrium.hpp"
@@ -72,6 +75,89 @@ TEST(SparseKkt, NewtonStepAndInertiaOfAScalarSubproblem) {
   EXPECT_NEAR(du(0, 0), -0.7, 1e-13);
   l[0].lu(0) = std::nan("");
   EXPECT_FALSE(kkt.solve(2.0, false, du, dx, dV1));
+}
+
+// The multipliers eliminated (S = H + G'G / delta) and refined against the unregularised system
+// give the KKT system's own solution: a random convex subproblem of three coupled agents against
+// a dense solve of its KKT matrix, by CHOLMOD's simplicial and by its supernodal factorisation;
+// and both refuse it once one agent's control curvature is negative enough.
+TEST(SparseKkt, StepIsTheDenseKktSolutionWithEitherFactorisation) {
+  const int T = 6, N = 3, n = 2, m = 1, nx = N * n, nu = N * m;
+  std::vector<FreeBlock> blocks;
+  for (int b = 0; b < N; ++b) blocks.push_back(FreeBlock{b * n, b * n, n, b * m, m, b});
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  auto random = [&](int r, int c) {
+    Mat M(r, c);
+    for (int j = 0; j < c; ++j)
+      for (int i = 0; i < r; ++i) M(i, j) = normal(rng);
+    return M;
+  };
+  std::vector<StageDerivatives> l(T + 1);
+  std::vector<Mat> A(T, Mat::Zero(nx, nx)), B(T, Mat::Zero(nx, nu));
+  for (int k = 0; k <= T; ++k) {
+    l[k].resize(nx, nu);
+    const Mat P = random(nx + nu, nx + nu);
+    const Mat H = P * P.transpose() + Mat::Identity(nx + nu, nx + nu);  // couples every pair
+    l[k].lxx = H.topLeftCorner(nx, nx);
+    l[k].luu = H.bottomRightCorner(nu, nu);
+    l[k].lux = H.bottomLeftCorner(nu, nx);
+    l[k].lx = random(nx, 1);
+    l[k].lu = random(nu, 1);
+    if (k == T) break;
+    for (const FreeBlock& b : blocks) {
+      A[k].block(b.x, b.x, n, n) = Mat::Identity(n, n) + 0.1 * random(n, n);
+      B[k].block(b.x, b.u, n, m) = random(n, m);
+    }
+  }
+  // The dense KKT system over z = (u_0, x_1, u_1, ..., x_T) and the multipliers.
+  const int stride = nu + nx, nz = T * stride, nc = T * nx;
+  auto u_at = [&](int k) { return k * stride; };
+  auto x_at = [&](int k) { return (k - 1) * stride + nu; };
+  Mat K = Mat::Zero(nz + nc, nz + nc);
+  Vec rhs = Vec::Zero(nz + nc);
+  for (int k = 0; k <= T; ++k) {
+    if (k < T) {
+      K.block(u_at(k), u_at(k), nu, nu) = l[k].luu;
+      rhs.segment(u_at(k), nu) = -l[k].lu;
+    }
+    if (k == 0) continue;
+    K.block(x_at(k), x_at(k), nx, nx) = l[k].lxx;
+    rhs.segment(x_at(k), nx) = -l[k].lx;
+    if (k < T) {
+      K.block(u_at(k), x_at(k), nu, nx) = l[k].lux;
+      K.block(x_at(k), u_at(k), nx, nu) = l[k].lux.transpose();
+    }
+  }
+  for (int k = 0; k < T; ++k) {
+    Mat G = Mat::Zero(nx, nz);
+    G.block(0, x_at(k + 1), nx, nx) = Mat::Identity(nx, nx);
+    G.block(0, u_at(k), nx, nu) = -B[k];
+    if (k > 0) G.block(0, x_at(k), nx, nx) = -A[k];
+    K.block(nz + k * nx, 0, nx, nz) = G;
+    K.block(0, nz + k * nx, nz, nx) = G.transpose();
+  }
+  const Vec z = K.fullPivLu().solve(rhs);
+  for (detail::Factorization f : {detail::Factorization::Simplicial, detail::Factorization::Supernodal}) {
+    detail::SparseKkt kkt(T, blocks, nx, nu, f);
+    kkt.update_pattern(l, A, B);
+    Mat du = Mat::Zero(nu, T), dx = Mat::Zero(nx, T + 1);
+    double dV1 = 0;
+    ASSERT_TRUE(kkt.solve(0.0, false, du, dx, dV1));
+    double dv = 0.0;
+    for (int k = 0; k < T; ++k) {
+      EXPECT_LT((du.col(k) - z.segment(u_at(k), nu)).cwiseAbs().maxCoeff(), 1e-10 * z.cwiseAbs().maxCoeff());
+      EXPECT_LT((dx.col(k + 1) - z.segment(x_at(k + 1), nx)).cwiseAbs().maxCoeff(), 1e-10 * z.cwiseAbs().maxCoeff());
+      dv -= rhs.segment(u_at(k), nu).dot(z.segment(u_at(k), nu)) + rhs.segment(x_at(k + 1), nx).dot(z.segment(x_at(k + 1), nx));
+    }
+    EXPECT_NEAR(dV1, dv, 1e-10 * std::abs(dv));
+    EXPECT_STREQ(kkt.stats().factorization, f == detail::Factorization::Supernodal ? "supernodal" : "simplicial");
+    std::vector<StageDerivatives> bad = l;
+    bad[2].luu(1, 1) = -1e3;
+    kkt.update_pattern(bad, A, B);
+    EXPECT_FALSE(kkt.solve(0.0, false, du, dx, dV1));
+    EXPECT_GT(kkt.stats().refused, 0);
+  }
 }
 
 // Linear dynamics (the rod transport: 6-DOF single integrators, a rod of fixed length and

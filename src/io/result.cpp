@@ -128,7 +128,8 @@ json summary_object(const Scenario& sc, const EquilibriumResult& r) {
                           {"analyses", ls.analyses},
                           {"factorizations", ls.factorizations},
                           {"refused_factorizations", ls.refused},
-                          {"ordering", ls.ordering}};
+                          {"ordering", ls.ordering},
+                          {"factorization", ls.factorization}};
     j["stationarity"] = number(r.stationarity);
     j["roundoff_limited"] = r.roundoff_limited;
     const StepStats& st = r.steps;

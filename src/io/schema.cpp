@@ -209,7 +209,7 @@ std::vector<SchemaSection> make_schema() {
                              "the cold start (solo: every agent's optimum alone)"),
                       "auto"),
            by_default(one_of("linear_solver", {"riccati", "sparse", "auto"},
-                             "the potential solver's Newton step: the Riccati recursion or a sparse LDL' (crowds)"),
+                             "the potential solver's Newton step: the Riccati recursion or a sparse Cholesky (crowds)"),
                       "auto"),
        }});
   s.push_back(

@@ -202,10 +202,10 @@ bool IlqrSolver::choose_sparse() {
   if (!kkt_) return false;
   kkt_->update_pattern(l_, A_, B_);
   if (options_.linear_solver == LinearSolver::Sparse) return true;
-  // CHOLMOD's simplicial LDL' runs at a fraction of the Riccati's rate per flop (scalar
-  // column updates against register-blocked products): measured on random crowds, 0.3 GFlop/s
-  // at N = 16 (2 MFlop factors) and 0.9 at N = 32 (62 MFlop) against the Riccati's 2.7-4;
-  // counted kSparseFlopCost times, with a solve and a refinement step (4 lnz each).
+  // CHOLMOD's simplicial factorisations run at a fraction of the Riccati's rate per flop
+  // (scalar column updates against register-blocked products): measured on random crowds, 0.3
+  // GFlop/s at N = 16 (2 MFlop factors) and 0.9 at N = 32 (62 MFlop) against the Riccati's
+  // 2.7-4; counted kSparseFlopCost times, with a solve and a refinement step (4 lnz each).
   constexpr double kSparseFlopCost = 10.0;
   const auto& st = kkt_->stats();
   return kSparseFlopCost * (st.factor_flops + 8.0 * st.factor_nonzeros) < riccati_flops();
@@ -721,6 +721,7 @@ IlqrResult IlqrSolver::solve(const StageObjective& objective, Trajectory& traj) 
       res.linear_solve.factorizations = st.factorizations;
       res.linear_solve.refused = st.refused;
       res.linear_solve.ordering = st.ordering;
+      res.linear_solve.factorization = st.factorization;
     }
     res.cost = J;
     res.regularization = reg;

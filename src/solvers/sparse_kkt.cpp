@@ -9,19 +9,24 @@
 
 namespace gameplan::detail {
 
-// CHOLMOD's state: its common block, the matrix (values rewritten in place), the symbolic and
-// numeric factor, and dense vectors reused by every solve (cholmod_solve2 keeps X, Y and E).
+// CHOLMOD's state: its common block, S (values rewritten in place) and H (S's pattern, the
+// regularised cost Hessian alone, for the refinement's residuals), the symbolic and numeric
+// factor, and dense vectors reused by every solve (cholmod_solve2 keeps X, Y and E).
 struct SparseKkt::Cholmod {
   cholmod_common c;
   cholmod_sparse* K = nullptr;
+  cholmod_sparse* H = nullptr;
   cholmod_factor* L = nullptr;
   cholmod_dense *b = nullptr, *z = nullptr, *r = nullptr, *dz = nullptr, *Y = nullptr, *E = nullptr;
   Cholmod() {
     cholmod_start(&c);
     c.print = 0;  // a solver never prints: failures come back as a status
     c.error_handler = nullptr;
-    c.supernodal = CHOLMOD_SIMPLICIAL;  // LDL' of an indefinite matrix
-    c.final_ll = 0;
+    // Supernodal where CHOLMOD's flop count per factor entry says the dense updates pay
+    // (its default switch), simplicial below; LL' in both, so that a matrix that is not
+    // positive definite stops the factorisation at its first non-positive pivot.
+    c.supernodal = CHOLMOD_AUTO;
+    c.final_ll = 1;
     // Keep the numeric factor's layout between factorisations: packing it after each one made
     // the next one unpack (reallocate and copy) it again.
     c.final_pack = 0;
@@ -30,6 +35,7 @@ struct SparseKkt::Cholmod {
   void free_all() {
     cholmod_free_factor(&L, &c);
     cholmod_free_sparse(&K, &c);
+    cholmod_free_sparse(&H, &c);
     for (cholmod_dense** d : {&b, &z, &r, &dz, &Y, &E}) cholmod_free_dense(d, &c);
   }
   ~Cholmod() {
@@ -38,9 +44,11 @@ struct SparseKkt::Cholmod {
   }
 };
 
-SparseKkt::SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu)
-    : T_(horizon), nx_(nx), nu_(nu), N_(static_cast<int>(blocks.size())), stride_(nu + 2 * nx),
-      n_(horizon * (nu + 2 * nx)), blocks_(std::move(blocks)), cm_(std::make_unique<Cholmod>()) {
+SparseKkt::SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu, Factorization factorization)
+    : T_(horizon), nx_(nx), nu_(nu), N_(static_cast<int>(blocks.size())), stride_(nu + nx),
+      n_(horizon * (nu + nx)), blocks_(std::move(blocks)), cm_(std::make_unique<Cholmod>()) {
+  if (factorization != Factorization::Auto)
+    cm_->c.supernodal = factorization == Factorization::Supernodal ? CHOLMOD_SUPERNODAL : CHOLMOD_SIMPLICIAL;
   int cols = 0, rows = 1;
   for (const FreeBlock& b : blocks_) {
     if (b.x != b.xc) throw std::logic_error("sparse KKT: the problem's blocks must all be free");
@@ -55,7 +63,30 @@ SparseKkt::SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu)
     local_[static_cast<size_t>(b)] = static_cast<int>(i);
   }
   coupled_.assign(static_cast<size_t>(T_ + 1), std::vector<std::uint8_t>(static_cast<size_t>(N_ * N_), 0));
+  int offset = 0, largest = 1, states = 1;
+  for (int k = 0; k < T_; ++k)
+    for (int b = 0; b < N_; ++b) {
+      const int size = static_cast<int>(penalty_unknowns(k, b).size());
+      penalty_blocks_.push_back({k, b, size, offset});
+      offset += size * (size + 1) / 2;
+      largest = std::max(largest, size);
+      states = std::max(states, blocks_[static_cast<size_t>(b)].n);
+    }
+  penalty_at_.assign(static_cast<size_t>(offset), -1);
+  M_ = Mat::Zero(states, largest);
+  MtM_ = Mat::Zero(largest, largest);
+  Gz_ = multipliers_ = defect_ = Vec::Zero(T_ * nx_);
   stats_.unknowns = n_;
+}
+
+std::vector<int> SparseKkt::penalty_unknowns(int k, int b) const {
+  const FreeBlock& fb = blocks_[static_cast<size_t>(b)];
+  std::vector<int> v;
+  if (k > 0)
+    for (int i = 0; i < fb.n; ++i) v.push_back(x_index(k) + fb.x + i);
+  for (int i = 0; i < fb.m; ++i) v.push_back(u_index(k) + fb.u + i);
+  for (int i = 0; i < fb.n; ++i) v.push_back(x_index(k + 1) + fb.x + i);
+  return v;
 }
 
 SparseKkt::~SparseKkt() = default;
@@ -73,6 +104,7 @@ void SparseKkt::reset_pattern() {
 namespace {
 
 constexpr int kPairDilation = 3;
+
 
 bool any_nonzero(const Mat& M, int r0, int c0, int rows, int cols) {
   for (int c = 0; c < cols; ++c)
@@ -133,9 +165,9 @@ void SparseKkt::update_pattern(const std::vector<StageDerivatives>& l, const std
 std::vector<SparseKkt::Entry> SparseKkt::entries() const {
   const std::vector<StageDerivatives>& l = *l_;
   std::vector<Entry> e;
-  auto put = [&](int r, int c, Slot s, bool cd = false) {
+  auto put = [&](int r, int c, Slot s, bool control_diagonal = false) {
     if (r > c) std::swap(r, c);
-    e.push_back({r, c, s, cd});
+    e.push_back({r, c, s, control_diagonal, true, -1});
   };
   auto ddp = [&](int k, int b, int r, int c) -> const double* {
     return &ddp_[static_cast<size_t>(k)](r, ddp_offset_[static_cast<size_t>(b)] + c);
@@ -178,25 +210,23 @@ std::vector<SparseKkt::Entry> SparseKkt::entries() const {
       }
     }
   }
-  // The dynamics rows: dx_{k+1} - A_k dx_k - B_k du_k = 0, block by block; -delta on their
-  // diagonal (set in solve).
-  for (int k = 0; k < T_; ++k)
-    for (const FreeBlock& b : blocks_)
-      for (int r = 0; r < b.n; ++r) {
-        const int row = nu_index(k + 1) + b.x + r;
-        put(x_index(k + 1) + b.x + r, row, Slot{nullptr, 1.0, nullptr, 1.0});
-        put(row, row, Slot{});
-        for (int q = 0; q < b.m; ++q)
-          put(u_index(k) + b.u + q, row, Slot{&(*B_)[static_cast<size_t>(k)](b.x + r, b.u + q), -1.0});
-        if (k > 0)
-          for (int q = 0; q < b.n; ++q)
-            put(x_index(k) + b.x + q, row, Slot{&(*A_)[static_cast<size_t>(k)](b.x + r, b.x + q), -1.0});
+  // The dynamics' G'G, block by block (upper triangle, column by column).
+  for (const PenaltyBlock& pb : penalty_blocks_) {
+    const std::vector<int> v = penalty_unknowns(pb.k, pb.b);
+    int id = pb.offset;
+    for (int j = 0; j < pb.size; ++j)
+      for (int i = 0; i <= j; ++i) {
+        const int r = std::min(v[static_cast<size_t>(i)], v[static_cast<size_t>(j)]);
+        const int c = std::max(v[static_cast<size_t>(i)], v[static_cast<size_t>(j)]);
+        e.push_back({r, c, Slot{}, false, false, id++});
       }
+  }
   return e;
 }
 
 // Sorted column by column (a counting sort: O(nnz)), rows ascending within each column, into
-// the CSC matrix K with its slots, diagonal and the controls' diagonal.
+// the CSC matrix S with one stored entry per place (a cost entry and a penalty entry at the same
+// place add up), its slots, diagonal and the controls' diagonal.
 void SparseKkt::assemble(std::vector<Entry>& e) {
   {
     std::vector<int> start(static_cast<size_t>(n_) + 1, 0);
@@ -210,27 +240,41 @@ void SparseKkt::assemble(std::vector<Entry>& e) {
                 [](const Entry& x, const Entry& y) { return x.r < y.r; });
     e.swap(sorted);
   }
+  size_t places = 0;
+  for (size_t s = 0; s < e.size(); ++s) places += s == 0 || e[s].r != e[s - 1].r || e[s].c != e[s - 1].c;
   Cholmod& m = *cm_;
   cholmod_free_sparse(&m.K, &m.c);
-  m.K = cholmod_allocate_sparse(n_, n_, e.size(), /*sorted*/ 1, /*packed*/ 1, /*stype*/ 1, CHOLMOD_REAL, &m.c);
+  cholmod_free_sparse(&m.H, &m.c);
+  m.K = cholmod_allocate_sparse(n_, n_, places, /*sorted*/ 1, /*packed*/ 1, /*stype*/ 1, CHOLMOD_REAL, &m.c);
   if (!m.K) throw std::bad_alloc();
   auto* Kp = static_cast<int*>(m.K->p);
   auto* Ki = static_cast<int*>(m.K->i);
-  slots_.resize(e.size());
+  slots_.clear();
   control_diagonal_.clear();
   diagonal_.assign(static_cast<size_t>(n_), -1);
   std::fill(Kp, Kp + n_ + 1, 0);
+  int at = -1;
   for (size_t s = 0; s < e.size(); ++s) {
-    Ki[s] = e[s].r;
-    ++Kp[e[s].c + 1];
-    slots_[s] = e[s].s;
-    if (e[s].control_diagonal) control_diagonal_.push_back(static_cast<int>(s));
-    if (e[s].r == e[s].c) diagonal_[static_cast<size_t>(e[s].r)] = static_cast<int>(s);
+    if (s == 0 || e[s].r != e[s - 1].r || e[s].c != e[s - 1].c) {
+      ++at;
+      Ki[at] = e[s].r;
+      ++Kp[e[s].c + 1];
+    }
+    if (e[s].cost) {
+      Slot sl = e[s].s;
+      sl.at = at;
+      slots_.push_back(sl);
+    }
+    if (e[s].penalty >= 0) penalty_at_[static_cast<size_t>(e[s].penalty)] = at;
+    if (e[s].control_diagonal) control_diagonal_.push_back(at);
+    if (e[s].r == e[s].c) diagonal_[static_cast<size_t>(e[s].r)] = at;
   }
   for (int j = 0; j < n_; ++j) Kp[j + 1] += Kp[j];
   for (int j = 0; j < n_; ++j)
     if (diagonal_[static_cast<size_t>(j)] < 0) throw std::logic_error("sparse KKT: an unknown without a diagonal entry");
-  std::fill(static_cast<double*>(m.K->x), static_cast<double*>(m.K->x) + e.size(), 1.0);
+  std::fill(static_cast<double*>(m.K->x), static_cast<double*>(m.K->x) + places, 1.0);
+  m.H = cholmod_copy_sparse(m.K, &m.c);
+  if (!m.H) throw std::bad_alloc();
 }
 
 void SparseKkt::build() {
@@ -270,10 +314,7 @@ void SparseKkt::build() {
   m.c.method[0].ordering = ordering;
   m.c.postorder = postorder;
   if (!m.L) throw std::bad_alloc();
-  primal_.assign(static_cast<size_t>(n_), 1);
-  for (int k = 1; k <= T_; ++k)
-    for (int r = 0; r < nx_; ++r) primal_[static_cast<size_t>(pos_[static_cast<size_t>(nu_index(k) + r)])] = 0;
-  primal_count_ = static_cast<int>(std::count(primal_.begin(), primal_.end(), 1));
+  stats_.factorization = m.L->is_super ? "supernodal" : "simplicial";
   for (cholmod_dense** d : {&m.b, &m.z, &m.r, &m.dz}) {
     *d = cholmod_zeros(n_, 1, CHOLMOD_REAL, &m.c);
     if (!*d) throw std::bad_alloc();
@@ -286,51 +327,94 @@ void SparseKkt::build() {
   dirty_ = false;
 }
 
+void SparseKkt::add_penalties(double* Sx, double inv_delta) {
+  for (const PenaltyBlock& pb : penalty_blocks_) {
+    const FreeBlock& fb = blocks_[static_cast<size_t>(pb.b)];
+    const Mat& A = (*A_)[static_cast<size_t>(pb.k)];
+    const Mat& B = (*B_)[static_cast<size_t>(pb.k)];
+    const int n = fb.n, m = fb.m, a = pb.k > 0 ? n : 0;
+    auto M = M_.topLeftCorner(n, pb.size);
+    if (a > 0) M.leftCols(n) = -A.block(fb.x, fb.x, n, n);
+    M.middleCols(a, m) = -B.block(fb.x, fb.u, n, m);
+    M.rightCols(n).setIdentity();
+    int id = pb.offset;
+    for (int j = 0; j < pb.size; ++j)
+      for (int i = 0; i <= j; ++i) {
+        double v = 0.0;
+        for (int r = 0; r < n; ++r) v += M(r, i) * M(r, j);
+        Sx[penalty_at_[static_cast<size_t>(id++)]] += inv_delta * v;
+      }
+  }
+}
+
+void SparseKkt::multiply_G(const double* z, Vec& Gz) const {
+  const int* pos = pos_.data();
+  for (int k = 0; k < T_; ++k) {
+    const Mat& A = (*A_)[static_cast<size_t>(k)];
+    const Mat& B = (*B_)[static_cast<size_t>(k)];
+    for (const FreeBlock& b : blocks_)
+      for (int r = 0; r < b.n; ++r) {
+        double v = z[pos[x_index(k + 1) + b.x + r]];
+        for (int q = 0; q < b.m; ++q) v -= B(b.x + r, b.u + q) * z[pos[u_index(k) + b.u + q]];
+        if (k > 0)
+          for (int q = 0; q < b.n; ++q) v -= A(b.x + r, b.x + q) * z[pos[x_index(k) + b.x + q]];
+        Gz(k * nx_ + b.x + r) = v;
+      }
+  }
+}
+
+void SparseKkt::add_G_transpose(const Vec& w, double s, double* z) const {
+  const int* pos = pos_.data();
+  for (int k = 0; k < T_; ++k) {
+    const Mat& A = (*A_)[static_cast<size_t>(k)];
+    const Mat& B = (*B_)[static_cast<size_t>(k)];
+    for (const FreeBlock& b : blocks_)
+      for (int r = 0; r < b.n; ++r) {
+        const double v = s * w(k * nx_ + b.x + r);
+        if (v == 0.0) continue;
+        z[pos[x_index(k + 1) + b.x + r]] += v;
+        for (int q = 0; q < b.m; ++q) z[pos[u_index(k) + b.u + q]] -= B(b.x + r, b.u + q) * v;
+        if (k > 0)
+          for (int q = 0; q < b.n; ++q) z[pos[x_index(k) + b.x + q]] -= A(b.x + r, b.x + q) * v;
+      }
+  }
+}
+
 bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx, double& dV1) {
   Cholmod& m = *cm_;
+  const size_t places = m.K->nzmax;
+  auto* Hx = static_cast<double*>(m.H->x);
   auto* Kx = static_cast<double*>(m.K->x);
-  double largest = 0.0;
-  for (size_t s = 0; s < slots_.size(); ++s) {
-    const Slot& sl = slots_[s];
-    double v = sl.constant;
-    if (sl.p1) v += sl.s1 * *sl.p1;
+  std::fill(Hx, Hx + places, 0.0);
+  for (const Slot& sl : slots_) {
+    double v = sl.s1 * *sl.p1;
     if (with_dynamics_curvature && sl.p2) v += *sl.p2;
-    Kx[s] = v;
-    largest = std::max(largest, std::abs(v));
+    Hx[sl.at] += v;
   }
+  double largest = 0.0;
+  for (size_t s = 0; s < places; ++s) largest = std::max(largest, std::abs(Hx[s]));
   if (!std::isfinite(largest)) return false;
-  for (int s : control_diagonal_) Kx[s] += reg;
-  // Quasi-definite shifts: a state no cost weighs has a zero diagonal, and an ordering that
-  // eliminates it before its dynamics row would meet a zero pivot. Refinement removes them.
-  delta_ = 1e-10 * std::max(1.0, largest);
-  for (int j = 0; j < n_; ++j) Kx[diagonal_[static_cast<size_t>(j)]] += primal_[static_cast<size_t>(j)] ? delta_ : -delta_;
+  // delta weighs the dynamics against the costs (1 / delta ~ 1e8 times their largest entry):
+  // small enough that S's test is the KKT matrix's, large enough that S's Cholesky factor
+  // stays accurate (its error grows with 1 / delta). epsilon keeps a state no cost weighs
+  // off a zero pivot. Refinement takes both out.
+  const double unit = std::max(1.0, largest);
+  delta_ = 1e-8 * unit;
+  epsilon_ = 1e-10 * unit;
+  for (int s : control_diagonal_) Hx[s] += reg;
+  std::copy(Hx, Hx + places, Kx);
+  add_penalties(Kx, 1.0 / delta_);
+  for (int j = 0; j < n_; ++j) Kx[diagonal_[static_cast<size_t>(j)]] += epsilon_;
   cholmod_factorize(m.K, m.L, &m.c);
   ++stats_.factorizations;
-  if (m.c.status != CHOLMOD_OK) {
-    ++stats_.refused;
-    return false;
-  }
-  // Inertia: one positive pivot per primal unknown, one negative per multiplier.
-  const auto* Lx = static_cast<const double*>(m.L->x);
-  const auto* Lp = static_cast<const int*>(m.L->p);
-  int positive = 0;
-  for (int j = 0; j < n_; ++j) {
-    const double dj = Lx[Lp[j]];
-    if (!std::isfinite(dj)) {
-      ++stats_.refused;
-      return false;
-    }
-    positive += dj > 0;
-  }
-  if (positive != primal_count_) {
+  if (m.c.status != CHOLMOD_OK || m.L->minor < static_cast<size_t>(n_)) {
     ++stats_.refused;  // not convex in the controls: the caller raises the regularisation
     return false;
   }
 
-  // Right-hand side -g (zero in the dynamics rows).
+  // Right-hand side -g.
   auto* b = static_cast<double*>(m.b->x);
   const std::vector<StageDerivatives>& l = *l_;
-  std::fill(b, b + n_, 0.0);
   const int* pos = pos_.data();
   for (int k = 0; k < T_; ++k)
     for (int i = 0; i < nu_; ++i) b[pos[u_index(k) + i]] = -l[static_cast<size_t>(k)].lu(i);
@@ -338,19 +422,35 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
     for (int i = 0; i < nx_; ++i) b[pos[x_index(k) + i]] = -l[static_cast<size_t>(k)].lx(i);
   double bmax = 0.0;
   for (int j = 0; j < n_; ++j) bmax = std::max(bmax, std::abs(b[j]));
-  if (!cholmod_solve2(CHOLMOD_A, m.L, m.b, nullptr, &m.z, nullptr, &m.Y, &m.E, &m.c)) return false;
-  // Iterative refinement against the unshifted matrix: r = b - (K - shifts) z.
+  if (!std::isfinite(bmax)) return false;
+
+  // Iterative refinement on the KKT system: with the residuals r1 = -g - H z - G' nu and
+  // r2 = -G z, the regularised correction is S dz = r1 + G' r2 / delta, dnu = (G dz - r2) / delta.
   auto* z = static_cast<double*>(m.z->x);
   auto* r = static_cast<double*>(m.r->x);
-  constexpr int kMaxRefinements = 4;
+  std::fill(z, z + n_, 0.0);
+  std::copy(b, b + n_, r);
+  multipliers_.setZero();
+  defect_.setZero();
+  constexpr int kMaxRefinements = 6;
   double one[2] = {1, 0}, minus_one[2] = {-1, 0};
   double previous = INFINITY;
-  for (int it = 0; it <= kMaxRefinements; ++it) {
+  for (int it = 0;; ++it) {
+    add_G_transpose(defect_, 1.0 / delta_, r);
+    if (!cholmod_solve2(CHOLMOD_A, m.L, m.r, nullptr, &m.dz, nullptr, &m.Y, &m.E, &m.c)) return false;
+    const auto* d = static_cast<const double*>(m.dz->x);
+    for (int j = 0; j < n_; ++j) z[j] += d[j];
+    multiply_G(d, Gz_);
+    multipliers_ += (Gz_ - defect_) / delta_;
+    if (it > 0) ++stats_.refinements;
+    // The residuals of the unregularised system.
     std::copy(b, b + n_, r);
-    cholmod_sdmult(m.K, 0, minus_one, one, m.z, m.r, &m.c);
-    double rmax = 0.0, zmax = 0.0;
+    cholmod_sdmult(m.H, 0, minus_one, one, m.z, m.r, &m.c);
+    add_G_transpose(multipliers_, -1.0, r);
+    multiply_G(z, Gz_);
+    defect_ = -Gz_;
+    double rmax = defect_.size() > 0 ? defect_.cwiseAbs().maxCoeff() : 0.0, zmax = 0.0;
     for (int j = 0; j < n_; ++j) {
-      r[j] += (primal_[static_cast<size_t>(j)] ? delta_ : -delta_) * z[j];
       rmax = std::max(rmax, std::abs(r[j]));
       zmax = std::max(zmax, std::abs(z[j]));
     }
@@ -358,10 +458,6 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
     // Done at round-off, or when a step no longer halves the residual (its floor).
     if (rmax <= 1e-14 * (bmax + largest * zmax) || rmax > 0.5 * previous || it == kMaxRefinements) break;
     previous = rmax;
-    if (!cholmod_solve2(CHOLMOD_A, m.L, m.r, nullptr, &m.dz, nullptr, &m.Y, &m.E, &m.c)) return false;
-    const auto* d = static_cast<const double*>(m.dz->x);
-    for (int j = 0; j < n_; ++j) z[j] += d[j];
-    ++stats_.refinements;
   }
   dV1 = 0.0;
   dx.col(0).setZero();
@@ -369,8 +465,7 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
     for (int i = 0; i < nu_; ++i) du(i, k) = z[pos[u_index(k) + i]];
     for (int i = 0; i < nx_; ++i) dx(i, k + 1) = z[pos[x_index(k + 1) + i]];
   }
-  for (int j = 0; j < n_; ++j)
-    if (primal_[static_cast<size_t>(j)]) dV1 -= b[j] * z[j];
+  for (int j = 0; j < n_; ++j) dV1 -= b[j] * z[j];
   return du.allFinite() && dx.allFinite() && std::isfinite(dV1);
 }
 

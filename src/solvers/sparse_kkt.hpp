@@ -8,12 +8,21 @@
 //     [ G   0  ] [ nu ] = [  0 ]      multipliers, G z = 0: dx_{k+1} = A_k dx_k + B_k du_k,
 //
 // whose pattern is the agents' own blocks plus the pairs that a term couples at a stage, and a
-// fill-reducing ordering (AMD or METIS, CHOLMOD's choice) exploits it. CHOLMOD factors it as
-// LDL' (simplicial: its supernodal factorisation is LL' only, and this matrix is indefinite)
-// with small quasi-definite shifts (+delta on the primal diagonal, -delta on the dual one) so that
-// every ordering has non-zero pivots, and iterative refinement against the unshifted system takes
-// the shifts out again. The Riccati's test "every Quu_k positive definite" is the inertia of this
-// matrix: as many positive pivots as primal unknowns (Sylvester's law of inertia).
+// fill-reducing ordering (AMD or METIS, CHOLMOD's choice) exploits it.
+//
+// It is solved through its regularisation [H + eps I, G'; G, -delta I] with the multipliers
+// eliminated: nu = G z / delta leaves the primal system
+//
+//     S z = -g,   S = H + eps I + G'G / delta,
+//
+// which is positive definite exactly when the regularised KKT matrix has the inertia of a
+// convex step (the Schur complement of its -delta I block; Sylvester's law of inertia), that is
+// when the subproblem is convex in the controls on the dynamics (Finsler's lemma, delta small):
+// the Riccati's test "every Quu_k positive definite". So S is factored by CHOLMOD's supernodal
+// Cholesky (dense BLAS-3 updates of its supernodes, where the indefinite KKT matrix allowed only
+// the simplicial LDL'), a step that is not convex fails at its first non-positive pivot instead
+// of costing a whole factorisation, and iterative refinement against the unregularised KKT
+// system (primal and multipliers) takes eps and delta out again.
 //
 // The pattern is the union of the agent pairs coupled at each stage since the last reset: it only
 // grows, so the symbolic analysis is redone only when a new pair comes within range.
@@ -35,12 +44,17 @@ struct SparseKktStats {
   double factor_flops = 0;       // of one numeric factorisation (CHOLMOD's fl)
   int unknowns = 0;
   const char* ordering = "";     // the fill-reducing ordering CHOLMOD chose
+  const char* factorization = "";  // supernodal or simplicial (CHOLMOD's choice by flops per entry)
 };
+
+/// CHOLMOD's choice by flops per factor entry (supernodal from 40), or one of the two forced.
+enum class Factorization { Auto, Simplicial, Supernodal };
 
 class SparseKkt {
  public:
   /// For a problem whose blocks are all free (x and xc coincide).
-  SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu);
+  SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu,
+            Factorization factorization = Factorization::Auto);
   ~SparseKkt();
   SparseKkt(const SparseKkt&) = delete;
   SparseKkt& operator=(const SparseKkt&) = delete;
@@ -59,34 +73,46 @@ class SparseKkt {
   /// The Newton step for the stage models l, A, B of the current pattern, with `reg` added to
   /// the controls' diagonal (the Riccati's regularised Quu): du (nu x T), dx (nx x (T+1), column
   /// 0 zero), and dV1 = g'z (the model's first-order decrease; its second-order term is -dV1/2).
-  /// false when the matrix does not have the inertia of a subproblem that is convex in the
-  /// controls, or a number is not finite.
+  /// false when the subproblem is not convex in the controls (S is not positive definite), or a
+  /// number is not finite.
   bool solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx, double& dV1);
 
   const SparseKktStats& stats() const { return stats_; }
 
  private:
   struct Cholmod;
-  // One stored entry of the upper triangle: s1 * *p1 + *p2 (a dynamics Hessian entry, when the
-  // curvature is asked for) + constant.
+  // One cost entry of S's upper triangle: s1 * *p1 + *p2 (a dynamics Hessian entry, when the
+  // curvature is asked for), added to entry `at` of S.
   struct Slot {
     const double* p1 = nullptr;
     double s1 = 1.0;
     const double* p2 = nullptr;
-    double constant = 0.0;
+    int at = 0;
   };
+  // An entry of the pattern before assembly: a cost slot, or (penalty >= 0) the place of entry
+  // `penalty` of the dynamics blocks' G'G (see penalty_block).
   struct Entry {
     int r, c;  // r <= c
     Slot s;
-    bool control_diagonal;
+    bool control_diagonal = false;
+    bool cost = false;
+    int penalty = -1;
+  };
+  // The dynamics rows of block b at stage k touch x_k (k > 0), u_k and x_{k+1} of that block:
+  // M = [-A_k  -B_k  I] over those unknowns, and G'G / delta adds M'M / delta there.
+  struct PenaltyBlock {
+    int k, b, size, offset;  // offset: its first entry in penalty_at_ (upper triangle, column-wise)
   };
   std::vector<Entry> entries() const;  // the pattern's entries, in the unknowns' own order
-  void assemble(std::vector<Entry>& e);  // K, slots and diagonals from the entries
-  void build();  // the ordering, K in that order, and the symbolic analysis
-  std::vector<int> pos_;  // an unknown's place in K (the fill-reducing order)
+  void assemble(std::vector<Entry>& e);  // S's pattern, slots and diagonals from the entries
+  void build();  // the ordering, S in that order, and the symbolic analysis
+  std::vector<int> penalty_unknowns(int k, int b) const;  // x_k (k > 0), u_k, x_{k+1} of block b
+  void add_penalties(double* Sx, double inv_delta);
+  void multiply_G(const double* z, Vec& Gz) const;          // Gz = G z (z in S's order)
+  void add_G_transpose(const Vec& w, double s, double* z) const;  // z += s G' w
+  std::vector<int> pos_;  // an unknown's place in S (the fill-reducing order)
   int u_index(int k) const { return k * stride_; }
   int x_index(int k) const { return (k - 1) * stride_ + nu_; }  // k >= 1
-  int nu_index(int k) const { return (k - 1) * stride_ + nu_ + nx_; }  // row of dx_k's dynamics
 
   int T_, nx_, nu_, N_, stride_, n_;
   std::vector<FreeBlock> blocks_;
@@ -103,11 +129,13 @@ class SparseKkt {
   bool dirty_ = true;
   std::vector<std::vector<std::uint8_t>> analysed_;  // the pattern the current analysis is for
   std::vector<Slot> slots_;
-  std::vector<int> diagonal_;            // the slot of each unknown's diagonal entry
-  std::vector<int> control_diagonal_;    // slots of the controls' diagonal (reg)
-  std::vector<char> primal_;             // 1 on primal unknowns, 0 on multipliers
-  int primal_count_ = 0;
-  double delta_ = 0.0;
+  std::vector<PenaltyBlock> penalty_blocks_;
+  std::vector<int> penalty_at_;          // S's entry of each penalty entry
+  Mat M_, MtM_;                          // one penalty block's M and M'M
+  std::vector<int> diagonal_;            // S's entry of each unknown's diagonal
+  std::vector<int> control_diagonal_;    // S's entries of the controls' diagonal (reg)
+  Vec Gz_, multipliers_, defect_;  // per dynamics row (T nx)
+  double delta_ = 0.0, epsilon_ = 0.0;
   std::unique_ptr<Cholmod> cm_;
   SparseKktStats stats_;
 };

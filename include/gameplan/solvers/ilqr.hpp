@@ -17,8 +17,9 @@ class SparseKkt;
 
 /// How the Newton step of each iteration's linear-quadratic subproblem is computed: the Riccati
 /// recursion (time first, dense in the free agents' joint state: O(nf^3) per stage), one sparse
-/// LDL' factorisation of the whole-horizon KKT system (CHOLMOD with a fill-reducing ordering:
-/// cost grows with the pairs that interact, not with N^3), or auto: the sparse one when the
+/// Cholesky factorisation of the whole-horizon KKT system with its multipliers eliminated
+/// (CHOLMOD with a fill-reducing ordering: cost grows with the pairs that interact, not with
+/// N^3), or auto: the sparse one when the
 /// problem has more than 128 controls and its symbolic factor's flop count, weighted by its
 /// measured rate, beats the Riccati's.
 enum class LinearSolver { Auto, Riccati, Sparse };
@@ -31,13 +32,14 @@ LinearSolver linear_solver_named(const std::string& name);
 struct LinearSolveStats {
   LinearSolver used = LinearSolver::Riccati;
   double riccati_flops = 0;     // estimated flops of one Riccati backward pass
-  double matrix_nonzeros = 0;   // the KKT matrix's upper triangle
-  double factor_nonzeros = 0;   // of its LDL' factor
+  double matrix_nonzeros = 0;   // the factored matrix's upper triangle
+  double factor_nonzeros = 0;   // of its Cholesky factor
   double factor_flops = 0;      // of one numeric factorisation
   long long analyses = 0;       // symbolic analyses (the pattern grew), over the solver's life
   long long factorizations = 0;  // numeric factorisations, over the solver's life
   long long refused = 0;         // of them, refused (not convex in the controls: more regularisation)
   std::string ordering;         // the fill-reducing ordering CHOLMOD chose
+  std::string factorization;    // CHOLMOD's choice: supernodal or simplicial
 };
 
 /// How a solve's Newton steps went, summed over its inner solves: the step lengths the line
