@@ -165,6 +165,44 @@ TEST(Ilqr, OptionsAreValidated) {
   EXPECT_THROW(o.validate(), std::invalid_argument);
 }
 
+// With the dynamics' curvature (second_order_dynamics) and exact cost Hessians, the sparse step
+// is Newton's step on the cost as a function of the controls, its dynamics curvature weighted by
+// the trajectory's costates: from controls 1e-3 off the optimum one step lands within O(1e-6)
+// of it. Without the curvature (Gauss-Newton in the dynamics) it lands much farther off.
+TEST(Ilqr, TheSparseStepWithDynamicsCurvatureIsNewtons) {
+  const Game g = solo_unicycle((Vec(4) << 2, 1, 0, 0).finished(),
+                               Vec((Vec(4) << 0.1, 0.1, 0, 0).finished()).asDiagonal(),
+                               Vec((Vec(4) << 100, 100, 0, 10).finished()).asDiagonal());
+  const Ocp ocp = make_agent_cost_ocp(g, 0);
+  const OcpCostObjective exact(ocp, HessianMode::Exact);
+  IlqrOptions o;
+  o.linear_solver = LinearSolver::Sparse;
+  o.hessian = HessianMode::Exact;
+  o.second_order_dynamics = true;
+  o.gradient_tolerance = 1e-12;
+  Trajectory star;
+  star.U = Mat::Constant(2, 50, 0.01);
+  IlqrSolver full(ocp, o);
+  ASSERT_EQ(full.solve(exact, star).status, SolveStatus::Converged);
+  Mat pattern(2, 50);
+  for (int k = 0; k < 50; ++k) pattern.col(k) << std::sin(0.3 * k), std::cos(0.7 * k);
+  auto one_step_error = [&](bool curvature) {
+    IlqrOptions one = o;
+    one.max_iterations = 1;
+    one.second_order_dynamics = curvature;
+    IlqrSolver s(ocp, one);
+    Trajectory t = star;
+    t.U += 1e-3 * pattern;
+    const IlqrResult r = s.solve(exact, t);
+    EXPECT_EQ(r.linear_solve.used, LinearSolver::Sparse);
+    EXPECT_EQ(r.steps.full, 1);
+    return (t.U - star.U).cwiseAbs().maxCoeff() / (1e-3 * pattern.cwiseAbs().maxCoeff());
+  };
+  const double newton = one_step_error(true), gauss_newton = one_step_error(false);
+  EXPECT_LT(newton, 1e-2);
+  EXPECT_GT(gauss_newton, 10 * newton);
+}
+
 TEST(Ilqr, PositiveDefiniteAgreesWithTheHessiansEigenvalues) {
   // Linear dynamics and a quadratic cost with an indefinite state weight: the Hessian in the
   // controls is R + S' Q S exactly (S the rollout's sensitivities), and the backward pass's test

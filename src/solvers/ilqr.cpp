@@ -227,12 +227,13 @@ bool IlqrSolver::sparse_step(double reg, double& dV1, double& dV2) {
   if (!kkt_->solve(reg, curvature, du_, dx_step_, dV1)) return false;
   dV2 = -0.5 * dV1;
   if (!(dV1 <= 0.0)) return false;
-  block_feedback(reg);
+  block_feedback(reg, curvature);
   return true;
 }
 
-void IlqrSolver::block_feedback(double reg) {
-  for (const auto& b : blocks_) {
+void IlqrSolver::block_feedback(double reg, bool curvature) {
+  for (size_t bi = 0; bi < blocks_.size(); ++bi) {
+    const FreeBlock& b = blocks_[bi];
     auto V = fb_V_.topLeftCorner(b.n, b.n);
     auto Qxx = fb_Qxx_.topLeftCorner(b.n, b.n);
     auto Quu = fb_Quu_.topLeftCorner(b.m, b.m);
@@ -253,6 +254,12 @@ void IlqrSolver::block_feedback(double reg) {
       Quu.diagonal().array() += reg;
       Qux = l.lux.block(b.u, b.x, b.m, b.n);
       Qux.noalias() += B.transpose() * VA;
+      if (curvature) {  // the costate-weighted dynamics Hessian the step was computed with
+        const auto H = kkt_->dynamics_hessian(k, static_cast<int>(bi));
+        Qxx += H.topLeftCorner(b.n, b.n);
+        Quu += H.bottomRightCorner(b.m, b.m);
+        Qux += H.bottomLeftCorner(b.m, b.n);
+      }
       auto K = feedback_[k].block(0, b.x, b.m, b.n);
       Eigen::LLT<Eigen::Ref<Mat>> llt(Quu);
       if (llt.info() != Eigen::Success) {
@@ -490,6 +497,9 @@ double IlqrSolver::adjoint_gradient(double& scale, bool at_start) {
   double gmax = 0.0;
   scale = 0.0;
   for (int k = T_ - 1; k >= 0; --k) {
+    // The sparse step's dynamics curvature is weighted by these (lambda_{k+1}, the dynamics'
+    // multipliers); the Riccati weighs it by its own value gradient.
+    if (store_costates_) costates_.col(k + 1) = lam_next_;
     // B and A are block diagonal: one block product per agent, not a dense (nf x nu) GEMV.
     Btl_.setZero();
     for (const auto& b : blocks_) block_transpose_times_rows(B_[k], b.xc, b.u, b.n, b.m, lam_next_, Btl_, b.u);

@@ -244,7 +244,7 @@ class IlqrSolver {
   // recursion over its own blocks only (m x n at the block's columns; zero where its own Quu
   // is not positive definite). They only correct the rollout's nonlinearity: with linear
   // dynamics the trial points are u + alpha du whatever the gains.
-  void block_feedback(double reg);
+  void block_feedback(double reg, bool curvature);
   std::vector<Mat> feedback_;
   Mat fb_V_, fb_Qxx_, fb_Quu_, fb_Qux_, fb_VA_, fb_VB_;
   Trajectory scratch_;  // for the cost scale
