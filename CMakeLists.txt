@@ -25,6 +25,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 find_package(CHOLMOD REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)  # the runtime CHOLMOD runs on (its threads: sparse_kkt.cpp)
 
 set(GAMEPLAN_WARNINGS -Wall -Wextra -Wpedantic)
 
@@ -116,7 +117,7 @@ add_library(gameplan::gameplan ALIAS gameplan)
 target_include_directories(gameplan PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT SuiteSparse::CHOLMOD)
+target_link_libraries(gameplan PUBLIC Eigen3::Eigen Threads::Threads PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt PkgConfig::IPOPT SuiteSparse::CHOLMOD OpenMP::OpenMP_CXX)
 target_compile_options(gameplan PRIVATE ${GAMEPLAN_WARNINGS})
 if(GAMEPLAN_MARCH)
   target_compile_options(gameplan PUBLIC -march=${GAMEPLAN_MARCH})

@@ -1,6 +1,7 @@
 #include "sparse_kkt.hpp"
 
 #include <cholmod.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -31,6 +32,11 @@ struct SparseKkt::Cholmod {
     // the next one unpack (reallocate and copy) it again.
     c.final_pack = 0;
     c.final_monotonic = 0;
+    // CHOLMOD's supernodal loops ask OpenMP for 4 threads (CHOLMOD_OMP_NUM_THREADS, fixed when
+    // Debian built it), whatever the machine: on 2 cores their wake-ups and barriers were a
+    // quarter of a crowd's solve (N = 128: 16.2 s, 12.6 s with OMP_THREAD_LIMIT=1). Dynamic
+    // teams let OpenMP give them only the cores that are idle.
+    omp_set_dynamic(1);
   }
   void free_all() {
     cholmod_free_factor(&L, &c);
@@ -162,9 +168,9 @@ void SparseKkt::update_pattern(const std::vector<StageDerivatives>& l, const std
   if (dirty_) build();
 }
 
-std::vector<SparseKkt::Entry> SparseKkt::entries() const {
+void SparseKkt::entries(std::vector<Entry>& e) const {
   const std::vector<StageDerivatives>& l = *l_;
-  std::vector<Entry> e;
+  e.clear();
   auto put = [&](int r, int c, Slot s, bool control_diagonal = false) {
     if (r > c) std::swap(r, c);
     e.push_back({r, c, s, control_diagonal, true, -1});
@@ -221,7 +227,6 @@ std::vector<SparseKkt::Entry> SparseKkt::entries() const {
         e.push_back({r, c, Slot{}, false, false, id++});
       }
   }
-  return e;
 }
 
 // Sorted column by column (a counting sort: O(nnz)), rows ascending within each column, into
@@ -229,11 +234,14 @@ std::vector<SparseKkt::Entry> SparseKkt::entries() const {
 // place add up), its slots, diagonal and the controls' diagonal.
 void SparseKkt::assemble(std::vector<Entry>& e) {
   {
-    std::vector<int> start(static_cast<size_t>(n_) + 1, 0);
+    std::vector<int>& start = column_start_;
+    start.assign(static_cast<size_t>(n_) + 1, 0);
     for (const Entry& x : e) ++start[static_cast<size_t>(x.c) + 1];
     for (int j = 0; j < n_; ++j) start[static_cast<size_t>(j) + 1] += start[static_cast<size_t>(j)];
-    std::vector<Entry> sorted(e.size());
-    std::vector<int> next(start.begin(), start.end() - 1);
+    std::vector<Entry>& sorted = sorted_;
+    sorted.resize(e.size());
+    std::vector<int>& next = column_next_;
+    next.assign(start.begin(), start.end() - 1);
     for (const Entry& x : e) sorted[static_cast<size_t>(next[static_cast<size_t>(x.c)]++)] = x;
     for (int j = 0; j < n_; ++j)
       std::sort(sorted.begin() + start[static_cast<size_t>(j)], sorted.begin() + start[static_cast<size_t>(j) + 1],
@@ -278,7 +286,10 @@ void SparseKkt::assemble(std::vector<Entry>& e) {
 }
 
 void SparseKkt::build() {
-  std::vector<Entry> e = entries();
+  // The entries' buffers are kept from one analysis to the next: allocated anew, their pages
+  // were most of a crowd's page faults (N = 128: 16 analyses of ~10^6 entries).
+  std::vector<Entry>& e = entries_;
+  entries(e);
   Cholmod& m = *cm_;
   m.free_all();
   // The fill-reducing ordering (CHOLMOD's choice of AMD or METIS, postordered), then the matrix

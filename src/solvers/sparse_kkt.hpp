@@ -103,13 +103,15 @@ class SparseKkt {
   struct PenaltyBlock {
     int k, b, size, offset;  // offset: its first entry in penalty_at_ (upper triangle, column-wise)
   };
-  std::vector<Entry> entries() const;  // the pattern's entries, in the unknowns' own order
+  void entries(std::vector<Entry>& e) const;  // the pattern's entries, in the unknowns' own order
   void assemble(std::vector<Entry>& e);  // S's pattern, slots and diagonals from the entries
   void build();  // the ordering, S in that order, and the symbolic analysis
   std::vector<int> penalty_unknowns(int k, int b) const;  // x_k (k > 0), u_k, x_{k+1} of block b
   void add_penalties(double* Sx, double inv_delta);
   void multiply_G(const double* z, Vec& Gz) const;          // Gz = G z (z in S's order)
   void add_G_transpose(const Vec& w, double s, double* z) const;  // z += s G' w
+  std::vector<Entry> entries_, sorted_;  // build's and assemble's buffers
+  std::vector<int> column_start_, column_next_;
   std::vector<int> pos_;  // an unknown's place in S (the fill-reducing order)
   int u_index(int k) const { return k * stride_; }
   int x_index(int k) const { return (k - 1) * stride_ + nu_; }  // k >= 1
