@@ -3,8 +3,9 @@
 each solved by a fresh `gameplan solve --json` process with its defaults (certificate included),
 and the crossing's nominal solve (examples/four_unicycles.yaml) timed the same way in the same
 run, between the crowds, so that the times can be stated as multiples of it. Reports per N:
-converged, certified, restarts, groups, inner iterations, solve time (median, mean, max) and the
-median's ratio to the crossing's median; with several N, the fitted exponent of the median time.
+converged, certified, restarts, groups, inner iterations, the joint problem's accepted Newton
+steps, solve time (median, mean, max), the median's ratio to the crossing's median and the largest
+peak memory; with several N, the fitted exponent of the median time.
 
   /usr/bin/python3 scripts/crowd_study.py [--agents 8 16 32] [--seeds 10] [--timeout 900]
       [--linear-solver auto|riccati|sparse] [--initial-guess zero|solo] [--gameplan build/gameplan] [--generate-with build/gameplan]
@@ -18,18 +19,34 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 
 def solve(gameplan, scenario, extra, timeout):
-    try:
-        out = subprocess.run([gameplan, "solve", scenario, "--json"] + extra, capture_output=True,
-                             text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return None
-    try:
-        return json.loads(out.stdout)
-    except json.JSONDecodeError:
-        sys.exit(f"error: gameplan solve {scenario} printed no JSON (exit {out.returncode}):\n{out.stderr}")
+    """The solve's JSON, with its process's peak resident memory (MB) as "peak_mb"; None on timeout."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen([gameplan, "solve", scenario, "--json"] + extra, stdout=out, stderr=err, text=True)
+        deadline = time.monotonic() + timeout
+        while True:  # os.wait4 for the child's own rusage (its peak memory)
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid == proc.pid:
+                proc.returncode = os.waitstatus_to_exitcode(status)
+                break
+            if time.monotonic() > deadline:
+                proc.kill()
+                proc.wait()
+                return None
+            time.sleep(0.005)
+        peak_mb = usage.ru_maxrss / 1024
+        out.seek(0)
+        err.seek(0)
+        text = out.read()
+        try:
+            j = json.loads(text)
+        except json.JSONDecodeError:
+            sys.exit(f"error: gameplan solve {scenario} printed no JSON (exit {proc.returncode}):\n{err.read()}")
+    j["peak_mb"] = peak_mb
+    return j
 
 
 def main():
@@ -49,8 +66,8 @@ def main():
     crossing, rows, runs = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for n in a.agents:
-            r = {"agents": n, "times": [], "inner": [], "converged": 0, "certified": 0, "restarts": 0,
-                 "groups": [], "timeouts": 0}
+            r = {"agents": n, "times": [], "inner": [], "steps": [], "peak_mb": [], "converged": 0, "certified": 0,
+                 "restarts": 0, "groups": [], "timeouts": 0}
             for seed in range(1, a.seeds + 1):
                 path = os.path.join(tmp, f"crowd{n}_{seed}.yaml")
                 subprocess.run([a.generate_with or a.gameplan, "generate", "crowd", "--agents", str(n), "--seed", str(seed),
@@ -74,27 +91,33 @@ def main():
                 r["times"].append(j["solve_time_ms"])
                 r["inner"].append(j["inner_iterations"])
                 r["groups"].append(len(j["groups"]))
+                steps = (j.get("newton_steps") or {}).get("accepted", 0)
+                r["steps"].append(steps)
+                r["peak_mb"].append(j["peak_mb"])
                 runs.append({"agents": n, "seed": seed, "status": j["status"], "certified": cert.get("certified"),
                              "solve_time_ms": j["solve_time_ms"], "inner_iterations": j["inner_iterations"],
+                             "newton_steps": steps, "peak_mb": j["peak_mb"],
                              "restarts": j["restarts"], "groups": len(j["groups"]),
                              "linear_solver": (j.get("linear_solver") or {}).get("used")})
                 print(f"  N = {n} seed {seed}: {j['status']}, certified {cert.get('certified')}, "
-                      f"{j['solve_time_ms']:.0f} ms, {j['inner_iterations']} inner, {j['restarts']} restarts",
-                      file=sys.stderr, flush=True)
+                      f"{j['solve_time_ms']:.0f} ms, {j['inner_iterations']} inner ({steps} joint steps), "
+                      f"{j['restarts']} restarts, {j['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
             rows.append(r)
     xmed = statistics.median(crossing) if crossing else float("nan")
     print(f"crossing (four_unicycles.yaml, fresh process, no certificate): median {xmed:.2f} ms over {len(crossing)} runs")
-    print(f"{'N':>5} {'conv':>6} {'cert':>6} {'restarts':>9} {'groups':>7} {'inner med':>10} "
-          f"{'median ms':>10} {'mean ms':>9} {'max ms':>9} {'x crossing':>11}")
+    print(f"{'N':>5} {'conv':>6} {'cert':>6} {'restarts':>9} {'groups':>7} {'inner med':>10} {'steps med':>10} "
+          f"{'median ms':>10} {'mean ms':>9} {'max ms':>9} {'x crossing':>11} {'peak MB':>8}")
     for r in rows:
         t = r["times"]
         med = statistics.median(t) if t else float("nan")
         total = a.seeds
         print(f"{r['agents']:>5} {r['converged']:>3}/{total:<2} {r['certified']:>3}/{total:<2} {r['restarts']:>9} "
               f"{statistics.median(r['groups']) if r['groups'] else 0:>7.0f} "
-              f"{statistics.median(r['inner']) if r['inner'] else 0:>10.0f} {med:>10.1f} "
+              f"{statistics.median(r['inner']) if r['inner'] else 0:>10.0f} "
+              f"{statistics.median(r['steps']) if r['steps'] else 0:>10.0f} {med:>10.1f} "
               f"{statistics.mean(t) if t else float('nan'):>9.1f} {max(t) if t else float('nan'):>9.1f} "
-              f"{med / xmed:>11.0f}" + (f"  ({r['timeouts']} timed out)" if r["timeouts"] else ""))
+              f"{med / xmed:>11.0f} {max(r['peak_mb']) if r['peak_mb'] else float('nan'):>8.0f}"
+              + (f"  ({r['timeouts']} timed out)" if r["timeouts"] else ""))
     pts = [(math.log(r["agents"]), math.log(statistics.median(r["times"]))) for r in rows if r["times"]]
     if len(pts) >= 2:
         mx = sum(x for x, _ in pts) / len(pts)
