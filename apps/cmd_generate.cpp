@@ -23,6 +23,8 @@ struct GridArgs : CrossingGridSpec {
 
 struct CrowdArgs : CrowdSpec {
   std::string out;
+  bool mpc = false;
+  int mpc_steps_given = 0;
 };
 
 // Writes a generated scenario after checking that it loads (e.g. a feasible start).
@@ -82,9 +84,15 @@ void register_generate(CLI::App& app, int& exit_code) {
   w->add_option("--density", crowd->density, "agents per m^2 (default 1/9: a 3 sqrt(N) m square)")
       ->check(CLI::PositiveNumber);
   w->add_option("--horizon", crowd->horizon, "steps")->capture_default_str()->check(CLI::Range(1, 20000));
+  w->add_flag("--mpc", crowd->mpc, "add an mpc section: every agent plans in a loop (gameplan mpc runs it)");
+  w->add_option("--mpc-steps", crowd->mpc_steps_given, "control steps of that loop (default twice the horizon)")
+      ->check(CLI::Range(1, 1000000));
   w->add_option("-o,--out", crowd->out, "write the scenario here (default: standard output)");
   w->callback([crowd, &exit_code] {
     if (!crowd->out.empty()) check_output_path(crowd->out, "-o");
+    if (crowd->mpc_steps_given > 0 && !crowd->mpc)
+      throw CLI::ValidationError("--mpc-steps", "needs --mpc (it sets the steps of the mpc section)");
+    crowd->mpc_steps = crowd->mpc ? (crowd->mpc_steps_given > 0 ? crowd->mpc_steps_given : 2 * crowd->horizon) : 0;
     emit(crowd_scenario(*crowd), crowd->out, "generated crowd scenario");
     exit_code = kOk;
   });

@@ -334,7 +334,10 @@ int run_mpc(const MpcArgs& a) {
               "no collision constraint with a robot in it");
     clearance("people min clearance", run.people_min_clearance,
               "the world's people among themselves; not the planner's to keep", "fewer than two people: no pair");
-    fmt::print("  {:<22}{:.2e} m\n", "max rod error", run.max_rod_error);
+    const bool rods = std::any_of(sc.game.constraints.begin(), sc.game.constraints.end(), [](const SharedConstraint& c) {
+      return c.kind == SharedConstraint::Kind::DistanceEquality;
+    });
+    if (rods) fmt::print("  {:<22}{:.2e} m\n", "max rod error", run.max_rod_error);
     fmt::print("  {:<22}{:.2e} (the robots' constraints, in the world)\n", "max violation", run.max_violation);
     if (o.decentralized) fmt::print("  {:<22}{:.4f} m\n", "max plan drift", run.max_plan_drift);
     for (int i = 0; i < sc.game.num_agents(); ++i)

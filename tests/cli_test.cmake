@@ -193,6 +193,20 @@ expect(0 "every agent's solo optimum.*CERTIFIED" solve "${WORK}/crowd12.yaml")
 expect(0 "zero controls.*CERTIFIED" solve "${WORK}/crowd12.yaml" --initial-guess zero)
 expect(0 "zero controls.*CERTIFIED" solve "${WORK}/crowd6.yaml" --initial-guess auto)
 expect(2 "could not place" generate crowd --agents 50 --density 50)
+# generate crowd --mpc: every agent plans in a loop; every step converged, none flagged.
+expect(0 "wrote" generate crowd --agents 6 --seed 2 --mpc -o "${WORK}/crowd6_loop.yaml")
+expect(0 "" mpc "${WORK}/crowd6_loop.yaml" --json)
+string(JSON loop_steps GET "${OUT}" steps)
+string(JSON loop_converged GET "${OUT}" converged_steps)
+string(JSON loop_flagged GET "${OUT}" flagged_steps)
+string(JSON loop_median GET "${OUT}" step_time_ms median)
+string(JSON loop_reached GET "${OUT}" robots_reached_goals)
+if(NOT loop_steps EQUAL 100 OR NOT loop_converged EQUAL 100 OR NOT loop_flagged EQUAL 0 OR NOT loop_median GREATER 0
+   OR NOT loop_reached)
+  message(FATAL_ERROR "crowd in a loop: ${loop_converged} of ${loop_steps} converged, ${loop_flagged} flagged")
+endif()
+expect(0 "steps: 25" generate crowd --agents 6 --seed 2 --mpc --mpc-steps 25)
+expect(2 "needs --mpc" generate crowd --agents 6 --mpc-steps 10)
 expect(2 "linear-solver" solve "${WORK}/crowd6.yaml" --linear-solver dense)
 
 # Bad input: clear messages, non-zero exits, nothing written.

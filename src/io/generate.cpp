@@ -122,6 +122,12 @@ std::string crowd_scenario(const CrowdSpec& a) {
       "}}}}\nconstraints:\n  - {{type: min_distance, distance: {}}}\n"
       "  - {{type: control_bounds, lower: [{}, {}], upper: [{}, {}]}}\n",
       a.min_distance, -a.control_bound, -a.control_bound, a.control_bound, a.control_bound);
+  if (a.mpc_steps > 0)
+    y += fmt::format(
+        "# Receding horizon (gameplan mpc): every agent plans, warm-started from its shifted plan;\n"
+        "# no people model: the crowd is the world.\n"
+        "mpc:\n  steps: {}\n  goal_tolerance: 0.2\n",
+        a.mpc_steps);
   return y;
 }
 

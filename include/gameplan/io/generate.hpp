@@ -41,6 +41,7 @@ struct CrowdSpec {
   double control_bound = 3.0;
   int horizon = 50;
   double dt = 0.1;
+  int mpc_steps = 0;           // > 0: an mpc section, every agent planning for this many steps
 };
 /// Throws std::invalid_argument when the separation cannot be met in the square.
 std::string crowd_scenario(const CrowdSpec& spec);
