@@ -358,37 +358,31 @@ void SparseKkt::add_penalties(double* Sx, double inv_delta) {
   }
 }
 
-void SparseKkt::multiply_G(const double* z, Vec& Gz) const {
-  const int* pos = pos_.data();
+template <class Visit>
+void SparseKkt::for_each_G_entry(Visit&& visit) const {
   for (int k = 0; k < T_; ++k) {
     const Mat& A = (*A_)[static_cast<size_t>(k)];
     const Mat& B = (*B_)[static_cast<size_t>(k)];
     for (const FreeBlock& b : blocks_)
       for (int r = 0; r < b.n; ++r) {
-        double v = z[pos[x_index(k + 1) + b.x + r]];
-        for (int q = 0; q < b.m; ++q) v -= B(b.x + r, b.u + q) * z[pos[u_index(k) + b.u + q]];
+        const int row = k * nx_ + b.x + r;
+        visit(row, x_index(k + 1) + b.x + r, 1.0);
+        for (int q = 0; q < b.m; ++q) visit(row, u_index(k) + b.u + q, -B(b.x + r, b.u + q));
         if (k > 0)
-          for (int q = 0; q < b.n; ++q) v -= A(b.x + r, b.x + q) * z[pos[x_index(k) + b.x + q]];
-        Gz(k * nx_ + b.x + r) = v;
+          for (int q = 0; q < b.n; ++q) visit(row, x_index(k) + b.x + q, -A(b.x + r, b.x + q));
       }
   }
 }
 
+void SparseKkt::multiply_G(const double* z, Vec& Gz) const {
+  const int* pos = pos_.data();
+  Gz.setZero();
+  for_each_G_entry([&](int row, int unknown, double c) { Gz(row) += c * z[pos[unknown]]; });
+}
+
 void SparseKkt::add_G_transpose(const Vec& w, double s, double* z) const {
   const int* pos = pos_.data();
-  for (int k = 0; k < T_; ++k) {
-    const Mat& A = (*A_)[static_cast<size_t>(k)];
-    const Mat& B = (*B_)[static_cast<size_t>(k)];
-    for (const FreeBlock& b : blocks_)
-      for (int r = 0; r < b.n; ++r) {
-        const double v = s * w(k * nx_ + b.x + r);
-        if (v == 0.0) continue;
-        z[pos[x_index(k + 1) + b.x + r]] += v;
-        for (int q = 0; q < b.m; ++q) z[pos[u_index(k) + b.u + q]] -= B(b.x + r, b.u + q) * v;
-        if (k > 0)
-          for (int q = 0; q < b.n; ++q) z[pos[x_index(k) + b.x + q]] -= A(b.x + r, b.x + q) * v;
-      }
-  }
+  for_each_G_entry([&](int row, int unknown, double c) { z[pos[unknown]] += s * c * w(row); });
 }
 
 bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx, double& dV1) {

@@ -108,6 +108,9 @@ class SparseKkt {
   void build();  // the ordering, S in that order, and the symbolic analysis
   std::vector<int> penalty_unknowns(int k, int b) const;  // x_k (k > 0), u_k, x_{k+1} of block b
   void add_penalties(double* Sx, double inv_delta);
+  // visit(row, unknown, coefficient) for every entry of G (the rows dx_{k+1} - A_k dx_k - B_k du_k).
+  template <class Visit>
+  void for_each_G_entry(Visit&& visit) const;
   void multiply_G(const double* z, Vec& Gz) const;          // Gz = G z (z in S's order)
   void add_G_transpose(const Vec& w, double s, double* z) const;  // z += s G' w
   std::vector<Entry> entries_, sorted_;  // build's and assemble's buffers
