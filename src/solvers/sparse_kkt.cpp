@@ -80,8 +80,7 @@ SparseKkt::SparseKkt(int horizon, std::vector<FreeBlock> blocks, int nx, int nu,
     }
   penalty_at_.assign(static_cast<size_t>(offset), -1);
   M_ = Mat::Zero(states, largest);
-  MtM_ = Mat::Zero(largest, largest);
-  Gz_ = multipliers_ = defect_ = Vec::Zero(T_ * nx_);
+  Gd_ = multipliers_ = defect_ = Vec::Zero(T_ * nx_);
   stats_.unknowns = n_;
 }
 
@@ -110,7 +109,6 @@ void SparseKkt::reset_pattern() {
 namespace {
 
 constexpr int kPairDilation = 3;
-
 
 bool any_nonzero(const Mat& M, int r0, int c0, int rows, int cols) {
   for (int c = 0; c < cols; ++c)
@@ -173,7 +171,7 @@ void SparseKkt::entries(std::vector<Entry>& e) const {
   e.clear();
   auto put = [&](int r, int c, Slot s, bool control_diagonal = false) {
     if (r > c) std::swap(r, c);
-    e.push_back({r, c, s, control_diagonal, true, -1});
+    e.push_back({r, c, s, control_diagonal, -1});
   };
   auto ddp = [&](int k, int b, int r, int c) -> const double* {
     return &ddp_[static_cast<size_t>(k)](r, ddp_offset_[static_cast<size_t>(b)] + c);
@@ -224,7 +222,7 @@ void SparseKkt::entries(std::vector<Entry>& e) const {
       for (int i = 0; i <= j; ++i) {
         const int r = std::min(v[static_cast<size_t>(i)], v[static_cast<size_t>(j)]);
         const int c = std::max(v[static_cast<size_t>(i)], v[static_cast<size_t>(j)]);
-        e.push_back({r, c, Slot{}, false, false, id++});
+        e.push_back({r, c, Slot{}, false, id++});
       }
   }
 }
@@ -268,7 +266,7 @@ void SparseKkt::assemble(std::vector<Entry>& e) {
       Ki[at] = e[s].r;
       ++Kp[e[s].c + 1];
     }
-    if (e[s].cost) {
+    if (e[s].penalty < 0) {
       Slot sl = e[s].s;
       sl.at = at;
       slots_.push_back(sl);
@@ -392,7 +390,7 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   auto* Kx = static_cast<double*>(m.K->x);
   std::fill(Hx, Hx + places, 0.0);
   for (const Slot& sl : slots_) {
-    double v = sl.s1 * *sl.p1;
+    double v = *sl.p1;
     if (with_dynamics_curvature && sl.p2) v += *sl.p2;
     Hx[sl.at] += v;
   }
@@ -404,12 +402,11 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   // stays accurate (its error grows with 1 / delta). epsilon keeps a state no cost weighs
   // off a zero pivot. Refinement takes both out.
   const double unit = std::max(1.0, largest);
-  delta_ = 1e-8 * unit;
-  epsilon_ = 1e-10 * unit;
+  const double delta = 1e-8 * unit, epsilon = 1e-10 * unit;
   for (int s : control_diagonal_) Hx[s] += reg;
   std::copy(Hx, Hx + places, Kx);
-  add_penalties(Kx, 1.0 / delta_);
-  for (int j = 0; j < n_; ++j) Kx[diagonal_[static_cast<size_t>(j)]] += epsilon_;
+  add_penalties(Kx, 1.0 / delta);
+  for (int j = 0; j < n_; ++j) Kx[diagonal_[static_cast<size_t>(j)]] += epsilon;
   cholmod_factorize(m.K, m.L, &m.c);
   ++stats_.factorizations;
   if (m.c.status != CHOLMOD_OK || m.L->minor < static_cast<size_t>(n_)) {
@@ -441,19 +438,18 @@ bool SparseKkt::solve(double reg, bool with_dynamics_curvature, Mat& du, Mat& dx
   double one[2] = {1, 0}, minus_one[2] = {-1, 0};
   double previous = INFINITY;
   for (int it = 0;; ++it) {
-    add_G_transpose(defect_, 1.0 / delta_, r);
+    if (it > 0) add_G_transpose(defect_, 1.0 / delta, r);  // (r2 = 0 at the first solve)
     if (!cholmod_solve2(CHOLMOD_A, m.L, m.r, nullptr, &m.dz, nullptr, &m.Y, &m.E, &m.c)) return false;
     const auto* d = static_cast<const double*>(m.dz->x);
     for (int j = 0; j < n_; ++j) z[j] += d[j];
-    multiply_G(d, Gz_);
-    multipliers_ += (Gz_ - defect_) / delta_;
+    multiply_G(d, Gd_);
+    multipliers_ += (Gd_ - defect_) / delta;
+    defect_ -= Gd_;  // r2 = -G z for the new z
     if (it > 0) ++stats_.refinements;
     // The residuals of the unregularised system.
     std::copy(b, b + n_, r);
     cholmod_sdmult(m.H, 0, minus_one, one, m.z, m.r, &m.c);
     add_G_transpose(multipliers_, -1.0, r);
-    multiply_G(z, Gz_);
-    defect_ = -Gz_;
     double rmax = defect_.size() > 0 ? defect_.cwiseAbs().maxCoeff() : 0.0, zmax = 0.0;
     for (int j = 0; j < n_; ++j) {
       rmax = std::max(rmax, std::abs(r[j]));

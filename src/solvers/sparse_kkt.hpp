@@ -81,21 +81,19 @@ class SparseKkt {
 
  private:
   struct Cholmod;
-  // One cost entry of S's upper triangle: s1 * *p1 + *p2 (a dynamics Hessian entry, when the
+  // One cost entry of S's upper triangle: *p1 + *p2 (a dynamics Hessian entry, when the
   // curvature is asked for), added to entry `at` of S.
   struct Slot {
     const double* p1 = nullptr;
-    double s1 = 1.0;
     const double* p2 = nullptr;
     int at = 0;
   };
-  // An entry of the pattern before assembly: a cost slot, or (penalty >= 0) the place of entry
-  // `penalty` of the dynamics blocks' G'G (see penalty_block).
+  // An entry of the pattern before assembly: a cost slot (penalty < 0), or the place of entry
+  // `penalty` of the dynamics blocks' G'G (see PenaltyBlock).
   struct Entry {
     int r, c;  // r <= c
     Slot s;
     bool control_diagonal = false;
-    bool cost = false;
     int penalty = -1;
   };
   // The dynamics rows of block b at stage k touch x_k (k > 0), u_k and x_{k+1} of that block:
@@ -136,11 +134,10 @@ class SparseKkt {
   std::vector<Slot> slots_;
   std::vector<PenaltyBlock> penalty_blocks_;
   std::vector<int> penalty_at_;          // S's entry of each penalty entry
-  Mat M_, MtM_;                          // one penalty block's M and M'M
+  Mat M_;                                // one penalty block's M
   std::vector<int> diagonal_;            // S's entry of each unknown's diagonal
   std::vector<int> control_diagonal_;    // S's entries of the controls' diagonal (reg)
-  Vec Gz_, multipliers_, defect_;  // per dynamics row (T nx)
-  double delta_ = 0.0, epsilon_ = 0.0;
+  Vec Gd_, multipliers_, defect_;  // per dynamics row (T nx)
   std::unique_ptr<Cholmod> cm_;
   SparseKktStats stats_;
 };
